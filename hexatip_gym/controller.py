@@ -1,0 +1,109 @@
+"""Stance force control and swing position control (§4.3, eqs. 16–18).
+
+One control tick (0.02 s, §5.1):
+
+1. Posture error of the body relative to its stance feet, from the encoders only: a ground-fixed
+   foot at reference ``p_ref`` appears at ``p ≈ p_ref − d + p_ref × φ`` after a small body motion
+   (d, φ); the least-squares fit over the stance feet uses a pseudo-inverse that depends only on the
+   references, so it is cached per stance set.
+2. Posture PD → desired body acceleration; eq. (16) with ERRATA E6 gives the desired wrench about the
+   CoG: ``F = m (a_des − g_b)``, ``T = I α_des + ω × I ω`` (g_b: gravity in the body frame from the IMU).
+3. :class:`~hexatip_gym.force_qp.ForceQP` distributes the wrench over the stance feet (eqs. 17–18, friction
+   pyramid, unilateral), OSQP set up once and warm-started.
+4. Joint forces ``τ_i = −J_iᵀ f_i`` (the leg pushes on the ground with −f_i).  Swing legs are tracked by
+   the simulator's position servos (targets set here).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from . import kinematics
+from .force_qp import ForceQP, QPResult
+from .params import ControlParams, RobotParams
+from .recovery.ground import fit_plane
+from .sensors import Reading, SensorSuite, quat_to_rot
+
+
+def skew(v: np.ndarray) -> np.ndarray:
+    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+
+
+class StanceController:
+    def __init__(self, robot: RobotParams, control: ControlParams, sensors: SensorSuite, total_mass: float):
+        self.robot, self.control, self.sensors = robot, control, sensors
+        self.m = total_mass
+        w = 2 * math.pi * control.posture_freq_hz
+        self.kp, self.kd = w * w, 2 * control.posture_damping * w
+        # nominal inertia about the CoG: body box + legs as point masses at the nominal feet/coxae (assumed)
+        sx, sy, sz = robot.body_size
+        mb = robot.body_mass
+        inertia = mb / 12 * np.array([sy**2 + sz**2, sx**2 + sz**2, sx**2 + sy**2])
+        mid = 0.5 * (robot.coxa_positions() + robot.nominal_feet_body())
+        inertia += robot.leg_mass * np.array([(mid[:, 1]**2 + mid[:, 2]**2).sum(),
+                                              (mid[:, 0]**2 + mid[:, 2]**2).sum(),
+                                              (mid[:, 0]**2 + mid[:, 1]**2).sum()])
+        self.inertia = np.diag(inertia)
+        self.qp = ForceQP(total_mass, mu=control.qp_mu, fz_min_frac=0.0, fz_max_frac=control.qp_fz_max_frac,
+                          solver=control.qp_solver)
+        self.l1 = robot.l1_signed()
+        self.p_ref = robot.nominal_feet_body().copy()
+        self._pinv_key: tuple | None = None
+        self._pinv = np.zeros((6, 18))
+        self.last_qp: QPResult | None = None
+        self.qp_failures = 0
+        self.qp_time = 0.0
+
+    def set_reference(self, leg_idx: int, p_body: np.ndarray) -> None:
+        self.p_ref[leg_idx] = p_body
+        self._pinv_key = None
+
+    def _posture_pinv(self, idx: np.ndarray) -> np.ndarray:
+        key = tuple(idx)
+        if key != self._pinv_key:
+            a = np.zeros((3 * len(idx), 6))
+            for r, i in enumerate(idx):
+                a[3 * r:3 * r + 3, :3] = -np.eye(3)
+                a[3 * r:3 * r + 3, 3:] = skew(self.p_ref[i])
+            self._pinv = np.linalg.pinv(a)
+            self._pinv_key = key
+        return self._pinv
+
+    def compute(self, rd: Reading, feet: np.ndarray, cog: np.ndarray, stance: np.ndarray) -> tuple[np.ndarray, dict]:
+        """Joint forces (6,3) for the stance legs (zeros for swing legs) and diagnostics."""
+        idx = np.flatnonzero(stance)
+        motor = np.zeros((6, 3))
+        if len(idx) < 2:
+            return motor, {"qp_status": "no-stance"}
+        pinv = self._posture_pinv(idx)
+        err = (feet[idx] - self.p_ref[idx]).ravel()
+        vel = self.sensors.foot_velocities_body(rd.q, rd.qd, idx).ravel()
+        disp = pinv @ err
+        rate = pinv @ vel
+        a_des = -self.kp * disp[:3] - self.kd * rate[:3]
+        alpha_des = -self.kp * disp[3:] - self.kd * rate[3:]
+        rot = quat_to_rot(rd.quat)
+        g_body = rot[2] * -9.81                  # Rᵀ (0, 0, −g)
+        w = rd.gyro
+        force = self.m * (a_des - g_body)
+        torque = self.inertia @ alpha_des + np.cross(w, self.inertia @ w)   # eq. (16), ERRATA E6
+        normal = fit_plane(feet[idx])[0] if len(idx) >= 3 else np.array([0.0, 0.0, 1.0])
+        res = self.qp.solve(idx, feet[idx] - cog, np.concatenate([force, torque]), normal)
+        self.last_qp = res
+        self.qp_time = res.solve_time_s
+        if res.status != "solved":
+            self.qp_failures += 1
+        jac = kinematics.jacobian_from_q(rd.q[idx], self.l1[idx], self.robot.l2)
+        motor[idx] = -np.einsum("nji,nj->ni", jac, res.forces)
+        lim = np.array(self.robot.force_limit)
+        np.clip(motor, -lim, lim, out=motor)
+        return motor, {"qp_status": res.status, "qp_forces": res.forces, "wrench_des": np.concatenate([force, torque]),
+                       "posture_disp": disp}
+
+
+def swing_hold_target(robot: RobotParams, leg_idx: int) -> np.ndarray:
+    """Joint target that holds a swing leg above its nominal foothold, raised by ``swing_lift``."""
+    p = robot.nominal_feet_body()[leg_idx] - robot.coxa_positions()[leg_idx]
+    p = p + np.array([0.0, 0.0, robot.swing_lift])
+    return kinematics.q_from_foot(p, robot.l1_signed()[leg_idx], robot.l2)

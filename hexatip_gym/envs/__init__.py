@@ -1,0 +1,3 @@
+from .tip_env import HexapodTipEnv
+
+__all__ = ["HexapodTipEnv"]

@@ -1,0 +1,429 @@
+"""``hexatip_gym/HexapodTip-v0``: the 5 t hexapod on the tilting Stewart platform (§5.2).
+
+One ``step`` is one control tick (0.02 s, §5.1).  The robot holds its stance set while the plate tilts
+per the scenario.  The action is a *recovery command* so that a policy can both judge and recover:
+
+``Dict(recover=Discrete(2), leg=Discrete(6), foothold=Box(-1, 1, (2,)), swing_time=Box(0.2, 4.0, (1,)))``
+
+* ``recover = 0``: do nothing (the other fields are ignored);
+* ``recover = 1``: swing leg ``leg + 1`` (1..6) to the foothold ``(u, v)`` of its reachable region on
+  the fitted ground (§4.2, eqs. 10–13: u along body x, −1 rear … +1 front; v across, −1 the −y side …
+  +1 the +y side) along a quintic in ``swing_time`` seconds, then lower it until contact; it then
+  joins the stance set.  One recovery per episode; later commands are ignored (``info["command"]``).
+  Choosing a stance leg is rejected without effect and flagged in ``info["action_rejected"]``.
+  A malformed action (wrong keys, NaN, out of the space) raises ``ValueError``.
+
+Observation: a flat float32 vector whose layout is ``env.unwrapped.obs_names`` — the robot's own
+sensors (IMU quaternion, gyro, accelerometer; 18 joint positions and velocities; 6 foot forces in the
+body frame in units of the nominal weight m·g), estimated contact flags, stance and swing flags, the
+estimated FASM margin (deg) and the estimated tipping axis as a 6-vector of leg indicators.  With
+``privileged=True`` the true margin, CoG (world), platform tilt (deg) and per-leg true contact flags
+are appended.  Ground truth is always in ``info`` (world frame, SI, degrees).
+
+Reward (Gymnasium MuJoCo convention: the terms are ``info["reward_<name>"]`` and sum to the reward):
+``margin = w_margin · clip(S_true/45°, −1, 1)`` every tick, ``fall = −w_fall`` on the tick the robot
+falls, ``command = −w_command`` on the tick a recovery is commanded.
+
+``terminated`` when the robot has fallen (body tilted past ``fall_tilt_deg`` relative to the plate, or
+torso–plate contact); ``truncated`` at the scenario's end or on a simulation failure
+(``info["sim_error"]``).  Episode scores (see :mod:`hexatip_gym.scoring`) are in ``info["scores"]`` on
+the last step.
+"""
+from __future__ import annotations
+
+import math
+import os
+from typing import Any
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+from gymnasium import spaces
+
+from .. import fasm as fasm_mod
+from .. import kinematics
+from ..controller import StanceController, swing_hold_target
+from ..params import FIELD_SECTION, NoiseParams, build_params
+from ..recovery import Quintic, fit_plane, reachable_region_for_leg
+from ..scenarios import SCENARIO_FIELDS, Scenario, load_suite_file, make_scenario, sample_scenario
+from ..scoring import EpisodeScorer
+from ..sensors import Reading, SensorSuite
+from ..sim import HexapodSim, SimulationDiverged
+from ..stewart import StewartGeometry
+
+SWING_TIME_RANGE = (0.2, 4.0)
+PRESS_SPEED = 0.25       # m/s, lowering speed after the quintic until contact (assumed)
+PRESS_DEPTH = 0.3        # m, how far below the planned foothold the leg searches for ground (assumed)
+
+
+class HexapodTipEnv(gym.Env):
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
+
+    def __init__(self, scenario: Scenario | dict | str | None = "climb-135", privileged: bool = False,
+                 render_mode: str | None = None, width: int = 480, height: int = 480, camera: str = "iso",
+                 reset_noise_scale: float = 0.0, rho: float = 0.9, post_window_s: float = 2.0,
+                 counterfactual: bool = True, w_margin: float = 0.02, w_fall: float = 10.0,
+                 w_command: float = 1.0, max_duration_s: float = 120.0, **kwargs: Any):
+        param_kw = {k: v for k, v in kwargs.items() if k in FIELD_SECTION}
+        scen_kw = {k: v for k, v in kwargs.items() if k in SCENARIO_FIELDS}
+        unknown = set(kwargs) - set(param_kw) - set(scen_kw)
+        if unknown:
+            raise TypeError(f"HexapodTip-v0 got unknown kwarg(s) {sorted(unknown)}; physical constants: "
+                            f"{sorted(FIELD_SECTION)}; scenario fields: {sorted(SCENARIO_FIELDS)}")
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        if not 0.0 < rho < 1.0:
+            raise ValueError(f"rho (safety factor ϱ, §4.2) must lie in (0, 1), got {rho}")
+        self.robot, self.contact, self.control = build_params(param_kw)
+        self.stewart = StewartGeometry()
+        self._random_dist = None
+        if isinstance(scenario, str) and scenario.startswith("random"):
+            spec = load_suite_file(scenario)
+            self._random_dist, self._random_name = spec["distribution"], scenario
+            self.scenario = make_scenario(None, **scen_kw)
+        else:
+            self.scenario = make_scenario(scenario, **scen_kw)
+            self.scenario.profile().validate(self.stewart)
+        self.privileged, self.render_mode = privileged, render_mode
+        self.width, self.height, self.camera = width, height, camera
+        self.reset_noise_scale, self.rho, self.post_window_s = reset_noise_scale, rho, post_window_s
+        self.counterfactual = counterfactual
+        self.w_margin, self.w_fall, self.w_command = w_margin, w_fall, w_command
+        self.max_duration_s = max_duration_s
+
+        self.sim = HexapodSim(self.robot, self.contact, self.control, self.stewart)
+        self.sensors = SensorSuite(self.sim, self.robot, NoiseParams())
+        self.frame_skip = self.sim.frame_skip
+        self.dt = self.control.control_dt
+        self.coxa = self.robot.coxa_positions()
+        self.l1 = self.robot.l1_signed()
+        nom = self.robot.nominal_feet_body()
+        self.q_nominal = np.array([kinematics.q_from_foot(nom[i] - self.coxa[i], self.l1[i], self.robot.l2) for i in range(6)])
+        self.q_hold = np.array([swing_hold_target(self.robot, i) for i in range(6)])
+        self.q_lo = np.array([self.robot.theta_range[0], self.robot.qx_range[0], self.robot.qz_range[0]])
+        self.q_hi = np.array([self.robot.theta_range[1], self.robot.qx_range[1], self.robot.qz_range[1]])
+        self.weight = self.robot.total_mass * 9.81
+
+        self.action_space = spaces.Dict({
+            "recover": spaces.Discrete(2),
+            "leg": spaces.Discrete(6),
+            "foothold": spaces.Box(-1.0, 1.0, (2,), dtype=np.float32),
+            "swing_time": spaces.Box(*SWING_TIME_RANGE, (1,), dtype=np.float32),
+        })
+        names = (["imu_qw", "imu_qx", "imu_qy", "imu_qz", "gyro_x", "gyro_y", "gyro_z", "acc_x", "acc_y", "acc_z"]
+                 + [f"q_{j}{n}" for n in range(1, 7) for j in ("theta", "x", "z")]
+                 + [f"qd_{j}{n}" for n in range(1, 7) for j in ("theta", "x", "z")]
+                 + [f"force_{a}{n}" for n in range(1, 7) for a in "xyz"]
+                 + [f"contact{n}" for n in range(1, 7)] + [f"stance{n}" for n in range(1, 7)]
+                 + [f"swinging{n}" for n in range(1, 7)] + ["fasm_est_deg"] + [f"tip_axis{n}" for n in range(1, 7)])
+        if privileged:
+            names += ["fasm_true_deg", "cog_x", "cog_y", "cog_z", "platform_tilt_deg"] + [f"true_contact{n}" for n in range(1, 7)]
+        self.obs_names = names
+        self.observation_space = spaces.Box(-np.inf, np.inf, (len(names),), dtype=np.float32)
+        self._renderer = None
+        self._rd: Reading | None = None
+
+    # ============================================================================== gym API
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        options = options or {}
+        if "scenario" in options:
+            sc = make_scenario(options["scenario"])
+        elif self._random_dist is not None:
+            sc = sample_scenario(self._random_dist, self.np_random, name=self._random_name)
+        else:
+            sc = self.scenario
+        self.profile = sc.profile()
+        self.profile.validate(self.stewart)
+        self.active = sc
+        self.t_end = min(sc.duration_s(), self.max_duration_s)
+        sim = self.sim
+        sim.set_friction(sc.friction)
+        sim.set_payload(sc.payload_mass, sc.payload_offset)
+        self.sensors.noise = NoiseParams(**sc.noise_kwargs())
+        self.sensors._any_noise = any(v > 0 for v in sc.noise_kwargs().values())
+        self.stance = np.zeros(6, dtype=bool)
+        self.stance[[i - 1 for i in sc.stance_legs]] = True
+        q0 = np.where(self.stance[:, None], self.q_nominal, self.q_hold)
+        if self.reset_noise_scale > 0:
+            q0 = q0 + self.np_random.uniform(-self.reset_noise_scale, self.reset_noise_scale, q0.shape)
+        sim.reset(q0, np.array([0.0, 0.0, self.robot.stance_height + 0.003]), np.array([1.0, 0.0, 0.0, 0.0]), self.stance)
+        self.controller = StanceController(self.robot, self.control, self.sensors, self.robot.total_mass + sc.payload_mass)
+        self.servo = q0.copy()
+        self.swing: dict | None = None         # active recovery swing
+        self.commanded = False
+        self.scorer = EpisodeScorer(self.control.xi_f_deg, self.post_window_s)
+        self.slip_ref: dict[int, np.ndarray] = {}
+        self.fallen = False
+        self.sim_error: str | None = None
+        self._rd = self.sensors.read(self.np_random)
+        truth = self._truth()
+        est = self._estimate(self._rd)
+        self._last_truth, self._last_est = truth, est
+        return self._obs(self._rd, est, truth), self._info(truth, est, {}, None)
+
+    def step(self, action):
+        if self._rd is None:
+            raise RuntimeError("call reset() before step()")
+        cmd = self._parse_action(action)
+        rewards = {"margin": 0.0, "fall": 0.0, "command": 0.0}
+        events: dict[str, Any] = {}
+        if cmd is not None:
+            events.update(self._command(*cmd))
+            if events.get("command") == "accepted":
+                rewards["command"] = -self.w_command
+        try:
+            self._advance(self.np_random, swing_active=True)
+        except SimulationDiverged as e:
+            self.sim_error = str(e)
+        if self.sim_error is not None:
+            self.scorer.sim_error = self.sim_error
+            truth, est = self._last_truth, self._last_est
+            info = self._info(truth, est, rewards, None)
+            info["sim_error"] = self.sim_error
+            info["scores"] = self.scorer.summary(fallen_at_end=self.fallen)
+            info.update({f"reward_{k}": v for k, v in rewards.items()})
+            return self._obs(self._rd, est, truth), 0.0, False, True, info
+        rd = self._rd
+        truth = self._truth()
+        est = self._estimate(rd)
+        self._last_truth, self._last_est = truth, est
+        self._update_swing(rd, est, events)
+        fallen_now = truth["fallen"] and not self.fallen
+        self.fallen = self.fallen or truth["fallen"]
+        self.scorer.record(self.sim.time, truth["margin"], truth["peak_force"],
+                           self.controller.last_qp is not None and self.controller.last_qp.status != "solved",
+                           self.controller.qp_time, truth["fallen"], truth["slip"])
+        rewards["margin"] = self.w_margin * float(np.clip(truth["margin"] / 45.0, -1.0, 1.0))
+        if fallen_now:
+            rewards["fall"] = -self.w_fall
+        reward = float(sum(rewards.values()))
+        terminated = bool(self.fallen)
+        truncated = bool(not terminated and self.sim.time >= self.t_end - 1e-9)
+        info = self._info(truth, est, rewards, events)
+        if terminated or truncated:
+            info["scores"] = self.scorer.summary(fallen_at_end=self.fallen)
+        return self._obs(rd, est, truth), reward, terminated, truncated, info
+
+    # ============================================================================== internals
+    def _parse_action(self, action):
+        if not isinstance(action, dict) or set(action) != set(self.action_space.spaces):
+            raise ValueError(f"action must be a dict with keys {sorted(self.action_space.spaces)}, got {action!r}")
+        try:
+            rec = int(np.asarray(action["recover"]).item())
+            leg = int(np.asarray(action["leg"]).item())
+            uv = np.asarray(action["foothold"], dtype=float).reshape(2)
+            ts = float(np.asarray(action["swing_time"], dtype=float).reshape(1)[0])
+        except (TypeError, ValueError) as e:
+            raise ValueError(f"malformed action {action!r}: {e}") from None
+        if not (np.isfinite(uv).all() and math.isfinite(ts)):
+            raise ValueError(f"action contains NaN/inf: {action!r}")
+        if rec not in (0, 1) or not 0 <= leg <= 5:
+            raise ValueError(f"action out of range: recover={rec} (0|1), leg={leg} (0..5)")
+        if np.any(np.abs(uv) > 1 + 1e-6) or not SWING_TIME_RANGE[0] - 1e-6 <= ts <= SWING_TIME_RANGE[1] + 1e-6:
+            raise ValueError(f"action out of range: foothold {uv} must lie in [-1,1]², swing_time {ts} in {SWING_TIME_RANGE}")
+        if rec == 0:
+            return None
+        return leg, uv, ts
+
+    def _command(self, leg: int, uv: np.ndarray, ts: float) -> dict:
+        if self.commanded:
+            return {"command": "ignored: a recovery was already commanded this episode"}
+        if self.stance[leg]:
+            return {"command": "rejected", "action_rejected": f"leg {leg + 1} is a stance leg"}
+        rd = self._rd
+        feet = self.sensors.feet_body(rd.q)
+        idx = np.flatnonzero(self.stance)
+        normal, point = fit_plane(feet[idx])        # §4.2 ground fitting (body frame)
+        try:
+            region = reachable_region_for_leg(self.robot, leg + 1, normal, point, self.rho)
+        except ValueError as e:
+            return {"command": "rejected", "action_rejected": f"leg {leg + 1}: {e}"}
+        if region is None:
+            return {"command": "rejected", "action_rejected": f"leg {leg + 1}: no reachable ground"}
+        target = region.map(float(uv[0]), float(uv[1]))
+        self.commanded = True
+        t = self.sim.time
+        self.scorer.on_trigger(t, leg + 1, target, ts)
+        if self.counterfactual:
+            self._run_counterfactual()
+        start = feet[leg].copy()
+        self.swing = {"leg": leg, "t0": t, "T": ts, "target": target, "normal": normal,
+                      "traj": Quintic(start, np.zeros(3), np.zeros(3), target, np.zeros(3), np.zeros(3), ts),
+                      "touchdown": False}
+        return {"command": "accepted", "target_foothold_body": target.tolist()}
+
+    def _run_counterfactual(self) -> None:
+        """Exact no-intervention rollout from the current state (for t_fall, lead time, false alarm)."""
+        snap = self.sim.snapshot()
+        ctrl_state = (self.controller.p_ref.copy(), self.controller.qp_failures)
+        rd_saved, stance_saved, servo_saved = self._rd, self.stance.copy(), self.servo.copy()
+        slip_saved = {k: v.copy() for k, v in self.slip_ref.items()}
+        rng = np.random.default_rng(int(self.np_random.integers(2**31 - 1)))
+        t_onset = t_fall = None
+        try:
+            while self.sim.time < self.t_end - 1e-9:
+                self._advance(rng, swing_active=False)
+                tr = self._truth()
+                if t_onset is None and tr["margin"] < self.control.xi_f_deg:
+                    t_onset = self.sim.time
+                if tr["fallen"]:
+                    t_fall = self.sim.time
+                    break
+        except SimulationDiverged:
+            t_fall = self.sim.time      # a blown-up no-intervention rollout counts as a fall (documented)
+        self.sim.restore(snap)
+        self.controller.p_ref[:] = ctrl_state[0]
+        self.controller.qp_failures = ctrl_state[1]
+        self.controller._pinv_key = None
+        self._rd, self.stance, self.servo, self.slip_ref = rd_saved, stance_saved, servo_saved, slip_saved
+        self.scorer.on_counterfactual(t_onset, t_fall)
+
+    def _advance(self, rng, swing_active: bool) -> None:
+        """Platform pose → stance control → swing targets → one control tick → new sensor reading."""
+        sim = self.sim
+        rot, omega = self.profile.pose(sim.time + 0.5 * self.dt)
+        sim.set_platform(rot, omega)
+        rd = self._rd
+        feet = self.sensors.feet_body(rd.q)
+        cog = self.sensors.cog_body(rd.q)
+        motor, _ = self.controller.compute(rd, feet, cog, self.stance)
+        servo = self.servo
+        if swing_active and self.swing is not None and not self.swing["touchdown"]:
+            servo[self.swing["leg"]] = self._swing_target(sim.time + self.dt)
+        sim.tick(motor, servo)
+        self._rd = self.sensors.read(rng)
+
+    def _swing_target(self, t: float) -> np.ndarray:
+        sw = self.swing
+        leg = sw["leg"]
+        tau = t - sw["t0"]
+        p, _, _ = sw["traj"].eval(min(tau, sw["T"]))
+        if tau > sw["T"]:   # lower along the fitted normal until contact (touchdown search)
+            p = p - sw["normal"] * min(PRESS_SPEED * (tau - sw["T"]), PRESS_DEPTH)
+        try:
+            q = kinematics.q_from_foot(p - self.coxa[leg], self.l1[leg], self.robot.l2)
+        except ValueError:
+            return self.servo[leg]
+        return np.clip(q, self.q_lo, self.q_hi)
+
+    def _update_swing(self, rd: Reading, est: dict, events: dict) -> None:
+        sw = self.swing
+        if sw is None or sw["touchdown"]:
+            return
+        leg = sw["leg"]
+        if rd.force[leg] @ sw["normal"] > self.control.contact_threshold:
+            sw["touchdown"] = True
+            self.stance[leg] = True
+            self.sim.set_stance(self.stance)
+            self.controller.set_reference(leg, self.sensors.feet_body(rd.q)[leg])
+            self.scorer.t_touchdown = self.sim.time
+            events["touchdown"] = leg + 1
+        elif self.sim.time - sw["t0"] > sw["T"] + PRESS_DEPTH / PRESS_SPEED + 0.5:
+            events["touchdown_failed"] = leg + 1
+
+    def _truth(self) -> dict:
+        sim = self.sim
+        found, f, pos = sim.grf()
+        on = found & (np.linalg.norm(f, axis=1) > self.control.contact_threshold)
+        idx = np.flatnonzero(on)
+        cog = sim.cog().copy()
+        rot = sim.torso_rot()
+        up = rot[:, 2]
+        fr, nr = fasm_mod.net_wrench_from_contacts(pos[idx], f[idx], cog)
+        if len(idx) >= 2:
+            res = fasm_mod.fasm(pos[idx], cog, fr, nr, up=up)
+            order = idx[res.order]
+            margin, edges = res.margin_deg, res.edges_deg
+            axis = (int(idx[res.min_edge[0]]) + 1, int(idx[res.min_edge[1]]) + 1)
+        else:
+            order, margin, edges, axis = idx, -90.0, np.zeros(0), None
+        prot = sim.platform_rot()
+        rel = float(np.degrees(np.arccos(np.clip(up @ prot[:, 2], -1.0, 1.0))))
+        fallen = rel > self.control.fall_tilt_deg or sim.body_platform_contact()
+        tilt = float(np.degrees(np.arccos(np.clip(prot[2, 2], -1.0, 1.0))))
+        # foot slip: stance contact points relative to the plate since they first touched
+        slip = 0.0
+        local = (pos - sim.data.xpos[sim.platform_id]) @ prot
+        for i in range(6):
+            if on[i]:
+                ref = self.slip_ref.setdefault(i, local[i].copy())
+                slip = max(slip, float(np.linalg.norm(local[i, :2] - ref[:2])))
+            else:
+                self.slip_ref.pop(i, None)
+        return {"margin": float(margin), "edges": edges, "support": pos[order], "support_legs": order + 1,
+                "cog": cog, "net_force": fr, "net_moment": nr, "axis": axis, "fallen": bool(fallen),
+                "tilt": tilt, "body_rel_tilt": rel, "forces": f.copy(), "contact": on,
+                "peak_force": float(np.linalg.norm(f, axis=1).max()), "slip": slip}
+
+    def _estimate(self, rd: Reading) -> dict:
+        s = self.sensors
+        feet = s.feet_body(rd.q)
+        cog = s.cog_body(rd.q)
+        on = rd.force[:, 2] > self.control.contact_threshold
+        idx = np.flatnonzero(on)
+        if len(idx) >= 2:
+            fr, nr = fasm_mod.net_wrench_from_contacts(feet[idx], rd.force[idx], cog)
+            res = fasm_mod.fasm(feet[idx], cog, fr, nr)
+            axis = (int(idx[res.min_edge[0]]) + 1, int(idx[res.min_edge[1]]) + 1)
+            margin = res.margin_deg
+            eff = fasm_mod.effective_support_legs(rd.force[idx], np.array([0.0, 0.0, 1.0]), tuple(idx + 1))
+        else:
+            margin, axis, eff = -90.0, None, None
+        return {"margin": float(margin), "axis": axis, "contact": on, "effective_support_legs": eff}
+
+    def _obs(self, rd: Reading, est: dict, truth: dict) -> np.ndarray:
+        swinging = np.zeros(6)
+        if self.swing is not None and not self.swing["touchdown"]:
+            swinging[self.swing["leg"]] = 1.0
+        axis = np.zeros(6)
+        if est["axis"] is not None:
+            axis[[est["axis"][0] - 1, est["axis"][1] - 1]] = 1.0
+        parts = [rd.quat, rd.gyro, rd.acc, rd.q.ravel(), rd.qd.ravel(), (rd.force / self.weight).ravel(),
+                 est["contact"].astype(float), self.stance.astype(float), swinging, [est["margin"]], axis]
+        if self.privileged:
+            parts += [[truth["margin"]], truth["cog"], [truth["tilt"]], truth["contact"].astype(float)]
+        return np.concatenate([np.ravel(p) for p in parts]).astype(np.float32)
+
+    def _info(self, truth: dict, est: dict, rewards: dict, events: dict | None) -> dict:
+        info = {
+            "time": self.sim.time,
+            "fasm_true_deg": truth["margin"],
+            "fasm_est_deg": est["margin"],
+            "fasm_true_edges_deg": np.asarray(truth["edges"]).copy(),
+            "support_points": np.asarray(truth["support"]).copy(),
+            "support_legs": [int(x) for x in truth["support_legs"]],
+            "cog": truth["cog"].copy(),
+            "net_force": truth["net_force"].copy(),
+            "net_moment": truth["net_moment"].copy(),
+            "stance_legs": [int(i) + 1 for i in np.flatnonzero(self.stance)],
+            "tipping_axis": truth["axis"],
+            "tipping_axis_est": est["axis"],
+            "effective_support_legs_est": est["effective_support_legs"],
+            "platform_tilt_deg": truth["tilt"],
+            "body_tilt_rel_platform_deg": truth["body_rel_tilt"],
+            "foot_forces": truth["forces"],
+            "fallen": truth["fallen"],
+            "qp_status": self.controller.last_qp.status if self.controller.last_qp else "none",
+            "scenario": self.active.name,
+        }
+        info.update({f"reward_{k}": v for k, v in rewards.items()} if rewards else
+                    {"reward_margin": 0.0, "reward_fall": 0.0, "reward_command": 0.0})
+        if events:
+            info.update(events)
+        return info
+
+    # ============================================================================== rendering
+    def render(self):
+        if self.render_mode != "rgb_array":
+            return None
+        if self._renderer is None:
+            from ..render import make_renderer
+            self._renderer = make_renderer(self.sim.model, self.height, self.width)
+        from ..render import render_frame
+        return render_frame(self._renderer, self.sim, self.stewart, self.camera)
+
+    def close(self):
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None

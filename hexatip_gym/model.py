@@ -1,0 +1,141 @@
+"""MJCF of the 5 t hexapod (§2.1) standing on the moving plate of the 6-UPS Stewart platform (§5.2).
+
+The pantograph leg is modelled by an equivalent serial chain that reproduces eq. (1) exactly for every
+joint value (see :mod:`hexatip_gym.kinematics`): coxa → hinge about x (J_θ) → slide along x
+(q_x = K_x J_x) → offset (0, L1, −L2) → slide along the rotated −z (q_z = K_z J_z).  The foot tip (the
+point P of eq. 1) is the origin of the shank body; the contact sphere sits one radius above it.
+
+The moving plate is a body on a ball joint about its top-centre A_s with a very large isotropic inertia
+and gravity compensation, so that the robot's reaction barely disturbs it; :mod:`hexatip_gym.sim` sets
+its attitude and angular velocity from the tilt profile every control tick.  Its motion between ticks
+is then free rotation at constant ω — exact for an isotropic body — and the contacts see the plate's
+true surface velocity (a teleported mocap body would not).  The six actuators are drawn at render time.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .params import ContactParams, RobotParams
+from .stewart import StewartGeometry
+
+PLATFORM_MASS = 1.0e7   # assumed: "infinitely" heavy prescribed-motion plate (kg)
+PLATFORM_THICKNESS = 0.3
+# link CoMs in their own body frames (assumed mass layout; shared with the robot's CoG estimate)
+THIGH_COM_Z = -0.4          # thigh CoM at (0, L1/2, THIGH_COM_Z)
+CARRIAGE_COM_FRAC = 0.8     # carriage CoM at (0, L1, -CARRIAGE_COM_FRAC*L2)
+SHANK_COM_UP = 0.4          # shank CoM this far above the foot tip
+
+
+def _v(x) -> str:
+    return " ".join(f"{float(a):.6g}" for a in np.atleast_1d(x))
+
+
+def box_inertia(m: float, size) -> np.ndarray:
+    a, b, c = size
+    return m / 12.0 * np.array([b * b + c * c, a * a + c * c, a * a + b * b])
+
+
+def build_mjcf(robot: RobotParams, contact: ContactParams, stewart: StewartGeometry, frame_skip: int) -> str:
+    body_i = box_inertia(robot.body_mass, robot.body_size)
+    half = np.array(robot.body_size) / 2
+    coxa = robot.coxa_positions()
+    l1 = robot.l1_signed()
+    m_th, m_ca, m_sh = (robot.leg_mass * f for f in robot.leg_mass_split)
+    kp0 = robot.force_limit
+    legs = []
+    for i in range(6):
+        n = i + 1
+        side = 1.0 if i < 3 else -1.0
+        legs.append(f"""
+      <body name="coxa{n}" pos="{_v(coxa[i])}">
+        <geom class="vis" type="cylinder" size="0.18 0.25" euler="0 1.5708 0" rgba=".25 .25 .28 1" mass="0"/>
+        <body name="thigh{n}">
+          <joint name="theta{n}" type="hinge" axis="1 0 0" range="{_v(robot.theta_range)}" armature="{robot.armature[0]}" damping="{robot.joint_damping[0]}"/>
+          <inertial pos="0 {0.5 * l1[i]:.4f} {THIGH_COM_Z}" mass="{m_th:.6g}" diaginertia="{m_th * 0.15:.4g} {m_th * 0.15:.4g} {m_th * 0.05:.4g}"/>
+          <geom class="vis" type="capsule" fromto="0 0 0 0 {l1[i]:.4f} {-robot.l2 * 0.6:.4f}" size="0.09" rgba=".85 .55 .15 1" mass="0"/>
+          <body name="carriage{n}">
+            <joint name="x{n}" type="slide" axis="1 0 0" range="{_v(robot.qx_range)}" armature="{robot.armature[1]}" damping="{robot.joint_damping[1]}"/>
+            <inertial pos="0 {l1[i]:.4f} {-robot.l2 * CARRIAGE_COM_FRAC:.4f}" mass="{m_ca:.6g}" diaginertia="{m_ca * 0.05:.4g} {m_ca * 0.05:.4g} {m_ca * 0.05:.4g}"/>
+            <geom class="vis" type="box" pos="0 {l1[i]:.4f} {-robot.l2 * 0.8:.4f}" size="0.22 0.07 0.12" rgba=".3 .3 .33 1" mass="0"/>
+            <body name="shank{n}" pos="0 {l1[i]:.4f} {-robot.l2:.4f}">
+              <joint name="z{n}" type="slide" axis="0 0 -1" range="{_v(robot.qz_range)}" armature="{robot.armature[2]}" damping="{robot.joint_damping[2]}"/>
+              <inertial pos="0 0 {SHANK_COM_UP}" mass="{m_sh:.6g}" diaginertia="{m_sh * 0.1:.4g} {m_sh * 0.1:.4g} {m_sh * 0.01:.4g}"/>
+              <geom class="vis" type="capsule" fromto="0 0 {robot.foot_radius:.4f} 0 0 {robot.l2 * 0.9:.4f}" size="0.07" rgba=".85 .55 .15 1" mass="0"/>
+              <geom name="foot{n}" class="foot" type="sphere" size="{robot.foot_radius}" pos="0 0 {robot.foot_radius}" mass="0"/>
+              <site name="tip{n}" pos="0 0 0" size="0.03" rgba="1 0 0 1"/>
+            </body>
+          </body>
+        </body>
+      </body>""")
+    actuators = []
+    for n in range(1, 7):
+        for j, jn in enumerate(("theta", "x", "z")):
+            actuators.append(f'<motor name="m_{jn}{n}" joint="{jn}{n}" ctrlrange="{-kp0[j]:.6g} {kp0[j]:.6g}"/>')
+    for n in range(1, 7):
+        for j, jn in enumerate(("theta", "x", "z")):
+            # position servo for swing legs; gains are switched to 0 while the leg is in stance (sim.py)
+            actuators.append(
+                f'<general name="s_{jn}{n}" joint="{jn}{n}" gaintype="fixed" biastype="affine" gainprm="0" biasprm="0 0 0" forcerange="{-kp0[j]:.6g} {kp0[j]:.6g}"/>')
+    sensors = ['<framequat name="imu_quat" objtype="site" objname="imu"/>',
+               '<gyro name="imu_gyro" site="imu"/>',
+               '<accelerometer name="imu_acc" site="imu"/>']
+    for n in range(1, 7):
+        for jn in ("theta", "x", "z"):
+            sensors.append(f'<jointpos name="q_{jn}{n}" joint="{jn}{n}"/>')
+    for n in range(1, 7):
+        for jn in ("theta", "x", "z"):
+            sensors.append(f'<jointvel name="qd_{jn}{n}" joint="{jn}{n}"/>')
+    for n in range(1, 7):
+        # ground reaction on foot n from the plate, world frame (geom1 = plate → force on geom2)
+        sensors.append(f'<contact name="grf{n}" geom1="plate" geom2="foot{n}" data="found force pos" reduce="netforce" num="1"/>')
+
+    bpts = stewart.base_points()
+    base_z = float(np.mean(bpts[:, 2]))
+    payload_mass = 1e-6   # set per episode by HexapodSim.set_payload
+    return f"""<mujoco model="hexatip">
+  <compiler angle="radian" autolimits="true"/>
+  <option timestep="{contact.timestep}" integrator="implicitfast" cone="{contact.cone}" impratio="{contact.impratio}"/>
+  <visual><global offwidth="1280" offheight="960"/><quality shadowsize="4096"/><map znear="0.05" zfar="200"/></visual>
+  <default>
+    <geom contype="0" conaffinity="0" solref="{_v(contact.solref)}" solimp="{_v(contact.solimp)}"/>
+    <default class="vis"><geom contype="0" conaffinity="0" group="1"/></default>
+    <default class="foot"><geom contype="2" conaffinity="0" condim="3" rgba=".1 .1 .1 1" friction="0.8 0.005 0.0001"/></default>
+  </default>
+  <asset>
+    <texture name="grid" type="2d" builtin="checker" rgb1=".45 .5 .55" rgb2=".35 .4 .45" width="512" height="512"/>
+    <material name="grid" texture="grid" texrepeat="6 6" reflectance="0.05"/>
+    <texture name="sky" type="skybox" builtin="gradient" rgb1=".6 .75 .9" rgb2=".95 .95 1" width="256" height="256"/>
+  </asset>
+  <worldbody>
+    <light pos="6 -8 25" dir="-0.3 0.4 -1" directional="true" diffuse=".8 .8 .8" castshadow="true"/>
+    <light pos="-6 8 20" dir="0.3 -0.4 -1" directional="true" diffuse=".3 .3 .3" castshadow="false"/>
+    <geom name="ground" class="vis" type="plane" pos="0 0 {base_z - 0.3:.4f}" size="40 40 0.1" rgba=".55 .58 .5 1"/>
+    <geom name="base" class="vis" type="cylinder" pos="0 0 {base_z - 0.15:.4f}" size="{stewart.base_radius + 0.3:.4f} 0.15" rgba=".35 .35 .4 1"/>
+    <camera name="side" pos="0 -22 4" xyaxes="1 0 0 0 0.2 1" mode="fixed"/>
+    <camera name="iso" pos="14 -14 9" xyaxes="0.707 0.707 0 -0.3 0.3 0.9" mode="fixed"/>
+    <body name="platform" pos="0 0 0" gravcomp="1">
+      <joint name="platform" type="ball" damping="0"/>
+      <inertial pos="0 0 0" mass="{PLATFORM_MASS:.6g}" diaginertia="{PLATFORM_MASS * 10:.6g} {PLATFORM_MASS * 10:.6g} {PLATFORM_MASS * 10:.6g}"/>
+      <geom name="plate" type="cylinder" size="{stewart.platform_radius} {PLATFORM_THICKNESS / 2}" pos="0 0 {-PLATFORM_THICKNESS / 2}"
+            contype="0" conaffinity="6" condim="3" friction="0.8 0.005 0.0001" material="grid" mass="0"/>
+    </body>
+    <body name="torso" pos="0 0 {robot.stance_height:.4f}">
+      <freejoint name="root"/>
+      <inertial pos="{_v(robot.body_com_offset)}" mass="{robot.body_mass}" diaginertia="{_v(body_i)}"/>
+      <geom name="torso" type="box" size="{_v(half)}" contype="4" conaffinity="0" rgba=".75 .78 .8 1" mass="0"/>
+      <geom class="vis" type="box" pos="{half[0] - 0.25:.3f} 0 {half[2] + 0.05:.3f}" size="0.25 {half[1] * 0.8:.3f} 0.05" rgba=".2 .4 .8 1" mass="0"/>
+      <site name="imu" pos="0 0 0" size="0.05"/>
+      <body name="payload" pos="0 0 0.3">
+        <inertial pos="0 0 0" mass="{payload_mass:.6g}" diaginertia="{max(payload_mass, 1e-6) * 0.1:.6g} {max(payload_mass, 1e-6) * 0.1:.6g} {max(payload_mass, 1e-6) * 0.1:.6g}"/>
+      </body>
+      {''.join(legs)}
+    </body>
+  </worldbody>
+  <actuator>
+    {chr(10).join('    ' + a for a in actuators)}
+  </actuator>
+  <sensor>
+    {chr(10).join('    ' + s for s in sensors)}
+  </sensor>
+</mujoco>
+"""

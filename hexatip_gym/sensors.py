@@ -1,0 +1,114 @@
+"""Sensor readout as on the real machine (§2.1) and the robot's own state estimate.
+
+Sensors: an IMU (attitude quaternion, angular velocity, linear acceleration — body frame), joint
+position/velocity encoders and a 3-D contact-force sensor at each foot.  The foot-force sensor is
+reported in the body frame (the robot rotates its sensor frame through the leg kinematics; we skip
+that step and add the noise in the body frame).  Noise is zero-mean Gaussian, off by default.
+
+The *estimate* uses only these readings plus the robot's nominal mass model (it does not know the
+payload): foot tips from the encoders through eq. (1), the CoG from the link masses at their
+kinematic positions, and the contact wrench from the measured foot forces.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import kinematics
+from .model import CARRIAGE_COM_FRAC, SHANK_COM_UP, THIGH_COM_Z
+from .params import NoiseParams, RobotParams
+from .sim import HexapodSim
+
+
+@dataclass
+class Reading:
+    quat: np.ndarray        # (4,) body attitude in world, w x y z
+    gyro: np.ndarray        # (3,) body frame, rad/s
+    acc: np.ndarray         # (3,) body frame, m/s² (specific force)
+    q: np.ndarray           # (6,3) joints in foot-space units (θ, q_x, q_z)
+    qd: np.ndarray          # (6,3)
+    force: np.ndarray       # (6,3) ground reaction on each foot, body frame, N
+
+
+def quat_to_rot(q: np.ndarray) -> np.ndarray:
+    w, x, y, z = q / np.linalg.norm(q)
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+    ])
+
+
+class SensorSuite:
+    """Reads the simulator's sensors, adds noise, and computes the robot's own estimate."""
+
+    def __init__(self, sim: HexapodSim, robot: RobotParams, noise: NoiseParams):
+        self.sim, self.robot, self.noise = sim, robot, noise
+        self.coxa = robot.coxa_positions()
+        self.l1 = robot.l1_signed()
+        self.l2 = robot.l2
+        m_th, m_ca, m_sh = (robot.leg_mass * f for f in robot.leg_mass_split)
+        self.m_links = np.array([m_th, m_ca, m_sh])
+        self.m_body = robot.body_mass          # nominal model: payload unknown to the robot
+        self.m_total = robot.body_mass + 6 * robot.leg_mass
+        self.body_com = np.array(robot.body_com_offset)
+        self._any_noise = any(v > 0 for v in vars(noise).values())
+
+    def read(self, rng: np.random.Generator) -> Reading:
+        sim = self.sim
+        sd = sim.data.sensordata
+        quat = sd[sim.s_quat].copy()
+        gyro = sd[sim.s_gyro].copy()
+        acc = sd[sim.s_acc].copy()
+        q = sd[sim.s_q].reshape(6, 3).copy()
+        qd = sd[sim.s_qd].reshape(6, 3).copy()
+        _, f_world, _ = sim.grf()
+        rot = sim.torso_rot()
+        force = f_world @ rot            # rows: Rᵀ f  (world → body)
+        if self._any_noise:
+            nz = self.noise
+            if nz.attitude_deg > 0:
+                dv = rng.normal(0.0, np.radians(nz.attitude_deg), 3)
+                dq = np.concatenate([[1.0], 0.5 * dv])
+                w1, v1 = quat[0], quat[1:]
+                w2, v2 = dq[0], dq[1:]
+                quat = np.concatenate([[w1 * w2 - v1 @ v2], w1 * v2 + w2 * v1 + np.cross(v1, v2)])
+                quat /= np.linalg.norm(quat)
+            if nz.gyro > 0:
+                gyro += rng.normal(0.0, nz.gyro, 3)
+            if nz.accel > 0:
+                acc += rng.normal(0.0, nz.accel, 3)
+            if nz.joint > 0:
+                q += rng.normal(0.0, nz.joint, (6, 3))
+            if nz.force_frac > 0:
+                scale = nz.force_frac * self.m_total * 9.81 / 6.0
+                force = force + rng.normal(0.0, scale, (6, 3))
+        return Reading(quat, gyro, acc, q, qd, force)
+
+    # ---------------------------------------------------------------- estimate (body frame)
+    def feet_body(self, q: np.ndarray) -> np.ndarray:
+        """(6,3) foot tips in the body frame from the encoders, eq. (1)."""
+        return self.coxa + kinematics.foot_from_q(q, self.l1, self.l2)
+
+    def cog_body(self, q: np.ndarray) -> np.ndarray:
+        """Whole-robot CoG in the body frame from the nominal mass model and the joint readings."""
+        th, qx, qz = q[:, 0], q[:, 1], q[:, 2]
+        c, s = np.cos(th), np.sin(th)
+        l1, l2 = self.l1, self.l2
+        # link CoMs in the (unrotated) thigh frame, then rotated by θ about x
+        ys = np.stack([0.5 * l1, l1, l1], axis=1)
+        zs = np.stack([np.full(6, THIGH_COM_Z), np.full(6, -CARRIAGE_COM_FRAC * l2), -l2 - qz + SHANK_COM_UP], axis=1)
+        xs = np.stack([np.zeros(6), qx, qx], axis=1)
+        y_r = ys * c[:, None] - zs * s[:, None]
+        z_r = ys * s[:, None] + zs * c[:, None]
+        m = self.m_links
+        leg_moment = np.stack([(xs * m).sum(1), (y_r * m).sum(1), (z_r * m).sum(1)], axis=1) + self.coxa * m.sum()
+        total = self.m_body * self.body_com + leg_moment.sum(0)
+        return total / self.m_total
+
+    def foot_velocities_body(self, q: np.ndarray, qd: np.ndarray, idx: np.ndarray) -> np.ndarray:
+        """Foot velocities relative to the body, (len(idx),3), legs ``idx``."""
+        jac = kinematics.jacobian_from_q(q[idx], self.l1[idx], self.l2)
+        qd = qd[idx]
+        return np.einsum("nij,nj->ni", jac, qd)
