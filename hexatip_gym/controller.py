@@ -31,7 +31,8 @@ def skew(v: np.ndarray) -> np.ndarray:
 
 
 class StanceController:
-    def __init__(self, robot: RobotParams, control: ControlParams, sensors: SensorSuite, total_mass: float):
+    def __init__(self, robot: RobotParams, control: ControlParams, sensors: SensorSuite, total_mass: float,
+                 mu: float = 0.8):
         self.robot, self.control, self.sensors = robot, control, sensors
         self.m = total_mass
         w = 2 * math.pi * control.posture_freq_hz
@@ -45,7 +46,7 @@ class StanceController:
                                               (mid[:, 0]**2 + mid[:, 2]**2).sum(),
                                               (mid[:, 0]**2 + mid[:, 1]**2).sum()])
         self.inertia = np.diag(inertia)
-        self.qp = ForceQP(total_mass, mu=control.qp_mu, fz_min_frac=0.0, fz_max_frac=control.qp_fz_max_frac,
+        self.qp = ForceQP(total_mass, mu=control.qp_mu if control.qp_mu is not None else mu, fz_min_frac=0.0, fz_max_frac=control.qp_fz_max_frac,
                           solver=control.qp_solver)
         self.l1 = robot.l1_signed()
         self.p_ref = robot.nominal_feet_body().copy()
@@ -89,7 +90,7 @@ class StanceController:
         force = self.m * (a_des - g_body)
         torque = self.inertia @ alpha_des + np.cross(w, self.inertia @ w)   # eq. (16), ERRATA E6
         normal = fit_plane(feet[idx])[0] if len(idx) >= 3 else np.array([0.0, 0.0, 1.0])
-        res = self.qp.solve(idx, feet[idx] - cog, np.concatenate([force, torque]), normal)
+        res = self.qp.solve(idx, feet[idx] - cog, np.concatenate([force, torque]), normal, tangent=force)
         self.last_qp = res
         self.qp_time = res.solve_time_s
         if res.status != "solved":

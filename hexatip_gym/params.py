@@ -110,7 +110,7 @@ class ControlParams:
     posture_damping: float = 1.0
     swing_kp: tuple[float, float, float] = (2.0e5, 4.0e4, 4.0e4)
     swing_kv: tuple[float, float, float] = (2.0e4, 4.0e3, 4.0e3)
-    qp_mu: float = 0.6
+    qp_mu: float | None = None          # None: the scenario's plate friction
     qp_fz_max_frac: float = 1.0
     qp_solver: str = "osqp"
     contact_threshold: float = 200.0

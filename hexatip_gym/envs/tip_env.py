@@ -53,6 +53,7 @@ from ..stewart import StewartGeometry
 
 SWING_TIME_RANGE = (0.2, 4.0)
 PRESS_SPEED = 0.25       # m/s, lowering speed after the quintic until contact (assumed)
+SETTLE_S = 0.5          # s of settling inside reset() before the first observation (assumed)
 PRESS_DEPTH = 0.3        # m, how far below the planned foothold the leg searches for ground (assumed)
 
 
@@ -148,7 +149,8 @@ class HexapodTipEnv(gym.Env):
         if self.reset_noise_scale > 0:
             q0 = q0 + self.np_random.uniform(-self.reset_noise_scale, self.reset_noise_scale, q0.shape)
         sim.reset(q0, np.array([0.0, 0.0, self.robot.stance_height + 0.003]), np.array([1.0, 0.0, 0.0, 0.0]), self.stance)
-        self.controller = StanceController(self.robot, self.control, self.sensors, self.robot.total_mass + sc.payload_mass)
+        self.controller = StanceController(self.robot, self.control, self.sensors,
+                                           self.robot.total_mass + sc.payload_mass, mu=sc.friction)
         self.servo = q0.copy()
         self.swing: dict | None = None         # active recovery swing
         self.commanded = False
@@ -157,6 +159,10 @@ class HexapodTipEnv(gym.Env):
         self.fallen = False
         self.sim_error: str | None = None
         self._rd = self.sensors.read(self.np_random)
+        # settle: the feet start just above the plate; let the stance legs take the load before the
+        # first observation (the paper's "robot status adjustment stage", §5.2, shortened)
+        for _ in range(int(round(SETTLE_S / self.dt))):
+            self._advance(self.np_random, swing_active=False)
         truth = self._truth()
         est = self._estimate(self._rd)
         self._last_truth, self._last_est = truth, est
