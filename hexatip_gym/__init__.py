@@ -1,8 +1,15 @@
 """hexatip_gym: tip-over detection and recovery of a 5 t hexapod on a tilting Stewart platform.
 
-Importing the package registers the Gymnasium ids (nothing else happens here).
+Importing the package registers the Gymnasium ids and, on a headless machine, picks an OpenGL backend
+for MuJoCo's renderer (it must be chosen before ``mujoco`` is first imported).
 """
-from gymnasium.envs.registration import register
+import os as _os
+
+from ._gl import choose_headless_gl as _choose_headless_gl
+
+_choose_headless_gl(_os.environ)
+
+from gymnasium.envs.registration import register  # noqa: E402
 
 __version__ = "0.1.0"
 

@@ -74,10 +74,11 @@ Tipping axis: the minimum-angle edge (eq. 9), returned as the pair of input indi
 order. Table II's a_ij labels mix orientations (ERRATA E8), so compare it as an unordered pair.
 
 Timing, measured with ``timeit`` (best of 300 × 1000 calls) on the dev container — a 2-core 2.1 GHz
-Xeon VM shared with other jobs, where one (4, 3) - (4, 3) numpy subtraction takes 0.49 µs —
+Xeon VM shared with other jobs, where one (4, 3) - (4, 3) numpy subtraction takes 0.41–0.49 µs —
 numpy 2.4, CPython 3.11, six points, hull=True, nonzero force and moment:
-    fasm(): ≈ 36 µs (tripod, 3 points: ≈ 31 µs), of which support_polygon ≈ 8 µs;
-    fasm(..., hull=False): ≈ 72 µs (the literal polygon is a comparison option, not the hot path).
+    fasm(): ≈ 33–36 µs (tripod, 3 points: about the same), of which support_polygon ≈ 8–9 µs;
+    ≈ 39 µs when ``up`` changes on every call (a miss in the small cache of the plane basis);
+    fasm(..., hull=False): ≈ 75 µs (the literal polygon is a comparison option, not the hot path).
 Target < 40 µs. Most of it is the fixed ~0.5–2 µs cost of each of ~20 small numpy calls, so the cost
 hardly grows with k.
 """

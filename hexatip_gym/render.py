@@ -1,7 +1,7 @@
-"""Headless rendering: pick a working OpenGL backend and draw the Stewart actuators.
+"""Headless rendering and the Stewart actuators drawn into the scene.
 
-``MUJOCO_GL`` must be chosen before MuJoCo creates a context.  If the user has not set it and there is
-no display, we try EGL first (works on CPU machines through Mesa llvmpipe), then OSMesa.
+The OpenGL backend is chosen at package import (``hexatip_gym._gl``): MuJoCo reads ``MUJOCO_GL`` once,
+when it is first imported, so it cannot be switched here.
 """
 from __future__ import annotations
 
@@ -10,22 +10,14 @@ import os
 import mujoco
 import numpy as np
 
-_BACKENDS = ("egl", "osmesa")
-
 
 def make_renderer(model: mujoco.MjModel, height: int, width: int) -> mujoco.Renderer:
-    errors = []
-    if os.environ.get("MUJOCO_GL") or os.environ.get("DISPLAY"):
+    try:
         return mujoco.Renderer(model, height, width)
-    for backend in _BACKENDS:
-        os.environ["MUJOCO_GL"] = backend
-        try:
-            return mujoco.Renderer(model, height, width)
-        except Exception as e:  # noqa: BLE001 — report every backend's failure together
-            errors.append(f"{backend}: {e}")
-    os.environ.pop("MUJOCO_GL", None)
-    raise RuntimeError("no headless OpenGL backend works; tried " + "; ".join(errors)
-                       + " (install Mesa EGL, or Debian's libosmesa6 for MUJOCO_GL=osmesa)")
+    except Exception as e:  # noqa: BLE001 — any backend failure becomes one clear error
+        raise RuntimeError(f"MuJoCo could not create an OpenGL context (MUJOCO_GL={os.environ.get('MUJOCO_GL')!r}): {e}. "
+                           "Headless: MUJOCO_GL=egl (Mesa) or MUJOCO_GL=osmesa (Debian's libosmesa6), set before "
+                           "importing mujoco") from e
 
 
 def render_frame(renderer: mujoco.Renderer, sim, stewart, camera: str) -> np.ndarray:

@@ -144,7 +144,8 @@ class HexapodSim:
         if not (np.isfinite(qv).all() and np.abs(qv).max() < self.MAX_QVEL):
             raise SimulationDiverged(f"physics diverged at t={d.time:.3f}s (max |qvel|={np.nanmax(np.abs(qv)):.3g})")
         if d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0:
-            raise SimulationDiverged(f"MuJoCo reported a bad qacc at t={d.time:.3f}s")
+            # MuJoCo resets the state itself after a bad qacc: the episode cannot go on
+            raise SimulationDiverged("physics diverged: MuJoCo reported a NaN/inf/huge acceleration and reset its state")
 
     # ------------------------------------------------------------------ raw truth (world frame)
     @property

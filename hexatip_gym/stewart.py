@@ -46,33 +46,40 @@ Hinge layout (the classic "three pairs" 6-6 layout)
 
 Chosen values and how they were found
     ``β_b = β_p = 16°``, ``platform_hinge_depth = 0.2 m``,
-    ``home_height = 10.825 m``.  A grid search maximised the *minimum over
-    azimuth* of :func:`max_tilt_deg` (azimuth grid 0.5°, both tilt senses,
-    bisection to 0.01°): β_b, β_p in 4°..116° (coarse) and 10°..60° (5°
-    steps), hinge depth in {0, 0.1, 0.2, 0.3} m, home height in 5 mm steps.
+    ``home_height = 10.825 m``.  A grid search (scratch script, not shipped)
+    maximised the *minimum over azimuth* of :func:`max_tilt_deg` (both tilt
+    senses, bisection well below 0.01°), in stages: β_b, β_p over 4°..116°
+    in 4° steps with home length 11..12 m; β_b, β_p over 10°..60° in 5°
+    steps x home height in 5 cm steps; β_b = β_p over 6°..30° x hinge depth
+    {0, 0.1, 0.2, 0.3} m x home height in 2.5 cm steps; finally home height in
+    5 mm steps for β in {12, 15, 16, 18, 20}° (0.5° azimuth grid).
     The optimum is a ridge: the min reach depends mostly on the angular gap
-    ``60° − (β_b+β_p)/2`` between the joined hinges and on home height, and
+    ``60° − (β_b+β_p)/2`` between joined hinges and on home height, and
     saturates at ≈ 49.5°–50° (the best cells, 50.0°, need hinge pairs only 6°–
-    10° apart, which is close to the singular 3-3 layout).  β = 16° keeps
-    hinges ≈ 1.0 m (platform) / 1.5 m (base) apart at a min reach only 0.3°
-    below that ceiling.  The optimum home height puts the actuators at
-    **11.300 m** at home, a little below mid-stroke (11.5 m): tilting lowers
-    the down-going hinges faster than it raises the others, so l_min binds
-    first and the best compromise sits slightly short.
+    10° apart, i.e. nearly the 3-3 layout with coincident hinges, which is
+    impractical for real joints).  β = 16° keeps hinges
+    ≈ 1.0 m (platform) / 1.5 m (base) apart at a min reach only 0.3° below that
+    ceiling.  Home height is set where the directions limited by l_min (e.g.
+    azimuth 23.5°, 30°: reach 49.76°, 50.41°) and those limited by l_max
+    (e.g. 75.9°, 90°: 49.67°, 51.62°) balance; that puts the actuators at
+    **11.300 m** at home, 0.2 m below mid-stroke (11.5 m).
 
     Resulting reach (tilt about any horizontal axis through A_s, either
-    sense): **min ≈ 49.67° (at azimuths ≈ 76° + 60°·k), max ≈ 54.4°** over
-    azimuth.  A 45° tilt is reachable in every direction; 50° is not
-    everywhere; 60° is reachable nowhere.
+    sense; 0.1° azimuth grid): **min 49.67°** (azimuths 75.9° and 104.1°,
+    +120°·k), **max 54.44°** (azimuths 5.8° and 54.2°, +120°·k).  The paper's
+    scenarios: about +y 51.62° (positive) / 50.41° (negative); about +x
+    52.13° either way.  A 45° tilt is reachable in every direction, 50° not
+    everywhere, 60° nowhere.  Reach has the layout's symmetry:
+    reach(az) = reach(az + 120°) = reach(180° − az).
 
 Not modelled: hinge cone-angle limits, actuator/platform collisions, and
 actuator dynamics (the platform is position controlled, as in the paper).
 
 Performance: ``TiltProfile.pose(t)`` is closed-form scalar ``math`` (Rodrigues
 for a horizontal axis) plus two small ``np.array`` constructions; measured
-with ``timeit`` at ≈ 1.9 µs per call (CPython 3, this dev machine; ≈ 0.4 µs of
-it is ``angle_deg``/``rate_deg_s_at``), well under the 10 µs budget for a 2 ms
-physics substep.
+with ``timeit`` (best of 5 x 200 000 calls, CPython, numpy, dev container CPU)
+at 2.6-3.3 µs per call (``angle_deg`` alone 0.3 µs), within the 10 µs budget
+for a 2 ms physics substep.
 """
 
 from __future__ import annotations
@@ -380,7 +387,7 @@ class TiltProfile:
     ramp_s : acceleration / deceleration time (>= 0).
 
     ``rate_deg_s_at`` returns the *signed* rate ``d angle/dt``.
-    ``pose(t)`` is the hot-loop call: ≈ 1.9 µs (see module docstring).
+    ``pose(t)`` is the hot-loop call: ≈ 3 µs (see module docstring).
     """
 
     azimuth_deg: float

@@ -534,7 +534,7 @@ def test_static_tilt_about_edge_axis(alpha, w, L, h):
 # ------------------------------------------------------------------------------------------------
 
 
-def test_no_net_force_is_critical_not_180():
+def test_no_net_force_is_critical():
     res = fasm(rect(1.0, 1.0), [0, 0, 1.0], ZERO, ZERO)
     assert np.array_equal(res.edges_deg, np.zeros(4)) and res.margin_deg == 0.0
 

@@ -3,14 +3,14 @@
 # (negative peak drops the left side, so legs 1 and 3 load as the paper's text says).
 # Paper: robot-adjustment stage 0–7 s (1-3-5) and 0–5 s (2-4-6) before the platform moves (§5.2).
 # Rate and peak are not in the paper: 2°/s (calibrated) puts the ξ_f crossing near the paper's trigger
-# times (14.48 s, 11.85 s); the fore/aft peak 30° lies beyond the tripod's static limit (≈ 26–31°)
+# times (14.48 s, 11.85 s); the fore/aft peak 35° lies well beyond the tripod's static limit (≈ 26–31°)
 # so that the robot tips without intervention. The lateral side edge only reaches 0 at ≈ 47.5°, so the
 # lateral cases tilt to 48° on a high-friction plate (μ = 1.2, assumed: the paper assumes no sliding, §6).
 defaults: {tilt_rate_deg_s: 2.0, tilt_ramp_s: 0.5, hold_s: 5.0, friction: 0.8}
 scenarios:
-  - {name: climb-135,   stance: "135", tilt_azimuth_deg: 90.0, tilt_peak_deg: -30.0, tilt_start_s: 7.0}
-  - {name: descend-135, stance: "135", tilt_azimuth_deg: 90.0, tilt_peak_deg: 30.0,  tilt_start_s: 7.0}
+  - {name: climb-135,   stance: "135", tilt_azimuth_deg: 90.0, tilt_peak_deg: -35.0, tilt_start_s: 7.0}
+  - {name: descend-135, stance: "135", tilt_azimuth_deg: 90.0, tilt_peak_deg: 35.0,  tilt_start_s: 7.0}
   - {name: lateral-135, stance: "135", tilt_azimuth_deg: 0.0,  tilt_peak_deg: -48.0, tilt_start_s: 7.0, friction: 1.2}
-  - {name: climb-246,   stance: "246", tilt_azimuth_deg: 90.0, tilt_peak_deg: -30.0, tilt_start_s: 5.0}
-  - {name: descend-246, stance: "246", tilt_azimuth_deg: 90.0, tilt_peak_deg: 30.0,  tilt_start_s: 5.0}
+  - {name: climb-246,   stance: "246", tilt_azimuth_deg: 90.0, tilt_peak_deg: -35.0, tilt_start_s: 5.0}
+  - {name: descend-246, stance: "246", tilt_azimuth_deg: 90.0, tilt_peak_deg: 35.0,  tilt_start_s: 5.0}
   - {name: lateral-246, stance: "246", tilt_azimuth_deg: 0.0,  tilt_peak_deg: 48.0,  tilt_start_s: 5.0, friction: 1.2}
