@@ -23,7 +23,25 @@ from . import kinematics
 from .force_qp import ForceQP, QPResult
 from .params import ControlParams, RobotParams
 from .recovery.ground import fit_plane
-from .sensors import Reading, SensorSuite, quat_to_rot
+from .sensors import Reading, SensorSuite
+
+
+def plane_normal(points: np.ndarray) -> np.ndarray:
+    """Unit normal (z > 0) of the least-squares plane z = a x + b y + c through ≥ 3 points (§4.2);
+    +z for fewer.  Same fit as :func:`hexatip_gym.recovery.ground.fit_plane`, in closed form for speed."""
+    k = points.shape[0]
+    if k < 3:
+        return np.array([0.0, 0.0, 1.0])
+    d = points - points.mean(axis=0)
+    sxx, syy, sxy = d[:, 0] @ d[:, 0], d[:, 1] @ d[:, 1], d[:, 0] @ d[:, 1]
+    sxz, syz = d[:, 0] @ d[:, 2], d[:, 1] @ d[:, 2]
+    det = sxx * syy - sxy * sxy
+    if det < 1e-12 * max(sxx * syy, 1e-30):
+        return fit_plane(points)[0]
+    a = (sxz * syy - syz * sxy) / det
+    b = (syz * sxx - sxz * sxy) / det
+    n = np.array([-a, -b, 1.0])
+    return n / math.sqrt(a * a + b * b + 1.0)
 
 
 def skew(v: np.ndarray) -> np.ndarray:
@@ -45,7 +63,8 @@ class StanceController:
         inertia += robot.leg_mass * np.array([(mid[:, 1]**2 + mid[:, 2]**2).sum(),
                                               (mid[:, 0]**2 + mid[:, 2]**2).sum(),
                                               (mid[:, 0]**2 + mid[:, 1]**2).sum()])
-        self.inertia = np.diag(inertia)
+        self.inertia_diag = inertia
+        self.force_limit = np.array(robot.force_limit)
         self.qp = ForceQP(total_mass, mu=control.qp_mu if control.qp_mu is not None else mu, fz_min_frac=0.0, fz_max_frac=control.qp_fz_max_frac,
                           solver=control.qp_solver)
         self.l1 = robot.l1_signed()
@@ -71,36 +90,36 @@ class StanceController:
             self._pinv_key = key
         return self._pinv
 
-    def compute(self, rd: Reading, feet: np.ndarray, cog: np.ndarray, stance: np.ndarray) -> tuple[np.ndarray, dict]:
+    def compute(self, rd: Reading, stance: np.ndarray) -> tuple[np.ndarray, dict]:
         """Joint forces (6,3) for the stance legs (zeros for swing legs) and diagnostics."""
         idx = np.flatnonzero(stance)
         motor = np.zeros((6, 3))
         if len(idx) < 2:
             return motor, {"qp_status": "no-stance"}
+        feet = rd.feet[idx]
         pinv = self._posture_pinv(idx)
-        err = (feet[idx] - self.p_ref[idx]).ravel()
-        vel = self.sensors.foot_velocities_body(rd.q, rd.qd, idx).ravel()
-        disp = pinv @ err
-        rate = pinv @ vel
-        a_des = -self.kp * disp[:3] - self.kd * rate[:3]
-        alpha_des = -self.kp * disp[3:] - self.kd * rate[3:]
-        rot = quat_to_rot(rd.quat)
-        g_body = rot[2] * -9.81                  # Rᵀ (0, 0, −g)
+        disp = pinv @ (feet - self.p_ref[idx]).ravel()
+        rate = pinv @ np.einsum("nij,nj->ni", rd.jac[idx], rd.qd[idx]).ravel()
+        acc = -self.kp * disp - self.kd * rate           # desired (linear, angular) body acceleration
+        qw, qx, qy, qz = rd.quat
+        # third row of R (world←body) = body-frame components of world z; g_b = −g · that row
+        g_body = -9.81 * np.array([2 * (qx * qz - qy * qw), 2 * (qy * qz + qx * qw), 1 - 2 * (qx * qx + qy * qy)])
         w = rd.gyro
-        force = self.m * (a_des - g_body)
-        torque = self.inertia @ alpha_des + np.cross(w, self.inertia @ w)   # eq. (16), ERRATA E6
-        normal = fit_plane(feet[idx])[0] if len(idx) >= 3 else np.array([0.0, 0.0, 1.0])
-        res = self.qp.solve(idx, feet[idx] - cog, np.concatenate([force, torque]), normal, tangent=force)
+        iw = self.inertia_diag * w
+        wrench = np.empty(6)
+        wrench[:3] = self.m * (acc[:3] - g_body)
+        # eq. (16) with ERRATA E6: T = I ω̇ + ω × I ω
+        wrench[3:] = self.inertia_diag * acc[3:] + (w[1] * iw[2] - w[2] * iw[1], w[2] * iw[0] - w[0] * iw[2],
+                                                    w[0] * iw[1] - w[1] * iw[0])
+        normal = plane_normal(feet)
+        res = self.qp.solve(idx, feet - rd.cog, wrench, normal, tangent=wrench[:3])
         self.last_qp = res
         self.qp_time = res.solve_time_s
         if res.status != "solved":
             self.qp_failures += 1
-        jac = kinematics.jacobian_from_q(rd.q[idx], self.l1[idx], self.robot.l2)
-        motor[idx] = -np.einsum("nji,nj->ni", jac, res.forces)
-        lim = np.array(self.robot.force_limit)
-        np.clip(motor, -lim, lim, out=motor)
-        return motor, {"qp_status": res.status, "qp_forces": res.forces, "wrench_des": np.concatenate([force, torque]),
-                       "posture_disp": disp}
+        motor[idx] = -np.einsum("nji,nj->ni", rd.jac[idx], res.forces)   # τ = −Jᵀ f
+        np.clip(motor, -self.force_limit, self.force_limit, out=motor)
+        return motor, {"qp_status": res.status, "qp_forces": res.forces, "wrench_des": wrench, "posture_disp": disp}
 
 
 def swing_hold_target(robot: RobotParams, leg_idx: int) -> np.ndarray:

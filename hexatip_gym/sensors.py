@@ -29,6 +29,9 @@ class Reading:
     q: np.ndarray           # (6,3) joints in foot-space units (θ, q_x, q_z)
     qd: np.ndarray          # (6,3)
     force: np.ndarray       # (6,3) ground reaction on each foot, body frame, N
+    feet: np.ndarray | None = None   # (6,3) foot tips, body frame, from the encoders via eq. (1)
+    cog: np.ndarray | None = None    # (3,) CoG estimate, body frame
+    jac: np.ndarray | None = None    # (6,3,3) leg Jacobians at q
 
 
 def quat_to_rot(q: np.ndarray) -> np.ndarray:
@@ -54,6 +57,12 @@ class SensorSuite:
         self.m_total = robot.body_mass + 6 * robot.leg_mass
         self.body_com = np.array(robot.body_com_offset)
         self._any_noise = any(v > 0 for v in vars(noise).values())
+        m_th, m_ca, m_sh = self.m_links
+        l1, l2 = self.l1, self.l2
+        self._my_links = (m_th * 0.5 + m_ca + m_sh) * l1
+        self._mz_const = np.full(6, m_th * THIGH_COM_Z + m_ca * (-CARRIAGE_COM_FRAC * l2) + m_sh * (-l2 + SHANK_COM_UP))
+        # constant part: body CoM and the coxa offsets of all leg mass
+        self._coxa_m = self.m_body * self.body_com + self.coxa.sum(0) * self.m_links.sum()
 
     def read(self, rng: np.random.Generator) -> Reading:
         sim = self.sim
@@ -84,7 +93,13 @@ class SensorSuite:
             if nz.force_frac > 0:
                 scale = nz.force_frac * self.m_total * 9.81 / 6.0
                 force = force + rng.normal(0.0, scale, (6, 3))
-        return Reading(quat, gyro, acc, q, qd, force)
+        rd = Reading(quat, gyro, acc, q, qd, force)
+        # the kinematic estimate is needed by the controller, the FASM estimate and the policy's
+        # observation: compute it once per reading
+        rd.feet = self.feet_body(q)
+        rd.cog = self.cog_body(q)
+        rd.jac = kinematics.jacobian_from_q(q, self.l1, self.l2)
+        return rd
 
     # ---------------------------------------------------------------- estimate (body frame)
     def feet_body(self, q: np.ndarray) -> np.ndarray:
@@ -92,23 +107,27 @@ class SensorSuite:
         return self.coxa + kinematics.foot_from_q(q, self.l1, self.l2)
 
     def cog_body(self, q: np.ndarray) -> np.ndarray:
-        """Whole-robot CoG in the body frame from the nominal mass model and the joint readings."""
+        """Whole-robot CoG in the body frame from the nominal mass model and the joint readings.
+
+        Link CoMs (model.py's layout) in the thigh frame before the swing rotation θ about x:
+        thigh (0, L1/2, THIGH_COM_Z), carriage (q_x, L1, −CARRIAGE_COM_FRAC·L2), shank
+        (q_x, L1, −L2 − q_z + SHANK_COM_UP); then rotated by θ and offset by the coxa.
+        """
         th, qx, qz = q[:, 0], q[:, 1], q[:, 2]
         c, s = np.cos(th), np.sin(th)
-        l1, l2 = self.l1, self.l2
-        # link CoMs in the (unrotated) thigh frame, then rotated by θ about x
-        ys = np.stack([0.5 * l1, l1, l1], axis=1)
-        zs = np.stack([np.full(6, THIGH_COM_Z), np.full(6, -CARRIAGE_COM_FRAC * l2), -l2 - qz + SHANK_COM_UP], axis=1)
-        xs = np.stack([np.zeros(6), qx, qx], axis=1)
-        y_r = ys * c[:, None] - zs * s[:, None]
-        z_r = ys * s[:, None] + zs * c[:, None]
-        m = self.m_links
-        leg_moment = np.stack([(xs * m).sum(1), (y_r * m).sum(1), (z_r * m).sum(1)], axis=1) + self.coxa * m.sum()
-        total = self.m_body * self.body_com + leg_moment.sum(0)
-        return total / self.m_total
+        m_th, m_ca, m_sh = self.m_links
+        # mass-weighted sums over the three links of each leg, in the unrotated thigh frame
+        my = self._my_links                                     # (6,) Σ m·y (constant)
+        mz = self._mz_const + m_sh * (-qz)                      # (6,) Σ m·z
+        mx = (m_ca + m_sh) * qx
+        y_r = my * c - mz * s
+        z_r = my * s + mz * c
+        tot_x = mx.sum() + self._coxa_m[0]
+        tot_y = y_r.sum() + self._coxa_m[1]
+        tot_z = z_r.sum() + self._coxa_m[2]
+        return np.array([tot_x, tot_y, tot_z]) / self.m_total
 
-    def foot_velocities_body(self, q: np.ndarray, qd: np.ndarray, idx: np.ndarray) -> np.ndarray:
+    @staticmethod
+    def foot_velocities_body(rd: Reading, idx: np.ndarray) -> np.ndarray:
         """Foot velocities relative to the body, (len(idx),3), legs ``idx``."""
-        jac = kinematics.jacobian_from_q(q[idx], self.l1[idx], self.l2)
-        qd = qd[idx]
-        return np.einsum("nij,nj->ni", jac, qd)
+        return np.einsum("nij,nj->ni", rd.jac[idx], rd.qd[idx])

@@ -115,3 +115,24 @@ def test_nominal_stance_geometry():
     assert feet[5, 0] < -2.3 and feet[5, 1] < -1.9         # leg 6: rear right
     assert np.allclose(np.abs(feet[[0, 2, 3, 5], 1]), 1.910) and np.allclose(np.abs(feet[[1, 4], 1]), 1.894)
     assert np.allclose(feet[:, 2], -1.75)
+
+
+def test_cog_estimate_equals_simulator_cog_without_payload(sim):
+    """The robot's mass model (sensors.cog_body) is the simulator's: same CoG for any joint values."""
+    from hexatip_gym.params import NoiseParams
+    from hexatip_gym.sensors import SensorSuite
+    sens = SensorSuite(sim, sim.robot, NoiseParams())
+    robot = sim.robot
+    rng = np.random.default_rng(2)
+    m, d = sim.model, sim.data
+    sim.set_payload(0.0, (0.0, 0.0, 0.3))
+    for _ in range(10):
+        q = np.column_stack([rng.uniform(*robot.theta_range, 6), rng.uniform(*robot.qx_range, 6),
+                             rng.uniform(*robot.qz_range, 6)])
+        d.qpos[sim.leg_qadr] = q
+        d.qpos[sim.root_qadr + 3:sim.root_qadr + 7] = [0.9, 0.1, -0.2, 0.3]
+        mujoco.mj_normalizeQuat(m, d.qpos)
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        truth_body = (sim.cog() - sim.torso_pos()) @ sim.torso_rot()
+        assert np.allclose(sens.cog_body(q), truth_body, atol=1e-5)   # payload body keeps 1e-6 kg

@@ -53,6 +53,8 @@ from ..stewart import StewartGeometry
 
 SWING_TIME_RANGE = (0.2, 4.0)
 PRESS_SPEED = 0.25       # m/s, lowering speed after the quintic until contact (assumed)
+_Z_UP = np.array([0.0, 0.0, 1.0])
+NO_SUPPORT_DEG = -90.0  # reported margin when fewer than two feet touch
 SETTLE_S = 0.5          # s of settling inside reset() before the first observation (assumed)
 PRESS_DEPTH = 0.3        # m, how far below the planned foothold the leg searches for ground (assumed)
 
@@ -155,7 +157,8 @@ class HexapodTipEnv(gym.Env):
         self.swing: dict | None = None         # active recovery swing
         self.commanded = False
         self.scorer = EpisodeScorer(self.control.xi_f_deg, self.post_window_s)
-        self.slip_ref: dict[int, np.ndarray] = {}
+        self._slip_ref = np.zeros((6, 3))
+        self._slip_on = np.zeros(6, dtype=bool)
         self.fallen = False
         self.sim_error: str | None = None
         self._rd = self.sensors.read(self.np_random)
@@ -238,7 +241,7 @@ class HexapodTipEnv(gym.Env):
         if self.stance[leg]:
             return {"command": "rejected", "action_rejected": f"leg {leg + 1} is a stance leg"}
         rd = self._rd
-        feet = self.sensors.feet_body(rd.q)
+        feet = rd.feet
         idx = np.flatnonzero(self.stance)
         normal, point = fit_plane(feet[idx])        # §4.2 ground fitting (body frame)
         try:
@@ -264,7 +267,7 @@ class HexapodTipEnv(gym.Env):
         snap = self.sim.snapshot()
         ctrl_state = (self.controller.p_ref.copy(), self.controller.qp_failures)
         rd_saved, stance_saved, servo_saved = self._rd, self.stance.copy(), self.servo.copy()
-        slip_saved = {k: v.copy() for k, v in self.slip_ref.items()}
+        slip_saved = (self._slip_ref.copy(), self._slip_on.copy())
         rng = np.random.default_rng(int(self.np_random.integers(2**31 - 1)))
         t_onset = t_fall = None
         try:
@@ -282,7 +285,8 @@ class HexapodTipEnv(gym.Env):
         self.controller.p_ref[:] = ctrl_state[0]
         self.controller.qp_failures = ctrl_state[1]
         self.controller._pinv_key = None
-        self._rd, self.stance, self.servo, self.slip_ref = rd_saved, stance_saved, servo_saved, slip_saved
+        self._rd, self.stance, self.servo = rd_saved, stance_saved, servo_saved
+        self._slip_ref, self._slip_on = slip_saved
         self.scorer.on_counterfactual(t_onset, t_fall)
 
     def _advance(self, rng, swing_active: bool) -> None:
@@ -290,10 +294,7 @@ class HexapodTipEnv(gym.Env):
         sim = self.sim
         rot, omega = self.profile.pose(sim.time + 0.5 * self.dt)
         sim.set_platform(rot, omega)
-        rd = self._rd
-        feet = self.sensors.feet_body(rd.q)
-        cog = self.sensors.cog_body(rd.q)
-        motor, _ = self.controller.compute(rd, feet, cog, self.stance)
+        motor, _ = self.controller.compute(self._rd, self.stance)
         servo = self.servo
         if swing_active and self.swing is not None and not self.swing["touchdown"]:
             servo[self.swing["leg"]] = self._swing_target(sim.time + self.dt)
@@ -322,7 +323,7 @@ class HexapodTipEnv(gym.Env):
             sw["touchdown"] = True
             self.stance[leg] = True
             self.sim.set_stance(self.stance)
-            self.controller.set_reference(leg, self.sensors.feet_body(rd.q)[leg])
+            self.controller.set_reference(leg, rd.feet[leg])
             self.scorer.t_touchdown = self.sim.time
             events["touchdown"] = leg + 1
         elif self.sim.time - sw["t0"] > sw["T"] + PRESS_DEPTH / PRESS_SPEED + 0.5:
@@ -331,11 +332,12 @@ class HexapodTipEnv(gym.Env):
     def _truth(self) -> dict:
         sim = self.sim
         found, f, pos = sim.grf()
-        on = found & (np.linalg.norm(f, axis=1) > self.control.contact_threshold)
+        fn2 = np.einsum("ij,ij->i", f, f)
+        on = found & (fn2 > self.control.contact_threshold ** 2)
         idx = np.flatnonzero(on)
         cog = sim.cog().copy()
         rot = sim.torso_rot()
-        up = rot[:, 2]
+        up = rot[:, 2].copy()
         fr, nr = fasm_mod.net_wrench_from_contacts(pos[idx], f[idx], cog)
         if len(idx) >= 2:
             res = fasm_mod.fasm(pos[idx], cog, fr, nr, up=up)
@@ -343,39 +345,38 @@ class HexapodTipEnv(gym.Env):
             margin, edges = res.margin_deg, res.edges_deg
             axis = (int(idx[res.min_edge[0]]) + 1, int(idx[res.min_edge[1]]) + 1)
         else:
-            order, margin, edges, axis = idx, -90.0, np.zeros(0), None
+            order, margin, edges, axis = idx, NO_SUPPORT_DEG, np.zeros(0), None
         prot = sim.platform_rot()
-        rel = float(np.degrees(np.arccos(np.clip(up @ prot[:, 2], -1.0, 1.0))))
+        pz = prot[:, 2]
+        rel = math.degrees(math.acos(max(-1.0, min(1.0, float(up @ pz)))))
         fallen = rel > self.control.fall_tilt_deg or sim.body_platform_contact()
-        tilt = float(np.degrees(np.arccos(np.clip(prot[2, 2], -1.0, 1.0))))
-        # foot slip: stance contact points relative to the plate since they first touched
-        slip = 0.0
+        tilt = math.degrees(math.acos(max(-1.0, min(1.0, float(pz[2])))))
+        # foot slip: horizontal drift (plate frame) of each contact point since it first touched
         local = (pos - sim.data.xpos[sim.platform_id]) @ prot
-        for i in range(6):
-            if on[i]:
-                ref = self.slip_ref.setdefault(i, local[i].copy())
-                slip = max(slip, float(np.linalg.norm(local[i, :2] - ref[:2])))
-            else:
-                self.slip_ref.pop(i, None)
+        new = on & ~self._slip_on
+        self._slip_ref[new] = local[new]
+        self._slip_on = on
+        slip = 0.0
+        if len(idx):
+            dxy = local[idx, :2] - self._slip_ref[idx, :2]
+            slip = math.sqrt(float(np.einsum("ij,ij->i", dxy, dxy).max()))
         return {"margin": float(margin), "edges": edges, "support": pos[order], "support_legs": order + 1,
                 "cog": cog, "net_force": fr, "net_moment": nr, "axis": axis, "fallen": bool(fallen),
                 "tilt": tilt, "body_rel_tilt": rel, "forces": f.copy(), "contact": on,
-                "peak_force": float(np.linalg.norm(f, axis=1).max()), "slip": slip}
+                "peak_force": math.sqrt(float(fn2.max())), "slip": slip}
 
     def _estimate(self, rd: Reading) -> dict:
-        s = self.sensors
-        feet = s.feet_body(rd.q)
-        cog = s.cog_body(rd.q)
         on = rd.force[:, 2] > self.control.contact_threshold
         idx = np.flatnonzero(on)
         if len(idx) >= 2:
-            fr, nr = fasm_mod.net_wrench_from_contacts(feet[idx], rd.force[idx], cog)
-            res = fasm_mod.fasm(feet[idx], cog, fr, nr)
+            feet, fb = rd.feet[idx], rd.force[idx]
+            fr, nr = fasm_mod.net_wrench_from_contacts(feet, fb, rd.cog)
+            res = fasm_mod.fasm(feet, rd.cog, fr, nr)
             axis = (int(idx[res.min_edge[0]]) + 1, int(idx[res.min_edge[1]]) + 1)
             margin = res.margin_deg
-            eff = fasm_mod.effective_support_legs(rd.force[idx], np.array([0.0, 0.0, 1.0]), tuple(idx + 1))
+            eff = fasm_mod.effective_support_legs(fb, _Z_UP, tuple(int(i) + 1 for i in idx))   # §2.2
         else:
-            margin, axis, eff = -90.0, None, None
+            margin, axis, eff = NO_SUPPORT_DEG, None, None
         return {"margin": float(margin), "axis": axis, "contact": on, "effective_support_legs": eff}
 
     def _obs(self, rd: Reading, est: dict, truth: dict) -> np.ndarray:

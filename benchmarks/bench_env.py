@@ -1,0 +1,115 @@
+"""Speed of HexapodTip-v0 on one core, against Gymnasium's Ant-v5 measured in the same run.
+
+    python benchmarks/bench_env.py [--steps 1500] [--repeats 3]
+
+Reports env steps/s, the real-time factor (simulated s per wall s), the ratio of a control tick to
+its own physics (10 × mj_step) and to an Ant-v5 step, and the split of a tick into physics / QP /
+FASM (true + estimated) / sensors / the rest (Python glue).  Machines here are shared and noisy:
+read the ratios, not the absolute numbers; each figure is the best of ``--repeats``.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import time
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import gymnasium as gym  # noqa: E402
+import mujoco  # noqa: E402
+import numpy as np  # noqa: E402
+
+import hexatip_gym  # noqa: E402,F401
+
+NOOP = {"recover": 0, "leg": 0, "foothold": np.zeros(2, np.float32), "swing_time": np.array([1.0], np.float32)}
+SCEN = dict(name="bench", stance="135", tilt_azimuth_deg=90.0, tilt_peak_deg=-12.0, tilt_rate_deg_s=1.0,
+            tilt_start_s=1.0, hold_s=60.0)
+
+
+def bench_ant(steps: int) -> float:
+    env = gym.make("Ant-v5")
+    env.reset(seed=0)
+    a = np.zeros(env.action_space.shape)
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        _, _, term, trunc, _ = env.step(a)
+        if term or trunc:
+            env.reset(seed=0)
+    return (time.perf_counter() - t0) / steps
+
+
+def bench_hexapod(steps: int, solver: str) -> dict:
+    env = gym.make("hexatip_gym/HexapodTip-v0", scenario=SCEN, qp_solver=solver, counterfactual=False)
+    u = env.unwrapped
+    env.reset(seed=0)
+    # instrument the pieces of one tick without changing what they compute
+    timers = {"physics": 0.0, "qp": 0.0, "fasm": 0.0, "sensors": 0.0}
+    sim, sensors, fasm_mod = u.sim, u.sensors, __import__("hexatip_gym.fasm", fromlist=["fasm"])
+
+    def timed(key, fn):
+        def wrapper(*a, **k):
+            t = time.perf_counter()
+            out = fn(*a, **k)
+            timers[key] += time.perf_counter() - t
+            return out
+        return wrapper
+    orig_step = mujoco.mj_step
+    import hexatip_gym.sim as simmod
+    simmod.mujoco.mj_step = timed("physics", orig_step)
+    qp = u.controller.qp
+    qp.solve = timed("qp", qp.solve)
+    import hexatip_gym.envs.tip_env as te
+    orig_fasm = te.fasm_mod.fasm
+    te.fasm_mod.fasm = timed("fasm", orig_fasm)
+    sensors.read = timed("sensors", sensors.read)
+    try:
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            env.step(NOOP)
+        wall = time.perf_counter() - t0
+    finally:
+        simmod.mujoco.mj_step = orig_step
+        te.fasm_mod.fasm = orig_fasm
+    per = {k: v / steps for k, v in timers.items()}
+    per["total"] = wall / steps
+    per["other"] = per["total"] - sum(per[k] for k in ("physics", "qp", "fasm", "sensors"))
+    return per
+
+
+def bench_physics_only(steps: int) -> float:
+    env = gym.make("hexatip_gym/HexapodTip-v0", scenario=SCEN, counterfactual=False)
+    env.reset(seed=0)
+    sim = env.unwrapped.sim
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        mujoco.mj_step(sim.model, sim.data, nstep=sim.frame_skip)
+    return (time.perf_counter() - t0) / steps
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--steps", type=int, default=1500)
+    ap.add_argument("--repeats", type=int, default=3)
+    args = ap.parse_args()
+    ant = min(bench_ant(args.steps) for _ in range(args.repeats))
+    phys = min(bench_physics_only(args.steps) for _ in range(args.repeats))
+    rows = {}
+    for solver in ("osqp", "daqp"):
+        runs = [bench_hexapod(args.steps, solver) for _ in range(args.repeats)]
+        rows[solver] = min(runs, key=lambda r: r["total"])
+    ant_again = min(bench_ant(args.steps) for _ in range(args.repeats))
+    ant = min(ant, ant_again)
+    print(f"Ant-v5 step (reference, same run):      {ant * 1e6:8.1f} µs   ({1 / ant:7.0f} steps/s)")
+    print(f"hexapod physics only (10 × mj_step):    {phys * 1e6:8.1f} µs")
+    for solver, r in rows.items():
+        tot = r["total"]
+        print(f"\nHexapodTip-v0 tick, qp_solver={solver}:   {tot * 1e6:8.1f} µs   ({1 / tot:7.0f} steps/s, "
+              f"real-time factor {0.02 / tot:5.1f}×)")
+        print(f"  tick / own physics = {tot / phys:4.2f}   (target ≤ 2)")
+        print(f"  tick / Ant-v5 step = {tot / ant:4.2f}   (target ≤ 1.5)")
+        for k in ("physics", "qp", "fasm", "sensors", "other"):
+            print(f"    {k:8s} {r[k] * 1e6:8.1f} µs  {100 * r[k] / tot:5.1f} %")
+
+
+if __name__ == "__main__":
+    main()
