@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hexatip_gym.scenarios import suite_scenarios
+from hexatip_gym.scenarios import suite_label, suite_scenarios
 
 SUMMARY_COLS = ["policy", "episodes", "success_rate", "would_fall_rate", "recovered_rate", "false_alarm_rate",
                 "latency_median_s", "latency_p95_s", "lead_time_median_s", "post_margin_mean_deg",
@@ -39,7 +39,7 @@ def run_episode(job: tuple) -> tuple[dict, dict | None]:
 
     policy_name, suite, index, scenario, want_trace, env_kwargs = job
     env = gym.make("hexatip_gym/HexapodTip-v0", scenario=scenario, **env_kwargs)
-    seed = 1000 * (hash_suite(suite) % 100000) + index
+    seed = 1000 * (hash_suite(suite_label(suite)) % 100000) + index
     obs, info = env.reset(seed=seed)
     policy = make_policy(policy_name, env.unwrapped.obs_names)
     policy.reset(seed)
@@ -63,7 +63,7 @@ def run_episode(job: tuple) -> tuple[dict, dict | None]:
     wall = time.perf_counter() - t0
     env.close()
     s = info["scores"]
-    rec = {"policy": policy_name, "suite": suite, "scenario": scenario.name, "seed": seed,
+    rec = {"policy": policy_name, "suite": suite_label(suite), "scenario": scenario.name, "seed": seed,
            "stance_legs": list(scenario.stance_legs), **s, "steps": steps, "wall_s": wall}
     return rec, trace
 

@@ -105,11 +105,16 @@ def make_scenario(spec: Scenario | dict | str | None, **overrides: Any) -> Scena
 
 # ------------------------------------------------------------------------------------------------ suites
 def load_suite_file(name: str) -> dict:
-    path = SCENARIO_DIR / f"{name}.yaml"
+    """A suite by name (``configs/scenarios/<name>.yaml``) or by path to a YAML file."""
+    path = Path(name) if name.endswith((".yaml", ".yml")) else SCENARIO_DIR / f"{name}.yaml"
     if not path.exists():
         avail = sorted(p.stem for p in SCENARIO_DIR.glob("*.yaml"))
         raise ValueError(f"unknown suite {name!r}; available: {avail}")
     return yaml.safe_load(path.read_text())
+
+
+def suite_label(name: str) -> str:
+    return Path(name).stem if name.endswith((".yaml", ".yml")) else name
 
 
 def named_scenario(name: str) -> Scenario:
@@ -152,6 +157,6 @@ def suite_scenarios(name: str) -> list[Scenario]:
     out = []
     for i in range(int(spec["episodes"])):
         seed = int(rng.integers(2**31 - 1))
-        sc = sample_scenario(dist, np.random.default_rng(seed), name=f"{name}-{i:03d}")
+        sc = sample_scenario(dist, np.random.default_rng(seed), name=f"{suite_label(name)}-{i:03d}")
         out.append(dataclasses.replace(sc, seed=seed))
     return out
