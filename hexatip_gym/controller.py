@@ -65,7 +65,7 @@ class StanceController:
                                               (mid[:, 0]**2 + mid[:, 1]**2).sum()])
         self.inertia_diag = inertia
         self.force_limit = np.array(robot.force_limit)
-        self.qp = ForceQP(total_mass, mu=control.qp_mu if control.qp_mu is not None else mu, fz_min_frac=0.0, fz_max_frac=control.qp_fz_max_frac,
+        self.qp = ForceQP(total_mass, mu=control.qp_mu if control.qp_mu is not None else control.qp_mu_scale * mu, fz_min_frac=0.0, fz_max_frac=control.qp_fz_max_frac,
                           solver=control.qp_solver)
         self.l1 = robot.l1_signed()
         self.p_ref = robot.nominal_feet_body().copy()

@@ -1,8 +1,9 @@
 """Force-Angle Stability Measure (FASM) — Zhang et al. 2024, §3, eqs. (4)–(9).
 
-FASM is from Papadopoulos & Rey (1996). Here it is pure numpy, vectorised over the edges of the support
-polygon, because it runs twice every 0.02 s control tick (once on the estimated state, once on ground
-truth).
+FASM is from Papadopoulos & Rey (1996). It runs twice every 0.02 s control tick (once on the estimated
+state, once on ground truth) on k = 2..6 contacts, so the hot path is plain-Python float arithmetic over
+the few contacts and edges: at this size each numpy call's fixed overhead (0.5–2 µs) costs more than
+the arithmetic it would vectorise (see Timing at the end).
 
 Conventions (all vectors in one frame, any frame, e.g. the body frame {C}):
 
@@ -52,8 +53,8 @@ in-plane direction pointing from the edge line back under the body) and the trip
 
 (same value and sign as ±arccos, but no clipping needed and full precision near 0° and ±180°). Further,
 f*·l̂ = f_r·l̂ (f_ni ⟂ l̂) and f_ni · b̂ = -(â·n_r)/‖l‖, so the 3×3 projectors are never formed. With
-q_i = V_i - G and a_i = q_{i+1} - q_i, â × (V_{i+1} - G) = â × l, so f_r·(a_i × q_{i+1}) = ‖a_i‖ ‖l_i‖ f_r·b̂_i,
-and f_r × q_j is one matrix product for all vertices.
+q_i = V_i - G and a_i = q_{i+1} - q_i, â × (V_{i+1} - G) = â × l, so f_r·(a_i × q_{i+1}) = ‖a_i‖ ‖l_i‖ f_r·b̂_i
+= q_i·(f_r × q_{i+1}): per edge a handful of scalar dot products, one atan2 and one hypot.
 
 Guards (documented choices):
 * ‖f*_i‖ ≈ 0 (no net tipping force about the edge): θ_i = 0 — critical, nothing presses the body onto
@@ -73,14 +74,15 @@ Guards (documented choices):
 Tipping axis: the minimum-angle edge (eq. 9), returned as the pair of input indices (i, j) in CCW
 order. Table II's a_ij labels mix orientations (ERRATA E8), so compare it as an unordered pair.
 
-Timing, measured with ``timeit`` (best of 300 × 1000 calls) on the dev container — a 2-core 2.1 GHz
-Xeon VM shared with other jobs, where one (4, 3) - (4, 3) numpy subtraction takes 0.41–0.49 µs —
-numpy 2.4, CPython 3.11, six points, hull=True, nonzero force and moment:
-    fasm(): ≈ 33–36 µs (tripod, 3 points: about the same), of which support_polygon ≈ 8–9 µs;
-    ≈ 39 µs when ``up`` changes on every call (a miss in the small cache of the plane basis);
-    fasm(..., hull=False): ≈ 75 µs (the literal polygon is a comparison option, not the hot path).
-Target < 40 µs. Most of it is the fixed ~0.5–2 µs cost of each of ~20 small numpy calls, so the cost
-hardly grows with k.
+Timing (``python benchmarks/bench_fasm.py``: median µs per call, k = 3, 4, 6 contacts of the hexapod,
+nonzero force and moment, hull=True) on the dev container — a 2-core 2.1 GHz Xeon VM shared with other
+jobs — numpy 2.4, CPython 3.11:
+    fasm(), up = +z:                       ≈ 7–10 µs (the previous numpy-vectorised version: ≈ 35–50 µs);
+    fasm(), tilted ``up`` new every call:  ≈ 9–13 µs (support polygon projected along u);
+    net_wrench_from_contacts():            ≈ 2–3 µs  (np.cross version: ≈ 30–40 µs);
+    fasm(..., hull=False):                 the literal polygon is a comparison option, not the hot path.
+The cost is now roughly linear in k (Python loops over contacts and edges) with ≈ 3 µs fixed (argument
+conversion and the result's two small read-only arrays).
 """
 
 from __future__ import annotations
@@ -101,7 +103,33 @@ __all__ = [
 ]
 
 _Z_UP = np.array([0.0, 0.0, 1.0])
+_Z_UP.flags.writeable = False
 _REL_TOL = 1e-9  # relative tolerance for "‖f*‖ ≈ 0"; see the module docstring (Guards)
+_DEG = 180.0 / math.pi  # the factor of np.degrees / math.degrees
+_NAN = float("nan")
+_INF = math.inf
+_sqrt = math.sqrt
+_atan2 = math.atan2
+_hypot = math.hypot
+_isfinite = math.isfinite
+_ndarray = np.ndarray
+
+
+def _vec3(x) -> list:
+    """``np.asarray(x, dtype=float).reshape(3).tolist()``, with a fast path for float64 (3,) arrays."""
+    if type(x) is _ndarray and x.shape == (3,) and x.dtype.char == "d":
+        return x.tolist()
+    return np.asarray(x, dtype=float).reshape(3).tolist()
+
+
+def _points(points, what: str = "points") -> list:
+    """(k, 3) float input, k >= 2, as a list of [x, y, z] Python-float lists."""
+    if not (type(points) is _ndarray and points.dtype.char == "d"):
+        points = np.asarray(points, dtype=float)
+    sh = points.shape
+    if len(sh) != 2 or sh[1] != 3 or sh[0] < 2:
+        raise ValueError(f"{what} must be (k, 3) with k >= 2, got shape {sh}")
+    return points.tolist()
 
 
 # --------------------------------------------------------------------------------------------------
@@ -110,66 +138,91 @@ _REL_TOL = 1e-9  # relative tolerance for "‖f*‖ ≈ 0"; see the module docst
 
 
 @lru_cache(maxsize=256)
-def _plane_basis(ux: float, uy: float, uz: float) -> np.ndarray:
-    """3×3 rotation [e1 e2 û], right-handed, so that CCW in (e1, e2) is CCW seen from +u.
-
-    Pure-Python arithmetic so that a cache miss (an estimated, slightly changing up vector) stays cheap.
+def _plane_basis(ux: float, uy: float, uz: float) -> tuple | None:
+    """Columns (e1, e2, û) of the right-handed rotation [e1 e2 û], flattened row-major as 9 floats, so
+    that CCW in (e1, e2) is CCW seen from +u; ``None`` when u is +z (the basis is then exactly the
+    identity, so the projection can be skipped).
     """
-    nu = math.sqrt(ux * ux + uy * uy + uz * uz)
-    if not 0.0 < nu < math.inf:  # also catches NaN
+    nu = _sqrt(ux * ux + uy * uy + uz * uz)
+    if not 0.0 < nu < _INF:  # also catches NaN
         raise ValueError(f"up must be a finite nonzero vector, got {(ux, uy, uz)}")
+    if ux == 0.0 and uy == 0.0 and uz > 0.0:
+        return None  # u = (0, 0, 1), e1 = (1, 0, 0), e2 = (0, 1, 0) exactly
     ux, uy, uz = ux / nu, uy / nu, uz / nu
     # e1: x axis (or y axis when u is near x) with its u component removed
     if abs(ux) < 0.9:
         e1x, e1y, e1z = 1.0 - ux * ux, -ux * uy, -ux * uz
     else:
         e1x, e1y, e1z = -uy * ux, 1.0 - uy * uy, -uy * uz
-    ne = math.sqrt(e1x * e1x + e1y * e1y + e1z * e1z)
+    ne = _sqrt(e1x * e1x + e1y * e1y + e1z * e1z)
     e1x, e1y, e1z = e1x / ne, e1y / ne, e1z / ne
     # e2 = u × e1, so that e1 × e2 = u
     e2x, e2y, e2z = uy * e1z - uz * e1y, uz * e1x - ux * e1z, ux * e1y - uy * e1x
-    basis = np.array([[e1x, e2x, ux], [e1y, e2y, uy], [e1z, e2z, uz]])
-    basis.flags.writeable = False
-    return basis
+    return (e1x, e2x, ux, e1y, e2y, uy, e1z, e2z, uz)
 
 
-def _project(points: np.ndarray, up) -> np.ndarray:
-    return points @ _plane_basis(*np.asarray(up, dtype=float).reshape(3).tolist())
+def _project(pts: list, up) -> list:
+    """pts (list of [x, y, z]) in the basis of :func:`_plane_basis`: [(e1·p, e2·p, û·p), ...]."""
+    b = _plane_basis(*_vec3(up))
+    if b is None:
+        return pts
+    b00, b01, b02, b10, b11, b12, b20, b21, b22 = b
+    return [
+        [x * b00 + y * b10 + z * b20, x * b01 + y * b11 + z * b21, x * b02 + y * b12 + z * b22]
+        for x, y, z in pts
+    ]
 
 
-def _hull_2d(xy: np.ndarray) -> list[int]:
+def _hull_2d(pts: list) -> list[int]:
     """Andrew's monotone chain, CCW, interior-collinear and duplicate points dropped.
 
-    ``xy`` is (k, 3): the two in-plane coordinates and the height along up. The height only breaks ties
-    between points with the same projection, so which copy survives depends on the coordinates, not on
-    the input order (permutation invariance). Returns input indices. For all-collinear input it returns
-    the two extreme points. A Python loop over the (few) points is cheaper than any numpy formulation at
-    k <= ~10 (this is a loop over contacts, not over edges).
+    ``pts`` is a list of k [e1, e2, h] lists: the two in-plane coordinates and the height along up. The
+    height only breaks ties between points with the same projection, so which copy survives depends on
+    the coordinates, not on the input order (permutation invariance). Returns input indices. For
+    all-collinear input it returns the two extreme points. Plain Python floats: at k <= ~10 this beats
+    any numpy formulation (this is a loop over contacts, not over edges).
     """
-    pts = xy.tolist()
-    idx = sorted(range(len(pts)), key=pts.__getitem__)
-    (x0, y0, _), (x1, y1, _) = pts[idx[0]], pts[idx[-1]]
+    k = len(pts)
+    idx = sorted(range(k), key=pts.__getitem__)
+    i0, i1 = idx[0], idx[-1]
+    x0, y0, _ = pts[i0]
+    x1, y1, _ = pts[i1]
     scale2 = (x1 - x0) ** 2 + (y1 - y0) ** 2  # lexicographic extremes: 0 iff all points coincide
-    if not 0.0 < scale2 < math.inf:  # also catches NaN
+    if not 0.0 < scale2 < _INF:  # also catches NaN
         raise ValueError("support polygon needs two distinct, finite contact points (projected along up)")
+    for p in pts:  # a NaN elsewhere would silently break the sort; inf is caught by scale2 or here
+        if not _isfinite(p[0] + p[1] + p[2]):  # a finite sum can only be an overflow: check each
+            if not (_isfinite(p[0]) and _isfinite(p[1]) and _isfinite(p[2])):
+                raise ValueError("support polygon needs finite contact points")
     eps = 1e-10 * scale2  # cross-product (area) tolerance for "collinear"
+    if k == 2:
+        return [i0, i1]
 
-    def chain(seq) -> list[int]:
-        out: list[int] = []
+    # lower chain: left to right; upper chain: right to left (pops right turns, collinear, duplicates)
+    hull: list[int] = []
+    hx: list[float] = []
+    hy: list[float] = []
+    for seq in (idx, idx[::-1]):
+        start = len(hull)
         for i in seq:
-            px, py, _ = pts[i]
-            while len(out) >= 2:
-                ox, oy, _ = pts[out[-2]]
-                ax, ay, _ = pts[out[-1]]
-                if (ax - ox) * (py - oy) - (ay - oy) * (px - ox) > eps:
+            p = pts[i]
+            px = p[0]
+            py = p[1]
+            while len(hull) - start >= 2:
+                ox = hx[-2]
+                oy = hy[-2]
+                if (hx[-1] - ox) * (py - oy) - (hy[-1] - oy) * (px - ox) > eps:
                     break
-                out.pop()  # right turn, collinear or duplicate: not a CCW hull vertex
-            out.append(i)
-        return out
-
-    lower = chain(idx)
-    upper = chain(reversed(idx))
-    return lower[:-1] + upper[:-1]
+                hull.pop()  # right turn, collinear or duplicate: not a CCW hull vertex
+                hx.pop()
+                hy.pop()
+            hull.append(i)
+            hx.append(px)
+            hy.append(py)
+        hull.pop()  # each chain's last point is the other chain's first
+        hx.pop()
+        hy.pop()
+    return hull
 
 
 def support_polygon(points: np.ndarray, up=_Z_UP, hull: bool = True) -> np.ndarray:
@@ -181,15 +234,17 @@ def support_polygon(points: np.ndarray, up=_Z_UP, hull: bool = True) -> np.ndarr
     If all points are collinear (always for k == 2) both modes return the two extreme points (2 edges).
     Raises ValueError for fewer than two distinct points.
     """
-    p = np.asarray(points, dtype=float)
-    if p.ndim != 2 or p.shape[1] != 3 or p.shape[0] < 2:
-        raise ValueError(f"points must be (k, 3) with k >= 2, got shape {p.shape}")
-    xyh = _project(p, up)  # (in-plane e1, in-plane e2, height along up)
+    return np.array(_support_polygon(_points(points), up, hull), dtype=np.intp)
+
+
+def _support_polygon(pts: list, up, hull: bool) -> list[int]:
+    xyh = _project(pts, up)  # (in-plane e1, in-plane e2, height along up)
     h = _hull_2d(xyh)
     if hull or len(h) < 3:
-        return np.array(h, dtype=np.intp)
+        return h
     # Literal polygon (paper eq. 9): all distinct points sorted by angle about their centroid.
-    xy = xyh[:, :2]
+    # Cold path (a comparison option), left in numpy.
+    xy = np.array(xyh)[:, :2]
     k = xy.shape[0]
     scale = float(np.ptp(xy, axis=0).max())
     d2 = ((xy[:, None, :] - xy[None, :, :]) ** 2).sum(-1)
@@ -199,7 +254,7 @@ def support_polygon(points: np.ndarray, up=_Z_UP, hull: bool = True) -> np.ndarr
     ang = np.arctan2(xy[keep, 1] - c[1], xy[keep, 0] - c[0])
     order = keep[np.argsort(ang, kind="stable")]
     assert order.size <= k
-    return order.astype(np.intp)
+    return order.tolist()
 
 
 # --------------------------------------------------------------------------------------------------
@@ -207,53 +262,60 @@ def support_polygon(points: np.ndarray, up=_Z_UP, hull: bool = True) -> np.ndarr
 # --------------------------------------------------------------------------------------------------
 
 
-_NEXT: dict[int, np.ndarray] = {}
+def _edge_angles_deg(V: list, G: list, f: list, n: list) -> tuple[list[float], int]:
+    """Hot path: V (list of m >= 2 [x, y, z]) ordered vertices; G, f, n three floats each. Degrees.
 
-
-def _next_index(m: int) -> np.ndarray:
-    nxt = _NEXT.get(m)
-    if nxt is None:
-        nxt = np.roll(np.arange(m), -1)
-        nxt.flags.writeable = False
-        _NEXT[m] = nxt
-    return nxt
-
-
-def _edge_angles_rad(V: np.ndarray, G: np.ndarray, f: np.ndarray, n: np.ndarray) -> np.ndarray:
-    """Hot path: V (m×3) ordered vertices with no zero-length edge; G, f, n (3,) floats. Radians.
-
-    Every line is one small numpy op over all edges at once (no Python loop over edges); the module
-    docstring derives these dot products from eqs. (5)–(8).
+    Returns (θ per edge, index of the first minimum — of the first NaN if there is one, like
+    np.argmin). A zero-length edge gives NaN. The module docstring derives the dot products from
+    eqs. (5)–(8); per edge a_i = q_{i+1} - q_i, l_i = q_{i+1} - a_i t_i and
+        x = |l| f*·l̂ = f·l = q_{i+1}·f - (a·f) t         (eq. 7: f_ni ⟂ l̂ and (E-ââᵀ)f·l̂ = f·l̂)
+        y = |l| f*·b̂ = |l| f·b̂ - â·n, with |a||l| f·b̂ = q_i·(f × q_{i+1})
+            (eqs. 5–6: f_ni·b̂ = (l̂ × (ââᵀ)n)·(â × l̂)/|l| = -(â·n)/|l|)
+    both scaled by |l| > 0, which leaves θ = atan2(y, x) unchanged (eq. 8 + ERRATA E1).
     """
-    nxt = _next_index(V.shape[0])
-    Q = V - G  # q_i = V_i - G
-    Qn = Q.take(nxt, axis=0)  # q_{i+1} = V_{i+1} - G
-    A = Qn - Q  # a_i = V_{i+1} - V_i, the 3-D edge (eq. 5: â_i = a_i/|a_i|)
-    f0, f1, f2 = f.tolist()
-    n0, n1, n2 = n.tolist()
-    # H = [ [f]×ᵀ | f | n ]: row q of Q @ H is (f × q, q·f, q·n).
-    H = np.array([[0.0, f2, -f1, f0, n0], [-f2, 0.0, f0, f1, n1], [f1, -f0, 0.0, f2, n2]])
-    B = Q @ H
-    Bn = B.take(nxt, axis=0)  # (f × q_{i+1}, q_{i+1}·f, q_{i+1}·n)
-    D = Bn - B  # (f × a_i, a_i·f, a_i·n)
-    aa = np.vecdot(A, A)  # |a|²
-    t = np.vecdot(A, Qn) / aa  # eq. 6: l_i = (E - ââᵀ)(V_{i+1} - G) = q_{i+1} - a_i t_i
-    # Both atan2 arguments are scaled by |l| > 0, which leaves the angle unchanged:
-    #   x = |l| f*·l̂ = f·l = q_{i+1}·f - (a·f) t         (eq. 7: f_ni ⟂ l̂ and (E-ââᵀ)f·l̂ = f·l̂)
-    #   y = |l| f*·b̂ = |l| f·b̂ - â·n, where |a||l| f·b̂ = f·(a × q_{i+1}) = q_i·(f × q_{i+1})
-    #       (eqs. 5–6: f_ni·b̂ = (l̂ × (ââᵀ)n)·(â × l̂)/|l| = -(â·n)/|l|)
-    x = Bn[:, 3] - D[:, 3] * t
-    y = (np.vecdot(Q, Bn[:, :3]) - D[:, 4]) / np.sqrt(aa)
-    theta = np.arctan2(y, x)  # eq. 8 + ERRATA E1: sign of (l̂ × f̂*)·â = sign of f*·b̂ = sign of y
+    gx, gy, gz = G
+    f0, f1, f2 = f
+    n0, n1, n2 = n
     # Guard |f*| ≈ 0 → θ = 0 (critical); |l||f*| = hypot(x, y). Without it a cancelled tipping force
     # (f_ri + f_ni = rounding noise) would give an arbitrary angle, and signed zeros could give ±180°.
-    # "≈ 0" is relative to the load, with the CoG-to-first-vertex distance R as the lever-arm scale
-    # (a scalar keeps this cheap).
-    q0, q1, q2 = Q[0].tolist()
-    R = math.sqrt(q0 * q0 + q1 * q1 + q2 * q2)
-    thr = _REL_TOL * (math.sqrt(f0 * f0 + f1 * f1 + f2 * f2) * R + math.sqrt(n0 * n0 + n1 * n1 + n2 * n2))
-    theta *= np.hypot(x, y) > thr
-    return theta
+    # "≈ 0" is relative to the load, with the CoG-to-first-vertex distance R as the lever-arm scale.
+    vx, vy, vz = V[0]
+    qx, qy, qz = vx - gx, vy - gy, vz - gz
+    R = _sqrt(qx * qx + qy * qy + qz * qz)
+    thr = _REL_TOL * (_sqrt(f0 * f0 + f1 * f1 + f2 * f2) * R + _sqrt(n0 * n0 + n1 * n1 + n2 * n2))
+    m = len(V)
+    out: list[float] = []
+    best = _INF
+    e = -1
+    for i in range(m):
+        nx, ny, nz = V[i + 1] if i + 1 < m else V[0]
+        px, py, pz = nx - gx, ny - gy, nz - gz  # q_{i+1}
+        ax, ay, az = px - qx, py - qy, pz - qz  # a_i = V_{i+1} - V_i (eq. 5: â_i = a_i/|a_i|)
+        aa = ax * ax + ay * ay + az * az
+        if aa > 0.0:
+            t = (ax * px + ay * py + az * pz) / aa  # eq. 6: l_i = q_{i+1} - a_i t_i
+            x = (px * f0 + py * f1 + pz * f2) - (ax * f0 + ay * f1 + az * f2) * t
+            y = (
+                qx * (f1 * pz - f2 * py) + qy * (f2 * px - f0 * pz) + qz * (f0 * py - f1 * px)
+                - (ax * n0 + ay * n1 + az * n2)
+            ) / _sqrt(aa)
+            th = _atan2(y, x)  # eq. 8 + ERRATA E1: sign of (l̂ × f̂*)·â = sign of f*·b̂ = sign of y
+            if not _hypot(x, y) > thr:
+                th *= 0.0  # critical (NaN stays NaN)
+            th *= _DEG
+        else:
+            th = _NAN  # zero-length edge (aa may also underflow to 0 for a 1e-160 m edge)
+        out.append(th)
+        if th < best:
+            best = th
+            e = i
+        elif th != th and best == best:  # first NaN wins, as in np.argmin
+            best = th
+            e = i
+        qx, qy, qz = px, py, pz
+    if e < 0:  # all +inf cannot happen (atan2 is bounded), but keep argmin's answer
+        e = 0
+    return out, e
 
 
 def edge_angles(vertices: np.ndarray, cog, net_force, net_moment) -> np.ndarray:
@@ -264,22 +326,25 @@ def edge_angles(vertices: np.ndarray, cog, net_force, net_moment) -> np.ndarray:
     eq. (4) (moment about ``cog``). Positive = stable, 0 = critical, negative = tipping.
     A zero-length edge gives NaN.
     """
-    V = np.asarray(vertices, dtype=float)
-    if V.ndim != 2 or V.shape[1] != 3 or V.shape[0] < 2:
-        raise ValueError(f"vertices must be (m, 3) with m >= 2, got shape {V.shape}")
-    G = np.asarray(cog, dtype=float).reshape(3)
-    f = np.asarray(net_force, dtype=float).reshape(3)
-    n = np.asarray(net_moment, dtype=float).reshape(3)
-    A = V.take(_next_index(V.shape[0]), axis=0) - V
-    ok = np.einsum("ij,ij->i", A, A) > 0.0
-    if ok.all():
-        return np.degrees(_edge_angles_rad(V, G, f, n))
+    V = _points(vertices, "vertices")
+    G = _vec3(cog)
+    f = _vec3(net_force)
+    n = _vec3(net_moment)
+    m = len(V)
+    ok = []
+    for i in range(m):
+        (x0, y0, z0), (x1, y1, z1) = V[i], V[(i + 1) % m]
+        ok.append((x1 - x0) ** 2 + (y1 - y0) ** 2 + (z1 - z0) ** 2 > 0.0)
+    if all(ok):
+        return np.array(_edge_angles_deg(V, G, f, n)[0])
     # Zero-length edges (repeated vertices): NaN for those, the others evaluated as 2-vertex polygons
-    # (edge V_i → V_{i+1} is edge 0 of [V_i, V_{i+1}]). Cold path, never reached from fasm().
-    out = np.full(V.shape[0], np.nan)
-    for i in np.flatnonzero(ok):
-        out[i] = _edge_angles_rad(V[[i, (i + 1) % V.shape[0]]], G, f, n)[0]
-    return np.degrees(out)
+    # (edge V_i → V_{i+1} is edge 0 of [V_i, V_{i+1}], so its guard scale R is |V_i - G|). Cold path,
+    # never reached from fasm().
+    out = np.full(m, np.nan)
+    for i in range(m):
+        if ok[i]:
+            out[i] = _edge_angles_deg([V[i], V[(i + 1) % m]], G, f, n)[0][0]
+    return out
 
 
 # --------------------------------------------------------------------------------------------------
@@ -304,6 +369,9 @@ class FasmResult:
     min_edge: tuple[int, int]
 
 
+_new_result = object.__new__
+
+
 def fasm(points, cog, net_force, net_moment, up=_Z_UP, hull: bool = True) -> FasmResult:
     """Force-Angle Stability Measure, eqs. (4)–(9) with ERRATA E1 (sign, normalised f*) and E2 (hull).
 
@@ -311,22 +379,20 @@ def fasm(points, cog, net_force, net_moment, up=_Z_UP, hull: bool = True) -> Fas
     (see :func:`net_wrench_from_contacts`), up (3) for polygon ordering only. ``hull=False`` uses the
     paper's literal all-feet polygon (every foot a vertex).
     """
-    P = np.asarray(points, dtype=float)
-    order = support_polygon(P, up, hull)
-    G = np.asarray(cog, dtype=float).reshape(3)
-    f = np.asarray(net_force, dtype=float).reshape(3)
-    n = np.asarray(net_moment, dtype=float).reshape(3)
-    theta = np.degrees(_edge_angles_rad(P.take(order, axis=0), G, f, n))
-    e = int(np.argmin(theta))
-    m = order.shape[0]
-    theta.flags.writeable = False
-    order.flags.writeable = False
-    return FasmResult(
-        margin_deg=float(theta[e]),
-        edges_deg=theta,
-        order=order,
-        min_edge=(int(order[e]), int(order[(e + 1) % m])),
+    pts = _points(points)
+    order = _support_polygon(pts, up, hull)
+    theta, e = _edge_angles_deg([pts[i] for i in order], _vec3(cog), _vec3(net_force), _vec3(net_moment))
+    m = len(order)
+    edges = np.array(theta)
+    edges.flags.writeable = False
+    order_arr = np.array(order, dtype=np.intp)
+    order_arr.flags.writeable = False
+    # FasmResult(...) without the frozen dataclass's per-field object.__setattr__ calls (same object)
+    res = _new_result(FasmResult)
+    res.__dict__.update(
+        margin_deg=theta[e], edges_deg=edges, order=order_arr, min_edge=(order[e], order[(e + 1) % m])
     )
+    return res
 
 
 # --------------------------------------------------------------------------------------------------
@@ -341,14 +407,21 @@ def net_wrench_from_contacts(points, forces, cog) -> tuple[np.ndarray, np.ndarra
     For a body in (quasi-)static or D'Alembert equilibrium (eq. 3) this equals the gravity + external +
     inertial wrench, i.e. the load the contacts must resist.
     """
-    P = np.asarray(points, dtype=float)
-    F = np.asarray(forces, dtype=float)
-    G = np.asarray(cog, dtype=float).reshape(3)
+    P = points if type(points) is _ndarray and points.dtype.char == "d" else np.asarray(points, dtype=float)
+    F = forces if type(forces) is _ndarray and forces.dtype.char == "d" else np.asarray(forces, dtype=float)
+    gx, gy, gz = _vec3(cog)
     if P.shape != F.shape or P.ndim != 2 or P.shape[1] != 3:
         raise ValueError(f"points and forces must both be (k, 3), got {P.shape} and {F.shape}")
-    f_r = -F.sum(axis=0)
-    n_r = -np.cross(P - G, F).sum(axis=0)
-    return f_r, n_r
+    sx = sy = sz = mx = my = mz = 0.0
+    for (px, py, pz), (fx, fy, fz) in zip(P.tolist(), F.tolist()):
+        dx, dy, dz = px - gx, py - gy, pz - gz
+        sx += fx
+        sy += fy
+        sz += fz
+        mx += dy * fz - dz * fy
+        my += dz * fx - dx * fz
+        mz += dx * fy - dy * fx
+    return np.array([-sx, -sy, -sz]), np.array([-mx, -my, -mz])
 
 
 def effective_support_legs(forces, up, labels) -> tuple:
@@ -357,11 +430,14 @@ def effective_support_legs(forces, up, labels) -> tuple:
     Returns their two labels, largest first (ties keep input order). ``forces`` (k×3, k ≥ 2) are the
     ground reaction forces on the feet, ``labels`` one per row.
     """
-    F = np.asarray(forces, dtype=float)
+    F = forces if type(forces) is _ndarray and forces.dtype.char == "d" else np.asarray(forces, dtype=float)
     labels = list(labels)
     if F.ndim != 2 or F.shape[1] != 3 or F.shape[0] < 2 or len(labels) != F.shape[0]:
         raise ValueError(f"need (k, 3) forces with k >= 2 and k labels, got {F.shape} and {len(labels)}")
-    u = np.asarray(up, dtype=float).reshape(3)
-    normal = F @ (u / np.sqrt(u @ u))
-    top = np.argsort(-normal, kind="stable")[:2]
-    return labels[int(top[0])], labels[int(top[1])]
+    ux, uy, uz = _vec3(up)
+    nu = _sqrt(ux * ux + uy * uy + uz * uz)
+    ux, uy, uz = ux / nu if nu else ux * _NAN, uy / nu if nu else uy * _NAN, uz / nu if nu else uz * _NAN
+    # -normal, as np.argsort(-normal, kind="stable") sorts it: NaN last, ties in input order
+    key = [-(fx * ux + fy * uy + fz * uz) for fx, fy, fz in F.tolist()]
+    top = sorted(range(len(key)), key=lambda i: (key[i] != key[i], key[i]))
+    return labels[top[0]], labels[top[1]]

@@ -110,7 +110,9 @@ class ControlParams:
     posture_damping: float = 1.0
     swing_kp: tuple[float, float, float] = (2.0e5, 4.0e4, 4.0e4)
     swing_kv: tuple[float, float, float] = (2.0e4, 4.0e3, 4.0e3)
-    qp_mu: float | None = None          # None: the scenario's plate friction
+    stance_kv: tuple[float, float, float] = (2.0e4, 4.0e3, 4.0e3)
+    qp_mu: float | None = None          # None: qp_mu_scale × the scenario's plate friction
+    qp_mu_scale: float = 0.8
     qp_fz_max_frac: float = 1.0
     qp_solver: str = "osqp"
     contact_threshold: float = 200.0
@@ -125,6 +127,8 @@ class ControlParams:
             raise ValueError(f"ControlParams.qp_solver must be 'osqp' or 'daqp', got {self.qp_solver!r}")
         if not 0 < self.fall_tilt_deg < 90:
             raise ValueError("ControlParams.fall_tilt_deg must lie in (0, 90)")
+        if not 0 < self.qp_mu_scale <= 1 or (self.qp_mu is not None and self.qp_mu <= 0):
+            raise ValueError("ControlParams.qp_mu must be > 0 and qp_mu_scale in (0, 1]")
         if self.contact_threshold < 0:
             raise ValueError("ControlParams.contact_threshold must be >= 0")
 

@@ -83,6 +83,7 @@ class HexapodSim:
         self.s_grf = slice(a0, a0 + 42)   # 6 × (found, force 3, pos 3)
         self.kp = np.array(control.swing_kp)
         self.kv = np.array(control.swing_kv)
+        self.kv_stance = np.array(control.stance_kv)
         self.stance = np.zeros(6, dtype=bool)
         self.servo_target = np.zeros((6, 3))
         self.motor = np.zeros((6, 3))
@@ -101,13 +102,14 @@ class HexapodSim:
         mujoco.mj_setConst(m, self.data)
 
     def set_stance(self, stance: np.ndarray) -> None:
-        """Stance legs: servo gains 0 (pure force control); swing legs: PD servo (gainprm/biasprm)."""
+        """Stance legs: force control plus joint damping only (servo kp = 0, kv = stance_kv), so that a
+        stance foot that loses contact cannot run away; swing legs: PD servo (gainprm/biasprm)."""
         self.stance = np.asarray(stance, dtype=bool).copy()
         m = self.model
         swing = ~self.stance
         ids = self.servo_ids
         kp = np.where(swing[:, None], self.kp[None, :], 0.0)
-        kv = np.where(swing[:, None], self.kv[None, :], 0.0)
+        kv = np.where(swing[:, None], self.kv[None, :], self.kv_stance[None, :])
         m.actuator_gainprm[ids, 0] = kp
         m.actuator_biasprm[ids, 1] = -kp
         m.actuator_biasprm[ids, 2] = -kv

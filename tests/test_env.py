@@ -187,3 +187,29 @@ def test_render_rgb_array_headless():
         assert "OpenGL" in str(e)
         pytest.skip(str(e))
     assert frame.shape == (48, 64, 3) and frame.dtype == np.uint8 and frame.std() > 0
+
+
+@pytest.mark.parametrize("mu, slides", [(0.4, True), (0.9, False)])
+def test_sliding_is_real_physics(mu, slides):
+    """Six legs on a 30° plate: tan 30° = 0.58, so the robot slides when μ < 0.58 and holds when μ > 0.58."""
+    env = make(dict(name="slide", stance="all", tilt_azimuth_deg=0.0, tilt_peak_deg=30.0, tilt_rate_deg_s=10.0,
+                    tilt_start_s=0.6, hold_s=1.5, friction=mu))
+    infos, term, trunc = run(env)
+    slip = infos[-1]["scores"]["max_foot_slip"]
+    if slides:
+        assert slip > 0.1
+    else:
+        assert slip < 0.02 and not term
+
+
+def test_no_foot_chatter_while_standing():
+    """Light feet under a 4.4 t body: the contact model keeps the standing foot forces steady."""
+    env = make(dict(name="stand", stance="135", tilt_peak_deg=0.0, hold_s=2.0))
+    env.reset(seed=0)
+    fz = []
+    for _ in range(50):
+        _, _, _, _, info = env.step(NOOP)
+        fz.append(np.asarray(info["foot_forces"])[[0, 2, 4], 2])
+    fz = np.array(fz)
+    assert (fz.std(axis=0) < 0.01 * fz.mean(axis=0)).all()
+    assert np.abs(np.diff(fz, axis=0)).max() < 0.01 * fz.mean()

@@ -38,7 +38,9 @@ control:
   posture_damping:  {value: 1.0, source: "assumed: critical damping"}
   swing_kp:         {value: [200000.0, 40000.0, 40000.0], source: "assumed: swing-leg servo stiffness"}
   swing_kv:         {value: [20000.0, 4000.0, 4000.0], source: "assumed: swing-leg servo damping"}
-  qp_mu:            {value: null, source: "assumed: null = the QP is told the scenario's plate friction (the paper assumes no slipping, §2.2); its pyramid is turned so that the demanded tangential force lies on a pyramid edge (full μ there, never outside the cone)"}
+  stance_kv:        {value: [20000.0, 4000.0, 4000.0], source: "assumed: joint damping of the force-controlled stance legs (drive damping), keeps an unloaded stance foot from running away"}
+  qp_mu:            {value: null, source: "assumed: null = qp_mu_scale × the scenario's plate friction (the paper assumes no slipping, §2.2); the pyramid is turned so that the demanded tangential force lies on a pyramid edge (full μ there, never outside the cone)"}
+  qp_mu_scale:      {value: 0.8, source: "assumed: safety factor on the plate friction; with the full μ the QP's equal spreading of tangential load drives the unloaded uphill feet onto the cone and they slip"}
   qp_fz_max_frac:   {value: 1.0, source: "assumed: max normal force per foot = robot weight"}
   qp_solver:        {value: osqp, source: "issue #2: OSQP; 'daqp' dense active-set alternative"}
   contact_threshold: {value: 200.0, source: "assumed: N, a foot is in contact above this normal force"}
