@@ -6,7 +6,8 @@ Prints the median µs per call (median over ``--repeats`` timing runs of ``--num
 cycling through a few slightly different inputs as a simulation would) of
 
 * ``fasm(points, cog, f_r, n_r)`` with up = +z (the robot's body-frame estimate), k = 3, 4, 6;
-* the same with a tilted ``up`` that changes on every call (ground truth in the world frame);
+* the same with a tilted ``up`` that changes on every call (ground truth in the world frame: more
+  distinct ``up`` vectors than the plane-basis cache holds, so every call is a cache miss);
 * ``net_wrench_from_contacts(points, forces, cog)`` for k = 3, 4, 6;
 * ``support_polygon`` and ``effective_support_legs`` for reference.
 
@@ -38,6 +39,7 @@ HEX = np.array(
 LEGS = {3: [0, 2, 4], 4: [0, 2, 3, 5], 6: list(range(6))}
 MG = 5000.0 * 9.81
 N_VARIANTS = 16
+N_TILTED = 1024  # > the 256-entry cache of the plane basis: a new `up` on every call, as in the sim
 
 
 def load(path: str | None):
@@ -61,7 +63,7 @@ def rot(ax: float, ay: float) -> np.ndarray:
 
 def cases(k: int, tilted: bool, rng: np.random.Generator) -> list[tuple]:
     out = []
-    for _ in range(N_VARIANTS):
+    for _ in range(N_TILTED if tilted else N_VARIANTS):
         P = HEX[LEGS[k]] + rng.normal(0.0, 0.01, (k, 3))
         cog = np.array([0.05, 0.0, 0.0]) + rng.normal(0.0, 0.01, 3)
         F = np.zeros((k, 3))

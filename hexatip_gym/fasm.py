@@ -122,14 +122,19 @@ def _vec3(x) -> list:
     return np.asarray(x, dtype=float).reshape(3).tolist()
 
 
-def _points(points, what: str = "points") -> list:
-    """(k, 3) float input, k >= 2, as a list of [x, y, z] Python-float lists."""
-    if not (type(points) is _ndarray and points.dtype.char == "d"):
-        points = np.asarray(points, dtype=float)
-    sh = points.shape
+def _array(x) -> np.ndarray:
+    """``np.asarray(x, dtype=float)``, skipping the call for a float64 array."""
+    if type(x) is _ndarray and x.dtype.char == "d":
+        return x
+    return np.asarray(x, dtype=float)
+
+
+def _points(P: np.ndarray, what: str = "points") -> list:
+    """(k, 3) float array, k >= 2, as a list of [x, y, z] Python-float lists."""
+    sh = P.shape
     if len(sh) != 2 or sh[1] != 3 or sh[0] < 2:
         raise ValueError(f"{what} must be (k, 3) with k >= 2, got shape {sh}")
-    return points.tolist()
+    return P.tolist()
 
 
 # --------------------------------------------------------------------------------------------------
@@ -139,15 +144,16 @@ def _points(points, what: str = "points") -> list:
 
 @lru_cache(maxsize=256)
 def _plane_basis(ux: float, uy: float, uz: float) -> tuple | None:
-    """Columns (e1, e2, û) of the right-handed rotation [e1 e2 û], flattened row-major as 9 floats, so
-    that CCW in (e1, e2) is CCW seen from +u; ``None`` when u is +z (the basis is then exactly the
-    identity, so the projection can be skipped).
+    """The right-handed rotation [e1 e2 û] (columns), so that CCW in (e1, e2) is CCW seen from +u, as
+    9 floats row by row; ``None`` when u is +z, where it is exactly the identity (no projection needed).
+
+    Pure-Python arithmetic so that a cache miss (an estimated, slightly changing up vector) stays cheap.
     """
     nu = _sqrt(ux * ux + uy * uy + uz * uz)
     if not 0.0 < nu < _INF:  # also catches NaN
         raise ValueError(f"up must be a finite nonzero vector, got {(ux, uy, uz)}")
     if ux == 0.0 and uy == 0.0 and uz > 0.0:
-        return None  # u = (0, 0, 1), e1 = (1, 0, 0), e2 = (0, 1, 0) exactly
+        return None  # u = (0, 0, 1), e1 = (1, 0, 0), e2 = u × e1 = (0, 1, 0) exactly
     ux, uy, uz = ux / nu, uy / nu, uz / nu
     # e1: x axis (or y axis when u is near x) with its u component removed
     if abs(ux) < 0.9:
@@ -162,7 +168,10 @@ def _plane_basis(ux: float, uy: float, uz: float) -> tuple | None:
 
 
 def _project(pts: list, up) -> list:
-    """pts (list of [x, y, z]) in the basis of :func:`_plane_basis`: [(e1·p, e2·p, û·p), ...]."""
+    """pts (a list of [x, y, z]) in the basis of :func:`_plane_basis`: a list of [e1·p, e2·p, û·p].
+    (Python dot products: cheaper than building the basis as an array and one matmul for k <= ~8.)"""
+    if up is _Z_UP:
+        return pts
     b = _plane_basis(*_vec3(up))
     if b is None:
         return pts
@@ -190,38 +199,53 @@ def _hull_2d(pts: list) -> list[int]:
     scale2 = (x1 - x0) ** 2 + (y1 - y0) ** 2  # lexicographic extremes: 0 iff all points coincide
     if not 0.0 < scale2 < _INF:  # also catches NaN
         raise ValueError("support polygon needs two distinct, finite contact points (projected along up)")
-    for p in pts:  # a NaN elsewhere would silently break the sort; inf is caught by scale2 or here
-        if not _isfinite(p[0] + p[1] + p[2]):  # a finite sum can only be an overflow: check each
+    tot = 0.0  # a NaN or inf elsewhere would silently break the sort
+    for x, y, z in pts:
+        tot += x
+        tot += y
+        tot += z
+    if not _isfinite(tot):  # an overflowing sum of finite values is no error: then check each
+        for p in pts:
             if not (_isfinite(p[0]) and _isfinite(p[1]) and _isfinite(p[2])):
                 raise ValueError("support polygon needs finite contact points")
     eps = 1e-10 * scale2  # cross-product (area) tolerance for "collinear"
+    if k == 3:  # what the two chains below give for a triangle, with one orientation test
+        im = idx[1]
+        xm, ym, _ = pts[im]
+        c = (xm - x0) * (y1 - y0) - (ym - y0) * (x1 - x0)  # > 0: i0 → im → i1 turns left
+        return [i0, im, i1] if c > eps else [i0, i1, im] if c < -eps else [i0, i1]
     if k == 2:
         return [i0, i1]
 
-    # lower chain: left to right; upper chain: right to left (pops right turns, collinear, duplicates)
+    # Lower chain: left to right; upper chain: right to left. Each pops its top vertex while the turn
+    # top-2 → top → next is not a left turn by more than eps (right turn, collinear or duplicate: not a
+    # CCW hull vertex). The top two stack points are kept in locals (ox, oy), (ax, ay).
     hull: list[int] = []
-    hx: list[float] = []
-    hy: list[float] = []
     for seq in (idx, idx[::-1]):
-        start = len(hull)
+        cnt = 0  # points of this chain on the stack
+        ox = oy = ax = ay = 0.0
         for i in seq:
             p = pts[i]
             px = p[0]
             py = p[1]
-            while len(hull) - start >= 2:
-                ox = hx[-2]
-                oy = hy[-2]
-                if (hx[-1] - ox) * (py - oy) - (hy[-1] - oy) * (px - ox) > eps:
+            while cnt >= 2:
+                if (ax - ox) * (py - oy) - (ay - oy) * (px - ox) > eps:
                     break
-                hull.pop()  # right turn, collinear or duplicate: not a CCW hull vertex
-                hx.pop()
-                hy.pop()
+                hull.pop()
+                cnt -= 1
+                ax = ox
+                ay = oy
+                if cnt >= 2:
+                    q = pts[hull[-2]]
+                    ox = q[0]
+                    oy = q[1]
             hull.append(i)
-            hx.append(px)
-            hy.append(py)
+            cnt += 1
+            ox = ax
+            oy = ay
+            ax = px
+            ay = py
         hull.pop()  # each chain's last point is the other chain's first
-        hx.pop()
-        hy.pop()
     return hull
 
 
@@ -234,7 +258,7 @@ def support_polygon(points: np.ndarray, up=_Z_UP, hull: bool = True) -> np.ndarr
     If all points are collinear (always for k == 2) both modes return the two extreme points (2 edges).
     Raises ValueError for fewer than two distinct points.
     """
-    return np.array(_support_polygon(_points(points), up, hull), dtype=np.intp)
+    return np.array(_support_polygon(_points(_array(points)), up, hull), dtype=np.intp)
 
 
 def _support_polygon(pts: list, up, hull: bool) -> list[int]:
@@ -262,8 +286,9 @@ def _support_polygon(pts: list, up, hull: bool) -> list[int]:
 # --------------------------------------------------------------------------------------------------
 
 
-def _edge_angles_deg(V: list, G: list, f: list, n: list) -> tuple[list[float], int]:
-    """Hot path: V (list of m >= 2 [x, y, z]) ordered vertices; G, f, n three floats each. Degrees.
+def _edge_angles_deg(pts: list, order: list, G: list, f: list, n: list) -> tuple[list[float], int]:
+    """Hot path: the polygon pts[order[0]] → pts[order[1]] → … (cyclic), m = len(order) >= 2 vertices;
+    pts a list of [x, y, z], G, f, n three floats each. Degrees.
 
     Returns (θ per edge, index of the first minimum — of the first NaN if there is one, like
     np.argmin). A zero-length edge gives NaN. The module docstring derives the dot products from
@@ -276,44 +301,56 @@ def _edge_angles_deg(V: list, G: list, f: list, n: list) -> tuple[list[float], i
     gx, gy, gz = G
     f0, f1, f2 = f
     n0, n1, n2 = n
+    vx, vy, vz = pts[order[0]]
+    qx = vx - gx  # q_0 = V_0 - G
+    qy = vy - gy
+    qz = vz - gz
+    qf = qx * f0 + qy * f1 + qz * f2
     # Guard |f*| ≈ 0 → θ = 0 (critical); |l||f*| = hypot(x, y). Without it a cancelled tipping force
     # (f_ri + f_ni = rounding noise) would give an arbitrary angle, and signed zeros could give ±180°.
     # "≈ 0" is relative to the load, with the CoG-to-first-vertex distance R as the lever-arm scale.
-    vx, vy, vz = V[0]
-    qx, qy, qz = vx - gx, vy - gy, vz - gz
     R = _sqrt(qx * qx + qy * qy + qz * qz)
     thr = _REL_TOL * (_sqrt(f0 * f0 + f1 * f1 + f2 * f2) * R + _sqrt(n0 * n0 + n1 * n1 + n2 * n2))
-    m = len(V)
     out: list[float] = []
     best = _INF
     e = -1
-    for i in range(m):
-        nx, ny, nz = V[i + 1] if i + 1 < m else V[0]
-        px, py, pz = nx - gx, ny - gy, nz - gz  # q_{i+1}
-        ax, ay, az = px - qx, py - qy, pz - qz  # a_i = V_{i+1} - V_i (eq. 5: â_i = a_i/|a_i|)
+    nxt = order[1:]
+    nxt.append(order[0])
+    for j in nxt:
+        vx, vy, vz = pts[j]
+        px = vx - gx  # q_{i+1}
+        py = vy - gy
+        pz = vz - gz
+        ax = px - qx  # a_i = V_{i+1} - V_i (eq. 5: â_i = a_i/|a_i|)
+        ay = py - qy
+        az = pz - qz
+        pf = px * f0 + py * f1 + pz * f2
         aa = ax * ax + ay * ay + az * az
         if aa > 0.0:
-            t = (ax * px + ay * py + az * pz) / aa  # eq. 6: l_i = q_{i+1} - a_i t_i
-            x = (px * f0 + py * f1 + pz * f2) - (ax * f0 + ay * f1 + az * f2) * t
+            # x = q_{i+1}·f - (a·f) t with t = a·q_{i+1}/|a|² (eq. 6: l_i = q_{i+1} - a_i t_i)
+            x = pf - (pf - qf) * ((ax * px + ay * py + az * pz) / aa)
             y = (
                 qx * (f1 * pz - f2 * py) + qy * (f2 * px - f0 * pz) + qz * (f0 * py - f1 * px)
                 - (ax * n0 + ay * n1 + az * n2)
             ) / _sqrt(aa)
             th = _atan2(y, x)  # eq. 8 + ERRATA E1: sign of (l̂ × f̂*)·â = sign of f*·b̂ = sign of y
             if not _hypot(x, y) > thr:
-                th *= 0.0  # critical (NaN stays NaN)
+                th *= 0.0  # critical (a NaN stays NaN)
             th *= _DEG
         else:
-            th = _NAN  # zero-length edge (aa may also underflow to 0 for a 1e-160 m edge)
+            th = _NAN  # zero-length edge (aa may also underflow to 0 for a < 1e-154 m edge)
         out.append(th)
         if th < best:
             best = th
-            e = i
-        elif th != th and best == best:  # first NaN wins, as in np.argmin
+            e = len(out) - 1
+        elif th != th and best == best:  # the first NaN is the minimum, as in np.argmin
             best = th
-            e = i
-        qx, qy, qz = px, py, pz
-    if e < 0:  # all +inf cannot happen (atan2 is bounded), but keep argmin's answer
+            e = len(out) - 1
+        qx = px
+        qy = py
+        qz = pz
+        qf = pf
+    if e < 0:  # all +inf: impossible (atan2 is bounded), but keep np.argmin's answer
         e = 0
     return out, e
 
@@ -326,7 +363,7 @@ def edge_angles(vertices: np.ndarray, cog, net_force, net_moment) -> np.ndarray:
     eq. (4) (moment about ``cog``). Positive = stable, 0 = critical, negative = tipping.
     A zero-length edge gives NaN.
     """
-    V = _points(vertices, "vertices")
+    V = _points(_array(vertices), "vertices")
     G = _vec3(cog)
     f = _vec3(net_force)
     n = _vec3(net_moment)
@@ -336,14 +373,14 @@ def edge_angles(vertices: np.ndarray, cog, net_force, net_moment) -> np.ndarray:
         (x0, y0, z0), (x1, y1, z1) = V[i], V[(i + 1) % m]
         ok.append((x1 - x0) ** 2 + (y1 - y0) ** 2 + (z1 - z0) ** 2 > 0.0)
     if all(ok):
-        return np.array(_edge_angles_deg(V, G, f, n)[0])
+        return np.array(_edge_angles_deg(V, list(range(m)), G, f, n)[0])
     # Zero-length edges (repeated vertices): NaN for those, the others evaluated as 2-vertex polygons
     # (edge V_i → V_{i+1} is edge 0 of [V_i, V_{i+1}], so its guard scale R is |V_i - G|). Cold path,
     # never reached from fasm().
     out = np.full(m, np.nan)
     for i in range(m):
         if ok[i]:
-            out[i] = _edge_angles_deg([V[i], V[(i + 1) % m]], G, f, n)[0][0]
+            out[i] = _edge_angles_deg(V, [i, (i + 1) % m], G, f, n)[0][0]
     return out
 
 
@@ -379,20 +416,39 @@ def fasm(points, cog, net_force, net_moment, up=_Z_UP, hull: bool = True) -> Fas
     (see :func:`net_wrench_from_contacts`), up (3) for polygon ordering only. ``hull=False`` uses the
     paper's literal all-feet polygon (every foot a vertex).
     """
-    pts = _points(points)
+    pts = _points(_array(points))
     order = _support_polygon(pts, up, hull)
-    theta, e = _edge_angles_deg([pts[i] for i in order], _vec3(cog), _vec3(net_force), _vec3(net_moment))
-    m = len(order)
+    theta, e = _edge_angles_deg(pts, order, _vec3(cog), _vec3(net_force), _vec3(net_moment))
     edges = np.array(theta)
     edges.flags.writeable = False
-    order_arr = np.array(order, dtype=np.intp)
-    order_arr.flags.writeable = False
+    key = tuple(order)
+    order_arr = _ORDERS.get(key)
+    if order_arr is None:
+        order_arr = _order_array(key)
     # FasmResult(...) without the frozen dataclass's per-field object.__setattr__ calls (same object)
     res = _new_result(FasmResult)
     res.__dict__.update(
-        margin_deg=theta[e], edges_deg=edges, order=order_arr, min_edge=(order[e], order[(e + 1) % m])
+        margin_deg=theta[e],
+        edges_deg=edges,
+        order=order_arr,
+        min_edge=(order[e], order[e + 1] if e + 1 < len(order) else order[0]),
     )
     return res
+
+
+_ORDERS: dict[tuple, np.ndarray] = {}  # read-only order arrays, shared between results (few distinct)
+
+
+def _order_array(key: tuple) -> np.ndarray:
+    """A read-only intp array of ``key``, cached. It is a view of a read-only base, so that its
+    ``writeable`` flag cannot be set back to True (which would let one caller change another's result).
+    """
+    if len(_ORDERS) >= 4096:
+        _ORDERS.clear()
+    base = np.array(key, dtype=np.intp)
+    base.flags.writeable = False
+    arr = _ORDERS[key] = base.view()
+    return arr
 
 
 # --------------------------------------------------------------------------------------------------
@@ -407,8 +463,8 @@ def net_wrench_from_contacts(points, forces, cog) -> tuple[np.ndarray, np.ndarra
     For a body in (quasi-)static or D'Alembert equilibrium (eq. 3) this equals the gravity + external +
     inertial wrench, i.e. the load the contacts must resist.
     """
-    P = points if type(points) is _ndarray and points.dtype.char == "d" else np.asarray(points, dtype=float)
-    F = forces if type(forces) is _ndarray and forces.dtype.char == "d" else np.asarray(forces, dtype=float)
+    P = _array(points)
+    F = _array(forces)
     gx, gy, gz = _vec3(cog)
     if P.shape != F.shape or P.ndim != 2 or P.shape[1] != 3:
         raise ValueError(f"points and forces must both be (k, 3), got {P.shape} and {F.shape}")
@@ -430,14 +486,21 @@ def effective_support_legs(forces, up, labels) -> tuple:
     Returns their two labels, largest first (ties keep input order). ``forces`` (k×3, k ≥ 2) are the
     ground reaction forces on the feet, ``labels`` one per row.
     """
-    F = forces if type(forces) is _ndarray and forces.dtype.char == "d" else np.asarray(forces, dtype=float)
+    F = _array(forces)
     labels = list(labels)
     if F.ndim != 2 or F.shape[1] != 3 or F.shape[0] < 2 or len(labels) != F.shape[0]:
         raise ValueError(f"need (k, 3) forces with k >= 2 and k labels, got {F.shape} and {len(labels)}")
     ux, uy, uz = _vec3(up)
     nu = _sqrt(ux * ux + uy * uy + uz * uz)
-    ux, uy, uz = ux / nu if nu else ux * _NAN, uy / nu if nu else uy * _NAN, uz / nu if nu else uz * _NAN
-    # -normal, as np.argsort(-normal, kind="stable") sorts it: NaN last, ties in input order
+    if nu == 0.0:  # what numpy's u / |u| gives (0/0 = NaN, ±x/0 = ±inf), without its warning
+        ux, uy, uz = (math.copysign(_INF, c) if c else _NAN for c in (ux, uy, uz))
+    else:
+        ux, uy, uz = ux / nu, uy / nu, uz / nu
+    # np.argsort(-normal, kind="stable"): ties keep input order (sorted() is stable), NaN last
     key = [-(fx * ux + fy * uy + fz * uz) for fx, fy, fz in F.tolist()]
-    top = sorted(range(len(key)), key=lambda i: (key[i] != key[i], key[i]))
+    tot = sum(key)
+    if tot == tot:  # no NaN
+        top = sorted(range(len(key)), key=key.__getitem__)
+    else:
+        top = sorted(range(len(key)), key=lambda i: (key[i] != key[i], key[i]))
     return labels[top[0]], labels[top[1]]

@@ -40,13 +40,20 @@ weights become ``S_T L²`` so the scaled objective is exactly
 ``(eq. 17)/(m g)²`` -- the minimiser is unchanged, only the conditioning
 improves (all data O(1)).
 
-OSQP (default) always has 18 force variables (6 legs × 3); a leg not in the
-stance set gets its three force components pinned to 0 by ``l = u = 0`` rows
-(its five constraint rows are rewritten to the identity rows ``e_x, e_y, e_z``
-and two free rows), so the sparsity pattern is fixed: OSQP is set up once and
-each call only does ``update(Px, q, Ax, l, u)`` and a warm-started solve.  A
-19th, decoupled "anchor" variable with an always-active bound keeps OSQP's
-polishing switched on (see ``_setup_osqp``).
+Both solvers work on the same dense scaled problem over the stance feet only,
+built in preallocated per-k buffers with index patterns computed once
+(``_KData``; stance sets are validated once and cached by ``tuple(feet)``), so
+the common call -- a known stance set, finite data -- costs a few dozen numpy
+operations besides the solver (``solve`` -> ``_core``; misuse, first use of a
+stance set and non-finite data take ``_solve_general``).  The scaling by ``L``
+is exact: ``[r/L]×`` with torque weights ``S_T L²`` is the same matrix as
+``[r]×`` with ``S_T``, so H and f are built from ``r`` in metres.
+
+OSQP (default) has one workspace per number of stance feet k (and with/without
+the extra block): 3k force variables plus a decoupled "anchor" variable with
+an always-active bound that keeps OSQP's polishing switched on (see
+``_OsqpSlot``).  The sparsity pattern is fixed, so each call only does
+``update(q[, u], Px, Ax)`` and a warm-started solve.
 
 Accuracy.  eq. (17) is ill-conditioned by design: the internal-force
 directions (null space of A, dimension 3k − 6) are held only by κW, so
@@ -54,7 +61,8 @@ directions (null space of A, dimension 3k − 6) are held only by κW, so
 eps = 1e-5 errors of tens of % were seen).  The OSQP result is therefore made
 exact by an active-set "polish" whose result is CERTIFIED by a KKT check:
 
-1. OSQP's own polish, accepted only if (x, y) passes ``_kkt_ok`` (OSQP can
+1. OSQP's own polish, accepted only if (x, y) passes the KKT certificate
+   (``_kkt_viol``, which also yields the violation; OSQP can
    accept a wrong active set, osqp/osqp#790);
 2. else ``_polish_kkt``: feet at the pyramid apex (f_i = 0, where four facets
    meet and OSQP's polish fails for lack of LICQ) are pinned, the other
@@ -64,8 +72,8 @@ exact by an active-set "polish" whose result is CERTIFIED by a KKT check:
 3. else (≈0.1 % of hard random problems) an exact dense DAQP solve;
 4. else the ADMM iterate.  ``ForceQP.last_polish`` says which step was used.
 
-"daqp" builds the dense problem over the stance feet only and solves it
-exactly with the dual active-set method (no set-up state).  It is both
+"daqp" solves the dense problem exactly with the dual active-set method (no
+set-up state, no certificate needed).  It is both
 faster and exact here (see benchmarks/bench_qp.py).
 
 Failure handling: if the solver does not report an optimum (infeasible,
@@ -93,10 +101,8 @@ import scipy.sparse as sp
 __all__ = ["QPWeights", "QPResult", "ForceQP", "OSQP_SETTINGS", "DAQP_SETTINGS", "tangent_basis"]
 
 N_LEGS = 6
-N_VAR = 3 * N_LEGS          # always 18 variables (OSQP path)
 ROWS_PER_FOOT = 5           # n·f, ±t1·f − c n·f, ±t2·f − c n·f
 _INV_SQRT2 = 1.0 / math.sqrt(2.0)
-_AR3 = np.arange(3)
 
 #: OSQP settings for the scaled (O(1)) problem.  eps 1e-6 (in units of m g,
 #: ~0.05 N for 5 t) is loose enough for speed and tight enough that the ADMM
@@ -159,13 +165,6 @@ class QPResult:
     solver_status: str = ""
 
 
-class _Sol:
-    __slots__ = ("x", "y")
-
-    def __init__(self, x, y):
-        self.x, self.y = x, y
-
-
 def tangent_basis(n: np.ndarray, direction: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Orthonormal tangent basis (t1, t2) for unit normals ``n`` (k, 3).
 
@@ -207,6 +206,188 @@ def _finite_positive(name: str, v: float, allow_zero: bool = False) -> float:
     if v < 0 or (v == 0 and not allow_zero):
         raise ValueError(f"{name} must be {'>= 0' if allow_zero else '> 0'}, got {v}")
     return v
+
+
+class _KData:
+    """Preallocated buffers and index patterns of the dense scaled problem with k stance feet.
+
+    ``A`` is eq. (17)'s A with the weights folded in, stacked on the regulariser::
+
+        A″ = [√(2S) ∘ A ; √(2κW)]   (6 + 3k rows),   so   H = A″ᵀA″ = 2AᵀSA + 2κW   (eq. 18)
+
+    and, with ``nsb = −√(2S) ∘ b_s`` padded with zeros, ``f = A″ᵀ nsb = −2AᵀSb_s`` and the
+    scaled objective is ``½‖A″x + nsb‖²``.  The lever arms enter in metres: ``[r/L]×`` with the
+    torque weights ``S_T L²`` (module doc) is the same matrix, so L drops out.  ``Acon`` holds
+    the foot rows (block diagonal, 5 per foot) and up to ``n_extra_max`` extra rows; ``bl``/``bu``
+    their bounds (foot part constant).
+    """
+
+    __slots__ = ("k", "n", "nf", "A", "AT", "r_src", "r_dst", "r_coef", "H", "fq", "f", "nsb", "nsb6",
+                 "c6", "Acon", "foot_dst", "bl", "bu", "m_last", "z3k")
+
+    def __init__(self, qp: "ForceQP", k: int):
+        n, nf, ne = 3 * k, ROWS_PER_FOOT * k, qp.n_extra_max
+        self.k, self.n, self.nf = k, n, nf
+        s2 = np.sqrt(2.0 * qp._S)
+        A = np.zeros((6 + n, n))
+        for j in range(n):
+            A[j % 3, j] = s2[j % 3]                              # [E E … E], weighted
+        A[6:, :] = np.diag(np.sqrt(2.0 * qp._kappa * qp._W18[:n]))
+        src, dst, coef = [], [], []
+        for i in range(k):
+            # rows 3..5: √(2 S_T) [r_i]×, [r]× = [[0, −r_z, r_y], [r_z, 0, −r_x], [−r_y, r_x, 0]]
+            for row, col, comp, sign in ((3, 1, 2, -1.0), (3, 2, 1, 1.0), (4, 0, 2, 1.0),
+                                         (4, 2, 0, -1.0), (5, 0, 1, -1.0), (5, 1, 0, 1.0)):
+                src.append(3 * i + comp)
+                dst.append(row * n + 3 * i + col)
+                coef.append(sign * s2[row])
+        self.A, self.AT = A, A.T
+        self.r_src = np.array(src, dtype=np.intp)
+        self.r_dst = np.array(dst, dtype=np.intp)
+        self.r_coef = np.array(coef)
+        self.H = np.empty((n, n))
+        self.fq = np.zeros(n + 1)                 # [f; 1]: OSQP's q (the anchor's linear term is 1)
+        self.fq[n] = 1.0
+        self.f = self.fq[:n]
+        self.nsb = np.zeros(6 + n)
+        self.nsb6 = self.nsb[:6]
+        self.c6 = -s2 / qp.mg
+        self.Acon = np.zeros((nf + ne, n))
+        self.foot_dst = np.array([(ROWS_PER_FOOT * i + a) * n + 3 * i + c
+                                  for i in range(k) for a in range(ROWS_PER_FOOT) for c in range(3)],
+                                 dtype=np.intp)
+        self.bl = np.full(nf + ne, -np.inf)
+        self.bu = np.full(nf + ne, np.inf)
+        self.bl[:nf] = qp._lo_tiled[:nf]
+        self.bu[:nf] = qp._hi_tiled[:nf]
+        self.m_last = 0                           # extra rows of Acon that may be non-zero
+        self.z3k = np.zeros(n)
+
+
+class _OsqpSlot:
+    """OSQP workspace for k stance feet: 3k forces + 1 "anchor" variable, ``5k + ne + 1`` rows.
+
+    P is the dense upper triangle of H plus the anchor's diagonal; A has the block-diagonal
+    foot rows, ``ne`` dense extra rows (unused ones are 0·x ≤ +∞) and the anchor row.  The
+    pattern is fixed, so each call is ``update(q[, u], Px, Ax)`` + a warm-started solve.
+    Anchor: min ½d² + d s.t. d ≥ 0 -> d = 0 with multiplier −1, i.e. one constraint is ALWAYS
+    active.  Without it OSQP 1.x skips polishing when no foot constraint is active (returning
+    only the ADMM iterate, eps-accurate on this ill-conditioned problem) and prints "Polishing
+    not needed" on every such solve even with verbose=False (osqp/osqp#785).  The anchor is
+    decoupled from the forces, so the optimum is unchanged.
+    """
+
+    __slots__ = ("solver", "ext", "ne", "P_flat", "Px", "Px_head", "A_flat", "Ax", "Ax_head",
+                 "l", "u", "u_extra", "m_last", "x0", "y0", "need_cold")
+
+    def __init__(self, qp: "ForceQP", kd: _KData, ne: int):
+        import osqp
+
+        k, n, nf = kd.k, kd.n, kd.nf
+        nv, ncon = n + 1, nf + ne + 1
+        # P (CSC): column j holds rows 0..j; the anchor column n holds row n.
+        p_rows = [i for j in range(n) for i in range(j + 1)]
+        p_cols = [j for j in range(n) for i in range(j + 1)]
+        self.P_flat = np.array([i * n + j for i, j in zip(p_rows, p_cols)], dtype=np.intp)   # into H
+        p_ptr = np.concatenate([[0], np.cumsum(np.arange(1, n + 1)), [len(p_rows) + 1]])
+        p_data = np.array([1.0 if i == j else 0.0 for i, j in zip(p_rows, p_cols)] + [1.0])
+        P = sp.csc_matrix((p_data, np.array(p_rows + [n]), p_ptr), shape=(nv, nv))
+        # A (CSC): column j (foot j // 3) holds its 5 foot rows, then the ne extra rows.
+        a_rows, a_cols = [], []
+        for j in range(n):
+            i = j // 3
+            a_rows += list(range(ROWS_PER_FOOT * i, ROWS_PER_FOOT * i + ROWS_PER_FOOT)) + list(range(nf, nf + ne))
+            a_cols += [j] * (ROWS_PER_FOOT + ne)
+        self.A_flat = np.array([i * n + j for i, j in zip(a_rows, a_cols)], dtype=np.intp)  # into kd.Acon
+        a_ptr = np.concatenate([np.arange(0, n * (ROWS_PER_FOOT + ne) + 1, ROWS_PER_FOOT + ne),
+                                [n * (ROWS_PER_FOOT + ne) + 1]])
+        # set-up values: a level pyramid (the data are replaced on every call)
+        c = qp.mu * _INV_SQRT2
+        foot = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, -c], [-1.0, 0.0, -c], [0.0, 1.0, -c], [0.0, -1.0, -c]])
+        dense = np.zeros((nf + ne, n))
+        for i in range(k):
+            dense[ROWS_PER_FOOT * i:ROWS_PER_FOOT * (i + 1), 3 * i:3 * i + 3] = foot
+        a_data = np.append(dense.ravel()[self.A_flat], 1.0)
+        A = sp.csc_matrix((a_data, np.array(a_rows + [ncon - 1]), a_ptr), shape=(ncon, nv))
+        assert P.nnz == p_data.size and A.nnz == a_data.size      # explicit zeros stay in the pattern
+        l0 = np.concatenate([kd.bl[:nf], np.full(ne, -np.inf), [0.0]])
+        u0 = np.concatenate([kd.bu[:nf], np.full(ne, np.inf), [np.inf]])
+        q0 = np.zeros(nv)
+        q0[n] = 1.0
+        self.solver = osqp.OSQP()
+        self.solver.setup(P, q0, A, l0, u0, **OSQP_SETTINGS)
+        inf = float(self.solver.constant("OSQP_INFTY"))
+        qp._inf = inf
+        self.l = np.clip(l0, -inf, inf)
+        self.u = np.clip(u0, -inf, inf)
+        self.u_extra = self.u[nf:nf + ne]
+        self.m_last = 0
+        self.ne = ne
+        self.Px = np.ones(P.nnz)                      # last entry: the anchor, 1
+        self.Px_head = self.Px[:-1]
+        self.Ax = np.ones(A.nnz)
+        self.Ax_head = self.Ax[:-1]
+        ext = getattr(self.solver, "_solver", None)
+        needed = ("update_data_vec", "update_data_mat", "warm_start", "solve", "info", "solution")
+        self.ext = ext if (qp.fast_osqp and all(hasattr(ext, a) for a in needed)) else None
+        self.x0 = np.zeros(nv)
+        self.y0 = np.zeros(ncon)
+        self.need_cold = True
+
+
+def _frames(ns, d):
+    """(t1, t2) per unit normal in ``ns`` (tuples), the rule of :func:`tangent_basis` in floats."""
+    if d is not None:
+        dx, dy, dz = d
+        out = []
+        for nx, ny, nz in ns:
+            p = nx * dx + ny * dy + nz * dz
+            ex, ey, ez = dx - p * nx, dy - p * ny, dz - p * nz
+            nd = math.sqrt(ex * ex + ey * ey + ez * ez)
+            if not nd > 1e-9:
+                break                                  # one degenerate foot: default basis for all
+            ex, ey, ez = ex / nd, ey / nd, ez / nd
+            ax = (ex - (ny * ez - nz * ey)) * _INV_SQRT2
+            ay = (ey - (nz * ex - nx * ez)) * _INV_SQRT2
+            az = (ez - (nx * ey - ny * ex)) * _INV_SQRT2
+            out.append((ax, ay, az, ny * az - nz * ay, nz * ax - nx * az, nx * ay - ny * ax))
+        else:
+            return out
+    out = []
+    for nx, ny, nz in ns:
+        if abs(nx) > 0.9:
+            ax, ay, az = -(ny * nx), 1.0 - ny * ny, -(ny * nz)
+        else:
+            ax, ay, az = 1.0 - nx * nx, -(nx * ny), -(nx * nz)
+        t = math.sqrt(ax * ax + ay * ay + az * az)
+        if t == 0.0:
+            t = math.nan
+        ax, ay, az = ax / t, ay / t, az / t
+        out.append((ax, ay, az, ny * az - nz * ay, nz * ax - nx * az, nx * ay - ny * ax))
+    return out
+
+
+def _pyramid_rows(ns, d, c):
+    """Foot rows [n, t1 − c n, −t1 − c n, t2 − c n, −t2 − c n] (as in ForceQP._geometry), flat list."""
+    vals = []
+    for (nx, ny, nz), (ax, ay, az, bx, by, bz) in zip(ns, _frames(ns, d)):
+        cx, cy, cz = c * nx, c * ny, c * nz
+        vals += (nx, ny, nz, ax - cx, ay - cy, az - cz, -ax - cx, -ay - cy, -az - cz,
+                 bx - cx, by - cy, bz - cz, -bx - cx, -by - cy, -bz - cz)
+    return vals
+
+
+def _unit(nx, ny, nz):
+    """Normalised (nx, ny, nz), or None if it is not a usable normal (see ForceQP.solve)."""
+    nn = nx * nx + ny * ny + nz * nz
+    if not nn > 1e-18:                                  # also NaN
+        return None
+    if nn != 1.0:                                       # (already unit: nothing to do)
+        s = math.sqrt(nn) if nn < math.inf else math.hypot(nx, ny, nz)
+        if not s < math.inf:
+            return None
+        return nx / s, ny / s, nz / s
+    return nx, ny, nz
 
 
 class ForceQP:
@@ -262,7 +443,6 @@ class ForceQP:
         self._kappa = float(weights.kappa)
         self._W18 = np.tile(W, N_LEGS)
         self._2kW18 = 2.0 * self._kappa * self._W18
-        self._U_base = np.diag(self._2kW18)
         # foot-row bounds in units of m g: fz_min ≤ n·f ≤ fz_max, four pyramid rows ≤ 0
         self._lo_foot = np.array([self.fz_min_frac, -np.inf, -np.inf, -np.inf, -np.inf])
         self._hi_foot = np.array([self.fz_max_frac, 0.0, 0.0, 0.0, 0.0])
@@ -271,101 +451,47 @@ class ForceQP:
         self._diag_k = {kk: np.arange(kk) for kk in range(N_LEGS + 1)}
         self._sense = np.zeros(N_LEGS * ROWS_PER_FOOT + self.n_extra_max, dtype=np.intc)
         self._polish_rounds = 4
-        self.fast_osqp = True          # call OSQP's compiled object directly (see _solve_osqp)
+        self.fast_osqp = True          # call OSQP's compiled object directly (see _solve_osqp);
+                                       # read when the workspaces are built (_setup_osqp)
         self.last_info = None          # OSQP info of the last solve (diagnostics)
         self.last_polish = ""          # "osqp" | "kkt" | "daqp" | "admm": step that produced x
+        self._feet_cache: dict = {}    # validated stance sets: tuple(feet) -> (k, feet, _KData)
+        self._kdata: dict = {}         # k -> _KData (buffers and index patterns)
+        self._inf = 1e30               # OSQP_INFTY (set from OSQP in _OsqpSlot)
         if solver == "osqp":
             self._setup_osqp()
 
     # ------------------------------------------------------------------ OSQP set-up
     def _setup_osqp(self) -> None:
-        import osqp
+        """(Re)create the OSQP workspaces.
 
-        ne = self.n_extra_max
-        nv = N_VAR + 1                      # 18 forces + 1 "anchor" variable (index 18)
-        self._n_con = N_LEGS * ROWS_PER_FOOT + ne + 1
-        # P: dense upper triangle of the 18×18 force block + the anchor's diagonal, CSC order.
-        rows, cols = np.triu_indices(N_VAR)
-        rows = np.append(rows, N_VAR)
-        cols = np.append(cols, N_VAR)
-        order = np.lexsort((rows, cols))
-        rows, cols = rows[order], cols[order]
-        P = sp.csc_matrix((np.ones(rows.size), (rows, cols)), shape=(nv, nv))
-        P.sort_indices()
-        assert P.nnz == rows.size
-        pc = np.repeat(np.arange(nv), np.diff(P.indptr))
-        assert pc[-1] == N_VAR and P.indices[-1] == N_VAR
-        self._P_flat = (P.indices[:-1] + N_VAR * pc[:-1]).astype(np.intp)   # into U(18×18).ravel()
-        self._Px = np.ones(P.nnz)                                            # last entry: anchor, 1
-        # A: source vector = [foot blocks (6,5,3).ravel(), extra block (ne,18).ravel(), 1.0]
-        #    A[5 j + a, 3 j + c] <- foot[j, a, c];  A[30 + e, v] <- extra[e, v];  A[-1, 18] <- 1.
-        r_list, c_list, s_list = [], [], []
-        for j in range(N_LEGS):
-            for a in range(ROWS_PER_FOOT):
-                for c in range(3):
-                    r_list.append(ROWS_PER_FOOT * j + a)
-                    c_list.append(3 * j + c)
-                    s_list.append((j * ROWS_PER_FOOT + a) * 3 + c)
-        n_foot_src = N_LEGS * ROWS_PER_FOOT * 3
-        for e in range(ne):
-            for v in range(N_VAR):
-                r_list.append(N_LEGS * ROWS_PER_FOOT + e)
-                c_list.append(v)
-                s_list.append(n_foot_src + e * N_VAR + v)
-        r_list.append(self._n_con - 1)
-        c_list.append(N_VAR)
-        s_list.append(n_foot_src + ne * N_VAR)
-        r_arr, c_arr, s_arr = map(np.asarray, (r_list, c_list, s_list))
-        order = np.lexsort((r_arr, c_arr))
-        A = sp.csc_matrix((np.ones(r_arr.size), (r_arr[order], c_arr[order])),
-                          shape=(self._n_con, nv))
-        A.sort_indices()
-        assert A.nnz == r_arr.size
-        self._A_src = s_arr[order].astype(np.intp)
-        self._src = np.zeros(n_foot_src + ne * N_VAR + 1)
-        self._src[-1] = 1.0
-        self._foot_vals = self._src[:n_foot_src].reshape(N_LEGS, ROWS_PER_FOOT, 3)   # views
-        self._extra_vals = self._src[n_foot_src:-1].reshape(ne, N_VAR)
-        # Swing (non-stance) legs: rows e_x, e_y, e_z with l = u = 0 pin the force to 0;
-        # the remaining two rows are free (0·x in (−∞, ∞)).
-        self._pin_foot = np.zeros((ROWS_PER_FOOT, 3))
-        self._pin_foot[0, 0] = self._pin_foot[1, 1] = self._pin_foot[2, 2] = 1.0
-        self._pin_l = np.array([0.0, 0.0, 0.0, -np.inf, -np.inf])
-        self._pin_u = np.array([0.0, 0.0, 0.0, np.inf, np.inf])
-        self._foot_vals[:] = self._pin_foot
-        # Anchor: min ½d² + d s.t. d ≥ 0  ->  d = 0 with multiplier −1, i.e. one constraint is
-        # ALWAYS active.  Without it OSQP 1.x skips polishing when no foot constraint is active
-        # (returning only the ADMM iterate, eps-accurate on this ill-conditioned problem) and
-        # prints "Polishing not needed" on every such solve even with verbose=False
-        # (osqp/osqp#785).  The anchor is decoupled from the forces, so the optimum is unchanged.
-        l0 = np.concatenate([np.tile(self._pin_l, N_LEGS), np.full(ne, -np.inf), [0.0]])
-        u0 = np.concatenate([np.tile(self._pin_u, N_LEGS), np.full(ne, np.inf), [np.inf]])
-        self._q = np.zeros(nv)
-        self._q[N_VAR] = 1.0
-        P.data[:] = 0.0
-        P.data[-1] = 1.0
-        P.data[np.flatnonzero(rows[:-1] == cols[:-1])] = 1.0
-        A.data[:] = self._src[self._A_src]
-        # Explicit zeros stay in the pattern because we assign .data directly.
-        self._osqp = osqp.OSQP()
-        self._osqp.setup(P, self._q.copy(), A, l0, u0, **OSQP_SETTINGS)
-        inf = float(self._osqp.constant("OSQP_INFTY"))
-        clip = lambda v: np.clip(v, -inf, inf)  # noqa: E731
-        self._pin_l, self._pin_u = clip(self._pin_l), clip(self._pin_u)
-        self._lo_foot_o, self._hi_foot_o = clip(self._lo_foot), clip(self._hi_foot)
-        self._inf = inf
-        self._l = clip(l0)
-        self._u = clip(u0)
-        ext = getattr(self._osqp, "_solver", None)
-        needed = ("update_data_vec", "update_data_mat", "warm_start", "solve", "info", "solution")
-        self._ext = ext if (self.fast_osqp and all(hasattr(ext, a) for a in needed)) else None
-        nfr = N_LEGS * ROWS_PER_FOOT
-        self._l5 = self._l[:nfr].reshape(N_LEGS, ROWS_PER_FOOT)
-        self._u5 = self._u[:nfr].reshape(N_LEGS, ROWS_PER_FOOT)
-        self._eu = self._u[nfr:nfr + ne]            # extra rows: l stays −∞, u = h or +∞
-        self._x0 = np.zeros(nv)
-        self._y0 = np.zeros(self._n_con)
-        self._need_cold = True
+        One workspace per (number of stance feet k, with/without the extra block), built lazily
+        on first use (see :class:`_OsqpSlot`); the all-feet workspace is built here, which also
+        tells whether OSQP's compiled object can be called directly (``self._ext``).
+        """
+        self._slots = {}
+        self._slot_last = None
+        self._ext = self._osqp_slot(N_LEGS, False).ext
+
+    def _osqp_slot(self, k: int, extra: bool) -> "_OsqpSlot":
+        slot = self._slots.get((k, extra))
+        if slot is None:
+            slot = self._slots[(k, extra)] = _OsqpSlot(self, self._kd(k), self.n_extra_max if extra else 0)
+        return slot
+
+    def _kd(self, k: int) -> "_KData":
+        kd = self._kdata.get(k)
+        if kd is None:
+            kd = self._kdata[k] = _KData(self, k)
+        return kd
+
+    def _feet_entry(self, feet: np.ndarray) -> tuple:
+        """Cache entry (k, feet, _KData) for a VALIDATED stance set (see _parse)."""
+        key = tuple(feet.tolist())
+        fe = self._feet_cache.get(key)
+        if fe is None:
+            fe = self._feet_cache[key] = (len(key), np.array(key, dtype=np.intp), self._kd(len(key)))
+        return fe
 
     # ------------------------------------------------------------------ helpers
     def _parse(self, feet, r, b, normal, G, h):
@@ -486,6 +612,75 @@ class ForceQP:
                 that this direction lies on a pyramid edge (full μ there, see tangent_basis).
         """
         t0 = time.perf_counter()
+        # Fast path: a stance set seen before (validated then) and plain, finite data.  Anything
+        # else -- first use of a stance set, misuse, non-finite data -- takes _solve_general,
+        # which validates, raises or falls back exactly as documented and then joins _core.
+        fe = None
+        tf = type(feet)
+        if tf is np.ndarray or tf is list or tf is tuple:
+            fa = feet if tf is np.ndarray else np.asarray(feet)
+            if fa.ndim == 1 and fa.dtype.kind in "iu":
+                fe = self._feet_cache.get(tuple(fa.tolist()))
+        if fe is not None:
+            prep = self._fast_inputs(fe[0], r, b, normal, mu, G, h, tangent)
+            if prep is not None:
+                return self._core(t0, fe, *prep)
+        return self._solve_general(t0, feet, r, b, normal, mu, G, h, tangent)
+
+    def _fast_inputs(self, k, r, b, normal, mu, G, h, tangent):
+        """Cheap checks and conversions for the fast path; None sends the call to _solve_general."""
+        r = np.asarray(r, dtype=float)
+        b = np.asarray(b, dtype=float)
+        if r.shape != (k, 3) or b.shape != (6,):
+            return None
+        # 0·v sums to 0 iff every entry of v is finite (inf·0 = NaN), without overflow
+        if r.reshape(-1) @ self._kdata[k].z3k != 0.0:
+            return None
+        bx = b.tolist()
+        if not math.isfinite(bx[0] + bx[1] + bx[2] + bx[3] + bx[4] + bx[5]) and not all(map(math.isfinite, bx)):
+            return None
+        normal = np.asarray(normal, dtype=float)
+        if normal.shape == (3,):
+            u = _unit(*normal.tolist())
+            if u is None:
+                return None
+            ns = (u,)
+        elif normal.shape == (k, 3):
+            ns = [_unit(*v) for v in normal.tolist()]
+            if None in ns:
+                return None
+        else:
+            return None
+        if mu is None:
+            mu = self.mu
+        else:
+            mu = float(mu)
+            if not 0.0 < mu < math.inf:
+                return None
+        d = None
+        if tangent is not None:
+            tangent = np.asarray(tangent, dtype=float)
+            if tangent.shape != (3,):
+                return None
+            d = tangent.tolist()
+            if not (math.isfinite(d[0]) and math.isfinite(d[1]) and math.isfinite(d[2])):
+                tangent = d = None
+        if G is not None or h is not None:
+            if G is None or h is None:
+                return None
+            G = np.asarray(G, dtype=float)
+            h = np.asarray(h, dtype=float)
+            m = G.shape[0] if G.ndim == 2 else -1
+            if m < 0 or m > self.n_extra_max or G.shape[1] != 3 * k or h.shape != (m,):
+                return None
+            if m == 0:
+                G = h = None
+            elif not (np.isfinite(G).all() and np.isfinite(h).all()):
+                return None
+        return r, b, normal, ns, mu, G, h, tangent, d
+
+    def _solve_general(self, t0, feet, r, b, normal, mu, G, h, tangent) -> QPResult:
+        """Full validation, non-finite handling (fallback), then the common core."""
         feet, r, b, normal, G, h = self._parse(feet, r, b, normal, G, h)
         k = feet.size
         mu = self.mu if mu is None else float(mu)
@@ -499,31 +694,73 @@ class ForceQP:
                   and bool(((normal * normal).sum(axis=-1) > 1e-18).all()))
         if not finite:
             return self._fallback(t0, feet, r, b, normal, mu, G, h, "non-finite input")
+        d = None
+        if tangent is not None:
+            tangent = np.asarray(tangent, dtype=float)
+            if tangent.shape != (3,):
+                raise ValueError(f"tangent must have shape (3,), got {tangent.shape}")
+            if np.isfinite(tangent).all():
+                d = tangent.tolist()
+            else:
+                tangent = None
+        ns = [_unit(*v) for v in normal.reshape(-1, 3).tolist()]
+        if None in ns:      # pragma: no cover - finite, non-zero normals always normalise
+            return self._fallback(t0, feet, r, b, normal, mu, G, h, "non-finite input")
+        return self._core(t0, self._feet_entry(feet), r, b, normal, ns, mu, G, h, tangent, d)
+
+    def _core(self, t0, fe, r, b, normal, ns, mu, G, h, tangent, d) -> QPResult:
+        """Build the dense scaled problem in the preallocated buffers of k, solve, check."""
+        k, feet, kd = fe
+        nf = kd.nf
         mg = self.mg
-        if tangent is not None and not np.isfinite(tangent).all():
-            tangent = None
-        L, C, A, S = self._geometry(r, normal, mu, tangent)
-        b_s = b / mg                                   # wrench in units of (m g, m g L)
-        b_s[3:] /= L
-        Gn = hn = None
+        # constraint rows of the feet (shared normal: 15 values, repeated by put)
+        kd.Acon.put(kd.foot_dst, _pyramid_rows(ns, d, mu * _INV_SQRT2))
+        # eq. (18): H = A″ᵀA″, f = A″ᵀ nsb (see _KData)
+        A = kd.A
+        rt = r.take(kd.r_src)
+        rt *= kd.r_coef
+        A.put(kd.r_dst, rt)
+        H, f = kd.H, kd.f
+        np.matmul(kd.AT, A, out=H)
+        np.multiply(b, kd.c6, out=kd.nsb6)
+        np.matmul(kd.AT, kd.nsb, out=f)
+        m = 0
         if G is not None:
-            Gn, hn = self._normalise_rows(G, h, mg)
-        if self.solver == "osqp":
-            x_s, sstat, iters = self._solve_osqp(feet, C, A, S, b_s, Gn, hn)
+            # rows of G scaled to unit norm, h to units of m g (as _normalise_rows)
+            m = G.shape[0]
+            nrm = np.sqrt(np.sum(G * G, axis=1))
+            nrm = np.where(nrm > 1e-12, nrm, 1.0)
+            np.divide(G, nrm[:, None], out=kd.Acon[nf:nf + m])
+            np.divide(h, nrm * mg, out=kd.bu[nf:nf + m])
+            if m < kd.m_last:
+                kd.Acon[nf + m:nf + kd.m_last] = 0.0
+            kd.m_last = m
+        nc = nf + m
+        Acon, bl, bu = kd.Acon[:nc], kd.bl[:nc], kd.bu[:nc]
+        osqp = self.solver == "osqp"
+        if osqp:
+            x_s, sstat, iters, viol = self._solve_osqp(kd, m, ns, mu, d)
         else:
-            x_s, sstat, iters = self._solve_daqp(C, A, S, b_s, Gn, hn)
+            x_s, sstat, iters = self._solve_daqp_dense(H, f, Acon, bl, bu)
+            viol = None
         if x_s is not None:
-            viol = self._violation_s(C, x_s.reshape(k, 3), Gn, hn) * mg
+            if viol is None:
+                z = Acon @ x_s
+                viol = max(0.0, float((z - bu).max()), float((bl - z).max()))
+            viol *= mg
             if sstat != "solved" and viol > 1.0:      # "solved inaccurate" is accepted only if feasible to 1 N
                 x_s = None
         if x_s is None:
-            if self.solver == "osqp":
-                self._need_cold = True
-            return self._fallback(t0, feet, r, b, normal, mu, G, h, sstat, geom=(L, C, A, S))
-        if self.solver == "osqp":
+            if osqp:
+                self._slot_last.need_cold = True
+            return self._fallback(t0, feet, r, b, normal, mu, G, h, sstat,
+                                  geom=self._geometry(r, normal, mu, tangent))
+        if osqp:
             sstat = f"{sstat} (x from {self.last_polish})"
+        e = A @ x_s
+        e += kd.nsb                                     # √(2S)∘(A x − b_s) and √(2κW)∘x
         return QPResult(x_s.reshape(k, 3) * mg, "solved", time.perf_counter() - t0, viol,
-                        self._objective_s(A, S, b_s, x_s), iters, sstat)
+                        0.5 * float(e @ e) * mg * mg, iters, sstat)
 
     def _dense(self, C, A, S, b_s, Gn, hn):
         """Dense scaled QP over the stance feet: ½xᵀHx + fᵀx, bl ≤ Acon x ≤ bu (eq. 18)."""
@@ -547,102 +784,112 @@ class ForceQP:
             bu[nf:] = hn
         return H, f, Acon, bl, bu
 
-    def _solve_osqp(self, feet, C, A, S, b_s, Gn, hn):
-        H, f, Acon, bl, bu = self._dense(C, A, S, b_s, Gn, hn)
-        cols = (3 * feet[:, None] + _AR3).ravel()      # columns of the stance legs in the 18-layout
-        U = self._U_base.copy()                        # swing legs: 2κW on the diagonal, q = 0
-        U[cols[:, None], cols] = H
-        q = self._q
-        q[:N_VAR] = 0.0
-        q[cols] = f
-        # Constraint rows: stance legs get their 5 rows, swing legs the pin rows.
-        fv = self._foot_vals
-        fv[:] = self._pin_foot
-        fv[feet] = C
-        l5, u5 = self._l5, self._u5                    # views into self._l, self._u
-        l5[:] = self._pin_l
-        u5[:] = self._pin_u
-        l5[feet] = self._lo_foot_o
-        u5[feet] = self._hi_foot_o
-        ev = self._extra_vals
-        eu = self._eu
-        ev[:] = 0.0
-        eu[:] = self._inf                              # unused extra rows: −∞ ≤ 0 ≤ +∞ (inactive)
-        m = 0
-        if Gn is not None:
-            m = Gn.shape[0]
-            ev[:m, cols] = Gn
-            eu[:m] = np.minimum(hn, self._inf)
-        Px = self._Px
-        Px[:-1] = U.ravel()[self._P_flat]
-        Ax = self._src[self._A_src]
-        if self._ext is not None:
+
+    def _solve_osqp(self, kd, m, ns, mu, d):
+        """OSQP on the stance feet (workspace of k, see _OsqpSlot) + the certified polish chain.
+
+        Returns (x, status, iterations, violation or None) in scaled units.
+        """
+        slot = self._osqp_slot(kd.k, m > 0)
+        self._slot_last = slot
+        nf, n = kd.nf, kd.n
+        nc = nf + m
+        H, f, Acon, bl, bu = kd.H, kd.f, kd.Acon[:nc], kd.bl[:nc], kd.bu[:nc]
+        H.take(slot.P_flat, out=slot.Px_head)
+        kd.Acon.take(slot.A_flat, out=slot.Ax_head)
+        u = None
+        if slot.ne:                                    # extra rows: l stays −∞, u = h or +∞
+            np.minimum(kd.bu[nf:nc], self._inf, out=slot.u_extra[:m])
+            if m < slot.m_last:
+                slot.u_extra[m:slot.m_last] = self._inf
+            slot.m_last = m
+            u = slot.u
+        ext = slot.ext
+        if ext is not None:
             # Direct calls into the compiled solver object: the public update()/solve()
             # wrappers cost ~150 µs of Python per call here (derivative caches, info
-            # namespace).  Bounds are pre-clipped to ±OSQP_INFTY as update() would do.
-            ext = self._ext
-            ext.update_data_vec(q=q, l=self._l, u=self._u)
-            ext.update_data_mat(P_x=Px, P_i=None, A_x=Ax, A_i=None)
-            if self._need_cold:
-                ext.warm_start(x=self._x0, y=self._y0)
+            # namespace).  Bounds are pre-clipped to ±OSQP_INFTY as update() would do; the
+            # constant ones (l, and u without extra rows) are not sent again.
+            ext.update_data_vec(q=kd.fq, l=None, u=u)
+            ext.update_data_mat(P_x=slot.Px, P_i=None, A_x=slot.Ax, A_i=None)
+            if slot.need_cold:
+                ext.warm_start(x=slot.x0, y=slot.y0)
             ext.solve()
             info = ext.info
             sol = ext.solution
-            res = _Sol(sol.x, sol.y)
+            x, y = sol.x, sol.y
         else:
-            solver = self._osqp
-            solver.update(Px=Px, q=q, Ax=Ax, l=self._l, u=self._u)
-            if self._need_cold:
-                solver.warm_start(x=self._x0, y=self._y0)
+            solver = slot.solver
+            solver.update(Px=slot.Px, q=kd.fq, Ax=slot.Ax, l=slot.l, u=slot.u)
+            if slot.need_cold:
+                solver.warm_start(x=slot.x0, y=slot.y0)
             res = solver.solve(raise_error=False)
             info = res.info
+            x, y = res.x, res.y
         self.last_info = info
         self.last_polish = "osqp"
-        x = res.x
-        finite = x is not None and bool(np.all(np.isfinite(x)))
-        ok = info.status_val in (1, 2) and finite
-        self._need_cold = not ok
-        st = "solved" if info.status_val == 1 else info.status
+        finite = x is not None and bool(x @ slot.x0 == 0.0)          # 0·x = 0 iff x finite
+        sv = info.status_val
+        iters = int(info.iter)
+        ok = (sv == 1 or sv == 2) and finite
+        slot.need_cold = not ok
+        st = "solved" if sv == 1 else info.status
         if not ok:
-            if finite and info.status_val == 7:
+            if finite and sv == 7:
                 # Iteration limit: the iterate may still identify the active set; accept it
                 # only with a KKT certificate (then it IS the optimum), else fall back.
-                cand = self._polish_candidate(feet, res, m, H, f, Acon, bl, bu, C)
+                cand = self._polish_kkt(H, f, Acon, bl, bu, self._C_rows(kd, ns, mu, d), x[:n], y[:nc])
                 if cand is not None:
                     self.last_polish = "kkt"
-                    return cand, "solved", int(info.iter)
-            return None, st, int(info.iter)
-        xs, y = self._stance_xy(feet, res, m)
-        if info.status_polish == 1 and self._kkt_ok(H, f, Acon, bl, bu, xs, y):
-            return xs, st, int(info.iter)
+                    return cand, "solved", iters, None
+            return None, st, iters, None
+        xs, ys = x[:n], y[:nc]
+        if info.status_polish == 1:
+            viol = self._kkt_viol(H, f, Acon, bl, bu, xs, ys)
+            if viol is not None:
+                return xs, st, iters, viol
         # OSQP's polish fails when a foot sits at the pyramid apex (f_i = 0: four facets
         # through one point, LICQ fails) and can accept a wrong active set (osqp/osqp#790),
         # so its result is KKT-checked; otherwise re-polish with apex feet pinned.
-        xp = self._polish_kkt(H, f, Acon, bl, bu, C, xs, y)
+        xp = self._polish_kkt(H, f, Acon, bl, bu, self._C_rows(kd, ns, mu, d), xs, ys)
         if xp is not None:
             self.last_polish = "kkt"
-            return xp, st, int(info.iter)
+            return xp, st, iters, None
         # Last resort (rare): an exact dense solve; else keep the (eps-accurate) ADMM iterate.
         xd, _, _ = self._solve_daqp_dense(H, f, Acon, bl, bu)
         if xd is not None:
             self.last_polish = "daqp"
-            return xd, st, int(info.iter)
+            return xd, st, iters, None
         self.last_polish = "admm"
-        return xs, st, int(info.iter)
+        return xs, st, iters, None
 
     @staticmethod
-    def _stance_xy(feet, res, m):
-        """Stance-feet part of OSQP's primal/dual solution (order of the dense problem)."""
-        nfr = N_LEGS * ROWS_PER_FOOT
-        xs = res.x[:N_VAR].reshape(N_LEGS, 3)[feet].ravel()
-        y = np.concatenate([res.y[:nfr].reshape(N_LEGS, ROWS_PER_FOOT)[feet].ravel(), res.y[nfr:nfr + m]])
-        return xs, y
-
-    def _polish_candidate(self, feet, res, m, H, f, Acon, bl, bu, C):
-        xs, y = self._stance_xy(feet, res, m)
-        return self._polish_kkt(H, f, Acon, bl, bu, C, xs, y)
+    def _C_rows(kd, ns, mu, d):
+        """(k, 5, 3) foot rows (as _geometry's C) for the polish."""
+        C = np.array(_pyramid_rows(ns, d, mu * _INV_SQRT2)).reshape(-1, ROWS_PER_FOOT, 3)
+        return np.broadcast_to(C, (kd.k, ROWS_PER_FOOT, 3))
 
     @staticmethod
+    def _kkt_viol(H, f, Acon, bl, bu, x, y, tol_p=1e-8, tol_d=1e-9):
+        """:meth:`_kkt_ok`, returning the largest violation (scaled units) if certified, else None."""
+        z = Acon @ x
+        su = bu - z
+        sl = z - bl
+        msu = float(su.min())
+        msl = float(sl.min())
+        if msu < -tol_p or msl < -tol_p:
+            return None
+        g = H @ x
+        g += f
+        g += Acon.T @ y
+        scale = max(1.0, float(np.abs(f).max()))
+        if float(np.abs(g).max()) > tol_d * scale:
+            return None
+        tol_y = 1e-9 * scale
+        if ((y > tol_y) & (su > tol_p)).any() or ((y < -tol_y) & (sl > tol_p)).any():
+            return None
+        return max(0.0, -msu, -msl)
+
     def _kkt_ok(H, f, Acon, bl, bu, x, y, tol_p=1e-8, tol_d=1e-9):
         """KKT certificate of (x, y) for ½xᵀHx + fᵀx, bl ≤ Acon x ≤ bu (scaled units):
         primal feasibility, stationarity Hx + f + Aᵀy = 0, and y > 0 only on rows at their

@@ -111,8 +111,10 @@ def build_mjcf(robot: RobotParams, contact: ContactParams, stewart: StewartGeome
     <light pos="-6 8 20" dir="0.3 -0.4 -1" directional="true" diffuse=".3 .3 .3" castshadow="false"/>
     <geom name="ground" class="vis" type="plane" pos="0 0 {base_z - 0.3:.4f}" size="40 40 0.1" rgba=".55 .58 .5 1"/>
     <geom name="base" class="vis" type="cylinder" pos="0 0 {base_z - 0.15:.4f}" size="{stewart.base_radius + 0.3:.4f} 0.15" rgba=".35 .35 .4 1"/>
-    <camera name="side" pos="0 -22 4" xyaxes="1 0 0 0 0.2 1" mode="fixed"/>
-    <camera name="iso" pos="14 -14 9" xyaxes="0.707 0.707 0 -0.3 0.3 0.9" mode="fixed"/>
+    <camera name="iso" pos="8.5 -8.5 5.5" xyaxes="0.707 0.707 0 -0.28 0.28 0.92" mode="fixed"/>
+    <camera name="side" pos="0 -13 2.2" xyaxes="1 0 0 0 0.08 1" mode="fixed"/>
+    <camera name="front" pos="13 0 2.2" xyaxes="0 1 0 -0.08 0 1" mode="fixed"/>
+    <camera name="wide" pos="16 -16 8" xyaxes="0.707 0.707 0 -0.25 0.25 0.93" mode="fixed"/>
     <body name="platform" pos="0 0 0" gravcomp="1">
       <joint name="platform" type="ball" damping="0"/>
       <inertial pos="0 0 0" mass="{PLATFORM_MASS:.6g}" diaginertia="{PLATFORM_MASS * 10:.6g} {PLATFORM_MASS * 10:.6g} {PLATFORM_MASS * 10:.6g}"/>

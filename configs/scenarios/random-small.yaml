@@ -7,7 +7,7 @@ distribution:
   stance: ["135", "246", "135", "246", "all"]
   tilt_azimuth_deg: [0.0, 360.0]
   tilt_rate_deg_s: [0.75, 3.0]
-  tilt_peak_deg: [5.0, 40.0]
+  tilt_peak_deg: [12.0, 45.0]
   tilt_start_s: [1.0, 4.0]
   tilt_ramp_s: 0.5
   hold_s: 4.0
