@@ -409,7 +409,7 @@ class HexapodTipEnv(gym.Env):
             "effective_support_legs_est": est["effective_support_legs"],
             "platform_tilt_deg": truth["tilt"],
             "body_tilt_rel_platform_deg": truth["body_rel_tilt"],
-            "foot_forces": truth["forces"],
+            "foot_forces": truth["forces"].copy(),
             "fallen": truth["fallen"],
             "qp_status": self.controller.last_qp.status if self.controller.last_qp else "none",
             "scenario": self.active.name,
