@@ -114,7 +114,7 @@ class ControlParams:
     qp_mu: float | None = None          # None: qp_mu_scale × the scenario's plate friction
     qp_mu_scale: float = 0.8
     qp_fz_max_frac: float = 1.0
-    qp_solver: str = "osqp"
+    qp_solver: str = "daqp"
     contact_threshold: float = 200.0
     xi_f_deg: float = 20.0
     fall_tilt_deg: float = 10.0

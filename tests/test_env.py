@@ -213,3 +213,21 @@ def test_no_foot_chatter_while_standing():
     fz = np.array(fz)
     assert (fz.std(axis=0) < 0.01 * fz.mean(axis=0)).all()
     assert np.abs(np.diff(fz, axis=0)).max() < 0.01 * fz.mean()
+
+
+@pytest.mark.parametrize("solver", ["osqp", "daqp"])
+def test_save_and_load_state_replays_bit_for_bit(solver):
+    env = make(dict(FAST_CLIMB, noise_force_frac=0.01), qp_solver=solver).unwrapped
+    env.reset(seed=1)
+    for _ in range(60):
+        env.step(NOOP)
+    st = env.save_state()
+    rng_state = env.np_random.bit_generator.state
+    a = [env.step(NOOP)[0] for _ in range(40)]
+    env.load_state(st)
+    env.np_random.bit_generator.state = rng_state
+    b = [env.step(NOOP)[0] for _ in range(40)]
+    if solver == "daqp":       # stateless exact active-set solver: the replay is bit for bit
+        assert np.array_equal(np.array(a), np.array(b))
+    else:                      # OSQP's warm start / adaptive ρ differ after a restore: round-off only
+        assert np.allclose(np.array(a), np.array(b), rtol=1e-4, atol=1e-4)

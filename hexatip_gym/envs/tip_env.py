@@ -31,8 +31,8 @@ the last step.
 """
 from __future__ import annotations
 
+import copy
 import math
-import os
 from typing import Any
 
 import gymnasium as gym
@@ -262,12 +262,37 @@ class HexapodTipEnv(gym.Env):
                       "touchdown": False}
         return {"command": "accepted", "target_foothold_body": target.tolist()}
 
+    # ------------------------------------------------------------------ state snapshots
+    def save_state(self) -> dict:
+        """Everything needed to continue this episode exactly: physics, control and bookkeeping.
+
+        Used for the exact counterfactual rollouts and by planners (e.g. the oracle baseline) that try
+        several commands from the same state.  The random generator is not included: callers that
+        roll out use their own generator so that the main episode's noise stream is untouched.
+        """
+        c = self.controller
+        return {"sim": self.sim.snapshot(), "p_ref": c.p_ref.copy(), "qp_failures": c.qp_failures,
+                "rd": self._rd, "stance": self.stance.copy(), "servo": self.servo.copy(),
+                "slip": (self._slip_ref.copy(), self._slip_on.copy()), "swing": copy.deepcopy(self.swing),
+                "commanded": self.commanded, "scorer": copy.deepcopy(self.scorer), "fallen": self.fallen,
+                "last": (self._last_truth, self._last_est), "sim_error": self.sim_error}
+
+    def load_state(self, st: dict) -> None:
+        self.sim.restore(st["sim"])
+        c = self.controller
+        c.p_ref[:] = st["p_ref"]
+        c.qp_failures = st["qp_failures"]
+        c._pinv_key = None
+        self._rd, self.stance, self.servo = st["rd"], st["stance"].copy(), st["servo"].copy()
+        self._slip_ref, self._slip_on = st["slip"][0].copy(), st["slip"][1].copy()
+        self.swing, self.commanded = copy.deepcopy(st["swing"]), st["commanded"]
+        self.scorer, self.fallen = copy.deepcopy(st["scorer"]), st["fallen"]
+        self._last_truth, self._last_est = st["last"]
+        self.sim_error = st["sim_error"]
+
     def _run_counterfactual(self) -> None:
         """Exact no-intervention rollout from the current state (for t_fall, lead time, false alarm)."""
-        snap = self.sim.snapshot()
-        ctrl_state = (self.controller.p_ref.copy(), self.controller.qp_failures)
-        rd_saved, stance_saved, servo_saved = self._rd, self.stance.copy(), self.servo.copy()
-        slip_saved = (self._slip_ref.copy(), self._slip_on.copy())
+        st = self.save_state()
         rng = np.random.default_rng(int(self.np_random.integers(2**31 - 1)))
         t_onset = t_fall = None
         try:
@@ -281,12 +306,7 @@ class HexapodTipEnv(gym.Env):
                     break
         except SimulationDiverged:
             t_fall = self.sim.time      # a blown-up no-intervention rollout counts as a fall (documented)
-        self.sim.restore(snap)
-        self.controller.p_ref[:] = ctrl_state[0]
-        self.controller.qp_failures = ctrl_state[1]
-        self.controller._pinv_key = None
-        self._rd, self.stance, self.servo = rd_saved, stance_saved, servo_saved
-        self._slip_ref, self._slip_on = slip_saved
+        self.load_state(st)
         self.scorer.on_counterfactual(t_onset, t_fall)
 
     def _advance(self, rng, swing_active: bool) -> None:
