@@ -41,7 +41,7 @@ def run_episode(job: tuple) -> tuple[dict, dict | None]:
     env = gym.make("hexatip_gym/HexapodTip-v0", scenario=scenario, **env_kwargs)
     seed = 1000 * (hash_suite(suite_label(suite)) % 100000) + index
     obs, info = env.reset(seed=seed)
-    policy = make_policy(policy_name, env.unwrapped.obs_names)
+    policy = make_policy(policy_name, env)
     policy.reset(seed)
     trace = {k: [] for k in ("t", "margin_true", "margin_est", "axis", "fz", "tilt", "stance")} if want_trace else None
     t0 = time.perf_counter()
@@ -63,7 +63,7 @@ def run_episode(job: tuple) -> tuple[dict, dict | None]:
     wall = time.perf_counter() - t0
     env.close()
     s = info["scores"]
-    rec = {"policy": policy_name, "suite": suite_label(suite), "scenario": scenario.name, "seed": seed,
+    rec = {"policy": policy_name, "rollouts": getattr(policy, "rollouts", 0), "suite": suite_label(suite), "scenario": scenario.name, "seed": seed,
            "stance_legs": list(scenario.stance_legs), **s, "steps": steps, "wall_s": wall}
     return rec, trace
 
@@ -158,7 +158,7 @@ def plot_episode(rec: dict, trace: dict, path: Path, xi_f: float = 20.0) -> None
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--policy", default="none,threshold,random", help="comma-separated: none, random, threshold")
+    ap.add_argument("--policy", default="none,threshold,random", help="comma-separated: none, random, threshold, table-nearest, paper, oracle")
     ap.add_argument("--suite", default="paper6", help="paper6 | random | random-small (configs/scenarios/)")
     ap.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
     ap.add_argument("--episodes", type=int, default=None, help="use only the first N scenarios of the suite")

@@ -74,10 +74,31 @@ class ThresholdPolicy(_Base):
                 "swing_time": np.array([self.swing_time], dtype=np.float32)}
 
 
-POLICIES = {"none": NonePolicy, "random": RandomPolicy, "threshold": ThresholdPolicy}
+def _oracle(env, **kw):
+    from .oracle import OraclePolicy
+    return OraclePolicy(env.unwrapped.obs_names, env, **kw)
 
 
-def make_policy(name: str, obs_names: list[str], **kwargs):
+def _paper(env, nearest: bool = False, **kw):
+    from .paper import PaperPolicy, load_method_config
+    cfg = {k: v for k, v in load_method_config().items() if k != "cone_lambda"}
+    cfg.update(kw)
+    u = env.unwrapped
+    return PaperPolicy(u.obs_names, u.robot, env_rho=u.rho, dt=u.dt, nearest=nearest, **cfg)
+
+
+POLICIES = {
+    "none": lambda env, **kw: NonePolicy(env.unwrapped.obs_names, **kw),
+    "random": lambda env, **kw: RandomPolicy(env.unwrapped.obs_names, **kw),
+    "threshold": lambda env, **kw: ThresholdPolicy(env.unwrapped.obs_names, **kw),
+    "paper": _paper,
+    "table-nearest": lambda env, **kw: _paper(env, nearest=True, **kw),
+    "oracle": _oracle,
+}
+
+
+def make_policy(name: str, env, **kwargs):
+    """A policy for ``env`` (it reads the observation layout; the oracle also the simulator)."""
     if name not in POLICIES:
         raise ValueError(f"unknown policy {name!r}; available: {sorted(POLICIES)}")
-    return POLICIES[name](obs_names, **kwargs)
+    return POLICIES[name](env, **kwargs)
