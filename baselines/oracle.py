@@ -21,8 +21,9 @@ class OraclePolicy(_Base):
     name = "oracle"
 
     def __init__(self, obs_names, env, xi_f_deg: float = 20.0, grid: tuple[float, ...] = (-1.0, 0.0, 1.0),
-                 swing_times: tuple[float, ...] = (0.6, 1.2), window_s: float = 2.0):
+                 swing_times: tuple[float, ...] = (0.6, 1.2), window_s: float | None = None):
         super().__init__(obs_names, xi_f_deg)
+        window_s = env.unwrapped.post_window_s if window_s is None else window_s   # the score's own window
         if not grid or not swing_times or window_s <= 0:
             raise ValueError("oracle needs a non-empty grid, swing times and window_s > 0")
         self.env = env.unwrapped
@@ -41,9 +42,10 @@ class OraclePolicy(_Base):
             _, _, term, trunc, info = env.step(NOOP)
             if t_td is None and env.scorer.t_touchdown is not None:
                 t_td = env.scorer.t_touchdown
-            if t_td is not None:
-                margins.append(info["fasm_true_deg"])
-                if env.sim.time - t_td >= self.window_s:
+            if t_td is not None:      # the scorer's window: touchdown tick .. t_td + window_s inclusive
+                if env.sim.time - t_td <= self.window_s + 1e-9:
+                    margins.append(info["fasm_true_deg"])
+                if env.sim.time - t_td >= self.window_s - 1e-9:
                     break
         if term or info.get("fallen") or t_td is None or not margins:
             return -math.inf
