@@ -26,7 +26,7 @@ from hexatip_gym.scenarios import suite_label, suite_scenarios
 
 SUMMARY_COLS = ["policy", "episodes", "success_rate", "would_fall_rate", "recovered_rate", "false_alarm_rate",
                 "latency_median_s", "latency_p95_s", "lead_time_median_s", "post_margin_mean_deg",
-                "post_margin_min_deg", "adjust_time_mean_s", "peak_foot_force_kN", "qp_failures", "qp_time_us",
+                "post_margin_min_deg", "adjust_time_mean_s", "peak_foot_force_kN", "qp_failures", "cone_drops", "qp_time_us",
                 "max_slip_m"]
 
 
@@ -101,6 +101,7 @@ def summarize(records: list[dict]) -> list[dict]:
             "adjust_time_mean_s": _mean([r["adjust_time"] for r in rs]),
             "peak_foot_force_kN": _q([r["peak_foot_force"] / 1e3 for r in rs], 1.0),
             "qp_failures": int(sum(r["qp_failures"] for r in rs)),
+            "cone_drops": int(sum(r["cone_drops"] for r in rs)),
             "qp_time_us": _mean([r["qp_time_mean_us"] for r in rs]),
             "max_slip_m": _q([r["max_foot_slip"] for r in rs], 1.0),
         })

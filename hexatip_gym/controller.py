@@ -24,6 +24,10 @@ from .force_qp import ForceQP, QPResult
 from .params import ControlParams, RobotParams
 from .recovery.ground import fit_plane
 from .sensors import Reading, SensorSuite
+from .stability_cone import solve_with_cone
+
+
+CONE_MAX_FORCE_ERROR = 0.05   # fraction of m·g the cone-constrained QP may miss the desired force (assumed)
 
 
 def plane_normal(points: np.ndarray) -> np.ndarray:
@@ -50,7 +54,7 @@ def skew(v: np.ndarray) -> np.ndarray:
 
 class StanceController:
     def __init__(self, robot: RobotParams, control: ControlParams, sensors: SensorSuite, total_mass: float,
-                 mu: float = 0.8):
+                 mu: float = 0.8, cone_lambda: float = 0.5, cone_per_edge: bool = False):
         self.robot, self.control, self.sensors = robot, control, sensors
         self.m = total_mass
         w = 2 * math.pi * control.posture_freq_hz
@@ -72,6 +76,13 @@ class StanceController:
         self._pinv_key: tuple | None = None
         self._pinv = np.zeros((6, 18))
         self.last_qp: QPResult | None = None
+        # §4.3 stability cone, switched on after a recovery leg lands (eqs. 19–24, see stability_cone.py)
+        if not cone_lambda > 0:
+            raise ValueError(f"cone_lambda (λ, §4.3) must be > 0, got {cone_lambda}")
+        self.cone_active = False
+        self.cone_lambda, self.cone_per_edge = cone_lambda, cone_per_edge
+        self.cone_status = "off"
+        self.cone_drops = 0
         self.qp_failures = 0
         self.qp_time = 0.0
 
@@ -112,7 +123,21 @@ class StanceController:
         wrench[3:] = self.inertia_diag * acc[3:] + (w[1] * iw[2] - w[2] * iw[1], w[2] * iw[0] - w[0] * iw[2],
                                                     w[0] * iw[1] - w[1] * iw[0])
         normal = plane_normal(feet)
-        res = self.qp.solve(idx, feet - rd.cog, wrench, normal, tangent=wrench[:3])
+        if self.cone_active and len(idx) >= 3:
+            res, self.cone_status = solve_with_cone(self.qp, idx, feet - rd.cog, wrench, normal, feet, rd.cog,
+                                                    self.cone_lambda, tangent=wrench[:3],
+                                                    per_edge=self.cone_per_edge, plane_normal=normal)
+            if self.cone_status == "active":
+                # the cone only redistributes forces; if it keeps the QP from balancing the body (e.g. a
+                # steep plate tilts gravity out of the cone) it would topple the robot: drop it this tick
+                ftrack = float(np.linalg.norm(res.forces.sum(axis=0) - wrench[:3])) / self.qp.mg
+                if ftrack > CONE_MAX_FORCE_ERROR:
+                    res = self.qp.solve(idx, feet - rd.cog, wrench, normal, tangent=wrench[:3])
+                    self.cone_status = "untrackable-dropped"
+            if self.cone_status != "active":
+                self.cone_drops += 1         # infeasible/degenerate/untrackable: solved without the cone
+        else:
+            res = self.qp.solve(idx, feet - rd.cog, wrench, normal, tangent=wrench[:3])
         self.last_qp = res
         self.qp_time = res.solve_time_s
         if res.status != "solved":

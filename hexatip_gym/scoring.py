@@ -15,6 +15,8 @@ Definitions (times in seconds of simulated time, margins in degrees, ground trut
   and the true margin stayed positive over the post-recovery window.
 * ``post_recovery_margin_mean/min``: the true margin over ``window_s`` after touchdown.
 * ``success``: not fallen at the end of the episode.
+* ``qp_failures``: ticks whose QP fell back to least squares; ``cone_drops``: ticks whose stability-cone
+  QP (§4.3) was infeasible or degenerate and was re-solved without the cone.
 """
 from __future__ import annotations
 
@@ -43,6 +45,7 @@ class EpisodeScorer:
     target_foothold_body: tuple | None = None
     peak_foot_force: float = 0.0
     qp_failures: int = 0
+    cone_drops: int = 0
     qp_time_total: float = 0.0
     ticks: int = 0
     max_slip: float = 0.0
@@ -101,6 +104,7 @@ class EpisodeScorer:
             "post_recovery_margin_min": float(post.min()) if post is not None else float("nan"),
             "peak_foot_force": float(self.peak_foot_force),
             "qp_failures": int(self.qp_failures),
+            "cone_drops": int(self.cone_drops),
             "qp_time_mean_us": 1e6 * self.qp_time_total / max(self.ticks, 1),
             "max_foot_slip": float(self.max_slip),
             "sim_error": self.sim_error,

@@ -65,7 +65,8 @@ class HexapodTipEnv(gym.Env):
     def __init__(self, scenario: Scenario | dict | str | None = "climb-135", privileged: bool = False,
                  render_mode: str | None = None, width: int = 480, height: int = 480, camera: str = "iso",
                  reset_noise_scale: float = 0.0, rho: float = 0.9, post_window_s: float = 2.0,
-                 counterfactual: bool = True, w_margin: float = 0.02, w_fall: float = 10.0,
+                 counterfactual: bool = True, stability_cone: bool = True, cone_lambda: float = 0.5,
+                 cone_per_edge: bool = False, w_margin: float = 0.02, w_fall: float = 10.0,
                  w_command: float = 1.0, max_duration_s: float = 120.0, **kwargs: Any):
         param_kw = {k: v for k, v in kwargs.items() if k in FIELD_SECTION}
         scen_kw = {k: v for k, v in kwargs.items() if k in SCENARIO_FIELDS}
@@ -91,6 +92,9 @@ class HexapodTipEnv(gym.Env):
         self.width, self.height, self.camera = width, height, camera
         self.reset_noise_scale, self.rho, self.post_window_s = reset_noise_scale, rho, post_window_s
         self.counterfactual = counterfactual
+        if not cone_lambda > 0:
+            raise ValueError(f"cone_lambda (λ, §4.3) must be > 0, got {cone_lambda}")
+        self.stability_cone, self.cone_lambda, self.cone_per_edge = stability_cone, cone_lambda, cone_per_edge
         self.w_margin, self.w_fall, self.w_command = w_margin, w_fall, w_command
         self.max_duration_s = max_duration_s
 
@@ -152,7 +156,8 @@ class HexapodTipEnv(gym.Env):
             q0 = q0 + self.np_random.uniform(-self.reset_noise_scale, self.reset_noise_scale, q0.shape)
         sim.reset(q0, np.array([0.0, 0.0, self.robot.stance_height + 0.003]), np.array([1.0, 0.0, 0.0, 0.0]), self.stance)
         self.controller = StanceController(self.robot, self.control, self.sensors,
-                                           self.robot.total_mass + sc.payload_mass, mu=sc.friction)
+                                           self.robot.total_mass + sc.payload_mass, mu=sc.friction,
+                                           cone_lambda=self.cone_lambda, cone_per_edge=self.cone_per_edge)
         self.servo = q0.copy()
         self.swing: dict | None = None         # active recovery swing
         self.commanded = False
@@ -211,6 +216,7 @@ class HexapodTipEnv(gym.Env):
         truncated = bool(not terminated and self.sim.time >= self.t_end - 1e-9)
         info = self._info(truth, est, rewards, events)
         if terminated or truncated:
+            self.scorer.cone_drops = self.controller.cone_drops
             info["scores"] = self.scorer.summary(fallen_at_end=self.fallen)
         return self._obs(rd, est, truth), reward, terminated, truncated, info
 
@@ -272,6 +278,7 @@ class HexapodTipEnv(gym.Env):
         """
         c = self.controller
         return {"sim": self.sim.snapshot(), "p_ref": c.p_ref.copy(), "qp_failures": c.qp_failures,
+                "cone": (c.cone_active, c.cone_drops, c.cone_status),
                 "rd": self._rd, "stance": self.stance.copy(), "servo": self.servo.copy(),
                 "slip": (self._slip_ref.copy(), self._slip_on.copy()), "swing": copy.deepcopy(self.swing),
                 "commanded": self.commanded, "scorer": copy.deepcopy(self.scorer), "fallen": self.fallen,
@@ -282,6 +289,7 @@ class HexapodTipEnv(gym.Env):
         c = self.controller
         c.p_ref[:] = st["p_ref"]
         c.qp_failures = st["qp_failures"]
+        c.cone_active, c.cone_drops, c.cone_status = st["cone"]
         c._pinv_key = None
         self._rd, self.stance, self.servo = st["rd"], st["stance"].copy(), st["servo"].copy()
         self._slip_ref, self._slip_on = st["slip"][0].copy(), st["slip"][1].copy()
@@ -336,7 +344,12 @@ class HexapodTipEnv(gym.Env):
 
     def _update_swing(self, rd: Reading, est: dict, events: dict) -> None:
         sw = self.swing
-        if sw is None or sw["touchdown"]:
+        if sw is None:
+            return
+        if sw["touchdown"]:
+            # §4.3: the cone shapes the force distribution right after the adjustment leg lands
+            if self.controller.cone_active and self.sim.time - self.scorer.t_touchdown > self.post_window_s:
+                self.controller.cone_active = False
             return
         leg = sw["leg"]
         if rd.force[leg] @ sw["normal"] > self.control.contact_threshold:
@@ -344,6 +357,7 @@ class HexapodTipEnv(gym.Env):
             self.stance[leg] = True
             self.sim.set_stance(self.stance)
             self.controller.set_reference(leg, rd.feet[leg])
+            self.controller.cone_active = self.stability_cone      # §4.3: QP with the stability cone
             self.scorer.t_touchdown = self.sim.time
             events["touchdown"] = leg + 1
         elif self.sim.time - sw["t0"] > sw["T"] + PRESS_DEPTH / PRESS_SPEED + 0.5:
@@ -432,6 +446,7 @@ class HexapodTipEnv(gym.Env):
             "foot_forces": truth["forces"].copy(),
             "fallen": truth["fallen"],
             "qp_status": self.controller.last_qp.status if self.controller.last_qp else "none",
+            "cone_status": self.controller.cone_status,
             "scenario": self.active.name,
         }
         info.update({f"reward_{k}": v for k, v in rewards.items()} if rewards else
