@@ -54,3 +54,21 @@ def test_bad_method_constants_are_refused(kw, match):
     env = gym.make("hexatip_gym/HexapodTip-v0", scenario=dict(FAST, name="x", tilt_peak_deg=5.0))
     with pytest.raises(ValueError, match=match):
         make_policy("paper", env, **kw)
+
+
+def test_untrackable_stability_cone_is_dropped_counted_and_harmless():
+    """λ → 0 shrinks the §4.3 cone to its axis: the QP cannot balance the body inside it, so each such
+    tick is re-solved without the cone and counted; the recovery itself is unaffected."""
+    sc = dict(FAST, name="climb", stance="135", tilt_azimuth_deg=90.0, tilt_peak_deg=-35.0)
+    env = gym.make("hexatip_gym/HexapodTip-v0", scenario=sc, cone_lambda=1e-3)
+    obs, _ = env.reset(seed=0)
+    pol = make_policy("paper", env)
+    statuses = set()
+    while True:
+        obs, _, term, trunc, info = env.step(pol.act(obs))
+        statuses.add(info["cone_status"])
+        if term or trunc:
+            break
+    s = info["scores"]
+    assert s["cone_drops"] > 0 and statuses & {"untrackable-dropped", "collapsed-dropped", "infeasible-dropped"}
+    assert s["success"] and s["qp_failures"] == 0
