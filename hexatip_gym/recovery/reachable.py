@@ -69,8 +69,9 @@ from hexatip_gym.recovery.ground import Z_AXIS, project_to_plane
 __all__ = ["NoReachableGround", "ReachableRegion", "reachable_region", "reachable_region_for_leg"]
 
 _EX = np.array([1.0, 0.0, 0.0])
-_GRID = 129          # coarse scan of the eq. (10) chord before bisection
-_BISECT_ITERS = 60   # ≈ 1e-18 of the chord: well under the 1e-9 reachability tolerance
+_GRID = 17           # coarse scan of the eq. (10) chord before bisection (the feasible set is an interval
+                     # for every case tested; the scan only has to land inside it)
+_BISECT_ITERS = 32   # ≈ 1e-9 of the chord; the returned side is always the reachable one
 
 
 class NoReachableGround(Exception):
@@ -187,9 +188,31 @@ class _LegCheck:
         e1 = ydir[1:]
         self.e1 = e1 / np.linalg.norm(e1)
         self.e2 = np.array([-self.e1[1], self.e1[0]])
+        self._h, self._yd, self._xd = (tuple(float(v) for v in a) for a in (h, ydir, xdir))
+        self._e1, self._e2 = tuple(float(v) for v in self.e1), tuple(float(v) for v in self.e2)
 
     def point(self, s: float, t: float) -> np.ndarray:
         return self.h + s * self.ydir + t * self.xdir
+
+    def _yz_ok(self, s: float, t: float):
+        """Joint ranges at point (s, t) with scalar maths (this runs ~100× per region); returns the
+        point's y–z coordinates in the (e1, e2) frame, or None when out of range."""
+        h, yd, xd = self._h, self._yd, self._xd
+        px = h[0] + s * yd[0] + t * xd[0]
+        py = h[1] + s * yd[1] + t * xd[1]
+        pz = h[2] + s * yd[2] + t * xd[2]
+        l1 = self.l1
+        rho2 = py * py + pz * pz - l1 * l1
+        if not rho2 >= 0.0:
+            return None                       # closer than |L1| to the swing axis
+        r = math.sqrt(rho2)
+        th = math.atan2(pz * l1 + py * r, py * l1 - pz * r)      # exact inverse of eq. (1), ERRATA E3
+        qz = r - self.l2
+        if not (self.th[0] <= th <= self.th[1] and self.qx[0] <= px <= self.qx[1]
+                and self.qz[0] <= qz <= self.qz[1]):
+            return None
+        e1, e2 = self._e1, self._e2
+        return py * e1[0] + pz * e1[1], py * e2[0] + pz * e2[1]
 
     def point_ok(self, p: np.ndarray) -> bool:
         try:
@@ -207,13 +230,18 @@ class _LegCheck:
         """
         ss = (s0,) if s0 == s1 else (s0, s1)
         ts = (self.t[0],) if self.t[0] == self.t[1] else self.t
-        pts = [self.point(s, t) for s in ss for t in ts]
-        if not all(self.point_ok(p) for p in pts):
-            return False
-        c = np.array([[p[1:] @ self.e1, p[1:] @ self.e2] for p in pts])
-        lo, hi = c.min(axis=0), c.max(axis=0)
-        gap = np.maximum(np.maximum(lo, 0.0), np.maximum(-hi, 0.0))  # origin (swing axis) to box
-        return bool(np.linalg.norm(gap) >= self.rho_in)
+        c1, c2 = [], []
+        for s_ in ss:
+            for t_ in ts:
+                c = self._yz_ok(s_, t_)
+                if c is None:
+                    return False
+                c1.append(c[0])
+                c2.append(c[1])
+        lo1, hi1, lo2, hi2 = min(c1), max(c1), min(c2), max(c2)
+        g1 = max(lo1, 0.0, -hi1)               # origin (swing axis) to the box, per axis
+        g2 = max(lo2, 0.0, -hi2)
+        return math.hypot(g1, g2) >= self.rho_in
 
     def section_ok(self, s: float) -> bool:
         return self.box_ok(s, s)
