@@ -143,7 +143,8 @@ class StanceController:
         if res.status != "solved":
             self.qp_failures += 1
         motor[idx] = -np.einsum("nji,nj->ni", rd.jac[idx], res.forces)   # τ = −Jᵀ f
-        np.clip(motor, -self.force_limit, self.force_limit, out=motor)
+        np.minimum(motor, self.force_limit, out=motor)
+        np.maximum(motor, -self.force_limit, out=motor)
         return motor, {"qp_status": res.status, "qp_forces": res.forces, "wrench_des": wrench, "posture_disp": disp}
 
 

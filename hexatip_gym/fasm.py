@@ -89,7 +89,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from functools import lru_cache
 
 import numpy as np
 
@@ -142,12 +141,11 @@ def _points(P: np.ndarray, what: str = "points") -> list:
 # --------------------------------------------------------------------------------------------------
 
 
-@lru_cache(maxsize=256)
 def _plane_basis(ux: float, uy: float, uz: float) -> tuple | None:
     """The right-handed rotation [e1 e2 û] (columns), so that CCW in (e1, e2) is CCW seen from +u, as
     9 floats row by row; ``None`` when u is +z, where it is exactly the identity (no projection needed).
 
-    Pure-Python arithmetic so that a cache miss (an estimated, slightly changing up vector) stays cheap.
+    Pure-Python arithmetic (≈ 1 µs), no cache: the ground-truth ``up`` changes on every call.
     """
     nu = _sqrt(ux * ux + uy * uy + uz * uz)
     if not 0.0 < nu < _INF:  # also catches NaN
@@ -172,7 +170,10 @@ def _project(pts: list, up) -> list:
     (Python dot products: cheaper than building the basis as an array and one matmul for k <= ~8.)"""
     if up is _Z_UP:
         return pts
-    b = _plane_basis(*_vec3(up))
+    if type(up) is _ndarray and up.shape == (3,) and up.dtype.char == "d":
+        b = _plane_basis(*up.tolist())
+    else:
+        b = _plane_basis(*np.asarray(up, dtype=float).reshape(3).tolist())
     if b is None:
         return pts
     b00, b01, b02, b10, b11, b12, b20, b21, b22 = b
@@ -267,8 +268,10 @@ def _support_polygon(pts: list, up, hull: bool) -> list[int]:
     if hull or len(h) < 3:
         return h
     # Literal polygon (paper eq. 9): all distinct points sorted by angle about their centroid.
-    # Cold path (a comparison option), left in numpy.
-    xy = np.array(xyh)[:, :2]
+    # Cold path (a comparison option), left in numpy; the projection as one matmul, as before (the sort
+    # by arctan2 can depend on the sign of a zero coordinate).
+    b = _plane_basis(*_vec3(up))
+    xy = (np.array(pts) @ (np.eye(3) if b is None else np.array(b).reshape(3, 3)))[:, :2]
     k = xy.shape[0]
     scale = float(np.ptp(xy, axis=0).max())
     d2 = ((xy[:, None, :] - xy[None, :, :]) ** 2).sum(-1)
@@ -312,8 +315,6 @@ def _edge_angles_deg(pts: list, order: list, G: list, f: list, n: list) -> tuple
     R = _sqrt(qx * qx + qy * qy + qz * qz)
     thr = _REL_TOL * (_sqrt(f0 * f0 + f1 * f1 + f2 * f2) * R + _sqrt(n0 * n0 + n1 * n1 + n2 * n2))
     out: list[float] = []
-    best = _INF
-    e = -1
     nxt = order[1:]
     nxt.append(order[0])
     for j in nxt:
@@ -336,23 +337,18 @@ def _edge_angles_deg(pts: list, order: list, G: list, f: list, n: list) -> tuple
             th = _atan2(y, x)  # eq. 8 + ERRATA E1: sign of (l̂ × f̂*)·â = sign of f*·b̂ = sign of y
             if not _hypot(x, y) > thr:
                 th *= 0.0  # critical (a NaN stays NaN)
-            th *= _DEG
+            out.append(th * _DEG)
         else:
-            th = _NAN  # zero-length edge (aa may also underflow to 0 for a < 1e-154 m edge)
-        out.append(th)
-        if th < best:
-            best = th
-            e = len(out) - 1
-        elif th != th and best == best:  # the first NaN is the minimum, as in np.argmin
-            best = th
-            e = len(out) - 1
+            out.append(_NAN)  # zero-length edge (aa may also underflow to 0 for a < 1e-154 m edge)
         qx = px
         qy = py
         qz = pz
         qf = pf
-    if e < 0:  # all +inf: impossible (atan2 is bounded), but keep np.argmin's answer
-        e = 0
-    return out, e
+    # np.argmin: the first minimum, or the first NaN if there is one (|θ| <= 180, so a NaN sum means a NaN)
+    tot = sum(out)
+    if tot == tot:
+        return out, out.index(min(out))
+    return out, next(i for i, th in enumerate(out) if th != th)
 
 
 def edge_angles(vertices: np.ndarray, cog, net_force, net_moment) -> np.ndarray:
@@ -416,8 +412,13 @@ def fasm(points, cog, net_force, net_moment, up=_Z_UP, hull: bool = True) -> Fas
     (see :func:`net_wrench_from_contacts`), up (3) for polygon ordering only. ``hull=False`` uses the
     paper's literal all-feet polygon (every foot a vertex).
     """
-    pts = _points(_array(points))
-    order = _support_polygon(pts, up, hull)
+    if not (type(points) is _ndarray and points.dtype.char == "d"):
+        points = np.asarray(points, dtype=float)
+    sh = points.shape
+    if len(sh) != 2 or sh[1] != 3 or sh[0] < 2:
+        raise ValueError(f"points must be (k, 3) with k >= 2, got shape {sh}")
+    pts = points.tolist()
+    order = _support_polygon(pts, up, hull) if hull is not True else _hull_2d(_project(pts, up))
     theta, e = _edge_angles_deg(pts, order, _vec3(cog), _vec3(net_force), _vec3(net_moment))
     edges = np.array(theta)
     edges.flags.writeable = False

@@ -217,13 +217,16 @@ class _KData:
 
     and, with ``nsb = −√(2S) ∘ b_s`` padded with zeros, ``f = A″ᵀ nsb = −2AᵀSb_s`` and the
     scaled objective is ``½‖A″x + nsb‖²``.  The lever arms enter in metres: ``[r/L]×`` with the
-    torque weights ``S_T L²`` (module doc) is the same matrix, so L drops out.  ``Acon`` holds
-    the foot rows (block diagonal, 5 per foot) and up to ``n_extra_max`` extra rows; ``bl``/``bu``
-    their bounds (foot part constant).
+    torque weights ``S_T L²`` (module doc) is the same matrix, so L drops out.
+
+    ``B = [−n_1 … −n_k rows; Acon]`` with ``Acon`` the foot rows (block diagonal, 5 per foot) and
+    up to ``n_extra_max`` extra rows, ``bb = [−fz_min …; bu]``: every row of ``B x − bb`` is a
+    constraint in "≤ 0" form (the normal rows are the only ones with a finite lower bound), so one
+    product gives the violation.  ``bl``/``bu`` are the bounds of ``Acon`` (foot part constant).
     """
 
     __slots__ = ("k", "n", "nf", "A", "AT", "r_src", "r_dst", "r_coef", "H", "fq", "f", "nsb", "nsb6",
-                 "c6", "Acon", "foot_dst", "bl", "bu", "m_last", "z3k")
+                 "c6", "B", "bb", "Acon", "foot_dst", "bl", "bu", "m_last", "z3k")
 
     def __init__(self, qp: "ForceQP", k: int):
         n, nf, ne = 3 * k, ROWS_PER_FOOT * k, qp.n_extra_max
@@ -252,14 +255,19 @@ class _KData:
         self.nsb = np.zeros(6 + n)
         self.nsb6 = self.nsb[:6]
         self.c6 = -s2 / qp.mg
-        self.Acon = np.zeros((nf + ne, n))
-        self.foot_dst = np.array([(ROWS_PER_FOOT * i + a) * n + 3 * i + c
-                                  for i in range(k) for a in range(ROWS_PER_FOOT) for c in range(3)],
-                                 dtype=np.intp)
-        self.bl = np.full(nf + ne, -np.inf)
-        self.bu = np.full(nf + ne, np.inf)
-        self.bl[:nf] = qp._lo_tiled[:nf]
+        self.B = np.zeros((k + nf + ne, n))
+        self.Acon = self.B[k:]                    # view: contiguous rows
+        # per foot the 18 values of _pyramid_rows: its 5 rows in Acon, then −n in row i of B
+        self.foot_dst = np.array([[(k + ROWS_PER_FOOT * i + a) * n + 3 * i + c
+                                   for a in range(ROWS_PER_FOOT) for c in range(3)]
+                                  + [i * n + 3 * i + c for c in range(3)] for i in range(k)],
+                                 dtype=np.intp).ravel()
+        self.bb = np.full(k + nf + ne, np.inf)
+        self.bb[:k] = -qp.fz_min_frac
+        self.bu = self.bb[k:]
         self.bu[:nf] = qp._hi_tiled[:nf]
+        self.bl = np.full(nf + ne, -np.inf)
+        self.bl[:nf] = qp._lo_tiled[:nf]
         self.m_last = 0                           # extra rows of Acon that may be non-zero
         self.z3k = np.zeros(n)
 
@@ -278,7 +286,7 @@ class _OsqpSlot:
     """
 
     __slots__ = ("solver", "ext", "ne", "P_flat", "Px", "Px_head", "A_flat", "Ax", "Ax_head",
-                 "l", "u", "u_extra", "m_last", "x0", "y0", "need_cold")
+                 "l", "u", "u_extra", "m_last", "x0", "y0")
 
     def __init__(self, qp: "ForceQP", kd: _KData, ne: int):
         import osqp
@@ -332,7 +340,6 @@ class _OsqpSlot:
         self.ext = ext if (qp.fast_osqp and all(hasattr(ext, a) for a in needed)) else None
         self.x0 = np.zeros(nv)
         self.y0 = np.zeros(ncon)
-        self.need_cold = True
 
 
 def _frames(ns, d):
@@ -368,12 +375,12 @@ def _frames(ns, d):
 
 
 def _pyramid_rows(ns, d, c):
-    """Foot rows [n, t1 − c n, −t1 − c n, t2 − c n, −t2 − c n] (as in ForceQP._geometry), flat list."""
+    """Foot rows [n, t1 − c n, −t1 − c n, t2 − c n, −t2 − c n] (as in ForceQP._geometry) and −n, flat."""
     vals = []
     for (nx, ny, nz), (ax, ay, az, bx, by, bz) in zip(ns, _frames(ns, d)):
         cx, cy, cz = c * nx, c * ny, c * nz
         vals += (nx, ny, nz, ax - cx, ay - cy, az - cz, -ax - cx, -ay - cy, -az - cz,
-                 bx - cx, by - cy, bz - cz, -bx - cx, -by - cy, -bz - cz)
+                 bx - cx, by - cy, bz - cz, -bx - cx, -by - cy, -bz - cz, -nx, -ny, -nz)
     return vals
 
 
@@ -458,6 +465,8 @@ class ForceQP:
         self._feet_cache: dict = {}    # validated stance sets: tuple(feet) -> (k, feet, _KData)
         self._kdata: dict = {}         # k -> _KData (buffers and index patterns)
         self._inf = 1e30               # OSQP_INFTY (set from OSQP in _OsqpSlot)
+        self._daqp_solve = None        # daqp.solve, imported on first use
+        self._zeros = np.zeros(3 * N_LEGS)
         if solver == "osqp":
             self._setup_osqp()
 
@@ -470,7 +479,7 @@ class ForceQP:
         tells whether OSQP's compiled object can be called directly (``self._ext``).
         """
         self._slots = {}
-        self._slot_last = None
+        self._ws = None                # (slot, feet key, x, y) of the last successful OSQP solve
         self._ext = self._osqp_slot(N_LEGS, False).ext
 
     def _osqp_slot(self, k: int, extra: bool) -> "_OsqpSlot":
@@ -486,11 +495,11 @@ class ForceQP:
         return kd
 
     def _feet_entry(self, feet: np.ndarray) -> tuple:
-        """Cache entry (k, feet, _KData) for a VALIDATED stance set (see _parse)."""
+        """Cache entry (k, feet, _KData, key) for a VALIDATED stance set (see _parse)."""
         key = tuple(feet.tolist())
         fe = self._feet_cache.get(key)
         if fe is None:
-            fe = self._feet_cache[key] = (len(key), np.array(key, dtype=np.intp), self._kd(len(key)))
+            fe = self._feet_cache[key] = (len(key), np.array(key, dtype=np.intp), self._kd(len(key)), key)
         return fe
 
     # ------------------------------------------------------------------ helpers
@@ -622,19 +631,20 @@ class ForceQP:
             if fa.ndim == 1 and fa.dtype.kind in "iu":
                 fe = self._feet_cache.get(tuple(fa.tolist()))
         if fe is not None:
-            prep = self._fast_inputs(fe[0], r, b, normal, mu, G, h, tangent)
+            prep = self._fast_inputs(fe[2], r, b, normal, mu, G, h, tangent)
             if prep is not None:
                 return self._core(t0, fe, *prep)
         return self._solve_general(t0, feet, r, b, normal, mu, G, h, tangent)
 
-    def _fast_inputs(self, k, r, b, normal, mu, G, h, tangent):
+    def _fast_inputs(self, kd, r, b, normal, mu, G, h, tangent):
         """Cheap checks and conversions for the fast path; None sends the call to _solve_general."""
+        k = kd.k
         r = np.asarray(r, dtype=float)
         b = np.asarray(b, dtype=float)
         if r.shape != (k, 3) or b.shape != (6,):
             return None
         # 0·v sums to 0 iff every entry of v is finite (inf·0 = NaN), without overflow
-        if r.reshape(-1) @ self._kdata[k].z3k != 0.0:
+        if r.reshape(-1) @ kd.z3k != 0.0:
             return None
         bx = b.tolist()
         if not math.isfinite(bx[0] + bx[1] + bx[2] + bx[3] + bx[4] + bx[5]) and not all(map(math.isfinite, bx)):
@@ -710,11 +720,11 @@ class ForceQP:
 
     def _core(self, t0, fe, r, b, normal, ns, mu, G, h, tangent, d) -> QPResult:
         """Build the dense scaled problem in the preallocated buffers of k, solve, check."""
-        k, feet, kd = fe
+        k, feet, kd, key = fe
         nf = kd.nf
         mg = self.mg
-        # constraint rows of the feet (shared normal: 15 values, repeated by put)
-        kd.Acon.put(kd.foot_dst, _pyramid_rows(ns, d, mu * _INV_SQRT2))
+        # constraint rows of the feet (shared normal: 18 values, repeated by put)
+        kd.B.put(kd.foot_dst, _pyramid_rows(ns, d, mu * _INV_SQRT2))
         # eq. (18): H = A″ᵀA″, f = A″ᵀ nsb (see _KData)
         A = kd.A
         rt = r.take(kd.r_src)
@@ -728,31 +738,32 @@ class ForceQP:
         if G is not None:
             # rows of G scaled to unit norm, h to units of m g (as _normalise_rows)
             m = G.shape[0]
-            nrm = np.sqrt(np.sum(G * G, axis=1))
-            nrm = np.where(nrm > 1e-12, nrm, 1.0)
+            nrm = np.sqrt(np.einsum("ij,ij->i", G, G))
+            if not nrm.min() > 1e-12:
+                nrm = np.where(nrm > 1e-12, nrm, 1.0)
             np.divide(G, nrm[:, None], out=kd.Acon[nf:nf + m])
             np.divide(h, nrm * mg, out=kd.bu[nf:nf + m])
             if m < kd.m_last:
                 kd.Acon[nf + m:nf + kd.m_last] = 0.0
             kd.m_last = m
         nc = nf + m
-        Acon, bl, bu = kd.Acon[:nc], kd.bl[:nc], kd.bu[:nc]
         osqp = self.solver == "osqp"
         if osqp:
-            x_s, sstat, iters, viol = self._solve_osqp(kd, m, ns, mu, d)
-        else:
-            x_s, sstat, iters = self._solve_daqp_dense(H, f, Acon, bl, bu)
+            x_s, sstat, iters, viol = self._solve_osqp(kd, key, m, ns, mu, d)
+        else:                                           # exact: no certificate needed
+            x_s, sstat, iters = self._solve_daqp_dense(H, f, kd.Acon[:nc], kd.bl[:nc], kd.bu[:nc])
             viol = None
         if x_s is not None:
             if viol is None:
-                z = Acon @ x_s
-                viol = max(0.0, float((z - bu).max()), float((bl - z).max()))
+                w = kd.B[:kd.k + nc] @ x_s
+                w -= kd.bb[:kd.k + nc]
+                viol = max(0.0, max(w.tolist()))
             viol *= mg
             if sstat != "solved" and viol > 1.0:      # "solved inaccurate" is accepted only if feasible to 1 N
                 x_s = None
         if x_s is None:
             if osqp:
-                self._slot_last.need_cold = True
+                self._ws = None                         # the next OSQP solve starts cold
             return self._fallback(t0, feet, r, b, normal, mu, G, h, sstat,
                                   geom=self._geometry(r, normal, mu, tangent))
         if osqp:
@@ -784,14 +795,12 @@ class ForceQP:
             bu[nf:] = hn
         return H, f, Acon, bl, bu
 
-
-    def _solve_osqp(self, kd, m, ns, mu, d):
+    def _solve_osqp(self, kd, key, m, ns, mu, d):
         """OSQP on the stance feet (workspace of k, see _OsqpSlot) + the certified polish chain.
 
         Returns (x, status, iterations, violation or None) in scaled units.
         """
         slot = self._osqp_slot(kd.k, m > 0)
-        self._slot_last = slot
         nf, n = kd.nf, kd.n
         nc = nf + m
         H, f, Acon, bl, bu = kd.H, kd.f, kd.Acon[:nc], kd.bl[:nc], kd.bu[:nc]
@@ -804,6 +813,15 @@ class ForceQP:
                 slot.u_extra[m:slot.m_last] = self._inf
             slot.m_last = m
             u = slot.u
+        # Warm start: the workspace keeps its last iterate; after a failure (or at the start)
+        # start cold (zeros); when the previous solve was another workspace or stance set, start
+        # from its solution mapped leg by leg (legs new to the stance set start from 0).
+        ws = self._ws
+        warm = None
+        if ws is None:
+            warm = slot.x0, slot.y0
+        elif ws[0] is not slot or ws[1] != key:
+            warm = self._warm_mapped(slot, kd, key, ws)
         ext = slot.ext
         if ext is not None:
             # Direct calls into the compiled solver object: the public update()/solve()
@@ -812,8 +830,8 @@ class ForceQP:
             # constant ones (l, and u without extra rows) are not sent again.
             ext.update_data_vec(q=kd.fq, l=None, u=u)
             ext.update_data_mat(P_x=slot.Px, P_i=None, A_x=slot.Ax, A_i=None)
-            if slot.need_cold:
-                ext.warm_start(x=slot.x0, y=slot.y0)
+            if warm is not None:
+                ext.warm_start(x=warm[0], y=warm[1])
             ext.solve()
             info = ext.info
             sol = ext.solution
@@ -821,8 +839,8 @@ class ForceQP:
         else:
             solver = slot.solver
             solver.update(Px=slot.Px, q=kd.fq, Ax=slot.Ax, l=slot.l, u=slot.u)
-            if slot.need_cold:
-                solver.warm_start(x=slot.x0, y=slot.y0)
+            if warm is not None:
+                solver.warm_start(x=warm[0], y=warm[1])
             res = solver.solve(raise_error=False)
             info = res.info
             x, y = res.x, res.y
@@ -832,7 +850,7 @@ class ForceQP:
         sv = info.status_val
         iters = int(info.iter)
         ok = (sv == 1 or sv == 2) and finite
-        slot.need_cold = not ok
+        self._ws = (slot, key, x, y) if ok else None
         st = "solved" if sv == 1 else info.status
         if not ok:
             if finite and sv == 7:
@@ -845,7 +863,7 @@ class ForceQP:
             return None, st, iters, None
         xs, ys = x[:n], y[:nc]
         if info.status_polish == 1:
-            viol = self._kkt_viol(H, f, Acon, bl, bu, xs, ys)
+            viol = self._kkt_viol(kd, nc, xs, ys)
             if viol is not None:
                 return xs, st, iters, viol
         # OSQP's polish fails when a foot sits at the pyramid apex (f_i = 0: four facets
@@ -864,32 +882,62 @@ class ForceQP:
         return xs, st, iters, None
 
     @staticmethod
-    def _C_rows(kd, ns, mu, d):
-        """(k, 5, 3) foot rows (as _geometry's C) for the polish."""
-        C = np.array(_pyramid_rows(ns, d, mu * _INV_SQRT2)).reshape(-1, ROWS_PER_FOOT, 3)
-        return np.broadcast_to(C, (kd.k, ROWS_PER_FOOT, 3))
+    def _warm_mapped(slot, kd, key, ws):
+        """Warm-start (x, y) for ``slot`` / stance set ``key`` from another solve ``ws``, per leg."""
+        pslot, pkey, px, py = ws
+        x = np.zeros(slot.x0.size)
+        y = np.zeros(slot.y0.size)
+        pos = {leg: i for i, leg in enumerate(pkey)}
+        for j, leg in enumerate(key):
+            i = pos.get(leg)
+            if i is not None:
+                x[3 * j:3 * j + 3] = px[3 * i:3 * i + 3]
+                y[ROWS_PER_FOOT * j:ROWS_PER_FOOT * (j + 1)] = py[ROWS_PER_FOOT * i:ROWS_PER_FOOT * (i + 1)]
+        if pkey == key and slot.ne and pslot.ne:       # same extra rows (same variables)
+            y[kd.nf:kd.nf + slot.ne] = py[kd.nf:kd.nf + pslot.ne]
+        x[-1] = px[-1]                                 # the anchor
+        y[-1] = py[-1]
+        return x, y
 
     @staticmethod
-    def _kkt_viol(H, f, Acon, bl, bu, x, y, tol_p=1e-8, tol_d=1e-9):
-        """:meth:`_kkt_ok`, returning the largest violation (scaled units) if certified, else None."""
-        z = Acon @ x
-        su = bu - z
-        sl = z - bl
-        msu = float(su.min())
-        msl = float(sl.min())
-        if msu < -tol_p or msl < -tol_p:
+    def _C_rows(kd, ns, mu, d):
+        """(k, 5, 3) foot rows (as _geometry's C) for the polish."""
+        C = np.array(_pyramid_rows(ns, d, mu * _INV_SQRT2)).reshape(-1, ROWS_PER_FOOT + 1, 3)
+        return np.broadcast_to(C[:, :ROWS_PER_FOOT], (kd.k, ROWS_PER_FOOT, 3))
+
+    @staticmethod
+    def _kkt_viol(kd, nc, x, y, tol_p=1e-8, tol_d=1e-9):
+        """:meth:`_kkt_ok` on the problem in ``kd`` (nc rows of Acon), using the ≤ 0 form
+        ``B x − bb``; returns the largest violation (scaled units) if certified, else None."""
+        k = kd.k
+        w = kd.B[:k + nc] @ x
+        w -= kd.bb[:k + nc]
+        wl = w.tolist()
+        mw = max(wl)
+        if mw > tol_p:                                 # primal feasibility
             return None
-        g = H @ x
+        f = kd.f
+        g = kd.H @ x
         g += f
-        g += Acon.T @ y
-        scale = max(1.0, float(np.abs(f).max()))
-        if float(np.abs(g).max()) > tol_d * scale:
+        g += kd.Acon[:nc].T @ y                        # stationarity Hx + f + Aᵀy = 0
+        fl = f.tolist()
+        scale = max(1.0, max(fl), -min(fl))
+        gl = g.tolist()
+        tol = tol_d * scale
+        if max(gl) > tol or min(gl) < -tol:
             return None
         tol_y = 1e-9 * scale
-        if ((y > tol_y) & (su > tol_p)).any() or ((y < -tol_y) & (sl > tol_p)).any():
-            return None
-        return max(0.0, -msu, -msl)
+        nf = kd.nf
+        for i, yi in enumerate(y.tolist()):
+            if yi > tol_y:                             # y > 0 only on rows at their upper bound
+                if wl[k + i] < -tol_p:
+                    return None
+            elif yi < -tol_y:                          # y < 0 only at a lower bound: normal rows
+                if i >= nf or i % ROWS_PER_FOOT or wl[i // ROWS_PER_FOOT] < -tol_p:
+                    return None
+        return max(0.0, mw)
 
+    @staticmethod
     def _kkt_ok(H, f, Acon, bl, bu, x, y, tol_p=1e-8, tol_d=1e-9):
         """KKT certificate of (x, y) for ½xᵀHx + fᵀx, bl ≤ Acon x ≤ bu (scaled units):
         primal feasibility, stationarity Hx + f + Aᵀy = 0, and y > 0 only on rows at their
@@ -905,7 +953,7 @@ class ForceQP:
         tol_y = 1e-9 * scale
         return not (((y > tol_y) & (su > tol_p)).any() or ((y < -tol_y) & (sl > tol_p)).any())
 
-    def _polish_kkt(self, H, f, Acon, bl, bu, C, x, y, tol_p=1e-8, tol_d=1e-7):
+    def _polish_kkt(self, H, f, Acon, bl, bu, C, x, y, tol_p=1e-8, tol_d=1e-9):
         """Exact solve of the QP on the active set guessed from an ADMM iterate (x, y).
 
         Feet at the pyramid apex (fz_min = 0 and ≥ 3 facets active, or n·f ≈ 0) are pinned
@@ -914,6 +962,9 @@ class ForceQP:
         primal feasible and the KKT multipliers have the right signs -- for an apex foot its
         reaction ν_i must lie in the polar of the pyramid, ν_i·e_j ≤ 0 for the four edge
         generators e_j = n + c(±t1 ± t2).  Returns x or None.  All in scaled units.
+        The sign tolerance ``tol_d`` is that of the certificate (_kkt_ok): with λ_max/λ_min(H)
+        ~ 1e5, accepting wrong-sign multipliers of 1e-7·scale (the earlier value) let through
+        active sets whose x was off by up to ~1e-3 relative (≈ 3 in 10⁴ hard random problems).
         """
         k = C.shape[0]
         nf = ROWS_PER_FOOT * k
@@ -986,10 +1037,13 @@ class ForceQP:
         return self._solve_daqp_dense(*self._dense(C, A, S, b_s, Gn, hn))
 
     def _solve_daqp_dense(self, H, f, Acon, bl, bu):
-        import daqp
+        solve = self._daqp_solve
+        if solve is None:
+            import daqp
 
-        x, _fval, flag, info = daqp.solve(H, f, Acon, bu, bl, self._sense[: bu.size], **DAQP_SETTINGS)
-        ok = flag == 1 and bool(np.all(np.isfinite(x)))
+            solve = self._daqp_solve = daqp.solve
+        x, _fval, flag, info = solve(H, f, Acon, bu, bl, self._sense[: bu.size], **DAQP_SETTINGS)
+        ok = flag == 1 and bool(x @ self._zeros[: x.size] == 0.0)      # 0·x = 0 iff x finite
         return (x if ok else None), ("solved" if ok else f"daqp exitflag {flag}"), int(info["iterations"])
 
     # ------------------------------------------------------------------ fallback

@@ -85,6 +85,8 @@ def build_mjcf(robot: RobotParams, contact: ContactParams, stewart: StewartGeome
     for n in range(1, 7):
         for jn in ("theta", "x", "z"):
             sensors.append(f'<jointvel name="qd_{jn}{n}" joint="{jn}{n}"/>')
+    # torso–plate contact (a fall by definition): one cheap sensor instead of scanning the contacts
+    sensors.append('<contact name="torso_hit" geom1="plate" geom2="torso" data="found" num="1"/>')
     for n in range(1, 7):
         # ground reaction on foot n from the plate, world frame (geom1 = plate → force on geom2)
         sensors.append(f'<contact name="grf{n}" geom1="plate" geom2="foot{n}" data="found force pos" reduce="netforce" num="1"/>')

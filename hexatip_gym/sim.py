@@ -81,6 +81,7 @@ class HexapodSim:
         self.s_qd = slice(a0, a0 + 18)
         a0, _ = sadr("grf1")
         self.s_grf = slice(a0, a0 + 42)   # 6 × (found, force 3, pos 3)
+        self.s_torso_hit = sadr("torso_hit")[0]
         self.kp = np.array(control.swing_kp)
         self.kv = np.array(control.swing_kv)
         self.kv_stance = np.array(control.stance_kv)
@@ -173,12 +174,7 @@ class HexapodSim:
 
     def body_platform_contact(self) -> bool:
         """True when the torso touches the plate (a fall by definition)."""
-        d = self.data
-        if d.ncon == 0:
-            return False
-        g1, g2 = d.contact.geom1[:d.ncon], d.contact.geom2[:d.ncon]
-        t = self.torso_geom
-        return bool(np.any((g1 == t) | (g2 == t)))
+        return self.data.sensordata[self.s_torso_hit] > 0
 
     def total_mass(self) -> float:
         return float(self.model.body_subtreemass[self.torso_id])

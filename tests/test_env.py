@@ -231,3 +231,19 @@ def test_save_and_load_state_replays_bit_for_bit(solver):
         assert np.array_equal(np.array(a), np.array(b))
     else:                      # OSQP's warm start / adaptive ρ differ after a restore: round-off only
         assert np.allclose(np.array(a), np.array(b), rtol=1e-4, atol=1e-4)
+
+
+def test_observation_layout_matches_its_names():
+    env = make(SAFE, privileged=True).unwrapped
+    obs, info = env.reset(seed=0)
+    obs, *_, info = env.step(NOOP)
+    n = env.obs_names
+    rd = env._rd
+    assert obs[n.index("q_z3")] == np.float32(rd.q[2, 2]) and obs[n.index("qd_x6")] == np.float32(rd.qd[5, 1])
+    assert obs[n.index("force_z5")] == pytest.approx(rd.force[4, 2] / (5000 * 9.81), rel=1e-6)
+    assert obs[n.index("stance2")] == 0.0 and obs[n.index("stance1")] == 1.0
+    assert obs[n.index("fasm_est_deg")] == pytest.approx(info["fasm_est_deg"], abs=1e-4)
+    assert obs[n.index("fasm_true_deg")] == pytest.approx(info["fasm_true_deg"], abs=1e-4)
+    a, b = info["tipping_axis_est"]
+    assert obs[n.index(f"tip_axis{a}")] == 1.0 and obs[n.index(f"tip_axis{b}")] == 1.0
+    assert obs[[n.index(f"tip_axis{i}") for i in range(1, 7)]].sum() == 2.0

@@ -52,6 +52,7 @@ from ..sim import HexapodSim, SimulationDiverged
 from ..stewart import StewartGeometry
 
 SWING_TIME_RANGE = (0.2, 4.0)
+_ACTION_KEYS = frozenset({"recover", "leg", "foothold", "swing_time"})
 PRESS_SPEED = 0.25       # m/s, lowering speed after the quintic until contact (assumed)
 _Z_UP = np.array([0.0, 0.0, 1.0])
 NO_SUPPORT_DEG = -90.0  # reported margin when fewer than two feet touch
@@ -126,6 +127,9 @@ class HexapodTipEnv(gym.Env):
         if privileged:
             names += ["fasm_true_deg", "cog_x", "cog_y", "cog_z", "platform_tilt_deg"] + [f"true_contact{n}" for n in range(1, 7)]
         self.obs_names = names
+        # _obs() fills fixed slices: keep the layout and the names in step
+        assert names.index("q_theta1") == 10 and names.index("force_x1") == 46 and names.index("contact1") == 64
+        assert names.index("fasm_est_deg") == 82 and names.index("tip_axis1") == 83 and len(names) == (100 if privileged else 89)
         self.observation_space = spaces.Box(-np.inf, np.inf, (len(names),), dtype=np.float32)
         self._renderer = None
         self._rd: Reading | None = None
@@ -222,20 +226,25 @@ class HexapodTipEnv(gym.Env):
 
     # ============================================================================== internals
     def _parse_action(self, action):
-        if not isinstance(action, dict) or set(action) != set(self.action_space.spaces):
-            raise ValueError(f"action must be a dict with keys {sorted(self.action_space.spaces)}, got {action!r}")
         try:
-            rec = int(np.asarray(action["recover"]).item())
-            leg = int(np.asarray(action["leg"]).item())
+            if set(action) != _ACTION_KEYS:
+                raise KeyError
+            rec = action["recover"]
+            leg = action["leg"]
+            rec = int(rec) if isinstance(rec, (int, np.integer)) else int(np.asarray(rec).item())
+            leg = int(leg) if isinstance(leg, (int, np.integer)) else int(np.asarray(leg).item())
             uv = np.asarray(action["foothold"], dtype=float).reshape(2)
             ts = float(np.asarray(action["swing_time"], dtype=float).reshape(1)[0])
-        except (TypeError, ValueError) as e:
+        except KeyError:
+            raise ValueError(f"action must be a dict with keys {sorted(_ACTION_KEYS)}, got {action!r}") from None
+        except (TypeError, ValueError, AttributeError) as e:
             raise ValueError(f"malformed action {action!r}: {e}") from None
-        if not (np.isfinite(uv).all() and math.isfinite(ts)):
+        u, v = float(uv[0]), float(uv[1])
+        if not (math.isfinite(u) and math.isfinite(v) and math.isfinite(ts)):
             raise ValueError(f"action contains NaN/inf: {action!r}")
         if rec not in (0, 1) or not 0 <= leg <= 5:
             raise ValueError(f"action out of range: recover={rec} (0|1), leg={leg} (0..5)")
-        if np.any(np.abs(uv) > 1 + 1e-6) or not SWING_TIME_RANGE[0] - 1e-6 <= ts <= SWING_TIME_RANGE[1] + 1e-6:
+        if abs(u) > 1 + 1e-6 or abs(v) > 1 + 1e-6 or not SWING_TIME_RANGE[0] - 1e-6 <= ts <= SWING_TIME_RANGE[1] + 1e-6:
             raise ValueError(f"action out of range: foothold {uv} must lie in [-1,1]², swing_time {ts} in {SWING_TIME_RANGE}")
         if rec == 0:
             return None
@@ -414,17 +423,27 @@ class HexapodTipEnv(gym.Env):
         return {"margin": float(margin), "axis": axis, "contact": on, "effective_support_legs": eff}
 
     def _obs(self, rd: Reading, est: dict, truth: dict) -> np.ndarray:
-        swinging = np.zeros(6)
+        o = np.empty(self.observation_space.shape[0])
+        o[0:4], o[4:7], o[7:10] = rd.quat, rd.gyro, rd.acc
+        o[10:28] = rd.q.ravel()
+        o[28:46] = rd.qd.ravel()
+        o[46:64] = rd.force.ravel()
+        o[46:64] *= 1.0 / self.weight
+        o[64:70] = est["contact"]
+        o[70:76] = self.stance
+        o[76:82] = 0.0
         if self.swing is not None and not self.swing["touchdown"]:
-            swinging[self.swing["leg"]] = 1.0
-        axis = np.zeros(6)
+            o[76 + self.swing["leg"]] = 1.0
+        o[82] = est["margin"]
+        o[83:89] = 0.0
         if est["axis"] is not None:
-            axis[[est["axis"][0] - 1, est["axis"][1] - 1]] = 1.0
-        parts = [rd.quat, rd.gyro, rd.acc, rd.q.ravel(), rd.qd.ravel(), (rd.force / self.weight).ravel(),
-                 est["contact"].astype(float), self.stance.astype(float), swinging, [est["margin"]], axis]
+            o[82 + est["axis"][0]] = o[82 + est["axis"][1]] = 1.0
         if self.privileged:
-            parts += [[truth["margin"]], truth["cog"], [truth["tilt"]], truth["contact"].astype(float)]
-        return np.concatenate([np.ravel(p) for p in parts]).astype(np.float32)
+            o[89] = truth["margin"]
+            o[90:93] = truth["cog"]
+            o[93] = truth["tilt"]
+            o[94:100] = truth["contact"]
+        return o.astype(np.float32)
 
     def _info(self, truth: dict, est: dict, rewards: dict, events: dict | None) -> dict:
         info = {
