@@ -1,6 +1,6 @@
 """Evaluate policies on a scenario suite of HexapodTip-v0 and print one table of scores.
 
-    python evaluate.py                                   # default: none,threshold,random on paper6
+    python evaluate.py                     # default: none,random,table-nearest,paper,oracle on paper6
     python evaluate.py --policy none,threshold --suite random --workers 2 --out results/ --plots results/plots
 
 Every episode is seeded from (suite, scenario index), so results do not depend on --workers.
@@ -159,7 +159,7 @@ def plot_episode(rec: dict, trace: dict, path: Path, xi_f: float = 20.0) -> None
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--policy", default="none,threshold,random", help="comma-separated: none, random, threshold, table-nearest, paper, oracle")
+    ap.add_argument("--policy", default="none,random,table-nearest,paper,oracle", help="comma-separated: none, random, threshold, table-nearest, paper, oracle")
     ap.add_argument("--suite", default="paper6", help="paper6 | random | random-small (configs/scenarios/)")
     ap.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
     ap.add_argument("--episodes", type=int, default=None, help="use only the first N scenarios of the suite")
