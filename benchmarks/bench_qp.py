@@ -15,11 +15,15 @@ The 24 extra rows stand in for eq. (24): the net ground force Σ f_i is kept
 inside a 24-facet pyramid of half-angle 12° around body z (rows
 (cos φ_j, sin φ_j, −tan 12°)·Σ f_i ≤ 0); they are active in part of the problems.
 
+Every call passes ``tangent=F`` (the demanded force), as the stance controller
+does (hexatip_gym/controller.py); ``--no-tangent`` uses the default pyramid
+orientation instead.
+
 It also reports OSQP's accuracy against DAQP's exact dense solution
 (max ‖x − x*‖/‖x*‖, max constraint violation) and which step of the OSQP
 polish chain produced x (ForceQP.last_polish).
 
-    .venv/bin/python benchmarks/bench_qp.py [--n 300] [--seed 0]
+    .venv/bin/python benchmarks/bench_qp.py [--n 300] [--seed 0] [--no-tangent]
 """
 from __future__ import annotations
 
@@ -81,17 +85,18 @@ def random_problems(k: int, n: int, rng: np.random.Generator):
     return out
 
 
-def run(solver: str, problems, extra: bool):
+def run(solver: str, problems, extra: bool, tangent: bool = True):
     qp = ForceQP(M, solver=solver)
     k = len(problems[0][0])
     G, h = cone_rows(k) if extra else (None, None)
-    for p in problems[:10]:                              # warm-up (imports, caches)
-        qp.solve(*p, G=G, h=h)
+    tan = [p[2][:3] if tangent else None for p in problems]      # the controller passes tangent=F
+    for p, t in zip(problems[:10], tan):                 # warm-up (imports, caches)
+        qp.solve(*p, G=G, h=h, tangent=t)
     qp = ForceQP(M, solver=solver)
     times, forces, status, routes, viol = [], [], [], Counter(), 0.0
-    for p in problems:
+    for p, t in zip(problems, tan):
         t0 = time.perf_counter()
-        res = qp.solve(*p, G=G, h=h)
+        res = qp.solve(*p, G=G, h=h, tangent=t)
         times.append(time.perf_counter() - t0)
         forces.append(res.forces)
         status.append(res.status)
@@ -110,13 +115,15 @@ def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=300, help="solves per configuration")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--no-tangent", action="store_true", help="solve without the tangent= direction")
     args = ap.parse_args(argv)
     rng = np.random.default_rng(args.seed)
 
     print(f"python {platform.python_version()}, numpy {np.__version__}, {os.cpu_count()} CPUs, "
           f"{platform.processor() or platform.machine()}")
     print("OSQP settings:", {k: v for k, v in OSQP_SETTINGS.items() if k != "verbose"})
-    print(f"{args.n} solves per row; µs per ForceQP.solve call (wall clock, whole call)\n")
+    print(f"{args.n} solves per row; µs per ForceQP.solve call (wall clock, whole call); "
+          f"tangent={'none' if args.no_tangent else 'F'}\n")
     hdr = (f"{'scenario':8s} {'k':>2s} {'extra':>5s} | {'osqp med':>9s} {'p95':>8s} | "
            f"{'daqp med':>9s} {'p95':>8s} | {'speed-up':>8s} | {'osqp err':>9s} {'viol N':>7s} | "
            f"{'G active':>8s} | osqp x from")
@@ -127,8 +134,8 @@ def main(argv=None) -> None:
         for k in (3, 4, 6):
             probs = seq_problems(k, args.n) if scen == "seq" else random_problems(k, args.n, rng)
             for extra in (False, True):
-                o = run("osqp", probs, extra)
-                d = run("daqp", probs, extra)
+                o = run("osqp", probs, extra, not args.no_tangent)
+                d = run("daqp", probs, extra, not args.no_tangent)
                 errs = [np.linalg.norm(fo - fd) / np.linalg.norm(fd)
                         for fo, fd, so, sd in zip(o["forces"], d["forces"], o["status"], d["status"])
                         if so == sd == "solved"]

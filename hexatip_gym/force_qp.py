@@ -226,7 +226,7 @@ class _KData:
     """
 
     __slots__ = ("k", "n", "nf", "A", "AT", "r_src", "r_dst", "r_coef", "H", "fq", "f", "nsb", "nsb6",
-                 "c6", "B", "bb", "Acon", "foot_dst", "bl", "bu", "m_last", "z3k")
+                 "c6", "B", "bb", "Acon", "foot_dst", "bl", "bu", "m_last", "z3k", "views")
 
     def __init__(self, qp: "ForceQP", k: int):
         n, nf, ne = 3 * k, ROWS_PER_FOOT * k, qp.n_extra_max
@@ -270,6 +270,16 @@ class _KData:
         self.bl[:nf] = qp._lo_tiled[:nf]
         self.m_last = 0                           # extra rows of Acon that may be non-zero
         self.z3k = np.zeros(n)
+        self.views = {}                           # m -> views of the problem with m extra rows
+
+    def view(self, m: int, sense: np.ndarray) -> tuple:
+        """(Acon, bl, bu, sense, B, bb) restricted to the foot rows and m extra rows."""
+        v = self.views.get(m)
+        if v is None:
+            nc = self.nf + m
+            v = self.views[m] = (self.Acon[:nc], self.bl[:nc], self.bu[:nc], sense[:nc],
+                                 self.B[:self.k + nc], self.bb[:self.k + nc])
+        return v
 
 
 class _OsqpSlot:
@@ -746,17 +756,17 @@ class ForceQP:
             if m < kd.m_last:
                 kd.Acon[nf + m:nf + kd.m_last] = 0.0
             kd.m_last = m
-        nc = nf + m
+        v = kd.view(m, self._sense)
         osqp = self.solver == "osqp"
         if osqp:
             x_s, sstat, iters, viol = self._solve_osqp(kd, key, m, ns, mu, d)
         else:                                           # exact: no certificate needed
-            x_s, sstat, iters = self._solve_daqp_dense(H, f, kd.Acon[:nc], kd.bl[:nc], kd.bu[:nc])
+            x_s, sstat, iters = self._solve_daqp_dense(H, f, v[0], v[1], v[2], v[3])
             viol = None
         if x_s is not None:
             if viol is None:
-                w = kd.B[:kd.k + nc] @ x_s
-                w -= kd.bb[:kd.k + nc]
+                w = v[4] @ x_s
+                w -= v[5]
                 viol = max(0.0, max(w.tolist()))
             viol *= mg
             if sstat != "solved" and viol > 1.0:      # "solved inaccurate" is accepted only if feasible to 1 N
@@ -803,7 +813,8 @@ class ForceQP:
         slot = self._osqp_slot(kd.k, m > 0)
         nf, n = kd.nf, kd.n
         nc = nf + m
-        H, f, Acon, bl, bu = kd.H, kd.f, kd.Acon[:nc], kd.bl[:nc], kd.bu[:nc]
+        H, f = kd.H, kd.f
+        Acon, bl, bu = kd.view(m, self._sense)[:3]
         H.take(slot.P_flat, out=slot.Px_head)
         kd.Acon.take(slot.A_flat, out=slot.Ax_head)
         u = None
@@ -910,8 +921,9 @@ class ForceQP:
         """:meth:`_kkt_ok` on the problem in ``kd`` (nc rows of Acon), using the ≤ 0 form
         ``B x − bb``; returns the largest violation (scaled units) if certified, else None."""
         k = kd.k
-        w = kd.B[:k + nc] @ x
-        w -= kd.bb[:k + nc]
+        Acon, _, _, _, B, bb = kd.views[nc - kd.nf]
+        w = B @ x
+        w -= bb
         wl = w.tolist()
         mw = max(wl)
         if mw > tol_p:                                 # primal feasibility
@@ -919,7 +931,7 @@ class ForceQP:
         f = kd.f
         g = kd.H @ x
         g += f
-        g += kd.Acon[:nc].T @ y                        # stationarity Hx + f + Aᵀy = 0
+        g += Acon.T @ y                                # stationarity Hx + f + Aᵀy = 0
         fl = f.tolist()
         scale = max(1.0, max(fl), -min(fl))
         gl = g.tolist()
@@ -1036,13 +1048,15 @@ class ForceQP:
     def _solve_daqp(self, C, A, S, b_s, Gn, hn):
         return self._solve_daqp_dense(*self._dense(C, A, S, b_s, Gn, hn))
 
-    def _solve_daqp_dense(self, H, f, Acon, bl, bu):
+    def _solve_daqp_dense(self, H, f, Acon, bl, bu, sense=None):
         solve = self._daqp_solve
         if solve is None:
             import daqp
 
             solve = self._daqp_solve = daqp.solve
-        x, _fval, flag, info = solve(H, f, Acon, bu, bl, self._sense[: bu.size], **DAQP_SETTINGS)
+        if sense is None:
+            sense = self._sense[: bu.size]
+        x, _fval, flag, info = solve(H, f, Acon, bu, bl, sense, **DAQP_SETTINGS)
         ok = flag == 1 and bool(x @ self._zeros[: x.size] == 0.0)      # 0·x = 0 iff x finite
         return (x if ok else None), ("solved" if ok else f"daqp exitflag {flag}"), int(info["iterations"])
 

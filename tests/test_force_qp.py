@@ -540,3 +540,196 @@ def test_objective_17_equals_18(qp):
         assert qp.objective17(r, b, res.forces) == pytest.approx(j17, rel=1e-12)
         # and it is the minimum: the reference optimum has the same value
         assert obj17(r, b, reference(r, b, n)) == pytest.approx(j17, rel=1e-8)
+
+
+# ----------------------------------------------------------------------------- 9. fast path
+def _reference_path(q, feet, r, b, n, mu=None, G=None, h=None, tangent=None):
+    """The straightforward (pre-fast-path) construction: _geometry + _dense + DAQP, and the
+    violation / objective from _violation_s / _objective_s.  Returns (forces, violation_N, objective)."""
+    mu = q.mu if mu is None else mu
+    r, b, n = np.asarray(r, float), np.asarray(b, float), np.asarray(n, float)
+    L, C, A, S = q._geometry(r, n, mu, tangent)
+    b_s = b / q.mg
+    b_s[3:] /= L
+    Gn = hn = None
+    if G is not None:
+        Gn, hn = q._normalise_rows(np.asarray(G, float), np.asarray(h, float), q.mg)
+    x, st, _ = q._solve_daqp_dense(*q._dense(C, A, S, b_s, Gn, hn))
+    assert st == "solved"
+    k = len(feet)
+    return (x.reshape(k, 3) * q.mg, q._violation_s(C, x.reshape(k, 3), Gn, hn) * q.mg,
+            q._objective_s(A, S, b_s, x))
+
+
+def _fast_path_cases(rng, n_cases):
+    for i in range(n_cases):
+        k = int(rng.integers(3, 7))
+        feet, r, b, n = random_problem(rng, k, per_foot_normals=(i % 4 == 3),
+                                       kind=("near_gravity", "sliding", "tipping")[i % 3])
+        kw = {}
+        if i % 2:
+            kw["tangent"] = b[:3] + rng.normal(0, 0.1, 3) * MG
+        if i % 7 == 0:
+            kw["tangent"] = np.atleast_2d(n)[0].copy()          # degenerate: default basis
+        if i % 5 == 1:
+            kw["mu"] = 0.5
+        if i % 3 == 2:
+            m = int(rng.integers(1, 25))
+            phi = 2 * np.pi * np.arange(m) / m
+            d = np.c_[np.cos(phi), np.sin(phi), np.full(m, -math.tan(math.radians(12.0)))]
+            kw["G"], kw["h"] = np.tile(d, (1, k)), np.zeros(m)  # net-force cone, often active
+            if i % 4 == 0:
+                kw["G"][0], kw["h"][0] = 0.0, 1.0               # a zero row (left unscaled)
+        if i % 11 == 5:
+            n = n * 3.7                                         # not unit: normalised inside
+        yield feet, r, b, n, kw
+
+
+@pytest.mark.parametrize("cfg", [dict(), dict(fz_min_frac=0.05, fz_max_frac=0.3),
+                                 dict(fz_min_frac=0.25, fz_max_frac=0.25)])
+def test_fast_path_matches_reference_path(cfg):
+    """The preallocated fast path == the straightforward construction to round-off (DAQP, exact)."""
+    rng = np.random.default_rng(21)
+    q = ForceQP(M, solver="daqp", **cfg)
+    for feet, r, b, n, kw in _fast_path_cases(rng, 120):
+        for _ in range(2):                                     # 1st: general path, 2nd: fast path
+            res = q.solve(feet, r, b, n, **kw)
+            assert res.status == "solved"
+            x_ref, v_ref, o_ref = _reference_path(q, feet, r, b, n, **kw)
+            scale = max(np.linalg.norm(x_ref), 1e-6 * MG)
+            assert np.linalg.norm(res.forces - x_ref) <= 1e-9 * scale
+            assert abs(res.violation_N - v_ref) < 1e-6
+            assert res.objective == pytest.approx(o_ref, rel=1e-9)
+
+
+@pytest.mark.parametrize("solver", ["osqp", "daqp"])
+def test_fast_path_is_taken_and_equals_general_path(solver, monkeypatch):
+    """A known stance set with plain data skips _solve_general; inputs in other forms (lists,
+    tuples, float32, non-contiguous) give the same answer."""
+    rng = np.random.default_rng(4)
+    q = ForceQP(M, solver=solver)
+    feet, r, b, n = random_problem(rng, 4, kind="sliding")
+    first = q.solve(feet, r, b, n, tangent=b[:3])
+    calls = []
+    orig = q._solve_general
+    monkeypatch.setattr(q, "_solve_general", lambda *a: calls.append(1) or orig(*a))
+    r_nc = np.asfortranarray(r)
+    for args in [(feet, r, b, n), (list(feet), r.tolist(), b.tolist(), n.tolist()),
+                 (tuple(feet), r_nc, b, n), (feet.astype(np.int32), r, b, n)]:
+        res = q.solve(*args, tangent=b[:3])
+        assert res.status == "solved"
+        np.testing.assert_allclose(res.forces, first.forces, rtol=1e-9, atol=1e-6)
+    assert calls == []
+    # still validated and still falls back: misuse raises, non-finite data fall back
+    with pytest.raises(ValueError, match="r must have shape"):
+        q.solve(feet, r[:3], b, n)
+    assert q.solve(feet, r, np.r_[np.nan, b[1:]], n).status == "fallback"
+    assert len(calls) == 2
+    # non-finite tangent: ignored (default pyramid orientation), as documented
+    plain = q.solve(feet, r, b, n)
+    nan_t = q.solve(feet, r, b, n, tangent=np.array([np.nan, 0.0, 0.0]))
+    np.testing.assert_allclose(nan_t.forces, plain.forces, rtol=1e-9, atol=1e-6)
+
+
+@pytest.mark.parametrize("solver", ["osqp", "daqp"])
+def test_no_state_leaks_between_calls(solver):
+    """Buffers are reused per k: changing k, stance sets and the number of extra rows from call
+    to call gives the answers of a fresh instance, and results do not alias the buffers."""
+    rng = np.random.default_rng(13)
+    q = ForceQP(M, solver=solver)
+    cases = list(_fast_path_cases(rng, 40))
+    out = []
+    for feet, r, b, n, kw in cases + cases[::-1]:
+        res = q.solve(feet, r, b, n, **kw)
+        out.append((res.forces.copy(), res))
+    for (x_copy, res), (feet, r, b, n, kw) in zip(out, cases + cases[::-1]):
+        np.testing.assert_array_equal(res.forces, x_copy)               # not overwritten later
+        fresh = ForceQP(M, solver=solver).solve(feet, r, b, n, **kw)
+        assert res.status == fresh.status == "solved"
+        if solver == "daqp":                  # stateless: bit-identical (the env's exact replay)
+            np.testing.assert_array_equal(res.forces, fresh.forces)
+            assert (res.violation_N, res.objective) == (fresh.violation_N, fresh.objective)
+        np.testing.assert_allclose(res.forces, fresh.forces, rtol=1e-6, atol=1e-2)   # OSQP: warm start
+        assert res.objective == pytest.approx(fresh.objective, rel=1e-7)
+
+
+def test_kkt_certificate_fast_equals_reference():
+    """_kkt_viol (≤ 0 form, used on every OSQP solve) == _kkt_ok, on exact and perturbed (x, y)."""
+    import daqp
+
+    rng = np.random.default_rng(17)
+    q = ForceQP(M, solver="daqp", fz_min_frac=0.02)
+    verdicts = []
+    for feet, r, b, n, kw in _fast_path_cases(rng, 60):
+        kw.pop("mu", None)
+        q.solve(feet, r, b, n, **kw)                            # fills the buffers of k
+        kd = q._kdata[len(feet)]
+        m = 0 if kw.get("G") is None else len(kw["h"])
+        nc = kd.nf + m
+        H, f, Acon, bl, bu = kd.H, kd.f, kd.Acon[:nc], kd.bl[:nc], kd.bu[:nc]
+        x, _, flag, info = daqp.solve(H, f, Acon, bu, bl, np.zeros(nc, dtype=np.intc), primal_tol=1e-12)
+        assert flag == 1
+        y = info["lam"]
+        for dx, dy in [(0.0, 0.0), (1e-7, 0.0), (0.0, 1e-6), (1e-10, 1e-10)]:
+            xp = x + dx * rng.normal(size=x.size)
+            yp = y + dy * rng.normal(size=y.size)
+            ok = q._kkt_ok(H, f, Acon, bl, bu, xp, yp)
+            v = q._kkt_viol(kd, nc, xp, yp)
+            assert ok == (v is not None)
+            verdicts.append(ok)
+            if v is not None:
+                z = Acon @ xp
+                assert v == pytest.approx(max(0.0, np.max(z - bu), np.max(bl - z)), abs=1e-15)
+    assert any(verdicts) and not all(verdicts)
+
+
+def test_osqp_warm_start_across_stance_sets():
+    """Switching stance sets / k re-uses the previous solution per leg: no cold restarts."""
+    q, qd = ForceQP(M), ForceQP(M, solver="daqp")
+    sets = [np.array([0, 2, 4]), np.array([1, 3, 5]), np.array([0, 2, 3, 5]), np.arange(6)]
+    r0 = np.c_[2.4 * np.cos(LEG_ANGLES), 2.4 * np.sin(LEG_ANGLES), np.full(6, -1.7)]
+    iters = []
+    for t in range(200):
+        s = 0.02 * t
+        feet = sets[(t // 10) % 4]
+        g = np.array([0.1 * math.sin(s), 0.05 * math.cos(s), 1.0])
+        g /= np.linalg.norm(g)
+        b = np.r_[MG * g, 0.05 * MG * np.array([math.sin(s), math.cos(s), 0.1])]
+        res = q.solve(feet, r0[feet], b, g, tangent=b[:3])
+        assert res.status == "solved"
+        exact = qd.solve(feet, r0[feet], b, g, tangent=b[:3])
+        np.testing.assert_allclose(res.forces, exact.forces, rtol=1e-6, atol=1e-2)
+        iters.append(res.iterations)
+    assert max(iters[10:]) <= 90, iters          # cold restarts need ~110 here
+
+
+def test_polish_rejects_spurious_active_rows():
+    """_polish_kkt on an iterate that wrongly flags an inactive row (slack s at the optimum) as
+    active: the forced face needs a wrong-sign multiplier ~ s·λ_min(H); with the certificate's
+    tolerance it is dropped again (or, for tiny s, the error stays ~ tol/λ_min)."""
+    import daqp
+
+    rng = np.random.default_rng(5)
+    q = ForceQP(M, solver="daqp")
+    worst = 0.0
+    for i in range(20):
+        k = int(rng.integers(3, 7))
+        feet, r, b, n = random_problem(rng, k, kind=("near_gravity", "sliding", "tipping")[i % 3])
+        q.solve(feet, r, b, n)
+        kd = q._kdata[k]
+        nc = kd.nf
+        H, f, Acon, bl, bu = kd.H.copy(), kd.f.copy(), kd.Acon[:nc].copy(), kd.bl[:nc].copy(), kd.bu[:nc].copy()
+        x, _, flag, info = daqp.solve(H, f, Acon, bu, bl, np.zeros(nc, dtype=np.intc), primal_tol=1e-12)
+        assert flag == 1
+        lam, z = info["lam"], Acon @ x
+        C = q._C_rows(kd, [tuple(n / np.linalg.norm(n))], q.mu, None)
+        for j in np.flatnonzero((lam == 0) & (bu - z > 1e-6)):
+            for s in (1e-6, 1e-5, 1e-4):
+                bu2 = bu.copy()
+                bu2[j] = z[j] + s                     # still inactive: x stays the optimum
+                y = lam.copy()
+                y[j] = 2 * s                          # ... but the guess says "upper-active"
+                xp = q._polish_kkt(H, f, Acon, bl, bu2, C, x, y)
+                if xp is not None:
+                    worst = max(worst, np.linalg.norm(xp - x) / np.linalg.norm(x))
+    assert worst < 1e-4, worst                        # 6e-4 with the former tolerance 1e-7
