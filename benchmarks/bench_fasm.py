@@ -1,9 +1,10 @@
 """Per-call cost of hexatip_gym.fasm's hot path, as the env calls it every control tick.
 
-    python benchmarks/bench_fasm.py [--repeats 7] [--number 2000] [--module PATH]
+    python benchmarks/bench_fasm.py [--repeats 7] [--number 2000] [--module PATH] [--baseline PATH]
 
-Prints the median µs per call (median over ``--repeats`` timing runs of ``--number`` calls, each run
-cycling through a few slightly different inputs as a simulation would) of
+Prints µs per call — the median (and the best) over ``--repeats`` timing runs of ``--number`` calls,
+each run cycling through slightly different inputs as a simulation would, including the ~0.05 µs of a
+Python-level wrapper call — of
 
 * ``fasm(points, cog, f_r, n_r)`` with up = +z (the robot's body-frame estimate), k = 3, 4, 6;
 * the same with a tilted ``up`` that changes on every call (ground truth in the world frame: more
@@ -12,8 +13,9 @@ cycling through a few slightly different inputs as a simulation would) of
 * ``support_polygon`` and ``effective_support_legs`` for reference.
 
 Inputs are float64 numpy arrays shaped like the env's (``up`` a strided column of a rotation matrix).
-``--module PATH`` times another copy of fasm.py (e.g. the previous implementation) instead.
-Machines here are shared and noisy: compare numbers from the same run/machine.
+``--module PATH`` times another copy of fasm.py instead; ``--baseline PATH`` times a second copy (e.g. the
+previous implementation) in the same run, its repeats interleaved with the first's. Machines here are
+shared and noisy: compare numbers from the same run.
 """
 from __future__ import annotations
 
@@ -80,60 +82,89 @@ def cases(k: int, tilted: bool, rng: np.random.Generator) -> list[tuple]:
     return out
 
 
-def time_calls(fn, args_list: list[tuple], number: int, repeats: int) -> float:
-    """Median over repeats of µs per call, cycling through args_list."""
-    m = len(args_list)
-    loops = max(1, number // m)
-    runs = []
+def time_interleaved(calls: list, args_lists: list[list[tuple]], number: int, repeats: int) -> list[tuple]:
+    """(median, best) µs per call of each ``calls[i]`` cycling through ``args_lists[i]``. The repeats of
+    the different calls alternate, so that a noisy (shared) machine slows them alike."""
+    runs: list[list[float]] = [[] for _ in calls]
     for _ in range(repeats):
-        t0 = time.perf_counter()
-        for _ in range(loops):
-            for a in args_list:
-                fn(*a)
-        runs.append((time.perf_counter() - t0) / (loops * m) * 1e6)
-    return statistics.median(runs)
+        for fn, args_list, out in zip(calls, args_lists, runs):
+            m = len(args_list)
+            loops = max(1, number // m)
+            t0 = time.perf_counter()
+            for _ in range(loops):
+                for a in args_list:
+                    fn(*a)
+            out.append((time.perf_counter() - t0) / (loops * m) * 1e6)
+    return [(statistics.median(r), min(r)) for r in runs]
+
+
+def rows_for(mods: list) -> list[tuple[str, int, list, list]]:
+    """(row name, k, one callable per module, argument tuples) for every benchmark row."""
+    rng = np.random.default_rng(0)
+    z = np.array([0.0, 0.0, 1.0])
+    rows = []
+    for k in (3, 4, 6):
+        for tilted in (False, True):
+            cs = cases(k, tilted, rng)
+            tag = "tilted up, new each call" if tilted else "up = +z"
+            fas = [(P, cog, *mods[0].net_wrench_from_contacts(P, F, cog), up) for P, F, cog, up in cs]
+            with_up = [lambda P, c, f, n, u, m=m: m.fasm(P, c, f, n, u) for m in mods]
+            rows.append((f"fasm ({tag})", k, with_up, fas))
+            if not tilted:
+                no_up = [lambda P, c, f, n, u, m=m: m.fasm(P, c, f, n) for m in mods]
+                rows.append(("fasm (up omitted)", k, no_up, fas))
+            nw = [m.net_wrench_from_contacts for m in mods]
+            rows.append((f"net_wrench_from_contacts ({tag})", k, nw, [(P, F, cog) for P, F, cog, _ in cs]))
+            sp = [m.support_polygon for m in mods]
+            rows.append((f"support_polygon ({tag})", k, sp, [(P, up) for P, _, _, up in cs]))
+            if not tilted:
+                esl = [m.effective_support_legs for m in mods]
+                labels = tuple(range(1, k + 1))
+                rows.append(("effective_support_legs", k, esl, [(F, z, labels) for _, F, _, _ in cs]))
+    return rows
+
+
+def cpu_ticks() -> list[int] | None:
+    """Aggregate /proc/stat CPU ticks (Linux), to report how busy the machine was during the run."""
+    try:
+        with open("/proc/stat") as fh:
+            return [int(v) for v in fh.readline().split()[1:]]
+    except (OSError, ValueError):
+        return None
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeats", type=int, default=7)
     ap.add_argument("--number", type=int, default=2000)
-    ap.add_argument("--module", default=None, help="path of another fasm.py to time")
+    ap.add_argument("--module", default=None, help="another fasm.py to time instead of the package's")
+    ap.add_argument("--baseline", default=None, help="a second fasm.py, timed alongside (interleaved)")
     args = ap.parse_args()
-    mod = load(args.module)
-    rng = np.random.default_rng(0)
-    print(f"module: {mod.__file__}")
-    print(f"{'call':<44}{'k=3':>9}{'k=4':>9}{'k=6':>9}   (median µs per call)")
-
-    rows: dict[str, dict[int, float]] = {}
-    for k in (3, 4, 6):
-        for tilted in (False, True):
-            cs = cases(k, tilted, rng)
-            fas = [(P, cog, *mod.net_wrench_from_contacts(P, F, cog), up) for P, F, cog, up in cs]
-            tag = "tilted up, changing" if tilted else "up = +z"
-            rows.setdefault(f"fasm ({tag})", {})[k] = time_calls(
-                lambda P, c, f, n, u: mod.fasm(P, c, f, n, u), fas, args.number, args.repeats
-            )
-            if not tilted:
-                rows.setdefault("fasm (up default)", {})[k] = time_calls(
-                    lambda P, c, f, n, u: mod.fasm(P, c, f, n), fas, args.number, args.repeats
-                )
-            rows.setdefault(f"net_wrench_from_contacts ({tag})", {})[k] = time_calls(
-                mod.net_wrench_from_contacts, [(P, F, cog) for P, F, cog, _ in cs], args.number, args.repeats
-            )
-            rows.setdefault(f"support_polygon ({tag})", {})[k] = time_calls(
-                mod.support_polygon, [(P, up) for P, _, _, up in cs], args.number, args.repeats
-            )
-            if not tilted:
-                z = np.array([0.0, 0.0, 1.0])
-                rows.setdefault("effective_support_legs", {})[k] = time_calls(
-                    mod.effective_support_legs,
-                    [(F, z, tuple(range(1, k + 1))) for _, F, _, _ in cs],
-                    args.number,
-                    args.repeats,
-                )
-    for name, r in rows.items():
-        print(f"{name:<44}" + "".join(f"{r[k]:>9.2f}" for k in (3, 4, 6)))
+    mods = [load(args.module)] + ([load(args.baseline)] if args.baseline else [])
+    for i, mod in enumerate(mods):
+        print(f"[{i}] {mod.__file__}")
+    t0 = cpu_ticks()
+    table: dict[str, dict[int, list]] = {}
+    for name, k, calls, argl in rows_for(mods):
+        argls = [argl] * len(calls)
+        table.setdefault(name, {})[k] = time_interleaved(calls, argls, args.number, args.repeats)
+    w = 14  # "median (best)" cell
+    head = "".join(f"{f'k={k}':>{w * len(mods) + 2}}" for k in (3, 4, 6))
+    print(f"\n{'µs per call, median (best) of --repeats':<50}{head}")
+    if len(mods) > 1:
+        print(f"{'':<50}" + ("  " + "".join(f"{f'[{i}]':>{w}}" for i in range(len(mods)))) * 3)
+    for name, r in table.items():
+        cells = ""
+        for k in (3, 4, 6):
+            cells += "  " + "".join(f"{med:>7.1f} ({best:>5.1f})" for med, best in r[k])
+        print(f"{name:<50}{cells}")
+    t1 = cpu_ticks()
+    if t0 and t1 and len(t0) >= 8:
+        d = [b - a for a, b in zip(t0, t1)]
+        total = sum(d[:8]) or 1
+        busy = 1.0 - (d[3] + d[4]) / total  # all but idle and iowait, over all CPUs
+        print(f"\nmachine during the run: {busy:.0%} of all CPUs busy (this process included), "
+              f"{d[7] / total:.0%} stolen by the hypervisor; numbers from a busier machine read higher")
 
 
 if __name__ == "__main__":

@@ -102,7 +102,7 @@ __all__ = [
 ]
 
 _Z_UP = np.array([0.0, 0.0, 1.0])
-_Z_UP.flags.writeable = False
+_Z_UP.setflags(write=False)  # the default `up`, recognised by identity in _project
 _REL_TOL = 1e-9  # relative tolerance for "‖f*‖ ≈ 0"; see the module docstring (Guards)
 _DEG = 180.0 / math.pi  # the factor of np.degrees / math.degrees
 _NAN = float("nan")
@@ -421,19 +421,18 @@ def fasm(points, cog, net_force, net_moment, up=_Z_UP, hull: bool = True) -> Fas
     order = _support_polygon(pts, up, hull) if hull is not True else _hull_2d(_project(pts, up))
     theta, e = _edge_angles_deg(pts, order, _vec3(cog), _vec3(net_force), _vec3(net_moment))
     edges = np.array(theta)
-    edges.flags.writeable = False
+    edges.setflags(write=False)
     key = tuple(order)
     order_arr = _ORDERS.get(key)
     if order_arr is None:
         order_arr = _order_array(key)
     # FasmResult(...) without the frozen dataclass's per-field object.__setattr__ calls (same object)
     res = _new_result(FasmResult)
-    res.__dict__.update(
-        margin_deg=theta[e],
-        edges_deg=edges,
-        order=order_arr,
-        min_edge=(order[e], order[e + 1] if e + 1 < len(order) else order[0]),
-    )
+    d = res.__dict__
+    d["margin_deg"] = theta[e]
+    d["edges_deg"] = edges
+    d["order"] = order_arr
+    d["min_edge"] = (order[e], order[e + 1] if e + 1 < len(order) else order[0])
     return res
 
 
@@ -447,7 +446,7 @@ def _order_array(key: tuple) -> np.ndarray:
     if len(_ORDERS) >= 4096:
         _ORDERS.clear()
     base = np.array(key, dtype=np.intp)
-    base.flags.writeable = False
+    base.setflags(write=False)
     arr = _ORDERS[key] = base.view()
     return arr
 

@@ -603,3 +603,282 @@ def test_effective_support_legs():
     assert effective_support_legs(F2, up, "abcd") == ("a", "c")
     # ties keep input order
     assert effective_support_legs(np.tile([0, 0, 1.0], (3, 1)), Z, ["x", "y", "z"]) == ("x", "y")
+
+
+# ------------------------------------------------------------------------------------------------
+# 11. the scalar fast path equals the previous numpy-vectorised implementation
+# ------------------------------------------------------------------------------------------------
+# _prev_* is a verbatim copy (trimmed of comments) of hexatip_gym.fasm before the plain-Python rewrite.
+
+
+def _prev_plane_basis(ux, uy, uz):
+    nu = math.sqrt(ux * ux + uy * uy + uz * uz)
+    if not 0.0 < nu < math.inf:
+        raise ValueError("up")
+    ux, uy, uz = ux / nu, uy / nu, uz / nu
+    if abs(ux) < 0.9:
+        e1x, e1y, e1z = 1.0 - ux * ux, -ux * uy, -ux * uz
+    else:
+        e1x, e1y, e1z = -uy * ux, 1.0 - uy * uy, -uy * uz
+    ne = math.sqrt(e1x * e1x + e1y * e1y + e1z * e1z)
+    e1x, e1y, e1z = e1x / ne, e1y / ne, e1z / ne
+    e2x, e2y, e2z = uy * e1z - uz * e1y, uz * e1x - ux * e1z, ux * e1y - uy * e1x
+    return np.array([[e1x, e2x, ux], [e1y, e2y, uy], [e1z, e2z, uz]])
+
+
+def _prev_hull_2d(xy):
+    pts = xy.tolist()
+    idx = sorted(range(len(pts)), key=pts.__getitem__)
+    (x0, y0, _), (x1, y1, _) = pts[idx[0]], pts[idx[-1]]
+    scale2 = (x1 - x0) ** 2 + (y1 - y0) ** 2
+    if not 0.0 < scale2 < math.inf:
+        raise ValueError("support polygon")
+    eps = 1e-10 * scale2
+
+    def chain(seq):
+        out = []
+        for i in seq:
+            px, py, _ = pts[i]
+            while len(out) >= 2:
+                ox, oy, _ = pts[out[-2]]
+                ax, ay, _ = pts[out[-1]]
+                if (ax - ox) * (py - oy) - (ay - oy) * (px - ox) > eps:
+                    break
+                out.pop()
+            out.append(i)
+        return out
+
+    lower = chain(idx)
+    upper = chain(reversed(idx))
+    return lower[:-1] + upper[:-1]
+
+
+def _prev_support_polygon(points, up=Z, hull=True):
+    p = np.asarray(points, dtype=float)
+    if p.ndim != 2 or p.shape[1] != 3 or p.shape[0] < 2:
+        raise ValueError("points")
+    xyh = p @ _prev_plane_basis(*np.asarray(up, dtype=float).reshape(3).tolist())
+    h = _prev_hull_2d(xyh)
+    if hull or len(h) < 3:
+        return np.array(h, dtype=np.intp)
+    xy = xyh[:, :2]
+    scale = float(np.ptp(xy, axis=0).max())
+    d2 = ((xy[:, None, :] - xy[None, :, :]) ** 2).sum(-1)
+    dup = np.triu(d2 <= (1e-9 * scale) ** 2, k=1).any(axis=0)
+    keep = np.flatnonzero(~dup)
+    c = xy[keep].mean(axis=0)
+    ang = np.arctan2(xy[keep, 1] - c[1], xy[keep, 0] - c[0])
+    return keep[np.argsort(ang, kind="stable")].astype(np.intp)
+
+
+def _prev_edge_angles_rad(V, G, f, n):
+    nxt = np.roll(np.arange(V.shape[0]), -1)
+    Q = V - G
+    Qn = Q.take(nxt, axis=0)
+    A = Qn - Q
+    f0, f1, f2 = f.tolist()
+    n0, n1, n2 = n.tolist()
+    H = np.array([[0.0, f2, -f1, f0, n0], [-f2, 0.0, f0, f1, n1], [f1, -f0, 0.0, f2, n2]])
+    B = Q @ H
+    Bn = B.take(nxt, axis=0)
+    D = Bn - B
+    aa = np.vecdot(A, A)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.vecdot(A, Qn) / aa
+        x = Bn[:, 3] - D[:, 3] * t
+        y = (np.vecdot(Q, Bn[:, :3]) - D[:, 4]) / np.sqrt(aa)
+        theta = np.arctan2(y, x)
+        q0, q1, q2 = Q[0].tolist()
+        R = math.sqrt(q0 * q0 + q1 * q1 + q2 * q2)
+        thr = 1e-9 * (math.sqrt(f0 * f0 + f1 * f1 + f2 * f2) * R + math.sqrt(n0 * n0 + n1 * n1 + n2 * n2))
+        theta *= np.hypot(x, y) > thr
+    return theta
+
+
+def _prev_edge_angles(vertices, cog, net_force, net_moment):
+    V = np.asarray(vertices, dtype=float)
+    G, f, n = (np.asarray(v, dtype=float).reshape(3) for v in (cog, net_force, net_moment))
+    A = np.roll(V, -1, axis=0) - V
+    ok = np.einsum("ij,ij->i", A, A) > 0.0
+    if ok.all():
+        return np.degrees(_prev_edge_angles_rad(V, G, f, n))
+    out = np.full(V.shape[0], np.nan)
+    for i in np.flatnonzero(ok):
+        out[i] = _prev_edge_angles_rad(V[[i, (i + 1) % V.shape[0]]], G, f, n)[0]
+    return np.degrees(out)
+
+
+def _prev_fasm(points, cog, net_force, net_moment, up=Z, hull=True):
+    P = np.asarray(points, dtype=float)
+    order = _prev_support_polygon(P, up, hull)
+    G, f, n = (np.asarray(v, dtype=float).reshape(3) for v in (cog, net_force, net_moment))
+    theta = np.degrees(_prev_edge_angles_rad(P.take(order, axis=0), G, f, n))
+    e = int(np.argmin(theta))
+    m = order.shape[0]
+    return float(theta[e]), theta, order, (int(order[e]), int(order[(e + 1) % m]))
+
+
+def _prev_net_wrench(points, forces, cog):
+    P, F = np.asarray(points, dtype=float), np.asarray(forces, dtype=float)
+    G = np.asarray(cog, dtype=float).reshape(3)
+    return -F.sum(axis=0), -np.cross(P - G, F).sum(axis=0)
+
+
+def _prev_effective_support_legs(forces, up, labels):
+    F = np.asarray(forces, dtype=float)
+    labels = list(labels)
+    u = np.asarray(up, dtype=float).reshape(3)
+    normal = F @ (u / np.sqrt(u @ u))
+    top = np.argsort(-normal, kind="stable")[:2]
+    return labels[int(top[0])], labels[int(top[1])]
+
+
+def _random_up(rng, kind):
+    if kind == "default":
+        return None
+    if kind == "z":
+        return np.array([0.0, 0.0, 2.5])
+    if kind == "-z":
+        return -Z
+    if kind == "x":  # the |u_x| >= 0.9 branch of the plane basis
+        return np.array([1.0, 0.2, -0.1])
+    if kind == "list":
+        return list(Rotation.from_rotvec(rng.normal(0.0, 0.3, 3)).as_matrix()[:, 2])
+    R = Rotation.from_rotvec(rng.normal(0.0, 0.3 if kind == "tilted" else 2.0, 3)).as_matrix()
+    return R[:, 2]  # a strided view, as the env passes it
+
+
+UP_KINDS = ["default", "z", "-z", "x", "list", "tilted", "any"]
+
+
+def _points_along_up(rng, k, up):
+    """k random feet roughly in the plane ⟂ up (so the projected polygon is not degenerate)."""
+    u = np.array([0.0, 0.0, 1.0]) if up is None else np.asarray(up, float) / np.linalg.norm(up)
+    e1 = np.cross(u, [0.3, 0.5, 0.7])
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(u, e1)
+    ab = rng.uniform(-3.0, 3.0, (k, 2))
+    if rng.random() < 0.5:  # convex position, as real stances mostly are
+        ang = np.sort(rng.uniform(0.0, 2 * np.pi, k))
+        ab = 2.5 * np.column_stack([np.cos(ang), np.sin(ang)])
+    h = rng.uniform(-0.3, 0.3, k)
+    return ab[:, :1] * e1 + ab[:, 1:] * e2 + h[:, None] * u + rng.uniform(-5.0, 5.0, 3), u
+
+
+def _assert_same_result(res, ref, tol=1e-9):
+    margin, edges, order, min_edge = ref
+    assert np.array_equal(res.order, order)
+    assert res.edges_deg.shape == edges.shape
+    assert np.array_equal(np.isnan(res.edges_deg), np.isnan(edges))
+    assert np.all(np.abs(ang_diff(res.edges_deg, edges))[~np.isnan(edges)] <= tol)
+    if res.min_edge != min_edge:  # a tie (collinear edges of the literal polygon) broken by round-off
+        e, m = list(zip(order.tolist(), np.roll(order, -1).tolist())).index(res.min_edge), len(order)
+        assert abs(res.edges_deg[e] - margin) <= tol and m == len(res.order)
+    assert isinstance(res.margin_deg, float)
+    assert abs(ang_diff(res.margin_deg, margin)) <= tol or (math.isnan(margin) and math.isnan(res.margin_deg))
+
+
+@pytest.mark.parametrize("up_kind", UP_KINDS)
+@pytest.mark.parametrize("hull", [True, False])
+def test_fast_path_matches_previous_implementation(up_kind, hull):
+    rng = np.random.default_rng(UP_KINDS.index(up_kind) + 10 * hull)
+    for _ in range(300):
+        k = int(rng.integers(2, 9))
+        up = _random_up(rng, up_kind)
+        P, u = _points_along_up(rng, k, up)
+        cog = P.mean(axis=0) + rng.uniform(0.5, 2.5) * u + rng.normal(0.0, 0.3, 3)
+        fz = rng.uniform(1.0, 1e5)
+        f = -fz * u + rng.normal(0.0, 0.3 * fz, 3)
+        n = rng.normal(0.0, 0.5 * fz, 3) if rng.random() < 0.8 else np.zeros(3)
+        args = (P, cog, f, n) if up is None else (P, cog, f, n, up)
+        ref = _prev_fasm(*args, hull=hull)
+        res = fasm(*args, hull=hull)
+        _assert_same_result(res, ref)
+        assert np.array_equal(support_polygon(*((P,) if up is None else (P, up)), hull=hull), ref[2])
+        # list inputs take the slow conversion path: same answer
+        lists = (P.tolist(), cog.tolist(), f.tolist(), n.tolist()) + (() if up is None else (up,))
+        _assert_same_result(fasm(*lists, hull=hull), ref)
+
+
+@pytest.mark.parametrize("up", [Z, -Z, np.array([0.0, 3.0, 0.0]), np.array([-1.0, 0.0, 0.0])])
+@pytest.mark.parametrize("hull", [True, False])
+def test_fast_path_matches_previous_on_degenerate_grids(up, hull):
+    """Collinear, duplicated and stacked points on an integer grid (exact projections, so both versions
+    must make the same collinearity decisions), up along an axis."""
+    rng = np.random.default_rng(7)
+    for _ in range(400):
+        k = int(rng.integers(2, 9))
+        P = rng.integers(-2, 3, (k, 3)).astype(float)
+        if rng.random() < 0.5:
+            P[:, int(rng.integers(0, 3))] = 0.0  # many collinear / coincident projections
+        cog = np.array([0.3, -0.2, 0.1]) + 2.0 * up / np.linalg.norm(up)
+        f, n = -100.0 * up + rng.normal(0.0, 10.0, 3), rng.normal(0.0, 50.0, 3)
+        try:
+            ref = _prev_fasm(P, cog, f, n, up, hull=hull)
+        except ValueError:
+            with pytest.raises(ValueError):
+                fasm(P, cog, f, n, up, hull=hull)
+            continue
+        _assert_same_result(fasm(P, cog, f, n, up, hull=hull), ref)
+
+
+def test_edge_angles_matches_previous_implementation():
+    rng = np.random.default_rng(3)
+    for _ in range(300):
+        m = int(rng.integers(2, 8))
+        V = rng.normal(0.0, 2.0, (m, 3))
+        if rng.random() < 0.3:
+            V[int(rng.integers(0, m))] = V[int(rng.integers(0, m))]  # maybe a zero-length edge
+        G, f, n = rng.normal(0.0, 1.0, 3), rng.normal(0.0, 100.0, 3), rng.normal(0.0, 100.0, 3)
+        ref = _prev_edge_angles(V, G, f, n)
+        got = edge_angles(V, G, f, n)
+        assert got.flags.writeable
+        assert np.array_equal(np.isnan(got), np.isnan(ref))
+        assert np.all(np.abs(ang_diff(got, ref))[~np.isnan(ref)] <= 1e-9)
+
+
+def test_net_wrench_and_effective_legs_match_previous_implementation():
+    rng = np.random.default_rng(4)
+    for _ in range(300):
+        k = int(rng.integers(0, 8))
+        P, F, G = rng.normal(0.0, 2.0, (k, 3)), rng.normal(0.0, 1e4, (k, 3)), rng.normal(0.0, 1.0, 3)
+        f_ref, n_ref = _prev_net_wrench(P, F, G)
+        f, n = net_wrench_from_contacts(P, F, G)
+        assert f.shape == n.shape == (3,) and f.dtype == n.dtype == np.float64
+        assert np.allclose(f, f_ref, rtol=1e-12, atol=1e-9) and np.allclose(n, n_ref, rtol=1e-12, atol=1e-8)
+        f[0] = 1.0  # fresh, writable arrays
+        if k >= 2:
+            Fi = rng.integers(0, 4, (k, 3)).astype(float)  # integer forces: many exact ties
+            labels = list(range(10, 10 + k))
+            for up in (Z, np.array([0.0, 0.0, 3.0]), rng.normal(0.0, 1.0, 3)):
+                for FF in (F, Fi):
+                    got = effective_support_legs(FF, up, labels)
+                    assert got == _prev_effective_support_legs(FF, up, labels)
+    # NaN normal forces sort last, as np.argsort does
+    Fn = np.array([[0, 0, np.nan], [0, 0, 1.0], [0, 0, np.nan], [0, 0, 2.0]])
+    assert effective_support_legs(Fn, Z, "abcd") == _prev_effective_support_legs(Fn, Z, "abcd") == ("d", "b")
+
+
+def test_fasm_rejects_non_finite_points_anywhere():
+    """A NaN/inf point that is not a lexicographic extreme used to slip through the sort silently."""
+    for bad in (np.nan, np.inf, -np.inf):
+        for col in range(3):
+            P = np.array([[0.0, 0, 0], [1, 0.5, 0], [2, 0, 0], [1, 1, 0]])
+            P[1, col] = bad
+            for up in (Z, np.array([0.1, 0.2, 1.0])):
+                with pytest.raises(ValueError):
+                    fasm(P, [1, 0.3, 1], GRAV, ZERO, up)
+
+
+def test_result_arrays_are_read_only_for_good():
+    a = fasm(rect(1.0, 1.0), [0, 0, 1.0], GRAV, ZERO)
+    b = fasm(rect(1.0, 1.0), [0.1, 0, 1.0], GRAV, ZERO)
+    for r in (a, b):
+        with pytest.raises(ValueError):
+            r.order[0] = 1
+        with pytest.raises(ValueError):
+            r.edges_deg[0] = 1.0
+        with pytest.raises(ValueError):
+            r.order.flags.writeable = True  # order arrays may be shared between results
+    assert r.order.dtype == np.intp
+    assert np.array_equal(a.order, b.order)
