@@ -23,7 +23,7 @@ from . import kinematics
 from .force_qp import ForceQP, QPResult
 from .params import ControlParams, RobotParams
 from .recovery.ground import fit_plane
-from .sensors import Reading, SensorSuite
+from .sensors import Reading
 from .stability_cone import solve_with_cone
 
 
@@ -53,9 +53,9 @@ def skew(v: np.ndarray) -> np.ndarray:
 
 
 class StanceController:
-    def __init__(self, robot: RobotParams, control: ControlParams, sensors: SensorSuite, total_mass: float,
+    def __init__(self, robot: RobotParams, control: ControlParams, total_mass: float,
                  mu: float = 0.8, cone_lambda: float = 0.5, cone_per_edge: bool = False):
-        self.robot, self.control, self.sensors = robot, control, sensors
+        self.robot, self.control = robot, control
         self.m = total_mass
         w = 2 * math.pi * control.posture_freq_hz
         self.kp, self.kd = w * w, 2 * control.posture_damping * w

@@ -217,6 +217,10 @@ def _hull_2d(pts: list) -> list[int]:
         return [i0, im, i1] if c > eps else [i0, i1, im] if c < -eps else [i0, i1]
     if k == 2:
         return [i0, i1]
+    if k == 4:  # the two chains below, unrolled (same tests in the same order, same expressions)
+        pa, pb, pc, pd = [pts[i] for i in idx]
+        lower = [idx[j] for j in _chain4(pa, pb, pc, pd, eps)]
+        return lower + [idx[3 - j] for j in _chain4(pd, pc, pb, pa, eps)]
 
     # Lower chain: left to right; upper chain: right to left. Each pops its top vertex while the turn
     # top-2 → top → next is not a left turn by more than eps (right turn, collinear or duplicate: not a
@@ -248,6 +252,25 @@ def _hull_2d(pts: list) -> list[int]:
             ay = py
         hull.pop()  # each chain's last point is the other chain's first
     return hull
+
+
+def _chain4(p0: list, p1: list, p2: list, p3: list, eps: float) -> tuple[int, ...]:
+    """One monotone chain of :func:`_hull_2d` over four points in chain order, unrolled: the positions
+    (0..3) of the chain's vertices, without its last point (always p3). ``turn(o, a, p) > eps`` is
+    the left-turn test of the generic loop, with the same operands."""
+    x0, y0 = p0[0], p0[1]
+    x1, y1 = p1[0], p1[1]
+    x2, y2 = p2[0], p2[1]
+    x3, y3 = p3[0], p3[1]
+    if (x1 - x0) * (y2 - y0) - (y1 - y0) * (x2 - x0) > eps:  # turn(p0, p1, p2): keep p1
+        if (x2 - x1) * (y3 - y1) - (y2 - y1) * (x3 - x1) > eps:  # turn(p1, p2, p3): keep p2
+            return (0, 1, 2)
+        if (x1 - x0) * (y3 - y0) - (y1 - y0) * (x3 - x0) > eps:  # p2 popped; turn(p0, p1, p3)
+            return (0, 1)
+        return (0,)
+    if (x2 - x0) * (y3 - y0) - (y2 - y0) * (x3 - x0) > eps:  # p1 popped; turn(p0, p2, p3)
+        return (0, 2)
+    return (0,)
 
 
 def support_polygon(points: np.ndarray, up=_Z_UP, hull: bool = True) -> np.ndarray:

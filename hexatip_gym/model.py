@@ -35,7 +35,7 @@ def box_inertia(m: float, size) -> np.ndarray:
     return m / 12.0 * np.array([b * b + c * c, a * a + c * c, a * a + b * b])
 
 
-def build_mjcf(robot: RobotParams, contact: ContactParams, stewart: StewartGeometry, frame_skip: int) -> str:
+def build_mjcf(robot: RobotParams, contact: ContactParams, stewart: StewartGeometry) -> str:
     body_i = box_inertia(robot.body_mass, robot.body_size)
     half = np.array(robot.body_size) / 2
     coxa = robot.coxa_positions()

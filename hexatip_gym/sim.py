@@ -47,7 +47,7 @@ class HexapodSim:
         self.frame_skip = int(round(ratio))
         if self.frame_skip < 1 or abs(ratio - self.frame_skip) > 1e-6:
             raise ValueError(f"control_dt {control.control_dt} must be a whole multiple of timestep {contact.timestep}")
-        self.xml = build_mjcf(robot, contact, stewart, self.frame_skip)
+        self.xml = build_mjcf(robot, contact, stewart)
         self.model = mujoco.MjModel.from_xml_string(self.xml)
         self.data = mujoco.MjData(self.model)
         m = self.model
@@ -57,7 +57,6 @@ class HexapodSim:
         self.platform_id = name(OBJ.mjOBJ_BODY, "platform")
         self.payload_id = name(OBJ.mjOBJ_BODY, "payload")
         self.plate_geom = name(OBJ.mjOBJ_GEOM, "plate")
-        self.torso_geom = name(OBJ.mjOBJ_GEOM, "torso")
         self.foot_geoms = np.array([name(OBJ.mjOBJ_GEOM, f"foot{n}") for n in range(1, 7)])
         pj = m.joint("platform")
         self.pl_qadr, self.pl_vadr = int(pj.qposadr[0]), int(pj.dofadr[0])

@@ -159,8 +159,8 @@ class HexapodTipEnv(gym.Env):
         if self.reset_noise_scale > 0:
             q0 = q0 + self.np_random.uniform(-self.reset_noise_scale, self.reset_noise_scale, q0.shape)
         sim.reset(q0, np.array([0.0, 0.0, self.robot.stance_height + 0.003]), np.array([1.0, 0.0, 0.0, 0.0]), self.stance)
-        self.controller = StanceController(self.robot, self.control, self.sensors,
-                                           self.robot.total_mass + sc.payload_mass, mu=sc.friction,
+        self.controller = StanceController(self.robot, self.control, self.robot.total_mass + sc.payload_mass,
+                                           mu=sc.friction,
                                            cone_lambda=self.cone_lambda, cone_per_edge=self.cone_per_edge)
         self.servo = q0.copy()
         self.swing: dict | None = None         # active recovery swing
