@@ -74,15 +74,18 @@ Guards (documented choices):
 Tipping axis: the minimum-angle edge (eq. 9), returned as the pair of input indices (i, j) in CCW
 order. Table II's a_ij labels mix orientations (ERRATA E8), so compare it as an unordered pair.
 
-Timing (``python benchmarks/bench_fasm.py``: median µs per call, k = 3, 4, 6 contacts of the hexapod,
-nonzero force and moment, hull=True) on the dev container — a 2-core 2.1 GHz Xeon VM shared with other
-jobs — numpy 2.4, CPython 3.11:
-    fasm(), up = +z:                       ≈ 7–10 µs (the previous numpy-vectorised version: ≈ 35–50 µs);
-    fasm(), tilted ``up`` new every call:  ≈ 9–13 µs (support polygon projected along u);
-    net_wrench_from_contacts():            ≈ 2–3 µs  (np.cross version: ≈ 30–40 µs);
-    fasm(..., hull=False):                 the literal polygon is a comparison option, not the hot path.
-The cost is now roughly linear in k (Python loops over contacts and edges) with ≈ 3 µs fixed (argument
-conversion and the result's two small read-only arrays).
+Timing (``python benchmarks/bench_fasm.py --baseline OLD_fasm.py``: median µs per call over hexapod
+stances with k = 3, 4, 6 contacts, nonzero force and moment, hull=True) on the dev container — a
+2-vCPU 2.1 GHz Xeon VM whose speed varies about 2× with the load of its host — numpy 2.4, CPython
+3.11. The first figure is from a fast period, the second from a slow one; the previous numpy-vectorised
+implementation, timed in the same runs, is in brackets:
+    fasm(), up = +z:                       ≈ 9–13 µs / 16–24 µs   [35–45 / 59–63 µs]
+    fasm(), tilted ``up`` new every call:  ≈ 11–15 µs / 20–30 µs  [40–60 / 62–69 µs]
+    net_wrench_from_contacts():            ≈ 3–4 µs / 7–9 µs      [28–40 / 49–50 µs]
+Inside HexapodTip-v0 (caches cold after the physics step; two slow-period runs) a fasm() call costs
+≈ 37–53 µs [98–178 µs] and net_wrench_from_contacts ≈ 13–23 µs [76–107 µs]. fasm(..., hull=False), the literal polygon, is a
+comparison option, not the hot path. What remains is CPython's cost per float operation (≈ 50 per
+edge, ≈ 8 per hull test) plus ≈ 3 µs fixed (argument conversion, the result's small read-only arrays).
 """
 
 from __future__ import annotations
@@ -112,18 +115,21 @@ _atan2 = math.atan2
 _hypot = math.hypot
 _isfinite = math.isfinite
 _ndarray = np.ndarray
+_F64 = np.dtype(np.float64)  # the (cached) native float64 dtype: `a.dtype is _F64` is a cheap test
 
 
 def _vec3(x) -> list:
     """``np.asarray(x, dtype=float).reshape(3).tolist()``, with a fast path for float64 (3,) arrays."""
-    if type(x) is _ndarray and x.shape == (3,) and x.dtype.char == "d":
-        return x.tolist()
+    if type(x) is _ndarray and x.dtype is _F64 and x.ndim == 1:
+        v = x.tolist()
+        if len(v) == 3:
+            return v
     return np.asarray(x, dtype=float).reshape(3).tolist()
 
 
 def _array(x) -> np.ndarray:
     """``np.asarray(x, dtype=float)``, skipping the call for a float64 array."""
-    if type(x) is _ndarray and x.dtype.char == "d":
+    if type(x) is _ndarray and x.dtype is _F64:
         return x
     return np.asarray(x, dtype=float)
 
@@ -170,10 +176,7 @@ def _project(pts: list, up) -> list:
     (Python dot products: cheaper than building the basis as an array and one matmul for k <= ~8.)"""
     if up is _Z_UP:
         return pts
-    if type(up) is _ndarray and up.shape == (3,) and up.dtype.char == "d":
-        b = _plane_basis(*up.tolist())
-    else:
-        b = _plane_basis(*np.asarray(up, dtype=float).reshape(3).tolist())
+    b = _plane_basis(*_vec3(up))
     if b is None:
         return pts
     b00, b01, b02, b10, b11, b12, b20, b21, b22 = b
@@ -337,6 +340,7 @@ def _edge_angles_deg(pts: list, order: list, G: list, f: list, n: list) -> tuple
     # "≈ 0" is relative to the load, with the CoG-to-first-vertex distance R as the lever-arm scale.
     R = _sqrt(qx * qx + qy * qy + qz * qz)
     thr = _REL_TOL * (_sqrt(f0 * f0 + f1 * f1 + f2 * f2) * R + _sqrt(n0 * n0 + n1 * n1 + n2 * n2))
+    nthr = -thr
     out: list[float] = []
     nxt = order[1:]
     nxt.append(order[0])
@@ -358,7 +362,9 @@ def _edge_angles_deg(pts: list, order: list, G: list, f: list, n: list) -> tuple
                 - (ax * n0 + ay * n1 + az * n2)
             ) / _sqrt(aa)
             th = _atan2(y, x)  # eq. 8 + ERRATA E1: sign of (l̂ × f̂*)·â = sign of f*·b̂ = sign of y
-            if not _hypot(x, y) > thr:
+            # guard |l||f*| = hypot(x, y) > thr; hypot >= max(|x|, |y|), so the comparisons before it
+            # only save the call in the usual case
+            if not (x > thr or x < nthr or y > thr or y < nthr or _hypot(x, y) > thr):
                 th *= 0.0  # critical (a NaN stays NaN)
             out.append(th * _DEG)
         else:
@@ -435,7 +441,7 @@ def fasm(points, cog, net_force, net_moment, up=_Z_UP, hull: bool = True) -> Fas
     (see :func:`net_wrench_from_contacts`), up (3) for polygon ordering only. ``hull=False`` uses the
     paper's literal all-feet polygon (every foot a vertex).
     """
-    if not (type(points) is _ndarray and points.dtype.char == "d"):
+    if not (type(points) is _ndarray and points.dtype is _F64):
         points = np.asarray(points, dtype=float)
     sh = points.shape
     if len(sh) != 2 or sh[1] != 3 or sh[0] < 2:
