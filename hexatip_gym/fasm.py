@@ -74,18 +74,19 @@ Guards (documented choices):
 Tipping axis: the minimum-angle edge (eq. 9), returned as the pair of input indices (i, j) in CCW
 order. Table II's a_ij labels mix orientations (ERRATA E8), so compare it as an unordered pair.
 
-Timing (``python benchmarks/bench_fasm.py --baseline OLD_fasm.py``: median µs per call over hexapod
-stances with k = 3, 4, 6 contacts, nonzero force and moment, hull=True) on the dev container — a
-2-vCPU 2.1 GHz Xeon VM whose speed varies about 2× with the load of its host — numpy 2.4, CPython
-3.11. The first figure is from a fast period, the second from a slow one; the previous numpy-vectorised
-implementation, timed in the same runs, is in brackets:
-    fasm(), up = +z:                       ≈ 9–13 µs / 16–24 µs   [35–45 / 59–63 µs]
-    fasm(), tilted ``up`` new every call:  ≈ 11–15 µs / 20–30 µs  [40–60 / 62–69 µs]
-    net_wrench_from_contacts():            ≈ 3–4 µs / 7–9 µs      [28–40 / 49–50 µs]
-Inside HexapodTip-v0 (caches cold after the physics step; two slow-period runs) a fasm() call costs
-≈ 37–53 µs [98–178 µs] and net_wrench_from_contacts ≈ 13–23 µs [76–107 µs]. fasm(..., hull=False), the literal polygon, is a
-comparison option, not the hot path. What remains is CPython's cost per float operation (≈ 50 per
-edge, ≈ 8 per hull test) plus ≈ 3 µs fixed (argument conversion, the result's small read-only arrays).
+Timing (``python benchmarks/bench_fasm.py --baseline OLD_fasm.py``: µs per call, median of 11 runs,
+hexapod stances with k = 3, 4, 6 contacts, nonzero force and moment, hull=True) on the dev container, a
+2-vCPU 2.1 GHz Xeon VM whose speed varies about 2× with its host's load (numpy 2.4, CPython 3.11). Two
+runs, a fast and a slow period, with the previous numpy-vectorised implementation of the same run in
+brackets:
+    fasm(), up = +z:                       11–21 µs [33–61]    slow: 16–26 µs [56–65]
+    fasm(), tilted ``up`` new every call:  17–23 µs [54–59]    slow: 20–32 µs [62–71]
+    net_wrench_from_contacts():            4–8 µs   [27–47]    slow: 7–9 µs   [46–51]
+Inside HexapodTip-v0 (caches cold after the physics step; slow periods) a fasm() call took 37–53 µs
+[98–178] and net_wrench_from_contacts 13–23 µs [76–107]. fasm(..., hull=False), the literal polygon, is
+a comparison option, not the hot path. What remains is CPython's cost per float operation (≈ 50 per
+edge, ≈ 8 per hull test, 18 per contact in net_wrench_from_contacts) plus ≈ 3 µs fixed (argument
+conversion, the result's small read-only arrays).
 """
 
 from __future__ import annotations
