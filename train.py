@@ -1,0 +1,232 @@
+"""Train PPO to choose the recovery leg and foothold (issue #4) on HexapodTipDecisionEnv.
+
+    python train.py --config configs/ppo.yaml --out runs/ppo-s0
+    python train.py --seed 1 --total-steps 20000 --out runs/ppo-s1
+    python train.py --resume runs/ppo-s0/checkpoints/ppo_4096_steps.zip --out runs/ppo-s0
+
+CleanRL-style: everything is in this file, top to bottom — config, envs, baseline reference, model,
+callbacks, learn, save.  One env step is one decision (see hexatip_gym/envs/decision_env.py), so all
+step counts are decisions.  MaskablePPO (sb3-contrib) is used when installed, else plain PPO (the
+tripod stances of the random suite always have three valid candidates, so the mask rarely matters).
+
+Outputs under --out: tb/ (TensorBoard), monitor/ (per-env Monitor CSVs, with "success"), checkpoints/,
+best/best_model.zip (EvalCallback on the held-out random suite), eval/evaluations.npz,
+eval_indices.json (the suite episodes that reach a decision), paper_eval.json (the paper baseline's
+reward and success on the same held-out episodes), final_model.zip, config.yaml (what was run).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+ROOT = Path(__file__).resolve().parent
+if str(ROOT) not in sys.path:           # baselines/ is a top-level package of the repository
+    sys.path.insert(0, str(ROOT))
+
+
+class CheckpointError(RuntimeError):
+    """--resume points at something that is not a loadable SB3 checkpoint."""
+
+
+# ---------------------------------------------------------------------------------------------- config
+def load_config(path: str | Path) -> dict:
+    p = Path(path)
+    if not p.is_file():
+        raise FileNotFoundError(f"config {p} not found")
+    return yaml.safe_load(p.read_text())
+
+
+def check_checkpoint(path: str | Path) -> Path:
+    """Fail early and clearly (before SB3 is imported) on a missing or corrupt checkpoint."""
+    p = Path(path)
+    if not p.exists():
+        raise CheckpointError(f"--resume: checkpoint {p} does not exist")
+    if not p.is_file():
+        raise CheckpointError(f"--resume: {p} is not a file (give the .zip written by CheckpointCallback)")
+    if not zipfile.is_zipfile(p):
+        raise CheckpointError(f"--resume: {p} is not an SB3 checkpoint (not a zip archive; truncated or corrupt?)")
+    with zipfile.ZipFile(p) as z:
+        names = set(z.namelist())
+        if "data" not in names or "policy.pth" not in names:
+            raise CheckpointError(f"--resume: {p} lacks SB3's 'data'/'policy.pth' entries (found {sorted(names)[:6]})")
+        bad = z.testzip()
+        if bad is not None:
+            raise CheckpointError(f"--resume: {p} is corrupt (CRC error in {bad})")
+    return p
+
+
+def load_checkpoint(path: str | Path, algo_cls, env, **kwargs):
+    p = check_checkpoint(path)
+    try:
+        return algo_cls.load(p, env=env, **kwargs)
+    except Exception as e:                  # noqa: BLE001 — re-raise with the path and the algorithm
+        raise CheckpointError(f"--resume: could not load {p} as {algo_cls.__name__}: {type(e).__name__}: {e}") from e
+
+
+def pick_algo(name: str):
+    """(class, maskable?) — MaskablePPO when asked for and installed, else PPO."""
+    if name == "maskable_ppo":
+        try:
+            from sb3_contrib import MaskablePPO
+            return MaskablePPO, True
+        except ImportError:
+            print("sb3-contrib not installed: falling back to PPO (no action masks)", file=sys.stderr)
+    elif name != "ppo":
+        raise ValueError(f"algo must be maskable_ppo or ppo, got {name!r}")
+    from stable_baselines3 import PPO
+    return PPO, False
+
+
+# ---------------------------------------------------------------------------------------------- envs
+def make_env(env_kwargs: dict, monitor_path: str | None = None):
+    def _thunk():
+        import hexatip_gym  # noqa: F401
+        from stable_baselines3.common.monitor import Monitor
+
+        from hexatip_gym.envs.decision_env import HexapodTipDecisionEnv
+        return Monitor(HexapodTipDecisionEnv(**env_kwargs), monitor_path, info_keywords=("success", "leg"))
+    return _thunk
+
+
+def eval_env_kwargs(cfg: dict) -> dict:
+    kw = {k: v for k, v in cfg["env"].items() if k != "suite"}
+    kw.update(scenarios=cfg["eval"]["scenarios"], horizon=cfg["eval"].get("horizon", kw.get("horizon", "episode")))
+    return kw
+
+
+def eval_indices(cfg: dict, out: Path) -> list[int]:
+    """Held-out suite episodes that reach a decision (scanned once, cached in out/eval_indices.json)."""
+    from hexatip_gym.envs.decision_env import HexapodTipDecisionEnv
+    from hexatip_gym.scenarios import suite_scenarios
+
+    n = len(suite_scenarios(cfg["eval"]["scenarios"]))
+    first = cfg["eval"].get("episodes") or n
+    key = {"scenarios": cfg["eval"]["scenarios"], "episodes": first}
+    cache = out / "eval_indices.json"
+    if cache.exists():
+        saved = json.loads(cache.read_text())
+        if saved.get("key") == key:
+            return saved["indices"]
+    env = HexapodTipDecisionEnv(**eval_env_kwargs(cfg), indices=list(range(min(first, n))))
+    idx = env.scan()
+    cache.write_text(json.dumps({"key": key, "indices": idx}))
+    return idx
+
+
+def scripted_eval(cfg: dict, indices: list[int], policy: str = "paper") -> dict:
+    """The paper baseline (``paper_action``) on the held-out decision episodes: the bar to beat."""
+    from hexatip_gym.envs.decision_env import HexapodTipDecisionEnv
+
+    env = HexapodTipDecisionEnv(**eval_env_kwargs(cfg), indices=indices)
+    rewards, success, legs = [], [], []
+    for i in indices:
+        env.reset(options={"index": i})
+        a = env.paper_action() if policy == "paper" else env.action_space.sample()
+        _, r, _, _, info = env.step(a)
+        rewards.append(r)
+        success.append(info["success"])
+        legs.append(info["leg"])
+    return {"policy": policy, "episodes": len(indices), "mean_reward": float(np.mean(rewards)),
+            "success_rate": float(np.mean(success)), "legs": legs}
+
+
+# ---------------------------------------------------------------------------------------------- main
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--config", default=str(ROOT / "configs" / "ppo.yaml"))
+    ap.add_argument("--seed", type=int, default=None, help="override the config's seed")
+    ap.add_argument("--total-steps", type=int, default=None, help="override total_steps (decisions; with --resume: decisions MORE, SB3 semantics)")
+    ap.add_argument("--n-envs", type=int, default=None, help="override n_envs")
+    ap.add_argument("--eval-episodes", type=int, default=None, help="held-out: only the first N suite scenarios")
+    ap.add_argument("--out", default="runs/ppo", help="output directory")
+    ap.add_argument("--resume", default=None, help="checkpoint .zip to continue from")
+    ap.add_argument("--no-paper-ref", action="store_true", help="skip the paper baseline on the held-out set")
+    ap.add_argument("--no-progress", action="store_true")
+    args = ap.parse_args(argv)
+
+    cfg = load_config(args.config)
+    if args.seed is not None:
+        cfg["seed"] = args.seed
+    if args.total_steps is not None:
+        cfg["total_steps"] = args.total_steps
+    if args.n_envs is not None:
+        cfg["n_envs"] = args.n_envs
+    if args.eval_episodes is not None:
+        cfg["eval"]["episodes"] = args.eval_episodes
+    if args.resume is not None:
+        check_checkpoint(args.resume)       # before anything slow
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "config.yaml").write_text(yaml.safe_dump(cfg, sort_keys=False))
+
+    # 1. algorithm (SB3 imports only from here on)
+    algo_cls, maskable = pick_algo(cfg.get("algo", "maskable_ppo"))
+    from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+    if maskable:
+        from sb3_contrib.common.maskable.callbacks import MaskableEvalCallback as EvalCallback
+    else:
+        from stable_baselines3.common.callbacks import EvalCallback
+
+    # 2. training envs: fresh scenarios from the random distribution, seed stream train_seed_base + 1000*seed + rank
+    n_envs = int(cfg["n_envs"])
+    seed = int(cfg["train_seed_base"]) + 1000 * int(cfg["seed"])
+    (out / "monitor").mkdir(exist_ok=True)
+    fns = [make_env(cfg["env"], str(out / "monitor" / f"train_{r}")) for r in range(n_envs)]
+    venv = SubprocVecEnv(fns) if n_envs > 1 else DummyVecEnv(fns)
+
+    # 3. held-out evaluation env: the random suite's fixed episodes that reach a decision
+    t0 = time.perf_counter()
+    indices = eval_indices(cfg, out)
+    print(f"held-out {cfg['eval']['scenarios']}: {len(indices)} decision episodes {indices} "
+          f"(scan {time.perf_counter() - t0:.1f} s)")
+    if not indices:
+        raise SystemExit("the held-out suite has no decision episodes")
+    if not args.no_paper_ref:
+        t0 = time.perf_counter()
+        ref = scripted_eval(cfg, indices, "paper")
+        (out / "paper_eval.json").write_text(json.dumps(ref, indent=1))
+        print(f"paper baseline on held-out: reward {ref['mean_reward']:.3f} success {ref['success_rate']:.3f} "
+              f"({time.perf_counter() - t0:.1f} s)")
+    eval_venv = DummyVecEnv([make_env({**eval_env_kwargs(cfg), "indices": indices}, str(out / "monitor" / "eval"))])
+
+    # 4. model (new, or resumed from a checkpoint)
+    if args.resume:
+        model = load_checkpoint(args.resume, algo_cls, venv, tensorboard_log=str(out / "tb"))
+        model.set_random_seed(seed + model.num_timesteps)   # fresh scenarios, not a replay of the first run's
+        print(f"resumed {args.resume} at {model.num_timesteps} decisions")
+    else:
+        model = algo_cls("MlpPolicy", venv, seed=seed, verbose=1, tensorboard_log=str(out / "tb"), **cfg["ppo"])
+
+    # 5. callbacks: held-out eval (best model), periodic checkpoints
+    eval_cb = EvalCallback(eval_venv, n_eval_episodes=len(indices), eval_freq=max(int(cfg["eval"]["freq"]) // n_envs, 1),
+                           best_model_save_path=str(out / "best"), log_path=str(out / "eval"), deterministic=True)
+    ckpt_cb = CheckpointCallback(save_freq=max(int(cfg["checkpoint_freq"]) // n_envs, 1),
+                                 save_path=str(out / "checkpoints"), name_prefix="ppo")
+
+    # 6. learn
+    t0, n0 = time.perf_counter(), model.num_timesteps
+    model.learn(total_timesteps=int(cfg["total_steps"]), callback=CallbackList([eval_cb, ckpt_cb]),
+                progress_bar=not args.no_progress, reset_num_timesteps=not args.resume, tb_log_name="ppo")
+    wall = time.perf_counter() - t0
+    model.save(out / "final_model.zip")
+    done = model.num_timesteps - n0
+    print(f"{done} decisions in {wall:.1f} s = {done / wall:.2f} decisions/s (including evaluation); "
+          f"best held-out mean reward {eval_cb.best_mean_reward:.3f}; saved {out / 'final_model.zip'}")
+    venv.close()
+    eval_venv.close()
+    return 0
+
+
+if __name__ == "__main__":
+    try:
+        sys.exit(main())
+    except CheckpointError as e:
+        sys.exit(f"error: {e}")
