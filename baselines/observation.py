@@ -9,8 +9,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hexatip_gym import kinematics
+from hexatip_gym import fasm, kinematics
 from hexatip_gym.params import RobotParams
+
+
+_Z_UP = np.array([0.0, 0.0, 1.0])
 
 
 @dataclass
@@ -32,8 +35,7 @@ class ObsView:
     def effective_support_legs(self) -> tuple[int, int]:
         """§2.2: the two stance legs with the largest z forces, largest first."""
         legs = np.flatnonzero(self.stance)
-        order = legs[np.argsort(-self.forces_body[legs, 2], kind="stable")]
-        return int(order[0]) + 1, int(order[1]) + 1
+        return fasm.effective_support_legs(self.forces_body[legs], _Z_UP, tuple(int(i) + 1 for i in legs))
 
 
 class ObservationReader:

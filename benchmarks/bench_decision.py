@@ -52,8 +52,8 @@ def main() -> None:
     c, rd = u.controller, u._rd
     idx = np.flatnonzero(u.stance)
     feet = rd.feet[idx]
-    from hexatip_gym.controller import plane_normal
-    n = plane_normal(feet)
+    from hexatip_gym.recovery import fit_plane
+    n = fit_plane(feet)[0]
     _, info = c.compute(rd, u.stance)
     wrench = info["wrench_des"]
     for solver in ("daqp", "osqp"):

@@ -27,25 +27,8 @@ from .sensors import Reading
 from .stability_cone import solve_with_cone
 
 
+_Z_UP = np.array([0.0, 0.0, 1.0])
 CONE_MAX_FORCE_ERROR = 0.05   # fraction of m·g the cone-constrained QP may miss the desired force (assumed)
-
-
-def plane_normal(points: np.ndarray) -> np.ndarray:
-    """Unit normal (z > 0) of the least-squares plane z = a x + b y + c through ≥ 3 points (§4.2);
-    +z for fewer.  Same fit as :func:`hexatip_gym.recovery.ground.fit_plane`, in closed form for speed."""
-    k = points.shape[0]
-    if k < 3:
-        return np.array([0.0, 0.0, 1.0])
-    d = points - points.mean(axis=0)
-    sxx, syy, sxy = d[:, 0] @ d[:, 0], d[:, 1] @ d[:, 1], d[:, 0] @ d[:, 1]
-    sxz, syz = d[:, 0] @ d[:, 2], d[:, 1] @ d[:, 2]
-    det = sxx * syy - sxy * sxy
-    if det < 1e-12 * max(sxx * syy, 1e-30):
-        return fit_plane(points)[0]
-    a = (sxz * syy - syz * sxy) / det
-    b = (syz * sxx - sxz * sxy) / det
-    n = np.array([-a, -b, 1.0])
-    return n / math.sqrt(a * a + b * b + 1.0)
 
 
 def skew(v: np.ndarray) -> np.ndarray:
@@ -122,7 +105,7 @@ class StanceController:
         # eq. (16) with ERRATA E6: T = I ω̇ + ω × I ω
         wrench[3:] = self.inertia_diag * acc[3:] + (w[1] * iw[2] - w[2] * iw[1], w[2] * iw[0] - w[0] * iw[2],
                                                     w[0] * iw[1] - w[1] * iw[0])
-        normal = plane_normal(feet)
+        normal = fit_plane(feet)[0] if len(idx) >= 3 else _Z_UP   # §4.2 least-squares ground
         if self.cone_active and len(idx) >= 3:
             res, self.cone_status = solve_with_cone(self.qp, idx, feet - rd.cog, wrench, normal, feet, rd.cog,
                                                     self.cone_lambda, tangent=wrench[:3],

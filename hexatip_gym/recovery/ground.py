@@ -48,6 +48,16 @@ def fit_plane(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         raise ValueError("points must be finite")
     centroid = p.mean(axis=0)
     d = p - centroid
+    if p.shape[0] >= 3:
+        # Fast path (every control tick): the centred 2×2 normal equations in closed form, when the
+        # (x, y) cloud is clearly not collinear — the same least-squares solution as the general path.
+        sxx, syy, sxy = float(d[:, 0] @ d[:, 0]), float(d[:, 1] @ d[:, 1]), float(d[:, 0] @ d[:, 1])
+        det = sxx * syy - sxy * sxy
+        if det > 1e-6 * max(sxx * syy, 1e-300):
+            sxz, syz = float(d[:, 0] @ d[:, 2]), float(d[:, 1] @ d[:, 2])
+            a = (sxz * syy - syz * sxy) / det
+            b = (syz * sxx - sxz * sxy) / det
+            return _normal_from_gradient(a, b), centroid
     dxy = d[:, :2]
     # Singular values of the centred (x, y) cloud decide whether [x y 1] has full column rank.
     _, sv, vt = np.linalg.svd(dxy, full_matrices=False)
