@@ -2,7 +2,7 @@
 
 At the FASM trigger (the same estimated-margin test as the paper's judgment, §3) it saves the exact
 simulator state and tries every swing leg on a grid of footholds of its reachable region and a few
-swing times, each rolled out until ``window_s`` after touchdown; it keeps the command with the best
+swing times, each rolled out to the end of the env's post-touchdown window (``post_window_s``); it keeps the command with the best
 *ground-truth* post-recovery margin (minimum over the window; a fall or a missed touchdown scores
 −∞).  It is privileged: it needs the unwrapped env for its snapshots.  Cost per triggered episode:
 ``len(swing legs) × len(grid)² × len(swing_times)`` rollouts (default 3 × 9 × 2 = 54).
@@ -21,33 +21,27 @@ class OraclePolicy(_Base):
     name = "oracle"
 
     def __init__(self, obs_names, env, xi_f_deg: float = 20.0, grid: tuple[float, ...] = (-1.0, 0.0, 1.0),
-                 swing_times: tuple[float, ...] = (0.6, 1.2), window_s: float | None = None):
+                 swing_times: tuple[float, ...] = (0.6, 1.2)):
         super().__init__(obs_names, xi_f_deg)
-        window_s = env.unwrapped.post_window_s if window_s is None else window_s   # the score's own window
-        if not grid or not swing_times or window_s <= 0:
-            raise ValueError("oracle needs a non-empty grid, swing times and window_s > 0")
-        self.env = env.unwrapped
-        self.grid, self.swing_times, self.window_s = tuple(grid), tuple(swing_times), window_s
+        if not grid or not swing_times:
+            raise ValueError("oracle needs a non-empty grid and swing times")
+        self.env = env.unwrapped      # candidates are scored on the env's own post-recovery window
+        self.grid, self.swing_times = tuple(grid), tuple(swing_times)
         self.rollouts = 0
         self.last_scores: dict = {}
 
     def _score(self, action: dict) -> float:
+        """Min true margin over the scorer's own post-touchdown window (−∞: fall or no touchdown)."""
         env = self.env
         _, _, term, trunc, info = env.step(action)
         if info.get("command") != "accepted":
             return -math.inf
-        margins, t_td = [], None
-        t_stop = env.sim.time + max(action["swing_time"][0], 0.0) + 2.0 + self.window_s
-        while not (term or trunc) and env.sim.time < t_stop:
+        sc = env.scorer
+        t_stop = env.sim.time + float(action["swing_time"][0]) + 2.0 + sc.window_s
+        while not (term or trunc or sc.post_window_done(env.sim.time)) and env.sim.time < t_stop:
             _, _, term, trunc, info = env.step(NOOP)
-            if t_td is None and env.scorer.t_touchdown is not None:
-                t_td = env.scorer.t_touchdown
-            if t_td is not None:      # the scorer's window: touchdown tick .. t_td + window_s inclusive
-                if env.sim.time - t_td <= self.window_s + 1e-9:
-                    margins.append(info["fasm_true_deg"])
-                if env.sim.time - t_td >= self.window_s - 1e-9:
-                    break
-        if term or info.get("fallen") or t_td is None or not margins:
+        margins = sc.post_margins
+        if term or info.get("fallen") or not margins:
             return -math.inf
         return float(min(margins))
 

@@ -60,21 +60,25 @@ def printed_inverse_kinematics(p: np.ndarray, kx: float, kz: float, l1: float, l
 
 # ---- foot-space form used by the simulator: q = (J_θ, P_x, R − L2) -------------------------------
 
-def foot_from_q(q: np.ndarray, l1: np.ndarray, l2: float) -> np.ndarray:
+def foot_from_q(q: np.ndarray, l1: np.ndarray, l2: float, c: np.ndarray | None = None,
+                s: np.ndarray | None = None) -> np.ndarray:
     """Vectorised eq. (1) in foot-space joint units. ``q`` is (n,3) = (θ, q_x, q_z), ``l1`` (n,).
 
-    Returns (n,3) foot positions in the coxa frames.
+    Returns (n,3) foot positions in the coxa frames.  ``c, s`` = cos θ, sin θ when already known.
     """
-    th, qx, qz = q[:, 0], q[:, 1], q[:, 2]
-    c, s = np.cos(th), np.sin(th)
+    qx, qz = q[:, 1], q[:, 2]
+    if c is None:
+        c, s = np.cos(q[:, 0]), np.sin(q[:, 0])
     r = qz + l2
     return np.stack([qx, l1 * c + r * s, l1 * s - r * c], axis=1)
 
 
-def jacobian_from_q(q: np.ndarray, l1: np.ndarray, l2: float) -> np.ndarray:
+def jacobian_from_q(q: np.ndarray, l1: np.ndarray, l2: float, c: np.ndarray | None = None,
+                    s: np.ndarray | None = None) -> np.ndarray:
     """d foot / d q for each leg, (n,3,3); columns ordered (θ, q_x, q_z) like the MuJoCo joints."""
-    th, qz = q[:, 0], q[:, 2]
-    c, s = np.cos(th), np.sin(th)
+    qz = q[:, 2]
+    if c is None:
+        c, s = np.cos(q[:, 0]), np.sin(q[:, 0])
     r = qz + l2
     n = q.shape[0]
     jac = np.zeros((n, 3, 3))

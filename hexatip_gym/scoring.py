@@ -66,6 +66,15 @@ class EpisodeScorer:
         if self.t_touchdown is not None and t - self.t_touchdown <= self.window_s + 1e-9:
             self._post.append(margin_true)
 
+    @property
+    def post_margins(self) -> list[float]:
+        """True margins recorded over the post-touchdown window so far."""
+        return list(self._post)
+
+    def post_window_done(self, t: float) -> bool:
+        """The post-touchdown window (the one ``post_recovery_margin_*`` use) is complete at ``t``."""
+        return self.t_touchdown is not None and t - self.t_touchdown >= self.window_s - 1e-9
+
     def on_trigger(self, t: float, leg: int, target_body, adjust_time: float) -> None:
         self.t_detect = t
         self.chosen_leg = leg

@@ -47,7 +47,8 @@ class SensorSuite:
     """Reads the simulator's sensors, adds noise, and computes the robot's own estimate."""
 
     def __init__(self, sim: HexapodSim, robot: RobotParams, noise: NoiseParams):
-        self.sim, self.robot, self.noise = sim, robot, noise
+        self.sim, self.robot = sim, robot
+        self.noise = noise
         self.coxa = robot.coxa_positions()
         self.l1 = robot.l1_signed()
         self.l2 = robot.l2
@@ -56,13 +57,21 @@ class SensorSuite:
         self.m_body = robot.body_mass          # nominal model: payload unknown to the robot
         self.m_total = robot.body_mass + 6 * robot.leg_mass
         self.body_com = np.array(robot.body_com_offset)
-        self._any_noise = any(v > 0 for v in vars(noise).values())
         m_th, m_ca, m_sh = self.m_links
         l1, l2 = self.l1, self.l2
         self._my_links = (m_th * 0.5 + m_ca + m_sh) * l1
         self._mz_const = np.full(6, m_th * THIGH_COM_Z + m_ca * (-CARRIAGE_COM_FRAC * l2) + m_sh * (-l2 + SHANK_COM_UP))
         # constant part: body CoM and the coxa offsets of all leg mass
         self._coxa_m = self.m_body * self.body_com + self.coxa.sum(0) * self.m_links.sum()
+
+    @property
+    def noise(self) -> NoiseParams:
+        return self._noise
+
+    @noise.setter
+    def noise(self, noise: NoiseParams) -> None:
+        self._noise = noise
+        self._any_noise = any(v > 0 for v in vars(noise).values())
 
     def read(self, rng: np.random.Generator) -> Reading:
         sim = self.sim
@@ -96,9 +105,10 @@ class SensorSuite:
         rd = Reading(quat, gyro, acc, q, qd, force)
         # the kinematic estimate is needed by the controller, the FASM estimate and the policy's
         # observation: compute it once per reading
-        rd.feet = self.feet_body(q)
-        rd.cog = self.cog_body(q)
-        rd.jac = kinematics.jacobian_from_q(q, self.l1, self.l2)
+        c, s = np.cos(q[:, 0]), np.sin(q[:, 0])          # shared by eq. (1), the CoG and the Jacobian
+        rd.feet = self.coxa + kinematics.foot_from_q(q, self.l1, self.l2, c, s)
+        rd.cog = self.cog_body(q, c, s)
+        rd.jac = kinematics.jacobian_from_q(q, self.l1, self.l2, c, s)
         return rd
 
     # ---------------------------------------------------------------- estimate (body frame)
@@ -106,15 +116,16 @@ class SensorSuite:
         """(6,3) foot tips in the body frame from the encoders, eq. (1)."""
         return self.coxa + kinematics.foot_from_q(q, self.l1, self.l2)
 
-    def cog_body(self, q: np.ndarray) -> np.ndarray:
+    def cog_body(self, q: np.ndarray, c: np.ndarray | None = None, s: np.ndarray | None = None) -> np.ndarray:
         """Whole-robot CoG in the body frame from the nominal mass model and the joint readings.
 
         Link CoMs (model.py's layout) in the thigh frame before the swing rotation θ about x:
         thigh (0, L1/2, THIGH_COM_Z), carriage (q_x, L1, −CARRIAGE_COM_FRAC·L2), shank
         (q_x, L1, −L2 − q_z + SHANK_COM_UP); then rotated by θ and offset by the coxa.
         """
-        th, qx, qz = q[:, 0], q[:, 1], q[:, 2]
-        c, s = np.cos(th), np.sin(th)
+        qx, qz = q[:, 1], q[:, 2]
+        if c is None:
+            c, s = np.cos(q[:, 0]), np.sin(q[:, 0])
         m_th, m_ca, m_sh = self.m_links
         # mass-weighted sums over the three links of each leg, in the unrotated thigh frame
         my = self._my_links                                     # (6,) Σ m·y (constant)

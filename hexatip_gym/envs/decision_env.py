@@ -258,8 +258,9 @@ class HexapodTipDecisionEnv(gym.Env):
         self._margins.clear()
         if len(inner.active.stance_legs) == 6:
             return "no swing leg"
+        i_margin = inner.obs_names.index("fasm_est_deg")
         while True:
-            self._margins.append(float(obs[inner.obs_names.index("fasm_est_deg")]))
+            self._margins.append(float(obs[i_margin]))
             a = paper.act(obs)                       # appends the margin history, fires at S_est < ξ_f
             if paper.done:
                 break
@@ -340,7 +341,7 @@ class HexapodTipDecisionEnv(gym.Env):
             peak = max(peak, float(np.linalg.norm(info["foot_forces"], axis=1).max()))
             if self.horizon == "window":
                 td = inner.scorer.t_touchdown
-                if (td is not None and inner.sim.time - td >= inner.post_window_s - 1e-9) or "touchdown_failed" in info:
+                if inner.scorer.post_window_done(inner.sim.time) or "touchdown_failed" in info:
                     missed = td is None
                     break
             obs, _, term, trunc, info = inner.step(NOOP)

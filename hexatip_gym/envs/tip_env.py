@@ -152,7 +152,6 @@ class HexapodTipEnv(gym.Env):
         sim.set_friction(sc.friction)
         sim.set_payload(sc.payload_mass, sc.payload_offset)
         self.sensors.noise = NoiseParams(**sc.noise_kwargs())
-        self.sensors._any_noise = any(v > 0 for v in sc.noise_kwargs().values())
         self.stance = np.zeros(6, dtype=bool)
         self.stance[[i - 1 for i in sc.stance_legs]] = True
         q0 = np.where(self.stance[:, None], self.q_nominal, self.q_hold)
