@@ -122,6 +122,45 @@ def format_table(rows: list[dict]) -> str:
     return "\n".join(out)
 
 
+def leg_confusion(records: list[dict], policy: str, ref: str = "paper") -> dict:
+    """Which leg ``policy`` chose where ``ref`` (the paper's Table II) chose which, on the same episodes.
+
+    Returns {"counts": {(ref_leg, leg): n}, "success": {(ref_leg, leg): n_success}, "same_leg_foothold_dist_m":
+    [...], "episodes": n} over the episodes where both made a decision."""
+    by = {(r["scenario"], r["seed"]): r for r in records if r["policy"] == ref}
+    counts, succ, dist = {}, {}, []
+    for r in records:
+        if r["policy"] != policy or r["chosen_leg"] is None:
+            continue
+        q = by.get((r["scenario"], r["seed"]))
+        if q is None or q["chosen_leg"] is None:
+            continue
+        key = (q["chosen_leg"], r["chosen_leg"])
+        counts[key] = counts.get(key, 0) + 1
+        succ[key] = succ.get(key, 0) + int(bool(r["success"]))
+        if key[0] == key[1] and r["target_foothold_body"] and q["target_foothold_body"]:
+            dist.append(float(np.linalg.norm(np.subtract(r["target_foothold_body"], q["target_foothold_body"]))))
+    return {"counts": counts, "success": succ, "same_leg_foothold_dist_m": dist, "episodes": sum(counts.values())}
+
+
+def format_confusion(conf: dict, policy: str, ref: str = "paper") -> str:
+    legs = sorted({k for pair in conf["counts"] for k in pair})
+    head = f"{ref} leg \\ {policy} leg".ljust(24) + "".join(f"{leg:>10d}" for leg in legs)
+    lines = [f"Adjustment leg: {policy} vs {ref} (Table II) on {conf['episodes']} shared decisions; "
+             "cell = episodes (successes)", head]
+    for a in legs:
+        cells = []
+        for b in legs:
+            n = conf["counts"].get((a, b), 0)
+            cells.append(f"{n} ({conf['success'].get((a, b), 0)})" if n else "·")
+        lines.append(f"{a:<24d}" + "".join(f"{c:>10s}" for c in cells))
+    same = sum(n for (a, b), n in conf["counts"].items() if a == b)
+    d = conf["same_leg_foothold_dist_m"]
+    lines.append(f"same leg in {same}/{conf['episodes']}" +
+                 (f"; foothold distance on those: median {np.median(d):.2f} m, max {np.max(d):.2f} m" if d else ""))
+    return "\n".join(lines)
+
+
 def plot_episode(rec: dict, trace: dict, path: Path, xi_f: float = 20.0) -> None:
     import matplotlib
     matplotlib.use("Agg")
@@ -159,7 +198,7 @@ def plot_episode(rec: dict, trace: dict, path: Path, xi_f: float = 20.0) -> None
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--policy", default="none,random,table-nearest,paper,oracle", help="comma-separated: none, random, threshold, table-nearest, paper, oracle")
+    ap.add_argument("--policy", default="none,random,table-nearest,paper,oracle", help="comma-separated: none, random, threshold, table-nearest, paper, oracle, ppo:PATH (model from train.py)")
     ap.add_argument("--suite", default="paper6", help="paper6 | random | random-small (configs/scenarios/)")
     ap.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
     ap.add_argument("--episodes", type=int, default=None, help="use only the first N scenarios of the suite")
@@ -170,11 +209,13 @@ def main(argv=None) -> int:
 
     from tqdm import tqdm
 
-    from baselines import POLICIES
+    from baselines import POLICIES, is_known
     policies = [p.strip() for p in args.policy.split(",") if p.strip()]
     for p in policies:
-        if p not in POLICIES:
-            ap.error(f"unknown policy {p!r}; available: {sorted(POLICIES)}")
+        if not is_known(p):
+            ap.error(f"unknown policy {p!r}; available: {sorted(POLICIES)} or ppo:PATH (a model saved by train.py)")
+        if p.startswith("ppo:") and not Path(p[4:]).is_file():
+            ap.error(f"{p}: no such model file")
     scenarios = suite_scenarios(args.suite)
     if args.episodes:
         scenarios = scenarios[:args.episodes]
@@ -196,6 +237,10 @@ def main(argv=None) -> int:
     print()
     print(format_table(rows))
     print(f"\n{len(records)} episodes in {wall:.1f} s with {args.workers} worker(s)")
+    confusions = {p: leg_confusion(records, p) for p in policies if p.startswith("ppo:") and "paper" in policies}
+    for p, conf in confusions.items():
+        print()
+        print(format_confusion(conf, p))
     if args.out:
         args.out.mkdir(parents=True, exist_ok=True)
         with open(args.out / "episodes.jsonl", "w") as f:
@@ -205,6 +250,13 @@ def main(argv=None) -> int:
             w = csv.DictWriter(f, fieldnames=SUMMARY_COLS)
             w.writeheader()
             w.writerows(rows)
+        if confusions:
+            with open(args.out / "confusion.csv", "w", newline="") as f:
+                w = csv.writer(f)
+                w.writerow(["policy", "paper_leg", "policy_leg", "episodes", "successes"])
+                for p, conf in confusions.items():
+                    for (a, b), n in sorted(conf["counts"].items()):
+                        w.writerow([p, a, b, n, conf["success"][(a, b)]])
         print(f"wrote {args.out / 'episodes.jsonl'} and {args.out / 'summary.csv'}")
     if args.plots:
         args.plots.mkdir(parents=True, exist_ok=True)

@@ -96,36 +96,33 @@ def make_env(env_kwargs: dict, monitor_path: str | None = None):
 
 
 def eval_env_kwargs(cfg: dict) -> dict:
-    kw = {k: v for k, v in cfg["env"].items() if k != "suite"}
+    kw = {k: v for k, v in cfg["env"].items() if k not in ("suite", "pool_size")}
     kw.update(scenarios=cfg["eval"]["scenarios"], horizon=cfg["eval"].get("horizon", kw.get("horizon", "episode")))
     return kw
 
 
-def eval_indices(cfg: dict, out: Path) -> list[int]:
-    """Held-out suite episodes that reach a decision (scanned once, cached in out/eval_indices.json)."""
+def heldout_env(cfg: dict, out: Path):
+    """The held-out decision env (trigger states cached) and the suite episodes that reach a decision.
+
+    The scan runs every held-out episode to its trigger once; with ``cache=True`` those run-ups are kept,
+    so the paper reference and every periodic evaluation afterwards cost only the rollouts."""
     from hexatip_gym.envs.decision_env import HexapodTipDecisionEnv
     from hexatip_gym.scenarios import suite_scenarios
 
     n = len(suite_scenarios(cfg["eval"]["scenarios"]))
-    first = cfg["eval"].get("episodes") or n
-    key = {"scenarios": cfg["eval"]["scenarios"], "episodes": first}
-    cache = out / "eval_indices.json"
-    if cache.exists():
-        saved = json.loads(cache.read_text())
-        if saved.get("key") == key:
-            return saved["indices"]
-    env = HexapodTipDecisionEnv(**eval_env_kwargs(cfg), indices=list(range(min(first, n))))
+    first = min(cfg["eval"].get("episodes") or n, n)
+    env = HexapodTipDecisionEnv(**eval_env_kwargs(cfg), indices=list(range(first)), cache=True)
     idx = env.scan()
-    cache.write_text(json.dumps({"key": key, "indices": idx}))
-    return idx
+    (out / "eval_indices.json").write_text(json.dumps({"scenarios": cfg["eval"]["scenarios"], "episodes": first,
+                                                        "indices": idx}))
+    if idx:
+        env.indices = list(idx)
+    return env, idx
 
 
-def scripted_eval(cfg: dict, indices: list[int], policy: str = "paper") -> dict:
+def scripted_eval(env, indices: list[int], policy: str = "paper") -> dict:
     """The paper baseline (``paper_action``) on the held-out decision episodes: the bar to beat."""
-    from hexatip_gym.envs.decision_env import HexapodTipDecisionEnv
-
-    env = HexapodTipDecisionEnv(**eval_env_kwargs(cfg), indices=indices)
-    rewards, success, legs = [], [], []
+    rewards, success, legs, margins = [], [], [], []
     for i in indices:
         env.reset(options={"index": i})
         a = env.paper_action() if policy == "paper" else env.action_space.sample()
@@ -133,8 +130,60 @@ def scripted_eval(cfg: dict, indices: list[int], policy: str = "paper") -> dict:
         rewards.append(r)
         success.append(info["success"])
         legs.append(info["leg"])
+        margins.append(info["post_recovery_margin_min"])
     return {"policy": policy, "episodes": len(indices), "mean_reward": float(np.mean(rewards)),
-            "success_rate": float(np.mean(success)), "legs": legs}
+            "success_rate": float(np.mean(success)), "legs": legs, "post_margin_min": margins}
+
+
+class WallClockLimit:
+    """SB3 callback factory: stop learning once ``minutes`` of wall time (since ``t_start``) have passed."""
+
+    def __new__(cls, minutes, t_start):
+        from stable_baselines3.common.callbacks import BaseCallback
+
+        class _Limit(BaseCallback):
+            stopped = False
+
+            def _on_step(self) -> bool:
+                if minutes is not None and time.perf_counter() - t_start > 60.0 * float(minutes):
+                    self.stopped = True
+                    return False
+                return True
+        return _Limit()
+
+
+def plot_learning_curve(run: Path, path: Path) -> None:
+    """Held-out mean reward and success rate vs decisions (eval/evaluations.npz), with the paper's line."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    ev = np.load(run / "eval" / "evaluations.npz")
+    steps, res = ev["timesteps"], ev["results"]
+    if len(steps) == 0:
+        raise ValueError("no evaluations")
+    succ = ev["successes"].mean(axis=1) if "successes" in ev.files and ev["successes"].size else None
+    fig, axes = plt.subplots(1, 2 if succ is not None else 1, figsize=(10, 3.6), squeeze=False)
+    ax = axes[0, 0]
+    ax.plot(steps, res.mean(axis=1), "o-", label="PPO (held-out, deterministic)")
+    ref = json.loads((run / "paper_eval.json").read_text()) if (run / "paper_eval.json").exists() else None
+    if ref:
+        ax.axhline(ref["mean_reward"], color="k", ls="--", label="paper baseline")
+    ax.set_xlabel("decisions")
+    ax.set_ylabel("mean reward")
+    ax.legend(loc="lower right")
+    if succ is not None:
+        ax = axes[0, 1]
+        ax.plot(steps, succ, "o-")
+        if ref:
+            ax.axhline(ref["success_rate"], color="k", ls="--")
+        ax.set_xlabel("decisions")
+        ax.set_ylabel("success rate (held-out)")
+        ax.set_ylim(0, 1.05)
+    fig.suptitle(f"{run.name}: HexapodTipDecision-v0, held-out random suite")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
 
 
 # ---------------------------------------------------------------------------------------------- main
@@ -148,6 +197,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", default="runs/ppo", help="output directory")
     ap.add_argument("--resume", default=None, help="checkpoint .zip to continue from")
     ap.add_argument("--no-paper-ref", action="store_true", help="skip the paper baseline on the held-out set")
+    ap.add_argument("--max-minutes", type=float, default=None, help="override max_minutes: stop learning after this wall time")
     ap.add_argument("--no-progress", action="store_true")
     args = ap.parse_args(argv)
 
@@ -160,8 +210,11 @@ def main(argv: list[str] | None = None) -> int:
         cfg["n_envs"] = args.n_envs
     if args.eval_episodes is not None:
         cfg["eval"]["episodes"] = args.eval_episodes
+    if args.max_minutes is not None:
+        cfg["max_minutes"] = args.max_minutes
     if args.resume is not None:
         check_checkpoint(args.resume)       # before anything slow
+    t_start = time.perf_counter()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "config.yaml").write_text(yaml.safe_dump(cfg, sort_keys=False))
@@ -184,18 +237,19 @@ def main(argv: list[str] | None = None) -> int:
 
     # 3. held-out evaluation env: the random suite's fixed episodes that reach a decision
     t0 = time.perf_counter()
-    indices = eval_indices(cfg, out)
+    held, indices = heldout_env(cfg, out)
     print(f"held-out {cfg['eval']['scenarios']}: {len(indices)} decision episodes {indices} "
           f"(scan {time.perf_counter() - t0:.1f} s)")
     if not indices:
         raise SystemExit("the held-out suite has no decision episodes")
     if not args.no_paper_ref:
         t0 = time.perf_counter()
-        ref = scripted_eval(cfg, indices, "paper")
+        ref = scripted_eval(held, indices, "paper")
         (out / "paper_eval.json").write_text(json.dumps(ref, indent=1))
         print(f"paper baseline on held-out: reward {ref['mean_reward']:.3f} success {ref['success_rate']:.3f} "
               f"({time.perf_counter() - t0:.1f} s)")
-    eval_venv = DummyVecEnv([make_env({**eval_env_kwargs(cfg), "indices": indices}, str(out / "monitor" / "eval"))])
+    from stable_baselines3.common.monitor import Monitor
+    eval_venv = DummyVecEnv([lambda: Monitor(held, str(out / "monitor" / "eval"), info_keywords=("success", "leg"))])
 
     # 4. model (new, or resumed from a checkpoint)
     if args.resume:
@@ -210,18 +264,28 @@ def main(argv: list[str] | None = None) -> int:
                            best_model_save_path=str(out / "best"), log_path=str(out / "eval"), deterministic=True)
     ckpt_cb = CheckpointCallback(save_freq=max(int(cfg["checkpoint_freq"]) // n_envs, 1),
                                  save_path=str(out / "checkpoints"), name_prefix="ppo")
+    wall_cb = WallClockLimit(cfg.get("max_minutes"), t_start)
 
     # 6. learn
     t0, n0 = time.perf_counter(), model.num_timesteps
-    model.learn(total_timesteps=int(cfg["total_steps"]), callback=CallbackList([eval_cb, ckpt_cb]),
+    model.learn(total_timesteps=int(cfg["total_steps"]), callback=CallbackList([eval_cb, ckpt_cb, wall_cb]),
                 progress_bar=not args.no_progress, reset_num_timesteps=not args.resume, tb_log_name="ppo")
     wall = time.perf_counter() - t0
     model.save(out / "final_model.zip")
     done = model.num_timesteps - n0
+    summary = {"decisions": int(done), "learn_wall_s": wall, "total_wall_s": time.perf_counter() - t_start,
+               "decisions_per_s": done / wall, "stopped_by_wall_clock": wall_cb.stopped, "n_envs": n_envs,
+               "best_heldout_mean_reward": float(eval_cb.best_mean_reward), "num_timesteps": int(model.num_timesteps)}
+    (out / "train_summary.json").write_text(json.dumps(summary, indent=1))
     print(f"{done} decisions in {wall:.1f} s = {done / wall:.2f} decisions/s (including evaluation); "
           f"best held-out mean reward {eval_cb.best_mean_reward:.3f}; saved {out / 'final_model.zip'}")
     venv.close()
     eval_venv.close()
+    try:
+        plot_learning_curve(out, out / "learning_curve.png")
+        print(f"wrote {out / 'learning_curve.png'}")
+    except (OSError, ValueError) as e:      # no evaluation happened yet (a very short run)
+        print(f"no learning curve: {e}")
     return 0
 
 

@@ -97,8 +97,21 @@ POLICIES = {
 }
 
 
+def _ppo(env, path: str, **kw):
+    from .ppo import PPOPolicy
+    return PPOPolicy(env, path, **kw)
+
+
+def is_known(name: str) -> bool:
+    """A built-in policy name, or ``ppo:PATH`` (a model saved by train.py)."""
+    return name in POLICIES or (name.startswith("ppo:") and len(name) > 4)
+
+
 def make_policy(name: str, env, **kwargs):
-    """A policy for ``env`` (it reads the observation layout; the oracle also the simulator)."""
+    """A policy for ``env`` (it reads the observation layout; the oracle also the simulator).
+    ``ppo:PATH`` loads a decision model saved by train.py (needs the ``train`` extra)."""
+    if name.startswith("ppo:") and len(name) > 4:
+        return _ppo(env, name[4:], **kwargs)
     if name not in POLICIES:
-        raise ValueError(f"unknown policy {name!r}; available: {sorted(POLICIES)}")
+        raise ValueError(f"unknown policy {name!r}; available: {sorted(POLICIES)} or ppo:PATH")
     return POLICIES[name](env, **kwargs)

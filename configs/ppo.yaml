@@ -1,34 +1,39 @@
 # PPO on HexapodTipDecisionEnv (issue #4: "a PPO agent can learn the leg and foothold choice").
-# One env step = one recovery decision (≈ 0.5–1.5 s of CPU: the run-up to the FASM trigger plus the
-# rollout to the end of the episode), so "total_steps" counts decisions.
+# One env step = one recovery decision, so all step counts are decisions.  A decision costs the
+# rollout from the FASM trigger to the end of the scenario (horizon: episode, ≈ 0.4–1.5 s CPU); the
+# run-up to the trigger is paid once per pool entry (pool_size: the trigger state is cached).
+# Reproduce the committed models:  python train.py --seed S --out runs/ppo-sS   (S = 0, 1, 2)
 algo: maskable_ppo          # maskable_ppo (sb3-contrib, falls back to ppo if not installed) | ppo
 seed: 0                     # training seed; env rank r is seeded with train_seed_base + 1000*seed + r
-train_seed_base: 100000     # training draws fresh scenarios from the random suite's DISTRIBUTION with
-                            # this seed stream (inner env generator); the held-out suite below is the
-                            # fixed list drawn from configs/scenarios/random.yaml's own seed (20241403)
-                            # and seeded per episode as evaluate.py does (1000*hash("random")+index)
-total_steps: 100000         # decisions
-n_envs: 8
+train_seed_base: 100000     # training scenarios come from the random suite's DISTRIBUTION through this
+                            # seed stream (each env's pool of scenario seeds derives from its reset seed);
+                            # the held-out suite is the fixed list of configs/scenarios/random.yaml (its own
+                            # seed 20241403), each episode seeded as evaluate.py seeds it
+total_steps: 6000           # decisions (the wall-clock limit below usually ends the run first)
+max_minutes: 28             # stop learning after this wall time (issue #4: a run within 30 min on 2 cores)
+n_envs: 2                   # SubprocVecEnv workers (this machine has 2 cores)
 env:                        # HexapodTipDecisionEnv kwargs (training)
   suite: random
+  pool_size: 150            # scenario seeds per env; trigger states cached (≈ 100 decision contexts each)
   n_u: 5
   n_v: 5
-  horizon: episode          # episode (run to the end: measures success) | window (touchdown + 2 s)
-  max_tries: 20
-  w_margin: 1.0
-  w_fall: 1.0
-  w_force: 0.0
-  w_time: 0.0
+  horizon: episode          # episode (to the end: success is the benchmark's) | window (touchdown + 2 s;
+                            # cheaper but blind to late falls — measured: it misses some)
+  max_tries: 50
+  w_margin: 1.0             # reward = margin/45° (post-touchdown window minimum, clipped to ±1)
+  w_fall: 1.0               #        − 1 on a fall
+  w_force: 0.0              #        − w_force · peak foot force / (m g)   (logged, off)
+  w_time: 0.0               #        − w_time · adjustment time (s)       (logged, off: eq. 15 sets it)
 eval:
-  scenarios: random         # held-out: the random suite itself (40 episodes, decision ones only)
+  scenarios: random         # held-out: the random suite itself (40 episodes; those reaching a decision)
   episodes: null            # use only the first N suite scenarios (null = all)
   horizon: episode
-  freq: 2048                # evaluate every `freq` decisions (summed over envs)
-checkpoint_freq: 4096       # decisions (summed over envs)
+  freq: 640                 # evaluate every `freq` decisions (summed over envs)
+checkpoint_freq: 640        # decisions (summed over envs)
 ppo:                        # stable-baselines3 PPO / MaskablePPO kwargs
-  learning_rate: 3.0e-4
-  n_steps: 128              # per env → rollout of n_steps*n_envs decisions
-  batch_size: 256
+  learning_rate: 1.0e-3
+  n_steps: 64               # per env → rollout of n_steps*n_envs = 128 decisions per update
+  batch_size: 64
   n_epochs: 10
   gamma: 0.0                # one-step episodes: no bootstrapping
   gae_lambda: 1.0

@@ -113,3 +113,86 @@ def test_resume_missing_or_corrupt_checkpoint(tmp_path):
     with pytest.raises(train.CheckpointError, match="does not exist"):   # main() fails before SB3 or envs
         train.main(["--resume", str(tmp_path / "nope.zip"), "--out", str(tmp_path / "run")])
     assert not (tmp_path / "run").exists()
+
+
+def _step_same(a, b, action):
+    """Both envs take ``action``: identical observation, reward and outcome, bit for bit."""
+    _, ra, _, _, ia = a.step(action)
+    _, rb, _, _, ib = b.step(action)
+    assert ra == rb
+    assert ia["scores"] == ib["scores"] and ia["ticks"] == ib["ticks"]
+    return ra
+
+
+def test_cached_trigger_replays_first_visit_exactly():
+    """cache=True: a revisit restores the trigger state instead of re-running to it — same episode."""
+    plain, cached = fast_env(), fast_env(cache=True)
+    action = np.array([1, 4, 2])
+    for visit in range(3):
+        op, ip = plain.reset(seed=0)
+        oc, ic = cached.reset(seed=0)
+        np.testing.assert_array_equal(op, oc)
+        assert ic["cached"] is (visit > 0) and not ip["cached"]
+        assert ip["time"] == ic["time"]
+        _step_same(plain, cached, action)
+    # a different action from the restored state differs (the cache does not replay a stored outcome)
+    cached.reset(seed=0)
+    plain.reset(seed=0)
+    r_other = _step_same(plain, cached, np.array([0, 0, 0]))
+    plain.reset(seed=0)
+    _, r_first, *_ = plain.step(action)
+    assert r_other != r_first
+
+
+def test_pool_draws_a_fixed_set_of_scenarios():
+    env = HexapodTipDecisionEnv(suite="random-small", pool_size=3, horizon="window")
+    seen = {}
+    env.reset(seed=5)
+    for _ in range(8):
+        obs, info = env.reset()
+        e = info["pool_entry"]
+        assert 0 <= e < 3
+        if e in seen:                        # a revisit is the cached trigger: same observation
+            assert info["cached"]
+            np.testing.assert_array_equal(seen[e], obs)
+        seen[e] = obs
+    assert env.reset(seed=5)[1]["pool_entry"] == env.reset(seed=5)[1]["pool_entry"]   # seeded draw order
+    with pytest.raises(ValueError, match="pool_size"):
+        HexapodTipDecisionEnv(suite="random-small", pool_size=0)
+    with pytest.raises(ValueError, match="pool_size"):
+        HexapodTipDecisionEnv(scenarios="paper6", pool_size=4)
+
+
+def test_ppo_policy_on_tip_env_sees_the_decision_features(tmp_path):
+    """evaluate.py's ppo:PATH policy rebuilds, on HexapodTip-v0, exactly the decision env's observation
+    and commands the model's action for it (same seed, no counterfactual)."""
+    pytest.importorskip("sb3_contrib")
+    import gymnasium as gym
+    from sb3_contrib import MaskablePPO
+
+    from baselines import make_policy
+    from hexatip_gym.envs.decision_env import suite_seed
+
+    denv = fast_env()
+    model = MaskablePPO("MlpPolicy", denv, seed=0, n_steps=8, batch_size=8)
+    path = tmp_path / "m.zip"
+    model.save(path)
+    obs_d, info_d = denv.reset(seed=0)
+    want, _ = model.predict(obs_d, deterministic=True, action_masks=denv.action_masks())
+
+    env = gym.make("hexatip_gym/HexapodTip-v0", scenario=denv.fixed[0], counterfactual=False)
+    obs, _ = env.reset(seed=suite_seed("custom", 0))
+    pol = make_policy(f"ppo:{path}", env)
+    pol.reset(0)
+    for _ in range(2000):
+        a = pol.act(obs)
+        if a["recover"] == 1:
+            break
+        obs, *_ = env.step(a)
+    assert a["recover"] == 1
+    np.testing.assert_array_equal(pol.last_features, obs_d)
+    assert a["leg"] + 1 == denv.candidates[int(want[0])]
+    np.testing.assert_allclose(a["foothold"], [denv.u_grid[want[1]], denv.v_grid[want[2]]])
+    assert a["swing_time"][0] == pytest.approx(info_d["adjust_time"])
+    with pytest.raises(FileNotFoundError, match="not a saved SB3 model"):
+        make_policy(f"ppo:{tmp_path / 'missing.zip'}", env)

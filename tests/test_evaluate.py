@@ -58,3 +58,27 @@ def test_unknown_policy_and_suite_are_refused(suite):
         evaluate.main(["--policy", "nope", "--suite", suite])
     with pytest.raises(ValueError, match="unknown suite"):
         evaluate.main(["--policy", "none", "--suite", "no-such-suite"])
+
+
+def test_missing_ppo_model_is_refused(suite, tmp_path):
+    with pytest.raises(SystemExit):
+        evaluate.main(["--policy", f"paper,ppo:{tmp_path / 'none.zip'}", "--suite", suite])
+
+
+def _rec(policy, scen, leg, success, foot):
+    return {"policy": policy, "scenario": scen, "seed": 1, "chosen_leg": leg, "success": success,
+            "target_foothold_body": foot}
+
+
+def test_leg_confusion_counts_pairs_and_foothold_distance():
+    recs = [_rec("paper", "a", 6, True, [0, 0, 0]), _rec("ppo:m", "a", 6, True, [0.3, 0.4, 0.0]),
+            _rec("paper", "b", 6, True, [0, 0, 0]), _rec("ppo:m", "b", 2, False, [1, 1, 1]),
+            _rec("paper", "c", 4, False, None), _rec("ppo:m", "c", None, False, None),   # ppo did not act
+            _rec("paper", "d", 2, True, [0, 0, 0]), _rec("ppo:m", "d", 2, True, [0.0, 0.0, 1.0])]
+    conf = evaluate.leg_confusion(recs, "ppo:m")
+    assert conf["episodes"] == 3
+    assert conf["counts"] == {(6, 6): 1, (6, 2): 1, (2, 2): 1}
+    assert conf["success"] == {(6, 6): 1, (6, 2): 0, (2, 2): 1}
+    assert sorted(conf["same_leg_foothold_dist_m"]) == pytest.approx([0.5, 1.0])
+    text = evaluate.format_confusion(conf, "ppo:m")
+    assert "same leg in 2/3" in text and "1 (0)" in text

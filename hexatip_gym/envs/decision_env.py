@@ -58,6 +58,15 @@ Observation (flat float32, names in :attr:`obs_names`), only what the robot sens
 * ``adjust_time_s``: the eq. (15) swing time that will be used;
 * ``leg_valid{k}``: the action mask of the three candidates.
 
+Trigger-state cache (training speed: the run-up to the trigger is ~half of a decision's CPU):
+``pool_size=N`` (distribution mode) draws every episode from a fixed pool of N scenario seeds derived from
+the first ``reset(seed=...)`` (a new seed starts a new pool), and ``cache=True`` (either mode; implied by
+``pool_size``) keeps the state at the trigger of each pool entry / suite index after its first run-up:
+later visits re-create the scenario (inner ``reset`` with its seed) and restore the saved physics,
+controller, scorer and noise-generator state, so a revisit gives the same decision bit for bit as the
+first run (tested) at the cost of only the rollout.  Entries that reach no decision are remembered and
+not drawn again.
+
 Scenarios: ``suite="random"`` (default) samples every episode from that suite's distribution
 (``configs/scenarios/random.yaml``) with the inner env's generator, seeded by ``reset(seed=...)``.
 ``scenarios=`` (a suite name such as ``"random"``/``"paper6"`` or a list of :class:`Scenario`) instead
@@ -70,23 +79,16 @@ off the post-trigger sensor noise differs from ``evaluate.py``'s episodes of the
 """
 from __future__ import annotations
 
-import itertools
-import math
-from collections import deque
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from .. import fasm as fasm_mod
-from ..recovery import adjustment_time, fit_plane, reachable_region_for_leg
 from ..scenarios import Scenario, suite_label, suite_scenarios
+from .decision_features import N_CAND, PAIRS, Decision, DecisionFeaturizer, paper_policy_for  # noqa: F401
 from .tip_env import HexapodTipEnv
 
-N_CAND = 3                              # most swing legs of any stance set (a tripod leaves three)
-PAIRS = list(itertools.combinations(range(1, 7), 2))     # the 15 leg pairs (i < j)
-_PAIR_IX = {p: k for k, p in enumerate(PAIRS)}
 NOOP = {"recover": 0, "leg": 0, "foothold": np.zeros(2, dtype=np.float32), "swing_time": np.array([1.0], dtype=np.float32)}
 HORIZONS = ("episode", "window")
 
@@ -100,25 +102,33 @@ def suite_seed(label: str, index: int) -> int:
     return 1000 * (hash_suite(label) % 100000) + index
 
 
+def pool_seed(base: int, entry: int) -> int:
+    """Inner-env seed of pool entry ``entry`` of the pool started by ``reset(seed=base)``."""
+    return int(np.random.SeedSequence([int(base), int(entry)]).generate_state(1)[0])
+
+
 class HexapodTipDecisionEnv(gym.Env):
     metadata = {"render_modes": []}
 
     def __init__(self, suite: str = "random", scenarios: str | list | None = None, indices: list[int] | None = None,
                  n_u: int = 5, n_v: int = 5, horizon: str = "episode", max_tries: int = 20, rate_ticks: int = 5,
                  w_margin: float = 1.0, w_fall: float = 1.0, w_force: float = 0.0, w_time: float = 0.0,
+                 pool_size: int | None = None, cache: bool = False,
                  counterfactual: bool = False, paper_kwargs: dict | None = None, **inner_kwargs: Any):
-        from baselines import make_policy      # the paper's judgment and eq. (15) live in baselines/
-
         if n_u < 2 or n_v < 2:
             raise ValueError(f"n_u and n_v must be >= 2 (grid on [-1, 1]), got {n_u}, {n_v}")
         if horizon not in HORIZONS:
             raise ValueError(f"horizon must be one of {HORIZONS}, got {horizon!r}")
         if max_tries < 1 or rate_ticks < 1:
             raise ValueError("max_tries and rate_ticks must be >= 1")
-        self.n_u, self.n_v, self.horizon, self.max_tries, self.rate_ticks = n_u, n_v, horizon, max_tries, rate_ticks
+        if pool_size is not None and (int(pool_size) != pool_size or pool_size < 1):
+            raise ValueError(f"pool_size must be a positive integer or None, got {pool_size!r}")
+        self.n_u, self.n_v, self.horizon, self.max_tries = n_u, n_v, horizon, max_tries
         self.w = {"margin": w_margin, "fall": w_fall, "force": w_force, "time": w_time}
         self.u_grid, self.v_grid = np.linspace(-1.0, 1.0, n_u), np.linspace(-1.0, 1.0, n_v)
         if scenarios is not None:            # fixed list (held-out evaluation)
+            if pool_size is not None:
+                raise ValueError("pool_size is for distribution mode (suite=...); with scenarios= use cache=True")
             if isinstance(scenarios, str):
                 self.label, scs = suite_label(scenarios), suite_scenarios(scenarios)
             else:
@@ -137,27 +147,20 @@ class HexapodTipDecisionEnv(gym.Env):
                                  "for a fixed list pass scenarios=")
             self.fixed, self.label = None, suite
             self.inner = HexapodTipEnv(scenario=suite, counterfactual=counterfactual, **inner_kwargs)
-        self.paper = make_policy("paper", self.inner, **(paper_kwargs or {}))
+        self.pool_size = None if pool_size is None else int(pool_size)
+        self.cache = bool(cache or pool_size is not None)
+        self._store: dict = {}               # key -> cached trigger entry, or the reason it gives no decision
+        self._pool_base: int | None = None
+        self.paper = paper_policy_for(self.inner, **(paper_kwargs or {}))
         self.reader = self.paper.reader
+        self.featurizer = DecisionFeaturizer(self.inner, self.paper, rate_ticks)
         self.dt = self.inner.dt
 
         self.action_space = spaces.MultiDiscrete([N_CAND, n_u, n_v])
-        inner_names = self.inner.obs_names
-        self._i_sensor = np.arange(inner_names.index("contact1"))           # IMU .. forces (64)
-        self._i_flags = np.arange(inner_names.index("contact1"), inner_names.index("swinging1"))   # contact, stance
-        self._i_acc = [inner_names.index(f"acc_{a}") for a in "xyz"]
-        names = [n if not n.startswith("acc_") else n + "_g" for n in inner_names[:len(self._i_sensor)]]
-        names += [inner_names[i] for i in self._i_flags] + ["fasm_est_d45"]
-        names += [f"foot_{a}{n}" for n in range(1, 7) for a in "xyz"]
-        names += [f"edge_{i}{j}_d45" for i, j in PAIRS] + [f"is_edge_{i}{j}" for i, j in PAIRS]
-        names += [f"tip_{i}{j}" for i, j in PAIRS] + [f"eff_support{n}" for n in range(1, 7)]
-        names += ["ground_nx", "ground_ny", "ground_nz", "ground_z"]
-        names += ["margin_rate_fd_d45", "margin_rate_fit_d45", "margin_acc_fit_d45", "adjust_time_s"]
-        names += [f"leg_valid{k}" for k in range(N_CAND)]
-        self.obs_names = names
-        self.observation_space = spaces.Box(-np.inf, np.inf, (len(names),), dtype=np.float32)
+        self.obs_names = self.featurizer.obs_names
+        self.observation_space = spaces.Box(-np.inf, np.inf, (len(self.obs_names),), dtype=np.float32)
         self._ready = False
-        self._margins: deque = deque(maxlen=rate_ticks + 1)
+        self._dec: Decision | None = None
 
     # ============================================================================== gym API
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -169,29 +172,49 @@ class HexapodTipDecisionEnv(gym.Env):
                 self._cursor = self.indices.index(int(options["index"]))
             elif seed is not None:
                 self._cursor = int(seed) % len(self.indices)
+        elif self.pool_size is not None and (seed is not None or self._pool_base is None):
+            base = int(seed) if seed is not None else int(self.np_random.integers(2**31 - 1))
+            if base != self._pool_base:
+                self._pool_base, self._store = base, {}
         skipped = []
         for tries in range(1, self.max_tries + 1):
+            idx = None
             if self.fixed is not None:
                 idx = self.indices[self._cursor]
                 self._cursor = (self._cursor + 1) % len(self.indices)
-                sc = self.fixed[idx]
-                ep_seed = suite_seed(self.label, idx)
-                obs, info = self.inner.reset(seed=ep_seed, options={"scenario": sc})
+                key, ep_seed, opts = idx, suite_seed(self.label, idx), {"scenario": self.fixed[idx]}
+            elif self.pool_size is not None:
+                alive = [p for p in range(self.pool_size) if not isinstance(self._store.get(p), str)]
+                if not alive:
+                    break
+                key = alive[int(self.np_random.integers(len(alive)))]
+                ep_seed, opts = pool_seed(self._pool_base, key), None
             else:
-                idx = None
+                key, opts = None, None
                 ep_seed = seed if tries == 1 else None      # later draws continue the seeded stream
-                obs, info = self.inner.reset(seed=ep_seed)
-            why = self._run_to_trigger(obs)
+            cached = self._store.get(key) if self.cache and key is not None else None
+            if isinstance(cached, str):                      # known to give no decision
+                skipped.append((idx if idx is not None else key, cached))
+                continue
+            obs, info = self.inner.reset(seed=ep_seed, options=opts)
+            if cached is not None:
+                self._restore(cached)
+                why = None
+            else:
+                why = self._run_to_trigger(obs)
+                if self.cache and key is not None:
+                    self._store[key] = why if why is not None else self._entry()
             if why is None:
                 self._ready = True
                 out = {"tries": tries, "skipped": skipped, "scenario": self.inner.active, "scenario_name": info["scenario"],
-                       "suite_index": idx, "seed": ep_seed, "time": self.inner.sim.time,
+                       "suite_index": idx, "pool_entry": key if self.pool_size is not None else None, "seed": ep_seed,
+                       "cached": cached is not None, "time": self.inner.sim.time,
                        "candidates": list(self.candidates), "action_mask": self.action_masks(),
-                       "paper_decision": dict(self.paper.decision), "adjust_time": self.adjust_time}
+                       "paper_decision": dict(self._dec.paper_decision), "adjust_time": self.adjust_time}
                 return self._obs.copy(), out
-            skipped.append((idx if idx is not None else self.inner.active.name, why))
-        raise RuntimeError(f"HexapodTipDecisionEnv: no decision in {self.max_tries} tries ({skipped}); the scenario "
-                           "distribution rarely triggers the FASM judgment — raise max_tries or change the suite")
+            skipped.append((idx if idx is not None else (key if key is not None else self.inner.active.name), why))
+        raise RuntimeError(f"HexapodTipDecisionEnv: no decision in {self.max_tries} tries ({skipped[-10:]}); the scenario "
+                           "distribution rarely triggers the FASM judgment — raise max_tries / pool_size or change the suite")
 
     def step(self, action):
         if not self._ready:
@@ -210,7 +233,7 @@ class HexapodTipDecisionEnv(gym.Env):
     def paper_action(self) -> np.ndarray:
         """The action closest to the paper baseline's decision at this trigger (its leg; the grid point
         nearest its (u, v)); when the paper finds no reachable leg: the first valid candidate, centre."""
-        d = self.paper.decision
+        d = self._dec.paper_decision
         if d and d["leg"] in self.candidates and self._mask[self.candidates.index(d["leg"])]:
             k = self.candidates.index(d["leg"])
             u, v = (float(np.clip(x, -1.0, 1.0)) for x in d["uv"])
@@ -224,7 +247,7 @@ class HexapodTipDecisionEnv(gym.Env):
             raise RuntimeError("oracle_action() needs a pending decision: call reset() first")
         inner = self.inner
         st, rng = inner.save_state(), inner.np_random.bit_generator.state
-        obs, scores = self._obs.copy(), {}
+        scores = {}
         for k in np.flatnonzero(self._mask):
             for i in range(self.n_u):
                 for j in range(self.n_v):
@@ -232,7 +255,6 @@ class HexapodTipDecisionEnv(gym.Env):
                     scores[(int(k), i, j)] = float(sum(terms.values()))
                     inner.load_state(st)
                     inner.np_random.bit_generator.state = rng
-        self._obs = obs
         best = max(scores, key=scores.get)
         return np.array(best), scores
 
@@ -245,7 +267,10 @@ class HexapodTipDecisionEnv(gym.Env):
             if len(self.fixed[idx].stance_legs) == 6:
                 continue
             obs, _ = self.inner.reset(seed=suite_seed(self.label, idx), options={"scenario": self.fixed[idx]})
-            if self._run_to_trigger(obs) is None:
+            why = self._run_to_trigger(obs)
+            if self.cache:                   # the scan's run-ups are the cache's first visits
+                self._store[idx] = why if why is not None else self._entry()
+            if why is None:
                 keep.append(idx)
         self._ready = False
         return keep
@@ -253,65 +278,48 @@ class HexapodTipDecisionEnv(gym.Env):
     # ============================================================================== internals
     def _run_to_trigger(self, obs) -> str | None:
         """No-ops until the paper's trigger; fills the decision state. Returns why not, or None."""
-        inner, paper = self.inner, self.paper
-        paper.reset()
-        self._margins.clear()
+        inner, feat = self.inner, self.featurizer
+        feat.reset()
+        self._dec = None
         if len(inner.active.stance_legs) == 6:
             return "no swing leg"
-        i_margin = inner.obs_names.index("fasm_est_deg")
-        while True:
-            self._margins.append(float(obs[i_margin]))
-            a = paper.act(obs)                       # appends the margin history, fires at S_est < ξ_f
-            if paper.done:
-                break
+        while not feat.observe(obs):
             obs, _, term, trunc, _ = inner.step(NOOP)
             if term or trunc:
                 return "no trigger"
-        view = self.reader.read(obs)
-        self.candidates = view.swing_legs
-        if not self.candidates:
-            return "no swing leg"
-        stance = view.stance_legs
-        normal, point = fit_plane(view.feet_body[[s - 1 for s in stance]])
-        self._mask = np.zeros(N_CAND, dtype=bool)
-        for k, leg in enumerate(self.candidates[:N_CAND]):
-            try:
-                self._mask[k] = reachable_region_for_leg(inner.robot, leg, normal, point, inner.rho) is not None
-            except ValueError:
-                pass
-        if not self._mask.any():
-            return "no reachable ground"
-        rate, acc = paper.margin_rate()
-        if a["recover"] == 1:
-            self.adjust_time = float(a["swing_time"][0])
-        else:                                        # paper.decide found nothing: eq. (15) directly
-            self.adjust_time = adjustment_time(view.margin_deg, rate, acc, paper.varkappa, paper.t_min, paper.t_max)
-        self._obs = self._features(obs, view, normal, point, rate, acc)
+        dec = feat.decide(obs)
+        if isinstance(dec, str):
+            return dec
+        self._dec = dec
         return None
 
-    def _features(self, obs, view, normal, point, rate, acc) -> np.ndarray:
-        obs = np.asarray(obs, dtype=float)
-        sensor = obs[self._i_sensor].copy()
-        sensor[self._i_acc] /= 9.81
-        edges, is_edge, tip = np.zeros(15), np.zeros(15), np.zeros(15)
-        contact = np.flatnonzero(obs[self._i_flags[:6]] > 0.5)
-        if len(contact) >= 2:
-            feet, forces = view.feet_body[contact], view.forces_body[contact]
-            cog = self.inner.sensors.cog_body(obs[self.reader.i_q])
-            fr, nr = fasm_mod.net_wrench_from_contacts(feet, forces, cog)
-            res = fasm_mod.fasm(feet, cog, fr, nr)
-            order = [int(contact[o]) + 1 for o in res.order]
-            for e, ang in enumerate(res.edges_deg):
-                p = tuple(sorted((order[e], order[(e + 1) % len(order)])))
-                edges[_PAIR_IX[p]], is_edge[_PAIR_IX[p]] = ang / 45.0, 1.0
-            tip[_PAIR_IX[tuple(sorted(int(contact[x]) + 1 for x in res.min_edge))]] = 1.0
-        eff = np.zeros(6)
-        eff[[leg - 1 for leg in view.effective_support_legs()]] = 1.0
-        m = np.asarray(self._margins)
-        fd = (m[-1] - m[0]) / ((len(m) - 1) * self.dt) if len(m) > 1 else 0.0
-        parts = [sensor, obs[self._i_flags], [view.margin_deg / 45.0], view.feet_body.ravel(), edges, is_edge, tip, eff,
-                 normal, [point[2]], [fd / 45.0, rate / 45.0, acc / 45.0, self.adjust_time], self._mask]
-        return np.concatenate([np.asarray(p, dtype=float).ravel() for p in parts]).astype(np.float32)
+    def _entry(self) -> dict:
+        """What a revisit needs to continue from this trigger exactly (see ``cache``)."""
+        return {"state": self.inner.save_state(), "rng": self.inner.np_random.bit_generator.state, "decision": self._dec,
+                "paper": (dict(self.paper.decision), self.paper.done)}
+
+    def _restore(self, e: dict) -> None:
+        self.inner.load_state(e["state"])
+        self.inner.np_random.bit_generator.state = e["rng"]
+        self.paper.decision, self.paper.done = dict(e["paper"][0]), e["paper"][1]
+        self._dec = e["decision"]
+
+    # the pending decision (read-only views kept for callers of the earlier attribute names)
+    @property
+    def candidates(self) -> list[int]:
+        return self._dec.candidates
+
+    @property
+    def adjust_time(self) -> float:
+        return self._dec.adjust_time
+
+    @property
+    def _mask(self) -> np.ndarray:
+        return self._dec.mask
+
+    @property
+    def _obs(self) -> np.ndarray:
+        return self._dec.features
 
     def _parse(self, action) -> tuple[int, int, int]:
         try:
@@ -356,7 +364,7 @@ class HexapodTipDecisionEnv(gym.Env):
                  "force": -self.w["force"] * peak / inner.weight,
                  "time": -self.w["time"] * self.adjust_time}
         out = {"leg": leg, "foothold_uv": uv.tolist(), "adjust_time": self.adjust_time, "command": command,
-               "paper_leg": self.paper.decision.get("leg"), "success": bool(scores["success"] and not missed),
+               "paper_leg": self._dec.paper_decision.get("leg"), "success": bool(scores["success"] and not missed),
                "is_success": bool(scores["success"] and not missed),        # SB3 EvalCallback's success rate
                "fallen": fallen, "post_recovery_margin_min": pmin, "peak_force_mg": peak / inner.weight,
                "ticks": ticks, "time": inner.sim.time, "scores": scores, "scenario_name": inner.active.name}
