@@ -56,6 +56,7 @@ class StanceController:
                           solver=control.qp_solver)
         self.l1 = robot.l1_signed()
         self.p_ref = robot.nominal_feet_body().copy()
+        self.p_ref_vel: np.ndarray | None = None   # (6,3) reference foot velocities (walking), None = at rest
         self._pinv_key: tuple | None = None
         self._pinv = np.zeros((6, 18))
         self.last_qp: QPResult | None = None
@@ -72,6 +73,17 @@ class StanceController:
     def set_reference(self, leg_idx: int, p_body: np.ndarray) -> None:
         self.p_ref[leg_idx] = p_body
         self._pinv_key = None
+
+    def set_references(self, p_ref: np.ndarray, p_ref_vel: np.ndarray | None) -> None:
+        """Moving stance-foot references for walking (body frame): the posture PD then drives the body
+        so that the feet follow ``p_ref`` and their velocities ``p_ref_vel`` (velocity feedforward).
+
+        The posture fit's pseudo-inverse is *not* refreshed here (it is refreshed when the stance set
+        changes): its lever arms then lag the moving references by at most one stroke, which only
+        changes the PD's coupling, not its set point (feet on their references ⇒ zero error).
+        """
+        self.p_ref[:] = p_ref
+        self.p_ref_vel = p_ref_vel
 
     def _posture_pinv(self, idx: np.ndarray) -> np.ndarray:
         key = tuple(idx)
@@ -93,7 +105,10 @@ class StanceController:
         feet = rd.feet[idx]
         pinv = self._posture_pinv(idx)
         disp = pinv @ (feet - self.p_ref[idx]).ravel()
-        rate = pinv @ np.einsum("nij,nj->ni", rd.jac[idx], rd.qd[idx]).ravel()
+        fvel = np.einsum("nij,nj->ni", rd.jac[idx], rd.qd[idx])
+        if self.p_ref_vel is not None:
+            fvel -= self.p_ref_vel[idx]
+        rate = pinv @ fvel.ravel()
         acc = -self.kp * disp - self.kd * rate           # desired (linear, angular) body acceleration
         qw, qx, qy, qz = rd.quat
         # third row of R (world←body) = body-frame components of world z; g_b = −g · that row

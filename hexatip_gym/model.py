@@ -35,7 +35,18 @@ def box_inertia(m: float, size) -> np.ndarray:
     return m / 12.0 * np.array([b * b + c * c, a * a + c * c, a * a + b * b])
 
 
-def build_mjcf(robot: RobotParams, contact: ContactParams, stewart: StewartGeometry) -> str:
+def _terrain_xml(terrain) -> str:
+    """Static box geoms of a fixed terrain (:mod:`hexatip_gym.terrain`), one body ``terrain``."""
+    geoms = []
+    for k, (c, h) in enumerate(terrain.boxes()):
+        geoms.append(f'<geom name="ground{k}" type="box" pos="{_v(c)}" size="{_v(h)}" contype="0" conaffinity="6" '
+                     f'condim="3" friction="0.8 0.005 0.0001" material="ground" mass="0"/>')
+    return '<body name="terrain">\n      ' + "\n      ".join(geoms) + "\n    </body>"
+
+
+def build_mjcf(robot: RobotParams, contact: ContactParams, stewart: StewartGeometry | None, terrain=None) -> str:
+    """MJCF text. ``terrain=None``: the robot on the Stewart plate (§5.2); a
+    :class:`~hexatip_gym.terrain.Terrain`: on fixed ground (§5.1), no platform, cameras track the robot."""
     body_i = box_inertia(robot.body_mass, robot.body_size)
     half = np.array(robot.body_size) / 2
     coxa = robot.coxa_positions()
@@ -86,13 +97,35 @@ def build_mjcf(robot: RobotParams, contact: ContactParams, stewart: StewartGeome
         for jn in ("theta", "x", "z"):
             sensors.append(f'<jointvel name="qd_{jn}{n}" joint="{jn}{n}"/>')
     # torso–plate contact (a fall by definition): one cheap sensor instead of scanning the contacts
-    sensors.append('<contact name="torso_hit" geom1="plate" geom2="torso" data="found" num="1"/>')
+    ground = 'geom1="plate"' if terrain is None else 'body1="terrain"'
+    sensors.append(f'<contact name="torso_hit" {ground} geom2="torso" data="found" num="1"/>')
     for n in range(1, 7):
-        # ground reaction on foot n from the plate, world frame (geom1 = plate → force on geom2)
-        sensors.append(f'<contact name="grf{n}" geom1="plate" geom2="foot{n}" data="found force pos" reduce="netforce" num="1"/>')
+        # ground reaction on foot n from the plate (or terrain), world frame (object 1 = ground → force on geom2)
+        sensors.append(f'<contact name="grf{n}" {ground} geom2="foot{n}" data="found force pos" reduce="netforce" num="1"/>')
 
-    bpts = stewart.base_points()
-    base_z = float(np.mean(bpts[:, 2]))
+    if terrain is None:
+        bpts = stewart.base_points()
+        base_z = float(np.mean(bpts[:, 2]))
+        world = f"""<geom name="ground" class="vis" type="plane" pos="0 0 {base_z - 0.3:.4f}" size="40 40 0.1" rgba=".55 .58 .5 1"/>
+    <geom name="base" class="vis" type="cylinder" pos="0 0 {base_z - 0.15:.4f}" size="{stewart.base_radius + 0.3:.4f} 0.15" rgba=".35 .35 .4 1"/>
+    <camera name="iso" pos="8.5 -8.5 5.5" xyaxes="0.707 0.707 0 -0.28 0.28 0.92" mode="fixed"/>
+    <camera name="side" pos="0 -13 2.2" xyaxes="1 0 0 0 0.08 1" mode="fixed"/>
+    <camera name="front" pos="13 0 2.2" xyaxes="0 1 0 -0.08 0 1" mode="fixed"/>
+    <camera name="wide" pos="16 -16 8" xyaxes="0.707 0.707 0 -0.25 0.25 0.93" mode="fixed"/>
+    <body name="platform" pos="0 0 0" gravcomp="1">
+      <joint name="platform" type="ball" damping="0"/>
+      <inertial pos="0 0 0" mass="{PLATFORM_MASS:.6g}" diaginertia="{PLATFORM_MASS * 10:.6g} {PLATFORM_MASS * 10:.6g} {PLATFORM_MASS * 10:.6g}"/>
+      <geom name="plate" type="cylinder" size="{stewart.platform_radius} {PLATFORM_THICKNESS / 2}" pos="0 0 {-PLATFORM_THICKNESS / 2}"
+            contype="0" conaffinity="6" condim="3" friction="0.8 0.005 0.0001" material="grid" mass="0"/>
+    </body>"""
+        cams = ""
+    else:
+        world = _terrain_xml(terrain)
+        # same camera names as the platform scene, following the robot's CoM (orientation fixed)
+        cams = """<camera name="iso" pos="8.5 -8.5 3.75" xyaxes="0.707 0.707 0 -0.28 0.28 0.92" mode="trackcom"/>
+      <camera name="side" pos="0 -13 0.45" xyaxes="1 0 0 0 0.08 1" mode="trackcom"/>
+      <camera name="front" pos="13 0 0.45" xyaxes="0 1 0 -0.08 0 1" mode="trackcom"/>
+      <camera name="wide" pos="16 -16 6.25" xyaxes="0.707 0.707 0 -0.25 0.25 0.93" mode="trackcom"/>"""
     payload_mass = 1e-6   # set per episode by HexapodSim.set_payload
     return f"""<mujoco model="hexatip">
   <compiler angle="radian" autolimits="true"/>
@@ -106,29 +139,20 @@ def build_mjcf(robot: RobotParams, contact: ContactParams, stewart: StewartGeome
   <asset>
     <texture name="grid" type="2d" builtin="checker" rgb1=".45 .5 .55" rgb2=".35 .4 .45" width="512" height="512"/>
     <material name="grid" texture="grid" texrepeat="6 6" reflectance="0.05"/>
+    <material name="ground" texture="grid" texrepeat="0.5 0.5" texuniform="true" reflectance="0.05"/>
     <texture name="sky" type="skybox" builtin="gradient" rgb1=".6 .75 .9" rgb2=".95 .95 1" width="256" height="256"/>
   </asset>
   <worldbody>
     <light pos="6 -8 25" dir="-0.3 0.4 -1" directional="true" diffuse=".8 .8 .8" castshadow="true"/>
     <light pos="-6 8 20" dir="0.3 -0.4 -1" directional="true" diffuse=".3 .3 .3" castshadow="false"/>
-    <geom name="ground" class="vis" type="plane" pos="0 0 {base_z - 0.3:.4f}" size="40 40 0.1" rgba=".55 .58 .5 1"/>
-    <geom name="base" class="vis" type="cylinder" pos="0 0 {base_z - 0.15:.4f}" size="{stewart.base_radius + 0.3:.4f} 0.15" rgba=".35 .35 .4 1"/>
-    <camera name="iso" pos="8.5 -8.5 5.5" xyaxes="0.707 0.707 0 -0.28 0.28 0.92" mode="fixed"/>
-    <camera name="side" pos="0 -13 2.2" xyaxes="1 0 0 0 0.08 1" mode="fixed"/>
-    <camera name="front" pos="13 0 2.2" xyaxes="0 1 0 -0.08 0 1" mode="fixed"/>
-    <camera name="wide" pos="16 -16 8" xyaxes="0.707 0.707 0 -0.25 0.25 0.93" mode="fixed"/>
-    <body name="platform" pos="0 0 0" gravcomp="1">
-      <joint name="platform" type="ball" damping="0"/>
-      <inertial pos="0 0 0" mass="{PLATFORM_MASS:.6g}" diaginertia="{PLATFORM_MASS * 10:.6g} {PLATFORM_MASS * 10:.6g} {PLATFORM_MASS * 10:.6g}"/>
-      <geom name="plate" type="cylinder" size="{stewart.platform_radius} {PLATFORM_THICKNESS / 2}" pos="0 0 {-PLATFORM_THICKNESS / 2}"
-            contype="0" conaffinity="6" condim="3" friction="0.8 0.005 0.0001" material="grid" mass="0"/>
-    </body>
+    {world}
     <body name="torso" pos="0 0 {robot.stance_height:.4f}">
       <freejoint name="root"/>
       <inertial pos="{_v(robot.body_com_offset)}" mass="{robot.body_mass}" diaginertia="{_v(body_i)}"/>
       <geom name="torso" type="box" size="{_v(half)}" contype="4" conaffinity="0" rgba=".75 .78 .8 1" mass="0"/>
       <geom class="vis" type="box" pos="{half[0] - 0.25:.3f} 0 {half[2] + 0.05:.3f}" size="0.25 {half[1] * 0.8:.3f} 0.05" rgba=".2 .4 .8 1" mass="0"/>
       <site name="imu" pos="0 0 0" size="0.05"/>
+      {cams}
       <body name="payload" pos="0 0 0.3">
         <inertial pos="0 0 0" mass="{payload_mass:.6g}" diaginertia="{max(payload_mass, 1e-6) * 0.1:.6g} {max(payload_mass, 1e-6) * 0.1:.6g} {max(payload_mass, 1e-6) * 0.1:.6g}"/>
       </body>

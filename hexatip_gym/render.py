@@ -23,6 +23,8 @@ def make_renderer(model: mujoco.MjModel, height: int, width: int) -> mujoco.Rend
 def render_frame(renderer: mujoco.Renderer, sim, stewart, camera: str) -> np.ndarray:
     renderer.update_scene(sim.data, camera=camera)
     scn = renderer.scene
+    if stewart is None:        # fixed terrain: no Stewart actuators to draw
+        return renderer.render().copy()
     base = stewart.base_points()
     plat = sim.platform_rot() @ stewart.platform_points().T
     plat = plat.T + sim.data.xpos[sim.platform_id]

@@ -149,6 +149,9 @@ def sample_scenario(dist: dict, rng: np.random.Generator, name: str, stewart: St
 def suite_scenarios(name: str) -> list[Scenario]:
     """The scenarios of a named suite, in a fixed order; randomized suites are drawn from their seed."""
     spec = load_suite_file(name)
+    if spec.get("env") == "walk":          # walking suites (§5.1): hexatip_gym.walk_scenarios
+        from .walk_scenarios import walk_suite_scenarios
+        return walk_suite_scenarios(suite_label(name), spec)
     if "scenarios" in spec:
         defaults = spec.get("defaults", {})
         return [make_scenario({**defaults, **s}) for s in spec["scenarios"]]

@@ -41,25 +41,36 @@ class HexapodSim:
     MAX_QVEL = 50.0   # m/s or rad/s — anything faster is a numerical blow-up for a 5 t machine
 
     def __init__(self, robot: RobotParams, contact: ContactParams, control: ControlParams,
-                 stewart: StewartGeometry):
+                 stewart: StewartGeometry | None, terrain=None):
+        """``terrain=None``: on the Stewart plate; a :class:`~hexatip_gym.terrain.Terrain`: on fixed
+        ground (no platform joint; :meth:`set_platform` is then refused, the "platform" is the static
+        terrain body, so its pose is the identity)."""
         self.robot, self.contact, self.control, self.stewart = robot, contact, control, stewart
+        self.terrain = terrain
         ratio = control.control_dt / contact.timestep
         self.frame_skip = int(round(ratio))
         if self.frame_skip < 1 or abs(ratio - self.frame_skip) > 1e-6:
             raise ValueError(f"control_dt {control.control_dt} must be a whole multiple of timestep {contact.timestep}")
-        self.xml = build_mjcf(robot, contact, stewart)
+        self.xml = build_mjcf(robot, contact, stewart, terrain)
         self.model = mujoco.MjModel.from_xml_string(self.xml)
         self.data = mujoco.MjData(self.model)
         m = self.model
         name = lambda t, n: mujoco.mj_name2id(m, t, n)  # noqa: E731
         OBJ = mujoco.mjtObj
         self.torso_id = name(OBJ.mjOBJ_BODY, "torso")
-        self.platform_id = name(OBJ.mjOBJ_BODY, "platform")
         self.payload_id = name(OBJ.mjOBJ_BODY, "payload")
-        self.plate_geom = name(OBJ.mjOBJ_GEOM, "plate")
         self.foot_geoms = np.array([name(OBJ.mjOBJ_GEOM, f"foot{n}") for n in range(1, 7)])
-        pj = m.joint("platform")
-        self.pl_qadr, self.pl_vadr = int(pj.qposadr[0]), int(pj.dofadr[0])
+        if terrain is None:
+            self.platform_id = name(OBJ.mjOBJ_BODY, "platform")
+            self.plate_geom = name(OBJ.mjOBJ_GEOM, "plate")
+            self.ground_geoms = np.array([self.plate_geom])
+            pj = m.joint("platform")
+            self.pl_qadr, self.pl_vadr = int(pj.qposadr[0]), int(pj.dofadr[0])
+        else:
+            self.platform_id = name(OBJ.mjOBJ_BODY, "terrain")
+            self.ground_geoms = np.flatnonzero(m.geom_bodyid == self.platform_id)
+            self.plate_geom = int(self.ground_geoms[0])
+            self.pl_qadr = self.pl_vadr = None
         rj = m.joint("root")
         self.root_qadr, self.root_vadr = int(rj.qposadr[0]), int(rj.dofadr[0])
         jn = ("theta", "x", "z")
@@ -91,7 +102,7 @@ class HexapodSim:
 
     # ------------------------------------------------------------------ configuration per episode
     def set_friction(self, mu: float) -> None:
-        self.model.geom_friction[self.plate_geom, 0] = mu
+        self.model.geom_friction[self.ground_geoms, 0] = mu
         self.model.geom_friction[self.foot_geoms, 0] = mu
 
     def set_payload(self, mass: float, offset) -> None:
@@ -121,7 +132,8 @@ class HexapodSim:
         d.qpos[self.root_qadr:self.root_qadr + 3] = torso_pos
         d.qpos[self.root_qadr + 3:self.root_qadr + 7] = torso_quat
         d.qpos[self.leg_qadr] = q_legs
-        d.qpos[self.pl_qadr:self.pl_qadr + 4] = (1.0, 0.0, 0.0, 0.0)
+        if self.pl_qadr is not None:
+            d.qpos[self.pl_qadr:self.pl_qadr + 4] = (1.0, 0.0, 0.0, 0.0)
         self.set_stance(stance)
         self.servo_target[:] = q_legs
         self.motor[:] = 0.0
@@ -130,6 +142,8 @@ class HexapodSim:
     # ------------------------------------------------------------------ hot path
     def set_platform(self, rot: np.ndarray, omega_world: np.ndarray) -> None:
         """Prescribe the plate's attitude and angular velocity (ball-joint ω is in the local frame)."""
+        if self.pl_qadr is None:
+            raise RuntimeError("this simulation stands on fixed terrain: there is no platform to move")
         d = self.data
         d.qpos[self.pl_qadr:self.pl_qadr + 4] = quat_from_rotmat(rot)
         d.qvel[self.pl_vadr:self.pl_vadr + 3] = rot.T @ omega_world

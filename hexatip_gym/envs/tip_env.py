@@ -70,25 +70,17 @@ class HexapodTipEnv(gym.Env):
                  cone_per_edge: bool = False, w_margin: float = 0.02, w_fall: float = 10.0,
                  w_command: float = 1.0, max_duration_s: float = 120.0, **kwargs: Any):
         param_kw = {k: v for k, v in kwargs.items() if k in FIELD_SECTION}
-        scen_kw = {k: v for k, v in kwargs.items() if k in SCENARIO_FIELDS}
+        scen_kw = {k: v for k, v in kwargs.items() if k in self._scenario_fields}
         unknown = set(kwargs) - set(param_kw) - set(scen_kw)
         if unknown:
-            raise TypeError(f"HexapodTip-v0 got unknown kwarg(s) {sorted(unknown)}; physical constants: "
-                            f"{sorted(FIELD_SECTION)}; scenario fields: {sorted(SCENARIO_FIELDS)}")
+            raise TypeError(f"{self._env_name} got unknown kwarg(s) {sorted(unknown)}; physical constants: "
+                            f"{sorted(FIELD_SECTION)}; scenario fields: {sorted(self._scenario_fields)}")
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         if not 0.0 < rho < 1.0:
             raise ValueError(f"rho (safety factor ϱ, §4.2) must lie in (0, 1), got {rho}")
         self.robot, self.contact, self.control = build_params(param_kw)
-        self.stewart = StewartGeometry()
-        self._random_dist = None
-        if isinstance(scenario, str) and scenario.startswith("random"):
-            spec = load_suite_file(scenario)
-            self._random_dist, self._random_name = spec["distribution"], scenario
-            self.scenario = make_scenario(None, **scen_kw)
-        else:
-            self.scenario = make_scenario(scenario, **scen_kw)
-            self.scenario.profile().validate(self.stewart)
+        self._setup_scenarios(scenario, scen_kw)
         self.privileged, self.render_mode = privileged, render_mode
         self.width, self.height, self.camera = width, height, camera
         self.reset_noise_scale, self.rho, self.post_window_s = reset_noise_scale, rho, post_window_s
@@ -99,7 +91,7 @@ class HexapodTipEnv(gym.Env):
         self.w_margin, self.w_fall, self.w_command = w_margin, w_fall, w_command
         self.max_duration_s = max_duration_s
 
-        self.sim = HexapodSim(self.robot, self.contact, self.control, self.stewart)
+        self.sim = self._make_sim()
         self.sensors = SensorSuite(self.sim, self.robot, NoiseParams())
         self.frame_skip = self.sim.frame_skip
         self.dt = self.control.control_dt
@@ -134,16 +126,35 @@ class HexapodTipEnv(gym.Env):
         self._renderer = None
         self._rd: Reading | None = None
 
-    # ============================================================================== gym API
-    def reset(self, *, seed: int | None = None, options: dict | None = None):
-        super().reset(seed=seed)
-        options = options or {}
-        if "scenario" in options:
-            sc = make_scenario(options["scenario"])
-        elif self._random_dist is not None:
-            sc = sample_scenario(self._random_dist, self.np_random, name=self._random_name)
+    # ------------------------------------------------------------------ hooks (the walking env overrides them)
+    _env_name = "HexapodTip-v0"
+    _scenario_fields = SCENARIO_FIELDS
+
+    def _setup_scenarios(self, scenario, scen_kw: dict) -> None:
+        """Resolve the constructor's scenario (a name, dict, Scenario or a randomized suite)."""
+        self.stewart = StewartGeometry()
+        self._random_dist = None
+        if isinstance(scenario, str) and scenario.startswith("random"):
+            spec = load_suite_file(scenario)
+            self._random_dist, self._random_name = spec["distribution"], scenario
+            self.scenario = make_scenario(None, **scen_kw)
         else:
-            sc = self.scenario
+            self.scenario = make_scenario(scenario, **scen_kw)
+            self.scenario.profile().validate(self.stewart)
+
+    def _make_sim(self) -> HexapodSim:
+        return HexapodSim(self.robot, self.contact, self.control, self.stewart)
+
+    def _pick_scenario(self, options: dict):
+        if "scenario" in options:
+            return make_scenario(options["scenario"])
+        if self._random_dist is not None:
+            return sample_scenario(self._random_dist, self.np_random, name=self._random_name)
+        return self.scenario
+
+    def _begin_episode(self, sc) -> np.ndarray:
+        """Scenario-specific part of reset(): platform profile, friction, payload, noise, stance set,
+        and the simulator reset.  Returns the initial joint positions (6,3)."""
         self.profile = sc.profile()
         self.profile.validate(self.stewart)
         self.active = sc
@@ -158,6 +169,13 @@ class HexapodTipEnv(gym.Env):
         if self.reset_noise_scale > 0:
             q0 = q0 + self.np_random.uniform(-self.reset_noise_scale, self.reset_noise_scale, q0.shape)
         sim.reset(q0, np.array([0.0, 0.0, self.robot.stance_height + 0.003]), np.array([1.0, 0.0, 0.0, 0.0]), self.stance)
+        return q0
+
+    # ============================================================================== gym API
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        sc = self._pick_scenario(options or {})
+        q0 = self._begin_episode(sc)
         self.controller = StanceController(self.robot, self.control, self.robot.total_mass + sc.payload_mass,
                                            mu=sc.friction,
                                            cone_lambda=self.cone_lambda, cone_per_edge=self.cone_per_edge)
