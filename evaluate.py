@@ -1,8 +1,9 @@
-"""Evaluate policies on a scenario suite of HexapodTip-v0 and print one table of scores.
+"""Evaluate policies on a scenario suite of HexapodTip-v0 (or HexapodWalk-v0) and print one table of scores.
 
     python evaluate.py                     # default: none,random,table-nearest,paper,oracle on paper6
     python evaluate.py --policy none,threshold --suite random --workers 2 --out results/ --plots results/plots
 
+Walking suites (``env: walk`` in their YAML: walk-flat, cliff, cliff-paper) run on HexapodWalk-v0.
 Every episode is seeded from (suite, scenario index), so results do not depend on --workers.
 ``--out DIR`` writes DIR/episodes.jsonl (one record per episode) and DIR/summary.csv;
 ``--plots DIR`` draws per-episode figures like the paper's Fig. 6 (margin with ξ_f, tipping edge,
@@ -38,7 +39,8 @@ def run_episode(job: tuple) -> tuple[dict, dict | None]:
     from baselines import make_policy
 
     policy_name, suite, index, scenario, want_trace, env_kwargs = job
-    env = gym.make("hexatip_gym/HexapodTip-v0", scenario=scenario, **env_kwargs)
+    # the scenario type picks the env: walking suites (env: walk) → HexapodWalk-v0
+    env = gym.make(getattr(scenario, "env_id", "hexatip_gym/HexapodTip-v0"), scenario=scenario, **env_kwargs)
     seed = 1000 * (hash_suite(suite_label(suite)) % 100000) + index
     obs, info = env.reset(seed=seed)
     policy = make_policy(policy_name, env)
@@ -160,7 +162,8 @@ def plot_episode(rec: dict, trace: dict, path: Path, xi_f: float = 20.0) -> None
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--policy", default="none,random,table-nearest,paper,oracle", help="comma-separated: none, random, threshold, table-nearest, paper, oracle")
-    ap.add_argument("--suite", default="paper6", help="paper6 | random | random-small (configs/scenarios/)")
+    ap.add_argument("--suite", default="paper6", help="paper6 | random | random-small | walk-flat | cliff | cliff-paper "
+                    "(configs/scenarios/; walking suites run HexapodWalk-v0)")
     ap.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
     ap.add_argument("--episodes", type=int, default=None, help="use only the first N scenarios of the suite")
     ap.add_argument("--out", type=Path, default=None)

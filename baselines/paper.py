@@ -87,6 +87,11 @@ class PaperPolicy:
     def decide(self, view) -> dict | None:
         """Leg, foothold and adjustment time for the current observation (None: nothing reachable)."""
         stance = view.stance_legs
+        if len(stance) < 3:
+            # §4.1–4.2 need a support polygon: with two stance legs (e.g. a walking tripod that lost a
+            # leg over a cliff) the tipping axis is the stance line itself and "beyond the axis" and
+            # the interior point are undefined — the method gives no decision
+            return None
         feet = {leg: view.feet_body[leg - 1] for leg in stance}
         pts = np.array([feet[leg] for leg in stance])
         normal, point = fit_plane(pts)                                        # §4.2 ground fitting
