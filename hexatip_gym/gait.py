@@ -98,6 +98,9 @@ class TripodGait:
         legs = sorted(int(x) for g in self.groups for x in g)
         if len(self.groups) != 2 or legs != [1, 2, 3, 4, 5, 6]:
             raise ValueError(f"TripodGait.groups must split legs 1..6 into two groups, got {self.groups!r}")
+        object.__setattr__(self, "_first_lo_list", [self.first_liftoff_s(n) for n in range(1, 7)])
+        a = math.radians(self.direction_deg)
+        object.__setattr__(self, "_e", (math.cos(a), math.sin(a)))
 
     # ------------------------------------------------------------------ derived constants
     @property
@@ -205,7 +208,55 @@ class TripodGait:
         return s, ds, self.lift_height * b, self.lift_height * db / T
 
     def foot_reference(self, t: float, nominal: np.ndarray, lo_feet: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """Planned foot positions and velocities (6,3) in the body frame at time t.
+        """Planned foot positions and velocities (6,3) in the body frame at time t (hot path).
+
+        ``nominal``: (6,3) nominal stance feet; ``lo_feet``: (6,3) actual feet at their latest lift-off
+        (optional: swings then start from there and blend their height and across-e offset to the
+        plan).  Same numbers as :meth:`foot_reference_loop`, which spells the schedule out with the
+        scalar methods; this one is plain float arithmetic (numpy on 6×3 arrays costs more than it saves).
+        """
+        T, Tsw, v, eps = self.cycle_s, self.swing_s, self.speed, 1e-12
+        half, t_move, hl = 0.5 * self.stroke, self.move_start_s, self.lift_height
+        ex, ey = self._e
+        vb = v if t >= t_move - eps else 0.0
+        nom = nominal.tolist() if isinstance(nominal, np.ndarray) else [list(r) for r in nominal]
+        los = None if lo_feet is None else (lo_feet.tolist() if isinstance(lo_feet, np.ndarray) else lo_feet)
+        pos, vel = [], []
+        for i, t0 in enumerate(self._first_lo_list):
+            nx, ny, nz = nom[i]
+            k = math.floor((t - t0) / T + eps) if t >= t0 else -1
+            lo = t0 + k * T
+            if k < 0 or t >= lo + Tsw - eps:            # stance
+                td0 = t0 + Tsw
+                if t >= td0 - eps:
+                    s = half - v * (t - (td0 + math.floor((t - td0) / T + eps) * T))
+                else:
+                    s = -v * max(0.0, t - t_move)
+                pos.append((nx + s * ex, ny + s * ey, nz))
+                vel.append((-vb * ex, -vb * ey, 0.0))
+                continue
+            tl = lo - 1e-9
+            v0 = v if tl >= t_move - eps else 0.0
+            v1 = v if lo + Tsw >= t_move - eps else 0.0
+            if los is None:
+                s_lo = -v * max(0.0, tl - t_move) if k == 0 else half - v * (T - Tsw - 1e-9)
+                bx, by, z0 = nx, ny, nz
+            else:
+                px, py, z0 = los[i]
+                s_lo = (px - nx) * ex + (py - ny) * ey
+                bx, by = px - s_lo * ex, py - s_lo * ey
+            tau = t - lo
+            ss, ds = _hermite5(s_lo, -v0, half, -v1, Tsw, tau)
+            sig = tau / Tsw
+            b, db = _bump(sig)
+            bl, dbl = _blend(sig)
+            lx, ly = bx - nx, by - ny                 # across-e error of the lift-off point, closed by the blend
+            pos.append((bx + ss * ex - lx * bl, by + ss * ey - ly * bl, z0 + (nz - z0) * bl + hl * b))
+            vel.append((ds * ex - lx * dbl / Tsw, ds * ey - ly * dbl / Tsw, (nz - z0) * dbl / Tsw + hl * db / Tsw))
+        return np.array(pos), np.array(vel)
+
+    def foot_reference_loop(self, t: float, nominal: np.ndarray, lo_feet: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Leg-by-leg reference implementation of :meth:`foot_reference` (the tests compare the two).
 
         ``nominal``: (6,3) nominal stance feet; ``lo_feet``: (6,3) actual feet at their latest lift-off
         (optional: swings then start from there and blend their height to the nominal one).

@@ -156,3 +156,15 @@ def test_cliff_terrain_geometry():
 def test_bad_terrain_kwargs(kw, match):
     with pytest.raises(ValueError, match=match):
         Terrain(**kw)
+
+
+@settings(max_examples=25, deadline=None)
+@given(beta=st.floats(0.5, 0.9), S=st.floats(0.0, 0.8), T=st.floats(1.0, 10.0), psi=st.floats(-60.0, 60.0),
+       meaning=st.sampled_from(["stride", "stroke"]), t=st.floats(0.0, 40.0), seed=st.integers(0, 1000))
+def test_vectorised_reference_equals_the_leg_by_leg_one(beta, S, T, psi, meaning, t, seed):
+    g = TripodGait(duty_factor=beta, step_length=S, cycle_s=T, direction_deg=psi, step_length_means=meaning)
+    lo = NOM + np.random.default_rng(seed).uniform(-0.1, 0.1, NOM.shape)
+    for lo_feet in (None, lo):
+        p1, v1 = g.foot_reference(t, NOM, lo_feet)
+        p2, v2 = g.foot_reference_loop(t, NOM, lo_feet)
+        assert np.allclose(p1, p2, atol=1e-9) and np.allclose(v1, v2, atol=1e-9)

@@ -217,11 +217,14 @@ class HexapodWalkEnv(HexapodTipEnv):
             # velocity feed-forward: the servo kp (q* − q) − kv q̇ tracks a moving target with a lag of
             # kv/kp · q̇; leading the target by that much removes it (otherwise every foot lands
             # ≈ 8 mm off its planned point and the body loses that much per step)
-            jac = kinematics.jacobian_from_q(q[None], self.l1[i:i + 1], self.robot.l2)[0]
-            try:
-                q = q + self._servo_lead * np.linalg.solve(jac, v)
-            except np.linalg.LinAlgError:
-                pass
+            # q̇ = J⁻¹ v in closed form (kinematics.jacobian_from_q: x row (0, 1, 0); y, z rows (a, 0, s), (b, 0, −c))
+            c, sn = math.cos(q[0]), math.sin(q[0])
+            r = q[2] + self.robot.l2
+            a, b = -self.l1[i] * sn + r * c, self.l1[i] * c + r * sn
+            det = -a * c - sn * b
+            if abs(det) > 1e-9:
+                qd = np.array([(-c * v[1] - sn * v[2]) / det, v[0], (a * v[2] - b * v[1]) / det])
+                q = q + self._servo_lead * qd
             self.servo[i] = np.clip(q, self.q_lo, self.q_hi)
 
     def _command(self, leg: int, uv: np.ndarray, ts: float) -> dict:
