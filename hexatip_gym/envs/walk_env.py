@@ -17,7 +17,9 @@ episode scores as :class:`~hexatip_gym.envs.tip_env.HexapodTipEnv` (it is a subc
 * **Touchdown**: at its planned touchdown a leg joins the stance set once its foot force exceeds
   ``contact_threshold``; until then it keeps lowering at ``PRESS_SPEED`` for at most ``PRESS_DEPTH``
   (the tip env's touchdown search), then holds — a foot over the void never becomes a stance leg
-  (``info["gait_events"]``: ``void_step`` when the search starts over the void, ``touchdown_failed``).
+  (``info["gait_events"]``: ``void_step`` when the search starts with the foot tip over the void,
+  ``edge_caught`` when such a foot still lands on the edge — the void step is then withdrawn —,
+  ``touchdown_failed``).
   The schedule is time-driven: the other tripod lifts off at its planned time whether or not the
   landing legs found ground (the robot has no terrain perception, like the paper's).
 * **Recovery command**: accepted as in the tip env (a leg that is not in stance, foothold (u, v) on its
@@ -154,7 +156,7 @@ class HexapodWalkEnv(HexapodTipEnv):
                 w["search_t0"][i] = t
                 p = self.sim.torso_pos() + self.sim.torso_rot() @ rd.feet[i]
                 if self.terrain.in_void(float(p[0]), float(p[1])):
-                    w["void_steps"].append((t, i + 1))
+                    w["void_steps"].append((t, i + 1))     # withdrawn below if the foot still finds the edge
                     w["events"].append(("void_step", i + 1, t))
             if mode[i] == SEARCH:
                 if rd.force[i, 2] > self.control.contact_threshold:
@@ -171,6 +173,10 @@ class HexapodWalkEnv(HexapodTipEnv):
                         w["dz"][i] = h[i] - float(np.mean(h[others] - w["dz"][others]))
                         w["dz"] -= w["dz"].mean()      # the body height is set by the mean foot height
                     w["events"].append(("touchdown", i + 1, t))
+                    vs = w["void_steps"]
+                    if vs and vs[-1][1] == i + 1 and vs[-1][0] == w["search_t0"][i]:
+                        vs.pop()                           # the foot tip was past the edge, the foot caught it
+                        w["events"].append(("edge_caught", i + 1, t))
                 elif t - w["search_t0"][i] > PRESS_DEPTH / PRESS_SPEED:
                     mode[i] = HOLD
                     w["events"].append(("touchdown_failed", i + 1, t))
