@@ -18,7 +18,9 @@ episode scores as :class:`~hexatip_gym.envs.tip_env.HexapodTipEnv` (it is a subc
   ``contact_threshold``; until then it keeps lowering at ``PRESS_SPEED`` for at most ``PRESS_DEPTH``
   (the tip env's touchdown search), then holds — a foot over the void never becomes a stance leg
   (``info["gait_events"]``: ``void_step`` when the search starts with the foot tip over the void,
-  ``edge_caught`` when such a foot still lands on the edge — the void step is then withdrawn —,
+  ``edge_caught`` when such a foot still lands seated on the edge (tip within ``EDGE_SEAT_TOL`` of the
+  top level) — the void step is then withdrawn; a foot that only grazes the edge corner further down
+  joins the stance set on that contact but keeps its void step —,
   ``touchdown_failed``).
   The schedule is time-driven: the other tripod lifts off at its planned time whether or not the
   landing legs found ground (the robot has no terrain perception, like the paper's).
@@ -53,6 +55,7 @@ from .tip_env import PRESS_DEPTH, PRESS_SPEED, HexapodTipEnv
 
 STANCE, SWING, SEARCH, HOLD, RECOVERY = range(5)
 MODE_NAMES = ("stance", "swing", "search", "hold", "recovery")
+EDGE_SEAT_TOL = 0.02   # m: a foot over the void that touches within this of the top level sits on the edge (assumed)
 
 
 class HexapodWalkEnv(HexapodTipEnv):
@@ -175,8 +178,10 @@ class HexapodWalkEnv(HexapodTipEnv):
                     w["events"].append(("touchdown", i + 1, t))
                     vs = w["void_steps"]
                     if vs and vs[-1][1] == i + 1 and vs[-1][0] == w["search_t0"][i]:
-                        vs.pop()                           # the foot tip was past the edge, the foot caught it
-                        w["events"].append(("edge_caught", i + 1, t))
+                        tip = self.sim.torso_pos() + self.sim.torso_rot() @ rd.feet[i]
+                        if tip[2] > -EDGE_SEAT_TOL:        # tip past the edge but the foot sits on it
+                            vs.pop()
+                            w["events"].append(("edge_caught", i + 1, t))
                 elif t - w["search_t0"][i] > PRESS_DEPTH / PRESS_SPEED:
                     mode[i] = HOLD
                     w["events"].append(("touchdown_failed", i + 1, t))
