@@ -162,8 +162,7 @@ def plot_episode(rec: dict, trace: dict, path: Path, xi_f: float = 20.0) -> None
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--policy", default="none,random,table-nearest,paper,oracle", help="comma-separated: none, random, threshold, table-nearest, paper, oracle")
-    ap.add_argument("--suite", default="paper6", help="paper6 | random | random-small | walk-flat | cliff | cliff-paper "
-                    "(configs/scenarios/; walking suites run HexapodWalk-v0)")
+    ap.add_argument("--suite", default="paper6", help="paper6 | random | random-small (configs/scenarios/)")
     ap.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
     ap.add_argument("--episodes", type=int, default=None, help="use only the first N scenarios of the suite")
     ap.add_argument("--out", type=Path, default=None)
