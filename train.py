@@ -152,8 +152,19 @@ class WallClockLimit:
         return _Limit()
 
 
-def plot_learning_curve(run: Path, path: Path) -> None:
-    """Held-out mean reward and success rate vs decisions (eval/evaluations.npz), with the paper's line."""
+def training_rewards(run: Path) -> np.ndarray:
+    """All training episodes' rewards (monitor/train_*.monitor.csv) in wall-clock order."""
+    rows = []
+    for f in sorted((run / "monitor").glob("train_*.monitor.csv")):
+        lines = f.read_text().splitlines()[2:]          # JSON header, column names
+        rows += [(float(t), float(r)) for r, _, t, *_ in (ln.split(",") for ln in lines if ln)]
+    rows.sort()
+    return np.array([r for _, r in rows])
+
+
+def plot_learning_curve(run: Path, path: Path, window: int = 256) -> None:
+    """Training reward (rolling mean) and the held-out evaluations (mean reward, success rate) vs
+    decisions, with the paper baseline's held-out values as dashed lines."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -163,24 +174,29 @@ def plot_learning_curve(run: Path, path: Path) -> None:
     if len(steps) == 0:
         raise ValueError("no evaluations")
     succ = ev["successes"].mean(axis=1) if "successes" in ev.files and ev["successes"].size else None
-    fig, axes = plt.subplots(1, 2 if succ is not None else 1, figsize=(10, 3.6), squeeze=False)
-    ax = axes[0, 0]
-    ax.plot(steps, res.mean(axis=1), "o-", label="PPO (held-out, deterministic)")
     ref = json.loads((run / "paper_eval.json").read_text()) if (run / "paper_eval.json").exists() else None
+    fig, axes = plt.subplots(1, 3, figsize=(14, 3.6))
+    tr = training_rewards(run)
+    if len(tr) >= window:
+        roll = np.convolve(tr, np.ones(window) / window, mode="valid")
+        axes[0].plot(np.arange(window, len(tr) + 1), roll)
+    axes[0].set_title(f"training reward (rolling mean of {window})", fontsize=10)
+    axes[0].set_xlabel("decisions")
+    axes[0].set_ylabel("margin / 45° − fall (training horizon)")
+    axes[1].plot(steps, res.mean(axis=1), "o-", label="PPO (deterministic)")
     if ref:
-        ax.axhline(ref["mean_reward"], color="k", ls="--", label="paper baseline")
-    ax.set_xlabel("decisions")
-    ax.set_ylabel("mean reward")
-    ax.legend(loc="lower right")
+        axes[1].axhline(ref["mean_reward"], color="k", ls="--", label="paper baseline")
+    axes[1].set_title("held-out mean reward (to the scenario's end)", fontsize=10)
+    axes[1].set_xlabel("decisions")
+    axes[1].legend(loc="lower right")
     if succ is not None:
-        ax = axes[0, 1]
-        ax.plot(steps, succ, "o-")
+        axes[2].plot(steps, succ, "o-")
         if ref:
-            ax.axhline(ref["success_rate"], color="k", ls="--")
-        ax.set_xlabel("decisions")
-        ax.set_ylabel("success rate (held-out)")
-        ax.set_ylim(0, 1.05)
-    fig.suptitle(f"{run.name}: HexapodTipDecision-v0, held-out random suite")
+            axes[2].axhline(ref["success_rate"], color="k", ls="--")
+    axes[2].set_title("held-out success rate", fontsize=10)
+    axes[2].set_xlabel("decisions")
+    axes[2].set_ylim(0, 1.05)
+    fig.suptitle(f"{run.name}: HexapodTipDecision-v0, held-out = the random suite's decision episodes")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

@@ -180,6 +180,19 @@ points_st = st.integers(3, 6).flatmap(
 # ------------------------------------------------------------------------------------------------
 
 
+def _near_collinear(P2: np.ndarray, rtol: float = 1e-6) -> bool:
+    """Some three of the points are collinear to within rtol: which of them is a hull vertex is then
+    decided by round-off (hull_ccw and fasm may legitimately keep different ones)."""
+    k = len(P2)
+    for i in range(k):
+        for j in range(i + 1, k):
+            for m in range(j + 1, k):
+                a, b = P2[j] - P2[i], P2[m] - P2[i]
+                if abs(a[0] * b[1] - a[1] * b[0]) <= rtol * max(np.dot(a, a), np.dot(b, b), 1e-300):
+                    return True
+    return False
+
+
 @SETTINGS
 @given(points_st)
 def test_V_reproduces_fasm_net_force(data):
@@ -191,7 +204,7 @@ def test_V_reproduces_fasm_net_force(data):
     assume(g.l_norm.min() > 1e-3)
     order = list(g.order)
     ref_order = hull_ccw(P)
-    if len(ref_order) == len(order):  # near-collinear vertices may be kept/dropped differently
+    if len(ref_order) == len(order) and not _near_collinear(P[:, :2]):  # else either vertex set is right
         key = lambda idx: sorted(map(tuple, np.round(P[idx, :2], 9)))  # duplicates: either copy
         assert key(order) == key(ref_order)
     x = F.ravel()
