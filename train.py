@@ -43,6 +43,21 @@ def load_config(path: str | Path) -> dict:
     return yaml.safe_load(p.read_text())
 
 
+def apply_override(cfg: dict, item: str) -> None:
+    """``a.b=value`` → cfg["a"]["b"] = yaml(value); the key must already exist (typos fail loudly)."""
+    key, sep, raw = item.partition("=")
+    if not sep or not key:
+        raise SystemExit(f"--set needs KEY=VALUE, got {item!r}")
+    node, parts = cfg, key.split(".")
+    for p in parts[:-1]:
+        if not isinstance(node.get(p), dict):
+            raise SystemExit(f"--set {key}: no config section {p!r}")
+        node = node[p]
+    if parts[-1] not in node:
+        raise SystemExit(f"--set {key}: unknown config key {parts[-1]!r} (have {sorted(node)})")
+    node[parts[-1]] = yaml.safe_load(raw)
+
+
 def check_checkpoint(path: str | Path) -> Path:
     """Fail early and clearly (before SB3 is imported) on a missing or corrupt checkpoint."""
     p = Path(path)
@@ -214,6 +229,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--resume", default=None, help="checkpoint .zip to continue from")
     ap.add_argument("--no-paper-ref", action="store_true", help="skip the paper baseline on the held-out set")
     ap.add_argument("--max-minutes", type=float, default=None, help="override max_minutes: stop learning after this wall time")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="override any config entry, dotted keys, YAML values: --set env.pool_size=8 --set ppo.n_epochs=5")
     ap.add_argument("--no-progress", action="store_true")
     args = ap.parse_args(argv)
 
@@ -228,6 +245,8 @@ def main(argv: list[str] | None = None) -> int:
         cfg["eval"]["episodes"] = args.eval_episodes
     if args.max_minutes is not None:
         cfg["max_minutes"] = args.max_minutes
+    for item in args.set:
+        apply_override(cfg, item)
     if args.resume is not None:
         check_checkpoint(args.resume)       # before anything slow
     t_start = time.perf_counter()
@@ -291,7 +310,9 @@ def main(argv: list[str] | None = None) -> int:
     done = model.num_timesteps - n0
     summary = {"decisions": int(done), "learn_wall_s": wall, "total_wall_s": time.perf_counter() - t_start,
                "decisions_per_s": done / wall, "stopped_by_wall_clock": wall_cb.stopped, "n_envs": n_envs,
-               "best_heldout_mean_reward": float(eval_cb.best_mean_reward), "num_timesteps": int(model.num_timesteps)}
+               "num_timesteps": int(model.num_timesteps),
+               "best_heldout_mean_reward": (float(eval_cb.best_mean_reward)             # None: no evaluation ran
+                                            if np.isfinite(eval_cb.best_mean_reward) else None)}
     (out / "train_summary.json").write_text(json.dumps(summary, indent=1))
     print(f"{done} decisions in {wall:.1f} s = {done / wall:.2f} decisions/s (including evaluation); "
           f"best held-out mean reward {eval_cb.best_mean_reward:.3f}; saved {out / 'final_model.zip'}")

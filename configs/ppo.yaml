@@ -22,7 +22,7 @@ env:                        # HexapodTipDecisionEnv kwargs (training)
   n_u: 5
   n_v: 5
   horizon: window           # window (touchdown + 2 s) | episode (to the scenario's end). Measured on the
-                            # held-out episodes (runs/horizon_check.log, paper + random actions): every
+                            # held-out episodes (docs/ppo/horizon_check.log, paper + random actions): every
                             # fall comes after the window (18 of 32 rollouts fall later, none inside),
                             # so the training signal is the window's margin — 0.52·45° mean for rollouts
                             # that survive to the end vs 0.35·45° for those that fall — not the fall term

@@ -196,3 +196,14 @@ def test_ppo_policy_on_tip_env_sees_the_decision_features(tmp_path):
     assert a["swing_time"][0] == pytest.approx(info_d["adjust_time"])
     with pytest.raises(FileNotFoundError, match="not a saved SB3 model"):
         make_policy(f"ppo:{tmp_path / 'missing.zip'}", env)
+
+
+def test_train_config_overrides():
+    import train
+    cfg = {"env": {"pool_size": 75, "horizon": "window"}, "seed": 0}
+    train.apply_override(cfg, "env.pool_size=8")
+    train.apply_override(cfg, "seed=3")
+    assert cfg == {"env": {"pool_size": 8, "horizon": "window"}, "seed": 3}
+    for bad in ("env.pool_sise=8", "nope.x=1", "seed"):
+        with pytest.raises(SystemExit):
+            train.apply_override(cfg, bad)
