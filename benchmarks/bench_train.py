@@ -2,12 +2,14 @@
 
     python benchmarks/bench_train.py [--decisions 24]
 
-Measures, on the training configuration (random distribution, horizon "episode", configs/ppo.yaml):
+Measures, on the training configuration (configs/ppo.yaml's env section: the random distribution,
+horizon "window"; the pool size is set here):
 
 1. one env in this process, cold (every decision runs up to its FASM trigger) and warm (pool of trigger
    states cached: a decision is only the rollout from the trigger to the scenario's end);
-2. warm, 1 vs 2 envs in SubprocVecEnv — how decisions/s scale with workers on this machine;
-3. MaskablePPO ``learn`` on 2 warm envs — SB3's fps (decisions/s including the policy updates);
+2. warm, 1, 2 and 4 envs in SubprocVecEnv — how decisions/s scale with workers on this machine (the vec
+   env waits for its slowest env each step, and decisions vary 0.3–4 s, so more envs than cores helps);
+3. MaskablePPO ``learn`` on 4 warm envs (configs/ppo.yaml's n_envs) — SB3's fps (decisions/s including the policy updates);
 4. Gymnasium's Ant-v5 steps/s in the same run, so that numbers from this shared, noisy machine can be
    compared as "one decision ≈ N Ant steps".
 Needs the train extra (pip install -e '.[train]').
@@ -24,7 +26,10 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-ENV_KW = dict(suite="random", horizon="episode", max_tries=50)
+import yaml  # noqa: E402
+
+ENV_KW = {k: v for k, v in yaml.safe_load((ROOT / "configs" / "ppo.yaml").read_text())["env"].items()
+          if k != "pool_size"}
 
 
 def bench_ant(steps: int = 3000) -> float:
@@ -45,12 +50,14 @@ def valid_action(mask: np.ndarray, rng) -> np.ndarray:
     return np.array([rng.choice(legs), rng.integers(5), rng.integers(5)])
 
 
-def make_warm(rank: int, pool: int):
+def make_warm(rank: int, pool: int, base_seed: int = 1000):
+    """An env whose pool (started by reset(seed=base_seed + rank), the seed SB3 gives env ``rank`` of a
+    model with seed ``base_seed``) has every trigger state cached."""
     def _thunk():
         import hexatip_gym  # noqa: F401
         from hexatip_gym.envs.decision_env import HexapodTipDecisionEnv
         env = HexapodTipDecisionEnv(pool_size=pool, **ENV_KW)
-        env.reset(seed=1000 + rank)
+        env.reset(seed=base_seed + rank)
         while len(env._store) < pool:        # visit every pool entry once: all trigger states cached
             env.reset()
         return env
@@ -86,8 +93,9 @@ def decisions_vec(n_envs: int, n: int, pool: int) -> float:
 def sb3_fps(n: int, pool: int) -> float:
     from sb3_contrib import MaskablePPO
     from stable_baselines3.common.vec_env import SubprocVecEnv
-    venv = SubprocVecEnv([make_warm(r, pool) for r in range(2)])
-    model = MaskablePPO("MlpPolicy", venv, seed=0, n_steps=max(n // 2, 8), batch_size=32, n_epochs=10, gamma=0.0,
+    venv = SubprocVecEnv([make_warm(r, pool, base_seed=1000) for r in range(4)])
+    # same seed as the pools: learn()'s seeded reset keeps them (another seed would start cold pools)
+    model = MaskablePPO("MlpPolicy", venv, seed=1000, n_steps=max(n // 4, 8), batch_size=32, n_epochs=10, gamma=0.0,
                         verbose=0)
     t = time.perf_counter()
     model.learn(total_timesteps=n)
@@ -113,7 +121,8 @@ def main() -> None:
     warm, sim_warm = decisions_inline(warm_env, args.decisions, rng)
     v1 = decisions_vec(1, args.decisions, args.pool)
     v2 = decisions_vec(2, args.decisions, args.pool)
-    fps = sb3_fps(2 * max(args.decisions // 2, 8), args.pool)
+    v4 = decisions_vec(4, 2 * args.decisions, args.pool)
+    fps = sb3_fps(4 * max(args.decisions // 2, 8), args.pool)
     ant2 = bench_ant()
     ant = 0.5 * (ant + ant2)
     print(f"Ant-v5 reference: {ant:8.0f} steps/s (mean of a run before and after)")
@@ -121,9 +130,10 @@ def main() -> None:
     for name, r in [(f"1 env, cold (run-up + rollout, {sim_cold:.1f} s sim)", cold),
                     (f"1 env, warm (cached trigger, {sim_warm:.1f} s sim)", warm),
                     ("SubprocVecEnv 1 env, warm", v1), ("SubprocVecEnv 2 envs, warm", v2),
-                    ("MaskablePPO.learn, 2 envs (SB3 fps)", fps)]:
+                    ("SubprocVecEnv 4 envs, warm (2 per core)", v4),
+                    ("MaskablePPO.learn, 4 envs (SB3 fps)", fps)]:
         print(f"{name:<44}{r:12.2f}{ant / r:24.0f}")
-    print(f"scaling 1 → 2 envs: {v2 / v1:.2f}×   cache speed-up: {warm / cold:.2f}×")
+    print(f"scaling 1 → 2 envs: {v2 / v1:.2f}×, 1 → 4 envs: {v4 / v1:.2f}×   cache speed-up: {warm / cold:.2f}×")
 
 
 if __name__ == "__main__":
