@@ -13,11 +13,11 @@ train_seed_base: 100000     # training scenarios come from the random suite's DI
                             # seed 20241403), each episode seeded as evaluate.py seeds it
 total_steps: 20000          # decisions (the wall-clock limit below usually ends the run first)
 max_minutes: 28             # stop learning after this wall time (issue #4: a run within 30 min on 2 cores)
-n_envs: 4                   # SubprocVecEnv workers (the committed models used 4). Chosen while the horizon
-                            # was the whole episode, when decisions took 0.3–4 s and with 1 env per core the
-                            # vec env's wait for its slowest env left ~half the CPU idle; with the window
-                            # horizon benchmarks/bench_train.py measured 2 envs faster than 4 (5.3 vs 4.1
-                            # decisions/s, warm pools, one short run) — try n_envs: 2
+n_envs: 4                   # SubprocVecEnv workers, 2 per core (the committed models used 4): the vec env
+                            # waits for its slowest env each step and decision times vary (a first visit
+                            # adds the run-up). benchmarks/bench_train.py, warm pools: 1 → 2 → 4 envs =
+                            # 3.8 → 7.1 → 7.8 decisions/s on a quiet machine (2 vs 4 reversed, 5.3 vs 4.1,
+                            # in a run disturbed by other processes): 2 and 4 are close
 env:                        # HexapodTipDecisionEnv kwargs (training)
   suite: random
   pool_size: 75             # scenario seeds per env; trigger states cached (≈ 50 decision contexts each)

@@ -1,6 +1,6 @@
 """PPO seeds vs the paper baseline and the oracle on the same seeded random-suite episodes.
 
-    python docs/ppo/compare_seeds.py results/ppo-random/episodes.jsonl [results/random/episodes.jsonl]
+    python docs/ppo/compare_seeds.py results/ppo-random/episodes.jsonl [results/oracle-random/episodes.jsonl]
 
 The first file holds the evaluate.py records of none, paper and the ppo:... policies; the optional
 second one supplies the oracle's records (the oracle costs 54 rollouts per triggered episode, so it is
@@ -16,6 +16,7 @@ import sys
 import numpy as np
 
 TIMING = {"wall_s", "qp_time_mean_us", "rollouts"}
+GROUP = "ppo:models/"          # the seeds aggregated as mean ± std (other ppo:... rows, e.g. controls, are listed only)
 
 
 def load(path):
@@ -39,6 +40,8 @@ def main(argv):
         if not same:
             sys.exit("the two evaluations are not the same episodes: rerun the oracle")
         recs["oracle"] = ref["oracle"]
+    if "oracle" not in recs:
+        print("(no oracle records: regret column empty)")
     keys = sorted(recs["paper"])
     ppo = [p for p in recs if p.startswith("ppo:")]
     rows = []
@@ -60,10 +63,10 @@ def main(argv):
     print(f"{'policy':<28}{'success':>12}{'post mean°':>12}{'post min°':>11}{'regret°':>10}{'n':>5}")
     for pol, s, ns, n, pm, pn, rg, nr in rows:
         print(f"{pol:<28}{s:>7.3f} {ns:>2}/{n:<2}{pm:>12.2f}{pn:>11.2f}{rg:>10.2f}{nr:>5}")
-    if ppo:
-        pr = [r for r in rows if r[0].startswith("ppo:")]
+    pr = [r for r in rows if r[0].startswith(GROUP)]
+    if pr:
         col = lambda i: np.array([r[i] for r in pr])  # noqa: E731
-        print(f"{'PPO over ' + str(len(pr)) + ' seeds':<28}{col(1).mean():>7.3f} ± {col(1).std():.3f}"
+        print(f"{GROUP + '* (' + str(len(pr)) + ')':<28}{col(1).mean():>7.3f} ± {col(1).std():.3f}"
               f"{col(4).mean():>9.2f} ± {col(4).std():.2f}{col(5).mean():>8.2f} ± {col(5).std():.2f}"
               f"{col(6).mean():>7.2f} ± {col(6).std():.2f}")
 
