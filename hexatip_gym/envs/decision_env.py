@@ -341,8 +341,7 @@ class HexapodTipDecisionEnv(gym.Env):
         inner = self.inner
         leg = self.candidates[k]
         uv = np.array([self.u_grid[i], self.v_grid[j]], dtype=np.float32)
-        cmd = {"recover": 1, "leg": leg - 1, "foothold": uv, "swing_time": np.array([self.adjust_time], np.float32)}
-        obs, _, term, trunc, info = inner.step(cmd)
+        obs, _, term, trunc, info = inner.step(self._dec.command(k, uv))   # the same command as baselines/ppo.py
         command = info.get("command")
         peak, ticks, missed = 0.0, 1, False
         while not (term or trunc):
