@@ -29,6 +29,20 @@ from .stewart import StewartGeometry, TiltProfile
 SCENARIO_DIR = CONFIG_DIR / "scenarios"
 
 
+def check_finite(sc) -> None:
+    """Every float field (and every float in a tuple field) of a scenario dataclass is finite."""
+    for f in fields(sc):
+        v = getattr(sc, f.name)
+        for x in (v if isinstance(v, tuple) else (v,)):
+            if isinstance(x, float) and not math.isfinite(x):
+                raise ValueError(f"{type(sc).__name__}.{f.name} must be finite, got {v}")
+
+
+def check_ground_and_payload(sc) -> None:
+    if sc.friction <= 0 or sc.payload_mass < 0:
+        raise ValueError(f"{type(sc).__name__}: friction must be > 0 and payload_mass >= 0")
+
+
 @dataclass(frozen=True)
 class Scenario:
     name: str = "custom"
@@ -52,15 +66,10 @@ class Scenario:
     def __post_init__(self) -> None:
         if self.stance not in STANCE_SETS:
             raise ValueError(f"Scenario.stance must be one of {sorted(STANCE_SETS)}, got {self.stance!r}")
-        for f in fields(self):
-            v = getattr(self, f.name)
-            for x in (v if isinstance(v, tuple) else (v,)):
-                if isinstance(x, float) and not math.isfinite(x):
-                    raise ValueError(f"Scenario.{f.name} must be finite, got {v}")
+        check_finite(self)
         if self.tilt_rate_deg_s <= 0 or self.tilt_start_s < 0 or self.hold_s < 0 or self.tilt_ramp_s < 0:
             raise ValueError("Scenario: tilt_rate_deg_s must be > 0; tilt_start_s, tilt_ramp_s, hold_s >= 0")
-        if self.friction <= 0 or self.payload_mass < 0:
-            raise ValueError("Scenario: friction must be > 0 and payload_mass >= 0")
+        check_ground_and_payload(self)
 
     @property
     def stance_legs(self) -> tuple[int, ...]:

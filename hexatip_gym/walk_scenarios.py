@@ -7,13 +7,13 @@ Suites live in ``configs/scenarios/*.yaml`` with ``env: walk`` at the top: a lis
 from __future__ import annotations
 
 import dataclasses
-import math
 from dataclasses import dataclass, fields
 from typing import Any, ClassVar
 
 import numpy as np
 
 from .gait import TripodGait
+from .scenarios import check_finite, check_ground_and_payload
 from .terrain import Terrain
 
 WALK_SUITES = ("walk-flat", "cliff-paper")   # suites whose named scenarios can be picked by name
@@ -50,15 +50,10 @@ class WalkScenario:
     seed: int | None = None
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            v = getattr(self, f.name)
-            for x in (v if isinstance(v, tuple) else (v,)):
-                if isinstance(x, float) and not math.isfinite(x):
-                    raise ValueError(f"WalkScenario.{f.name} must be finite, got {v}")
+        check_finite(self)
         if not self.walk_cycles > 0:
             raise ValueError(f"WalkScenario.walk_cycles must be > 0, got {self.walk_cycles}")
-        if self.friction <= 0 or self.payload_mass < 0:
-            raise ValueError("WalkScenario: friction must be > 0 and payload_mass >= 0")
+        check_ground_and_payload(self)
         if len(self.payload_offset) != 3:
             raise ValueError("WalkScenario.payload_offset must be (x, y, z)")
         self.gait()        # validates the gait kwargs
