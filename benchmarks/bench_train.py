@@ -32,17 +32,10 @@ ENV_KW = {k: v for k, v in yaml.safe_load((ROOT / "configs" / "ppo.yaml").read_t
           if k != "pool_size"}
 
 
-def bench_ant(steps: int = 3000) -> float:
-    import gymnasium as gym
-    env = gym.make("Ant-v5")
-    env.reset(seed=0)
-    a = np.zeros(env.action_space.shape)
-    t = time.perf_counter()
-    for _ in range(steps):
-        _, _, term, trunc, _ = env.step(a)
-        if term or trunc:
-            env.reset()
-    return steps / (time.perf_counter() - t)
+def ant_rate(steps: int = 3000) -> float:
+    """Ant-v5 steps per second (bench_env.py's reference loop)."""
+    from bench_env import bench_ant
+    return 1.0 / bench_ant(steps)
 
 
 def valid_action(mask: np.ndarray, rng) -> np.ndarray:
@@ -112,7 +105,7 @@ def main() -> None:
     import hexatip_gym  # noqa: F401
     from hexatip_gym.envs.decision_env import HexapodTipDecisionEnv
 
-    ant = bench_ant()
+    ant = ant_rate()
     rng = np.random.default_rng(0)
     cold_env = HexapodTipDecisionEnv(**ENV_KW)
     cold_env.reset(seed=7)
@@ -123,7 +116,7 @@ def main() -> None:
     v2 = decisions_vec(2, args.decisions, args.pool)
     v4 = decisions_vec(4, 2 * args.decisions, args.pool)
     fps = sb3_fps(4 * max(args.decisions // 2, 8), args.pool)
-    ant2 = bench_ant()
+    ant2 = ant_rate()
     ant = 0.5 * (ant + ant2)
     print(f"Ant-v5 reference: {ant:8.0f} steps/s (mean of a run before and after)")
     print(f"{'measurement':<44}{'decisions/s':>12}{'Ant steps per decision':>24}")

@@ -20,23 +20,12 @@ import gymnasium as gym  # noqa: E402
 import numpy as np  # noqa: E402
 
 import hexatip_gym  # noqa: E402,F401
+from bench_env import bench_ant  # noqa: E402  (the Ant-v5 reference, seconds per step)
 
 NOOP = {"recover": 0, "leg": 0, "foothold": np.zeros(2, np.float32), "swing_time": np.array([1.0], np.float32)}
 TIP_SCEN = dict(name="bench", stance="135", tilt_azimuth_deg=90.0, tilt_peak_deg=-12.0, tilt_rate_deg_s=1.0,
                 tilt_start_s=1.0, hold_s=60.0)
 WALK_SCEN = dict(name="bench-walk", walk_cycles=20.0)
-
-
-def bench_ant(steps: int) -> float:
-    env = gym.make("Ant-v5")
-    env.reset(seed=0)
-    a = np.zeros(env.action_space.shape)
-    t0 = time.perf_counter()
-    for _ in range(steps):
-        _, _, term, trunc, _ = env.step(a)
-        if term or trunc:
-            env.reset(seed=0)
-    return (time.perf_counter() - t0) / steps
 
 
 def bench_env(env_id: str, scenario: dict, steps: int, warmup_s: float) -> float:
