@@ -36,7 +36,7 @@ def run_episode(job: tuple) -> tuple[dict, dict | None]:
     import gymnasium as gym
 
     import hexatip_gym  # noqa: F401  (registers the env)
-    from baselines import make_policy
+    from hexatip_gym.baselines import make_policy
 
     policy_name, suite, index, scenario, want_trace, env_kwargs = job
     # the scenario type picks the env: walking suites (env: walk) → HexapodWalk-v0
@@ -211,7 +211,7 @@ def main(argv=None) -> int:
 
     from tqdm import tqdm
 
-    from baselines import POLICIES, is_known
+    from hexatip_gym.baselines import POLICIES, is_known
     policies = [p.strip() for p in args.policy.split(",") if p.strip()]
     for p in policies:
         if not is_known(p):

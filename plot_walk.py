@@ -28,7 +28,7 @@ def run_walk_episode(scenario: str, policy: str = "none", seed: int = 0, instant
     """Run one episode; returns (trace, [(t, frame)], final info)."""
     import gymnasium as gym
 
-    from baselines import make_policy
+    from hexatip_gym.baselines import make_policy
     kw = {} if fall_tilt_deg is None else {"fall_tilt_deg": fall_tilt_deg}
     env = gym.make("hexatip_gym/HexapodWalk-v0", scenario=scenario, render_mode="rgb_array" if render else None,
                    width=width, height=height, camera=camera, **kw)

@@ -17,7 +17,7 @@ import numpy as np
 from PIL import Image, ImageDraw
 
 import hexatip_gym  # noqa: F401  (registers the env, picks a headless GL backend)
-from baselines import POLICIES, make_policy
+from hexatip_gym.baselines import POLICIES, make_policy
 
 
 def main(argv=None) -> int:

@@ -27,8 +27,6 @@ import numpy as np
 import yaml
 
 ROOT = Path(__file__).resolve().parent
-if str(ROOT) not in sys.path:           # baselines/ is a top-level package of the repository
-    sys.path.insert(0, str(ROOT))
 
 
 class CheckpointError(RuntimeError):

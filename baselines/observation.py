@@ -9,7 +9,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hexatip_gym import fasm, kinematics
+from hexatip_gym.method import fasm
+from hexatip_gym.method import kinematics
 from hexatip_gym.params import RobotParams
 
 

@@ -9,7 +9,7 @@ HexapodTip-v0's recovery command:
    (``"geometric"``: the swing leg whose reachable ground lies farthest beyond the axis).
 3. Ground fitting (§4.2): least-squares plane through the stance feet.
 4. Reachable space (eqs. 10–13) with the safety factor ϱ and the optimal foothold (angle-threshold rule,
-   side test eq. 14) — :mod:`hexatip_gym.recovery.foothold`.
+   side test eq. 14) — :mod:`hexatip_gym.method.foothold`.
 5. Adjustment time (eq. 15 with ERRATA E4) from the margin's rate and acceleration, times ϰ; the env
    swings the leg along a quintic.
 6. Force distribution with the stability cone (§4.3) runs in the env's stance controller after touchdown.
@@ -26,7 +26,7 @@ import numpy as np
 import yaml
 
 from hexatip_gym.params import CONFIG_DIR
-from hexatip_gym.recovery import (NoReachableGround, adjustment_time, choose_leg, fit_plane, optimal_foothold,
+from hexatip_gym.method import (NoReachableGround, adjustment_time, choose_leg, fit_plane, optimal_foothold,
                                   reachable_region_for_leg, tipping_axis_from_support)
 
 from .observation import ObservationReader

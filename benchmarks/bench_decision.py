@@ -15,8 +15,8 @@ import gymnasium as gym
 import numpy as np
 
 import hexatip_gym  # noqa: F401
-from baselines import make_policy
-from hexatip_gym.stability_cone import cone_rows, solve_with_cone
+from hexatip_gym.baselines import make_policy
+from hexatip_gym.method.stability_cone import cone_rows, solve_with_cone
 
 N = 300
 
@@ -52,12 +52,12 @@ def main() -> None:
     c, rd = u.controller, u._rd
     idx = np.flatnonzero(u.stance)
     feet = rd.feet[idx]
-    from hexatip_gym.recovery import fit_plane
+    from hexatip_gym.method import fit_plane
     n = fit_plane(feet)[0]
     _, info = c.compute(rd, u.stance)
     wrench = info["wrench_des"]
     for solver in ("daqp", "osqp"):
-        from hexatip_gym.force_qp import ForceQP
+        from hexatip_gym.method.force_qp import ForceQP
         qp = ForceQP(c.m, mu=c.qp.mu, solver=solver)
         p_med, p_p95 = stats(lambda: qp.solve(idx, feet - rd.cog, wrench, n, tangent=wrench[:3]))
         r_med, r_p95 = stats(lambda: cone_rows(feet, rd.cog, c.cone_lambda, per_edge=False, plane_normal=n))

@@ -44,7 +44,7 @@ def bench_hexapod(steps: int, solver: str) -> dict:
     env.reset(seed=0)
     # instrument the pieces of one tick without changing what they compute
     timers = {"physics": 0.0, "qp": 0.0, "fasm": 0.0, "sensors": 0.0}
-    sim, sensors, fasm_mod = u.sim, u.sensors, __import__("hexatip_gym.fasm", fromlist=["fasm"])
+    sim, sensors, fasm_mod = u.sim, u.sensors, __import__("hexatip_gym.method.fasm", fromlist=["fasm"])
 
     def timed(key, fn):
         def wrapper(*a, **k):

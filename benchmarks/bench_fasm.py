@@ -1,4 +1,4 @@
-"""Per-call cost of hexatip_gym.fasm's hot path, as the env calls it every control tick.
+"""Per-call cost of hexatip_gym.method.fasm's hot path, as the env calls it every control tick.
 
     python benchmarks/bench_fasm.py [--repeats 7] [--number 2000] [--module PATH] [--baseline PATH]
 
@@ -46,7 +46,7 @@ N_TILTED = 1024  # > the 256-entry cache of the plane basis: a new `up` on every
 
 def load(path: str | None):
     if path is None:
-        import hexatip_gym.fasm as mod
+        import hexatip_gym.method.fasm as mod
 
         return mod
     spec = importlib.util.spec_from_file_location("fasm_under_test", path)

@@ -1,4 +1,4 @@
-"""Benchmark of the foot-force QP (hexatip_gym.force_qp, eqs. 17-18): OSQP vs DAQP.
+"""Benchmark of the foot-force QP (hexatip_gym.method.force_qp, eqs. 17-18): OSQP vs DAQP.
 
 Prints µs per ``ForceQP.solve`` call (whole call: data build + solver + checks;
 median and p95) for k = 3, 4, 6 stance feet, without and with 24 extra rows,
@@ -38,9 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from hexatip_gym.force_qp import OSQP_SETTINGS, ForceQP  # noqa: E402
+from hexatip_gym.method.force_qp import OSQP_SETTINGS, ForceQP  # noqa: E402
 
 M = 5000.0
 MG = M * 9.81

@@ -5,7 +5,7 @@ for MuJoCo's renderer (it must be chosen before ``mujoco`` is first imported).
 """
 import os as _os
 
-from ._gl import choose_headless_gl as _choose_headless_gl
+from hexatip_gym._gl import choose_headless_gl as _choose_headless_gl
 
 _choose_headless_gl(_os.environ)
 

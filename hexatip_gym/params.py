@@ -9,6 +9,7 @@ numbers (a test checks the YAML and the defaults agree), so the package works wi
 from __future__ import annotations
 
 import dataclasses
+import importlib.resources
 import math
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
@@ -17,7 +18,8 @@ from typing import Any
 import numpy as np
 import yaml
 
-CONFIG_DIR = Path(__file__).resolve().parents[1] / "configs"  # repo-level configs/ (editable install)
+# the shipped YAML (package data: the repository's configs/ installed as hexatip_gym.configs)
+CONFIG_DIR = Path(str(importlib.resources.files("hexatip_gym.configs")))
 G = 9.81
 
 LEG_NAMES = ("1 left-front", "2 left-middle", "3 left-rear", "4 right-front", "5 right-middle", "6 right-rear")

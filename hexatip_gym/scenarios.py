@@ -23,8 +23,8 @@ from typing import Any
 import numpy as np
 import yaml
 
-from .params import CONFIG_DIR, STANCE_SETS
-from .stewart import StewartGeometry, TiltProfile
+from hexatip_gym.params import CONFIG_DIR, STANCE_SETS
+from hexatip_gym.sim.stewart import StewartGeometry, TiltProfile
 
 SCENARIO_DIR = CONFIG_DIR / "scenarios"
 
@@ -159,7 +159,7 @@ def suite_scenarios(name: str) -> list[Scenario]:
     """The scenarios of a named suite, in a fixed order; randomized suites are drawn from their seed."""
     spec = load_suite_file(name)
     if spec.get("env") == "walk":          # walking suites (§5.1): hexatip_gym.walk_scenarios
-        from .walk_scenarios import walk_suite_scenarios
+        from hexatip_gym.walk_scenarios import walk_suite_scenarios
         return walk_suite_scenarios(suite_label(name), spec)
     if "scenarios" in spec:
         defaults = spec.get("defaults", {})

@@ -12,9 +12,9 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from .gait import TripodGait
-from .scenarios import check_finite, check_ground_and_payload
-from .terrain import Terrain
+from hexatip_gym.control.gait import TripodGait
+from hexatip_gym.scenarios import check_finite, check_ground_and_payload
+from hexatip_gym.sim.terrain import Terrain
 
 WALK_SUITES = ("walk-flat", "cliff-paper")   # suites whose named scenarios can be picked by name
 
@@ -26,7 +26,7 @@ class WalkScenario:
     name: str = "walk"
     terrain: str = "flat"
     walk_cycles: float = 10.0
-    # gait (paper §5.1 values; see hexatip_gym.gait for the meaning of each)
+    # gait (paper §5.1 values; see hexatip_gym.control.gait for the meaning of each)
     duty_factor: float = 14.0 / 24.0
     step_length: float = 0.5
     cycle_s: float = 6.0
@@ -34,7 +34,7 @@ class WalkScenario:
     direction_deg: float = 0.0
     lift_height: float = 0.25
     step_length_means: str = "stride"
-    # unilateral cliff (hexatip_gym.terrain)
+    # unilateral cliff (hexatip_gym.sim.terrain)
     cliff_x: float = 3.64
     cliff_side: str = "right"
     cliff_depth: float = 2.0
@@ -110,7 +110,7 @@ def make_walk_scenario(spec: WalkScenario | dict | str | None, **overrides: Any)
 
 
 def named_walk_scenario(name: str) -> WalkScenario:
-    from .scenarios import suite_scenarios
+    from hexatip_gym.scenarios import suite_scenarios
     names = []
     for suite in WALK_SUITES:
         for sc in suite_scenarios(suite):

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import hexatip_gym  # noqa: F401
-from baselines import make_policy
+from hexatip_gym.baselines import make_policy
 
 PAPER_TARGET = {6: (-2.390, -1.908, -1.741), 2: (0.0, 1.894, -1.783)}
 FAST = dict(tilt_rate_deg_s=4.0, tilt_ramp_s=0.3, tilt_start_s=1.0, hold_s=2.5)

@@ -8,7 +8,7 @@ import pytest
 
 import hexatip_gym  # noqa: F401
 from hexatip_gym.envs.decision_env import N_CAND, HexapodTipDecisionEnv
-from hexatip_gym.recovery import TABLE_II
+from hexatip_gym.method import TABLE_II
 from hexatip_gym.scenarios import make_scenario
 
 FAST = dict(tilt_start_s=1.0, tilt_rate_deg_s=3.0, hold_s=1.0)
@@ -170,7 +170,7 @@ def test_ppo_policy_on_tip_env_sees_the_decision_features(tmp_path):
     import gymnasium as gym
     from sb3_contrib import MaskablePPO
 
-    from baselines import make_policy
+    from hexatip_gym.baselines import make_policy
     from hexatip_gym.envs.decision_env import suite_seed
 
     denv = fast_env()

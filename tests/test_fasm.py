@@ -1,4 +1,4 @@
-"""Tests for hexatip_gym.fasm — FASM, Zhang et al. 2024 §3 eqs. (4)–(9), ERRATA E1 (sign) and E2 (hull).
+"""Tests for hexatip_gym.method.fasm — FASM, Zhang et al. 2024 §3 eqs. (4)–(9), ERRATA E1 (sign) and E2 (hull).
 
 Expected values are derived by hand in each test (plane geometry), not taken from the module. A literal,
 loop-based reference of eqs. (5)–(8) (3×3 projectors, arccos with the ERRATA E1 sign rule) is used to
@@ -15,7 +15,7 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
-from hexatip_gym.fasm import (
+from hexatip_gym.method.fasm import (
     FasmResult,
     edge_angles,
     effective_support_legs,
@@ -608,7 +608,7 @@ def test_effective_support_legs():
 # ------------------------------------------------------------------------------------------------
 # 11. the scalar fast path equals the previous numpy-vectorised implementation
 # ------------------------------------------------------------------------------------------------
-# _prev_* is a verbatim copy (trimmed of comments) of hexatip_gym.fasm before the plain-Python rewrite.
+# _prev_* is a verbatim copy (trimmed of comments) of hexatip_gym.method.fasm before the plain-Python rewrite.
 
 
 def _prev_plane_basis(ux, uy, uz):

@@ -1,4 +1,4 @@
-"""Tests of hexatip_gym.force_qp: the foot-force QP of eqs. (17)-(18), ERRATA E5.
+"""Tests of hexatip_gym.method.force_qp: the foot-force QP of eqs. (17)-(18), ERRATA E5.
 
 The reference optimum is computed here independently of the module: the dense
 QP is built from the paper's definitions in kN and metres (the module works in
@@ -14,7 +14,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hexatip_gym.force_qp import ForceQP, QPResult, QPWeights, tangent_basis
+from hexatip_gym.method.force_qp import ForceQP, QPResult, QPWeights, tangent_basis
 
 M = 5000.0
 G0 = 9.81

@@ -6,9 +6,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hexatip_gym.gait import TripodGait
+from hexatip_gym.control.gait import TripodGait
 from hexatip_gym.params import RobotParams
-from hexatip_gym.terrain import Terrain
+from hexatip_gym.sim.terrain import Terrain
 
 NOM = RobotParams().nominal_feet_body()
 A, B = [0, 2, 4], [1, 3, 5]          # indices of legs 1-3-5 and 2-4-6

@@ -7,10 +7,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hexatip_gym import kinematics
+from hexatip_gym.method import kinematics
 from hexatip_gym.params import RobotParams, build_params, load_yaml_params, SECTIONS
-from hexatip_gym.sim import HexapodSim
-from hexatip_gym.stewart import StewartGeometry
+from hexatip_gym.sim.simulator import HexapodSim
+from hexatip_gym.sim.stewart import StewartGeometry
 
 KX, KZ, L2 = 5.0, 4.0, 1.0
 
@@ -120,7 +120,7 @@ def test_nominal_stance_geometry():
 def test_cog_estimate_equals_simulator_cog_without_payload(sim):
     """The robot's mass model (sensors.cog_body) is the simulator's: same CoG for any joint values."""
     from hexatip_gym.params import NoiseParams
-    from hexatip_gym.sensors import SensorSuite
+    from hexatip_gym.sim.sensors import SensorSuite
     sens = SensorSuite(sim, sim.robot, NoiseParams())
     robot = sim.robot
     rng = np.random.default_rng(2)

@@ -10,13 +10,13 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from hexatip_gym.params import RobotParams
-from hexatip_gym.recovery.foothold import (DEFAULT_ANGLE_THRESHOLD_DEG, optimal_foothold,
+from hexatip_gym.method.foothold import (DEFAULT_ANGLE_THRESHOLD_DEG, optimal_foothold,
                                            segment_axis_angles_deg, side_of_axis,
                                            signed_distance_beyond_axis)
-from hexatip_gym.recovery.ground import fit_plane
-from hexatip_gym.recovery.leg_choice import (TABLE_II, choose_leg, geometric_leg, table_ii_leg,
+from hexatip_gym.method.ground import fit_plane
+from hexatip_gym.method.leg_choice import (TABLE_II, choose_leg, geometric_leg, table_ii_leg,
                                              tipping_axis_from_support)
-from hexatip_gym.recovery.reachable import NoReachableGround, ReachableRegion, reachable_region_for_leg
+from hexatip_gym.method.reachable import NoReachableGround, ReachableRegion, reachable_region_for_leg
 
 RP = RobotParams()
 FEET = RP.nominal_feet_body()          # (6, 3), legs 1..6

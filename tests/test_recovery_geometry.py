@@ -11,9 +11,9 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 from scipy.optimize import brentq
 
-from hexatip_gym.kinematics import q_from_foot
+from hexatip_gym.method.kinematics import q_from_foot
 from hexatip_gym.params import RobotParams
-from hexatip_gym.recovery import (NoReachableGround, Quintic, adjustment_time, fit_plane, printed_eq15,
+from hexatip_gym.method import (NoReachableGround, Quintic, adjustment_time, fit_plane, printed_eq15,
                                   project_to_plane, reachable_region, reachable_region_for_leg,
                                   time_to_zero_margin)
 

@@ -1,4 +1,4 @@
-"""Tests for hexatip_gym.stability_cone — the stability-cone rows of Zhang et al. 2024 §4.3, eqs. (19)–(24),
+"""Tests for hexatip_gym.method.stability_cone — the stability-cone rows of Zhang et al. 2024 §4.3, eqs. (19)–(24),
 with ERRATA E5 (the l̂× of the equivalent couple, z_G for x_G, T_j = skew(P_j − P_G)).
 
 The references here are independent of the module: f*_i straight from eqs. (5)–(7) on the wrench of
@@ -16,9 +16,9 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from hexatip_gym.fasm import fasm, net_wrench_from_contacts
-from hexatip_gym.force_qp import ForceQP
-from hexatip_gym.stability_cone import (
+from hexatip_gym.method.fasm import fasm, net_wrench_from_contacts
+from hexatip_gym.method.force_qp import ForceQP
+from hexatip_gym.method.stability_cone import (
     CONE_STATUSES,
     DegenerateConeError,
     cone_geometry,

@@ -1,4 +1,4 @@
-"""Tests for hexatip_gym.stewart (6-UPS Stewart platform, paper §5.2)."""
+"""Tests for hexatip_gym.sim.stewart (6-UPS Stewart platform, paper §5.2)."""
 
 import math
 
@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from hexatip_gym.stewart import (
+from hexatip_gym.sim.stewart import (
     PlatformPoseError,
     StewartGeometry,
     TiltProfile,

@@ -1,3 +1,3 @@
-from .tip_env import HexapodTipEnv
+from hexatip_gym.envs.tip_env import HexapodTipEnv
 
 __all__ = ["HexapodTipEnv"]

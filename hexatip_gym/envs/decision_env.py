@@ -48,7 +48,7 @@ Observation (flat float32, names in :attr:`obs_names`), only what the robot sens
   ``fasm_est_d45`` (estimated margin / 45°);
 * ``foot_{x,y,z}{n}``: foot positions in the body frame from the encoders (eq. 1, nominal geometry);
 * ``edge_{i}{j}_d45`` / ``is_edge_{i}{j}`` for the 15 leg pairs i<j: the estimated FASM angle of each
-  support-polygon edge (recomputed with :mod:`hexatip_gym.fasm` from the contact feet, their forces and
+  support-polygon edge (recomputed with :mod:`hexatip_gym.method.fasm` from the contact feet, their forces and
   the kinematic CoG estimate) / 45°, 0 with flag 0 when the pair is not an edge;
 * ``tip_{i}{j}``: one-hot of the minimum edge (estimated tipping axis) over the 15 pairs;
 * ``eff_support{n}``: the two effective support legs (§2.2, largest z forces of the stance legs);
@@ -85,9 +85,9 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from ..scenarios import Scenario, suite_label, suite_scenarios
-from .decision_features import N_CAND, PAIRS, Decision, DecisionFeaturizer, paper_policy_for  # noqa: F401
-from .tip_env import HexapodTipEnv
+from hexatip_gym.scenarios import Scenario, suite_label, suite_scenarios
+from hexatip_gym.envs.decision_features import N_CAND, PAIRS, Decision, DecisionFeaturizer, paper_policy_for  # noqa: F401
+from hexatip_gym.envs.tip_env import HexapodTipEnv
 
 NOOP = {"recover": 0, "leg": 0, "foothold": np.zeros(2, dtype=np.float32), "swing_time": np.array([1.0], dtype=np.float32)}
 HORIZONS = ("episode", "window")

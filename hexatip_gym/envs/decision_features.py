@@ -18,8 +18,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .. import fasm as fasm_mod
-from ..recovery import adjustment_time, fit_plane, reachable_region_for_leg
+from hexatip_gym.method import fasm as fasm_mod
+from hexatip_gym.method import adjustment_time, fit_plane, reachable_region_for_leg
 
 N_CAND = 3                              # most swing legs of any stance set (a tripod leaves three)
 PAIRS = list(itertools.combinations(range(1, 7), 2))     # the 15 leg pairs (i < j)
@@ -41,7 +41,7 @@ class Decision:
 
 
 def paper_policy_for(inner, **kwargs):
-    from baselines import make_policy      # the paper's judgment and eq. (15) live in baselines/
+    from hexatip_gym.baselines import make_policy      # the paper's judgment and eq. (15) live in baselines/
     return make_policy("paper", inner, **kwargs)
 
 

@@ -40,16 +40,16 @@ import mujoco
 import numpy as np
 from gymnasium import spaces
 
-from .. import fasm as fasm_mod
-from .. import kinematics
-from ..controller import StanceController, swing_hold_target
-from ..params import FIELD_SECTION, NoiseParams, build_params
-from ..recovery import Quintic, fit_plane, reachable_region_for_leg
-from ..scenarios import SCENARIO_FIELDS, Scenario, load_suite_file, make_scenario, sample_scenario
-from ..scoring import EpisodeScorer
-from ..sensors import Reading, SensorSuite
-from ..sim import HexapodSim, SimulationDiverged
-from ..stewart import StewartGeometry
+from hexatip_gym.method import fasm as fasm_mod
+from hexatip_gym.method import kinematics
+from hexatip_gym.control.stance import StanceController, swing_hold_target
+from hexatip_gym.params import FIELD_SECTION, NoiseParams, build_params
+from hexatip_gym.method import Quintic, fit_plane, reachable_region_for_leg
+from hexatip_gym.scenarios import SCENARIO_FIELDS, Scenario, load_suite_file, make_scenario, sample_scenario
+from hexatip_gym.scoring import EpisodeScorer
+from hexatip_gym.sim.sensors import Reading, SensorSuite
+from hexatip_gym.sim.simulator import HexapodSim, SimulationDiverged
+from hexatip_gym.sim.stewart import StewartGeometry
 
 SWING_TIME_RANGE = (0.2, 4.0)
 _ACTION_KEYS = frozenset({"recover", "leg", "foothold", "swing_time"})
@@ -496,9 +496,9 @@ class HexapodTipEnv(gym.Env):
         if self.render_mode != "rgb_array":
             return None
         if self._renderer is None:
-            from ..render import make_renderer
+            from hexatip_gym.sim.render import make_renderer
             self._renderer = make_renderer(self.sim.model, self.height, self.width)
-        from ..render import render_frame
+        from hexatip_gym.sim.render import render_frame
         return render_frame(self._renderer, self.sim, self.stewart, self.camera)
 
     def close(self):

@@ -4,13 +4,13 @@ Same action (the recovery command), observation layout (``obs_names``), info key
 episode scores as :class:`~hexatip_gym.envs.tip_env.HexapodTipEnv` (it is a subclass), so that every
 ``baselines`` policy runs on it unchanged.  What differs:
 
-* **Ground**: fixed boxes instead of the Stewart plate (:mod:`hexatip_gym.terrain`): flat, or the
+* **Ground**: fixed boxes instead of the Stewart plate (:mod:`hexatip_gym.sim.terrain`): flat, or the
   unilateral cliff of §5.1 (the ground of one side ends at ``cliff_x`` and continues ``cliff_depth``
   lower).  ``info["platform_tilt_deg"]`` is then the ground tilt, 0; "fallen" is the body tilted past
   ``fall_tilt_deg`` from vertical, or torso–ground contact.
-* **Gait** (:class:`~hexatip_gym.gait.TripodGait`, the paper's β = 14/24, 500 mm, T = 6 s, 3 s standing):
+* **Gait** (:class:`~hexatip_gym.control.gait.TripodGait`, the paper's β = 14/24, 500 mm, T = 6 s, 3 s standing):
   every control tick the planned stance legs are force-controlled through the same
-  :class:`~hexatip_gym.controller.StanceController` as standing (posture PD → eq. 16 wrench → QP →
+  :class:`~hexatip_gym.control.stance.StanceController` as standing (posture PD → eq. 16 wrench → QP →
   −Jᵀf), with moving foot references: each stance foot's reference moves backwards at the walking
   speed (velocity feed-forward), so the posture PD carries the body forward.  Swing legs are
   position-servoed along the gait's swing trajectory (inverse kinematics, eq. 1).
@@ -45,13 +45,13 @@ from typing import Any
 
 import numpy as np
 
-from .. import kinematics
-from ..params import NoiseParams
-from ..scenarios import load_suite_file
-from ..sensors import SensorSuite, quat_to_rot
-from ..sim import HexapodSim
-from ..walk_scenarios import WALK_FIELDS, WalkScenario, make_walk_scenario, sample_walk_scenario
-from .tip_env import PRESS_DEPTH, PRESS_SPEED, HexapodTipEnv
+from hexatip_gym.method import kinematics
+from hexatip_gym.params import NoiseParams
+from hexatip_gym.scenarios import load_suite_file
+from hexatip_gym.sim.sensors import SensorSuite, quat_to_rot
+from hexatip_gym.sim.simulator import HexapodSim
+from hexatip_gym.walk_scenarios import WALK_FIELDS, WalkScenario, make_walk_scenario, sample_walk_scenario
+from hexatip_gym.envs.tip_env import PRESS_DEPTH, PRESS_SPEED, HexapodTipEnv
 
 STANCE, SWING, SEARCH, HOLD, RECOVERY = range(5)
 MODE_NAMES = ("stance", "swing", "search", "hold", "recovery")

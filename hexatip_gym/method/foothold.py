@@ -2,7 +2,7 @@
 and eq. (14).
 
 Everything is in the BODY frame {C} (x forward, y left, z up), like §4.2.  The region is a
-:class:`~hexatip_gym.recovery.reachable.ReachableRegion` (points H, L, R, A, B, C, D on the fitted
+:class:`~hexatip_gym.method.reachable.ReachableRegion` (points H, L, R, A, B, C, D on the fitted
 plane, boundary A-B-C-D in cyclic order).
 
 The paper's rule, and how it is read here
@@ -68,8 +68,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from hexatip_gym.recovery.ground import Z_AXIS, project_to_plane
-from hexatip_gym.recovery.reachable import ReachableRegion
+from hexatip_gym.method.ground import Z_AXIS, project_to_plane
+from hexatip_gym.method.reachable import ReachableRegion
 
 __all__ = ["DEFAULT_ANGLE_THRESHOLD_DEG", "FootholdChoice", "axis_frame", "optimal_foothold",
            "segment_axis_angles_deg", "side_of_axis", "signed_distance_beyond_axis"]

@@ -26,7 +26,7 @@ Reading of the paper's construction (and where this module departs from it, with
   legs).  E.g. H itself (straight below B_2, 1.75 m) needs J_θ = −atan(0.66/1.6208) = −0.3867 rad,
   outside ±0.35.  The exact version used here: the interval of the line that the leg reaches is
   found by computing the actual (J_θ, q_x, q_z) of candidate points with
-  :func:`hexatip_gym.kinematics.q_from_foot` and bisecting along the line to the boundary where
+  :func:`hexatip_gym.method.kinematics.q_from_foot` and bisecting along the line to the boundary where
   ``J_θ ∈ theta_range`` and ``R ∈ [R_min, R_max]`` stop holding (R ≤ R_max is the same as
   ``‖B_i p‖ ≤ L_max``, i.e. the eq. (10) endpoints).
 * **Eqs. (11)–(12), safety factor ϱ** — distances are scaled by ϱ *from H*:
@@ -63,8 +63,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hexatip_gym.kinematics import q_from_foot
-from hexatip_gym.recovery.ground import Z_AXIS, project_to_plane
+from hexatip_gym.method.kinematics import q_from_foot
+from hexatip_gym.method.ground import Z_AXIS, project_to_plane
 
 __all__ = ["NoReachableGround", "ReachableRegion", "reachable_region", "reachable_region_for_leg"]
 

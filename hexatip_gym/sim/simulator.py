@@ -12,9 +12,9 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from .model import build_mjcf
-from .params import ContactParams, ControlParams, RobotParams
-from .stewart import StewartGeometry
+from hexatip_gym.sim.model import build_mjcf
+from hexatip_gym.params import ContactParams, ControlParams, RobotParams
+from hexatip_gym.sim.stewart import StewartGeometry
 
 
 class SimulationDiverged(RuntimeError):
@@ -42,7 +42,7 @@ class HexapodSim:
 
     def __init__(self, robot: RobotParams, contact: ContactParams, control: ControlParams,
                  stewart: StewartGeometry | None, terrain=None):
-        """``terrain=None``: on the Stewart plate; a :class:`~hexatip_gym.terrain.Terrain`: on fixed
+        """``terrain=None``: on the Stewart plate; a :class:`~hexatip_gym.sim.terrain.Terrain`: on fixed
         ground (no platform joint; :meth:`set_platform` is then refused, the "platform" is the static
         terrain body, so its pose is the identity)."""
         self.robot, self.contact, self.control, self.stewart = robot, contact, control, stewart

@@ -6,7 +6,7 @@ Everything is in the BODY frame {C} (x forward, y left, z up).  Legs 1, 2, 3 are
 * **Tipping axis (§2.2).**  "During destabilization, the robot rotates around the straight line formed
   by the feet of the two supporting legs – these two legs are the effective supporting legs.  The two
   effective support legs can be determined by the foot force in z direction": the two stance legs with
-  the largest z force (:func:`hexatip_gym.fasm.effective_support_legs` computes them from forces).
+  the largest z force (:func:`hexatip_gym.method.fasm.effective_support_legs` computes them from forces).
 * **Table II (§4.1)** maps a tipping axis of a tripod stance to the adjustment leg.  ERRATA E8: its
   labels a13, a35, a51 run counterclockwise but a24, a46, a62 clockwise for this layout, so an axis is
   an UNORDERED pair of legs here (``frozenset``).
@@ -29,8 +29,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hexatip_gym.recovery.foothold import axis_frame
-from hexatip_gym.recovery.reachable import NoReachableGround, reachable_region_for_leg
+from hexatip_gym.method.foothold import axis_frame
+from hexatip_gym.method.reachable import NoReachableGround, reachable_region_for_leg
 
 __all__ = ["LegChoice", "TABLE_II", "choose_leg", "geometric_leg", "table_ii_leg",
            "tipping_axis_from_support"]
@@ -77,7 +77,7 @@ def tipping_axis_from_support(effective_support_legs, stance_legs) -> tuple[int,
     """§2.2: the tipping axis is the line through the feet of the two effective support legs.
 
     ``effective_support_legs``: either the two legs (e.g. from
-    :func:`hexatip_gym.fasm.effective_support_legs`) or a mapping ``{leg: f_z}`` of stance-foot z
+    :func:`hexatip_gym.method.fasm.effective_support_legs`) or a mapping ``{leg: f_z}`` of stance-foot z
     forces, from which the two largest are taken (ties: the lower leg number).  Both must be stance
     legs, otherwise ``ValueError``.  Returns the pair sorted ascending (the axis is unordered, E8).
     """
@@ -117,7 +117,7 @@ def geometric_leg(stance_feet_body, swing_candidates, axis, robot, normal, point
     ``stance_feet_body``: ``{leg: (3,)}`` stance feet (body frame); ``swing_candidates``: legs that may
     be adjusted (must not be stance legs); ``axis``: the tipping axis, a pair of stance legs (either
     order); ``robot``: :class:`~hexatip_gym.params.RobotParams`; ``normal``, ``point``: the fitted
-    ground plane (e.g. :func:`hexatip_gym.recovery.ground.fit_plane` of the stance feet); ``rho``: the
+    ground plane (e.g. :func:`hexatip_gym.method.ground.fit_plane` of the stance feet); ``rho``: the
     safety factor ϱ of eqs. (11)–(13); ``interior_point``: a point inside the support polygon that
     fixes "beyond" (default: the centroid of the stance feet — inside for any hull edge of a
     non-degenerate stance; pass the CoG for anything else).

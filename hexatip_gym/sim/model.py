@@ -1,7 +1,7 @@
 """MJCF of the 5 t hexapod (§2.1) standing on the moving plate of the 6-UPS Stewart platform (§5.2).
 
 The pantograph leg is modelled by an equivalent serial chain that reproduces eq. (1) exactly for every
-joint value (see :mod:`hexatip_gym.kinematics`): coxa → hinge about x (J_θ) → slide along x
+joint value (see :mod:`hexatip_gym.method.kinematics`): coxa → hinge about x (J_θ) → slide along x
 (q_x = K_x J_x) → offset (0, L1, −L2) → slide along the rotated −z (q_z = K_z J_z).  The foot tip (the
 point P of eq. 1) is the origin of the shank body; the contact sphere sits one radius above it.
 
@@ -15,8 +15,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .params import ContactParams, RobotParams
-from .stewart import StewartGeometry
+from hexatip_gym.params import ContactParams, RobotParams
+from hexatip_gym.sim.stewart import StewartGeometry
 
 PLATFORM_MASS = 1.0e7   # assumed: "infinitely" heavy prescribed-motion plate (kg)
 PLATFORM_THICKNESS = 0.3
@@ -36,7 +36,7 @@ def box_inertia(m: float, size) -> np.ndarray:
 
 
 def _terrain_xml(terrain) -> str:
-    """Static box geoms of a fixed terrain (:mod:`hexatip_gym.terrain`), one body ``terrain``."""
+    """Static box geoms of a fixed terrain (:mod:`hexatip_gym.sim.terrain`), one body ``terrain``."""
     geoms = []
     for k, (c, h) in enumerate(terrain.boxes()):
         geoms.append(f'<geom name="ground{k}" type="box" pos="{_v(c)}" size="{_v(h)}" contype="0" conaffinity="6" '
@@ -46,7 +46,7 @@ def _terrain_xml(terrain) -> str:
 
 def build_mjcf(robot: RobotParams, contact: ContactParams, stewart: StewartGeometry | None, terrain=None) -> str:
     """MJCF text. ``terrain=None``: the robot on the Stewart plate (§5.2); a
-    :class:`~hexatip_gym.terrain.Terrain`: on fixed ground (§5.1), no platform, cameras track the robot."""
+    :class:`~hexatip_gym.sim.terrain.Terrain`: on fixed ground (§5.1), no platform, cameras track the robot."""
     body_i = box_inertia(robot.body_mass, robot.body_size)
     half = np.array(robot.body_size) / 2
     coxa = robot.coxa_positions()

@@ -1,7 +1,7 @@
 """Fixed (non-tilting) terrains for the walking experiment of §5.1: flat ground and the unilateral cliff.
 
 A terrain is a set of axis-aligned boxes whose top faces are the walking surface (pure numpy here;
-:func:`hexatip_gym.model.build_mjcf` turns them into static box geoms of one body ``terrain``).
+:func:`hexatip_gym.sim.model.build_mjcf` turns them into static box geoms of one body ``terrain``).
 
 * ``flat``: one slab, top at z = 0.
 * ``cliff`` (§5.1, "unilateral cliff terrain"): the ground ends on one side only.  Seen from above,

@@ -3,15 +3,15 @@
 The paper keeps the FASM net force (eq. 7) of every support-polygon edge inside a "stability constraint
 cone" with its apex at the CoG and a circle around the support-polygon centroid as its base, and
 linearises the cone by an inscribed pyramid so that it becomes rows ``G x ≤ h`` of the foot-force QP
-(:class:`hexatip_gym.force_qp.ForceQP`, ``x = [f_1; …; f_k]``, the ground reaction forces ON the feet,
+(:class:`hexatip_gym.method.force_qp.ForceQP`, ``x = [f_1; …; f_k]``, the ground reaction forces ON the feet,
 body frame, N). This module builds those rows in a physically consistent form. Every vector is in the
 body frame; ``points`` (k, 3) are the stance feet P_j, ``cog`` (3,) is P_G, r_j = P_j − P_G.
 
 1. FASM net force as a linear map of x (eqs. 19–20, ERRATA E5)
 -------------------------------------------------------------
 For edge i (V_i → V_{i+1}, counterclockwise, of the convex support polygon of the feet projected along
-body z, :func:`hexatip_gym.fasm.support_polygon`), with â_i, l_i, b̂_i = â_i × l̂_i exactly as in
-:mod:`hexatip_gym.fasm` (3-D feet, no projection), eq. (7) with f_r = −Σ f_j and n_r = −Σ r_j × f_j is
+body z, :func:`hexatip_gym.method.fasm.support_polygon`), with â_i, l_i, b̂_i = â_i × l̂_i exactly as in
+:mod:`hexatip_gym.method.fasm` (3-D feet, no projection), eq. (7) with f_r = −Σ f_j and n_r = −Σ r_j × f_j is
 
     f*_i = −V_i x,   V_i = (E − â_i â_iᵀ)[E … E] + (1/‖l_i‖) [l̂_i]× (â_i â_iᵀ) [T_1 … T_k],
     T_j = skew(P_j − P_G)                                                           (ERRATA E5)
@@ -129,7 +129,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .fasm import support_polygon
+from hexatip_gym.method.fasm import support_polygon
 
 __all__ = [
     "ConeGeometry",

@@ -15,10 +15,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import kinematics
-from .model import CARRIAGE_COM_FRAC, SHANK_COM_UP, THIGH_COM_Z
-from .params import NoiseParams, RobotParams
-from .sim import HexapodSim
+from hexatip_gym.method import kinematics
+from hexatip_gym.sim.model import CARRIAGE_COM_FRAC, SHANK_COM_UP, THIGH_COM_Z
+from hexatip_gym.params import NoiseParams, RobotParams
+from hexatip_gym.sim.simulator import HexapodSim
 
 
 @dataclass

@@ -8,7 +8,7 @@ One control tick (0.02 s, §5.1):
    references, so it is cached per stance set.
 2. Posture PD → desired body acceleration; eq. (16) with ERRATA E6 gives the desired wrench about the
    CoG: ``F = m (a_des − g_b)``, ``T = I α_des + ω × I ω`` (g_b: gravity in the body frame from the IMU).
-3. :class:`~hexatip_gym.force_qp.ForceQP` distributes the wrench over the stance feet (eqs. 17–18, friction
+3. :class:`~hexatip_gym.method.force_qp.ForceQP` distributes the wrench over the stance feet (eqs. 17–18, friction
    pyramid, unilateral), OSQP set up once and warm-started.
 4. Joint forces ``τ_i = −J_iᵀ f_i`` (the leg pushes on the ground with −f_i).  Swing legs are tracked by
    the simulator's position servos (targets set here).
@@ -19,12 +19,12 @@ import math
 
 import numpy as np
 
-from . import kinematics
-from .force_qp import ForceQP, QPResult
-from .params import ControlParams, RobotParams
-from .recovery.ground import fit_plane
-from .sensors import Reading
-from .stability_cone import solve_with_cone
+from hexatip_gym.method import kinematics
+from hexatip_gym.method.force_qp import ForceQP, QPResult
+from hexatip_gym.params import ControlParams, RobotParams
+from hexatip_gym.method.ground import fit_plane
+from hexatip_gym.sim.sensors import Reading
+from hexatip_gym.method.stability_cone import solve_with_cone
 
 
 _Z_UP = np.array([0.0, 0.0, 1.0])
