@@ -10,8 +10,8 @@
 from __future__ import annotations
 
 import numpy as np
+from hexatip_gym.commands import NOOP
 
-NOOP = {"recover": 0, "leg": 0, "foothold": np.zeros(2, dtype=np.float32), "swing_time": np.array([1.0], dtype=np.float32)}
 
 
 class _Base:

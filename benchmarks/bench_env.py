@@ -20,8 +20,8 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
 import hexatip_gym  # noqa: E402,F401
+from hexatip_gym.commands import NOOP
 
-NOOP = {"recover": 0, "leg": 0, "foothold": np.zeros(2, np.float32), "swing_time": np.array([1.0], np.float32)}
 SCEN = dict(name="bench", stance="135", tilt_azimuth_deg=90.0, tilt_peak_deg=-12.0, tilt_rate_deg_s=1.0,
             tilt_start_s=1.0, hold_s=60.0)
 

@@ -26,33 +26,65 @@ LEG_NAMES = ("1 left-front", "2 left-middle", "3 left-rear", "4 right-front", "5
 STANCE_SETS = {"135": (1, 3, 5), "246": (2, 4, 6), "all": (1, 2, 3, 4, 5, 6)}
 
 
+# --------------------------------------------------------------------------------------------------
+def load_yaml_params(path: Path | str | None = None) -> dict[str, dict[str, Any]]:
+    """Read the provenance YAML: {section: {name: {value, source}}} → {section: {name: value}}."""
+    path = Path(path) if path else DEFAULT_ROBOT_CONFIG
+    raw = yaml.safe_load(path.read_text())
+    out: dict[str, dict[str, Any]] = {}
+    for section, entries in raw.items():
+        out[section] = {}
+        for name, entry in entries.items():
+            if not isinstance(entry, dict) or "value" not in entry or "source" not in entry:
+                raise ValueError(f"{path}: {section}.{name} needs 'value' and 'source'")
+            v = entry["value"]
+            out[section][name] = tuple(v) if isinstance(v, list) else v
+    return out
+
+
+DEFAULT_ROBOT_CONFIG = CONFIG_DIR / "robot" / "hexapod_5t.yaml"
+# The shipped robot YAML is the one source of every default below (each field's default is read
+# from it; a test checks that the file and the dataclasses name the same fields).
+_YAML_DEFAULTS = load_yaml_params(DEFAULT_ROBOT_CONFIG)
+
+
+def _default(section: str, name: str):
+    try:
+        return _YAML_DEFAULTS[section][name]
+    except KeyError:
+        raise RuntimeError(f"{DEFAULT_ROBOT_CONFIG}: missing {section}.{name}") from None
+
+
 @dataclass(frozen=True)
 class RobotParams:
     """§2.1 robot. Lengths m, masses kg, angles rad; joint values in foot-space units (see kinematics)."""
 
-    body_mass: float = 4400.0
-    leg_mass: float = 100.0
-    body_size: tuple[float, float, float] = (4.7, 2.5, 0.5)
-    body_com_offset: tuple[float, float, float] = (0.06, 0.0, 0.0)
-    coxa_x: tuple[float, float, float] = (2.49, 0.0, -2.39)   # front, middle, rear
-    coxa_y: float = 1.25
-    coxa_z: float = 0.0
-    kx: float = 5.0
-    kz: float = 4.0
-    l1: float = 0.66
-    l2: float = 1.0
-    stance_height: float = 1.75
-    foot_y_corner: float = 1.910
-    foot_y_middle: float = 1.894
-    theta_range: tuple[float, float] = (-0.35, 0.35)
-    qx_range: tuple[float, float] = (-0.6, 0.6)
-    qz_range: tuple[float, float] = (0.15, 1.3)
-    force_limit: tuple[float, float, float] = (120e3, 60e3, 120e3)  # θ [N·m], q_x [N], q_z [N]
-    armature: tuple[float, float, float] = (500.0, 100.0, 100.0)
-    joint_damping: tuple[float, float, float] = (200.0, 200.0, 200.0)
-    leg_mass_split: tuple[float, float, float] = (0.4, 0.3, 0.3)   # thigh, carriage, shank
-    foot_radius: float = 0.12
-    swing_lift: float = 0.5
+    body_mass: float = _default("robot", "body_mass")
+    leg_mass: float = _default("robot", "leg_mass")
+    body_size: tuple[float, float, float] = _default("robot", "body_size")
+    body_com_offset: tuple[float, float, float] = _default("robot", "body_com_offset")
+    coxa_x: tuple[float, float, float] = _default("robot", "coxa_x")   # front, middle, rear
+    coxa_y: float = _default("robot", "coxa_y")
+    coxa_z: float = _default("robot", "coxa_z")
+    kx: float = _default("robot", "kx")
+    kz: float = _default("robot", "kz")
+    l1: float = _default("robot", "l1")
+    l2: float = _default("robot", "l2")
+    stance_height: float = _default("robot", "stance_height")
+    foot_y_corner: float = _default("robot", "foot_y_corner")
+    foot_y_middle: float = _default("robot", "foot_y_middle")
+    theta_range: tuple[float, float] = _default("robot", "theta_range")
+    qx_range: tuple[float, float] = _default("robot", "qx_range")
+    qz_range: tuple[float, float] = _default("robot", "qz_range")
+    force_limit: tuple[float, float, float] = _default("robot", "force_limit")  # θ [N·m], q_x [N], q_z [N]
+    armature: tuple[float, float, float] = _default("robot", "armature")
+    joint_damping: tuple[float, float, float] = _default("robot", "joint_damping")
+    leg_mass_split: tuple[float, float, float] = _default("robot", "leg_mass_split")   # thigh, carriage, shank
+    foot_radius: float = _default("robot", "foot_radius")
+    swing_lift: float = _default("robot", "swing_lift")
+    thigh_com_z: float = _default("robot", "thigh_com_z")
+    carriage_com_frac: float = _default("robot", "carriage_com_frac")
+    shank_com_up: float = _default("robot", "shank_com_up")
 
     def __post_init__(self) -> None:
         _check_finite(self)
@@ -91,11 +123,13 @@ class RobotParams:
 
 @dataclass(frozen=True)
 class ContactParams:
-    timestep: float = 0.002
-    solref: tuple[float, float] = (0.02, 1.0)
-    solimp: tuple[float, float, float] = (0.95, 0.99, 0.002)
-    cone: str = "elliptic"
-    impratio: float = 10.0
+    timestep: float = _default("contact", "timestep")
+    solref: tuple[float, float] = _default("contact", "solref")
+    solimp: tuple[float, float, float] = _default("contact", "solimp")
+    cone: str = _default("contact", "cone")
+    impratio: float = _default("contact", "impratio")
+    platform_mass: float = _default("contact", "platform_mass")
+    platform_thickness: float = _default("contact", "platform_thickness")
 
     def __post_init__(self) -> None:
         _check_finite(self)
@@ -107,19 +141,24 @@ class ContactParams:
 
 @dataclass(frozen=True)
 class ControlParams:
-    control_dt: float = 0.02
-    posture_freq_hz: float = 1.0
-    posture_damping: float = 1.0
-    swing_kp: tuple[float, float, float] = (2.0e5, 4.0e4, 4.0e4)
-    swing_kv: tuple[float, float, float] = (2.0e4, 4.0e3, 4.0e3)
-    stance_kv: tuple[float, float, float] = (2.0e4, 4.0e3, 4.0e3)
-    qp_mu: float | None = None          # None: qp_mu_scale × the scenario's plate friction
-    qp_mu_scale: float = 0.8
-    qp_fz_max_frac: float = 1.0
-    qp_solver: str = "daqp"
-    contact_threshold: float = 200.0
-    xi_f_deg: float = 20.0
-    fall_tilt_deg: float = 10.0
+    control_dt: float = _default("control", "control_dt")
+    posture_freq_hz: float = _default("control", "posture_freq_hz")
+    posture_damping: float = _default("control", "posture_damping")
+    swing_kp: tuple[float, float, float] = _default("control", "swing_kp")
+    swing_kv: tuple[float, float, float] = _default("control", "swing_kv")
+    stance_kv: tuple[float, float, float] = _default("control", "stance_kv")
+    qp_mu: float | None = _default("control", "qp_mu")          # None: qp_mu_scale × the scenario's plate friction
+    qp_mu_scale: float = _default("control", "qp_mu_scale")
+    qp_fz_max_frac: float = _default("control", "qp_fz_max_frac")
+    qp_solver: str = _default("control", "qp_solver")
+    contact_threshold: float = _default("control", "contact_threshold")
+    xi_f_deg: float = _default("control", "xi_f_deg")
+    fall_tilt_deg: float = _default("control", "fall_tilt_deg")
+    press_speed: float = _default("control", "press_speed")
+    press_depth: float = _default("control", "press_depth")
+    settle_s: float = _default("control", "settle_s")
+    edge_seat_tol: float = _default("control", "edge_seat_tol")
+    cone_max_force_error: float = _default("control", "cone_max_force_error")
 
     def __post_init__(self) -> None:
         _check_finite(self)
@@ -161,20 +200,6 @@ def _check_finite(obj: Any) -> None:
                 raise ValueError(f"{type(obj).__name__}.{f.name} must be finite, got {v}")
 
 
-# --------------------------------------------------------------------------------------------------
-def load_yaml_params(path: Path | str | None = None) -> dict[str, dict[str, Any]]:
-    """Read the provenance YAML: {section: {name: {value, source}}} → {section: {name: value}}."""
-    path = Path(path) if path else CONFIG_DIR / "robot" / "hexapod_5t.yaml"
-    raw = yaml.safe_load(path.read_text())
-    out: dict[str, dict[str, Any]] = {}
-    for section, entries in raw.items():
-        out[section] = {}
-        for name, entry in entries.items():
-            if not isinstance(entry, dict) or "value" not in entry or "source" not in entry:
-                raise ValueError(f"{path}: {section}.{name} needs 'value' and 'source'")
-            v = entry["value"]
-            out[section][name] = tuple(v) if isinstance(v, list) else v
-    return out
 
 
 SECTIONS = {"robot": RobotParams, "contact": ContactParams, "control": ControlParams}
@@ -194,8 +219,18 @@ FIELD_SECTION = _field_index()
 
 
 def build_params(overrides: dict[str, Any] | None = None, yaml_path: Path | str | None = None):
-    """Defaults ← YAML file ← flat overrides. Unknown names raise ``TypeError`` listing valid ones."""
+    """Defaults (the shipped YAML) ← another robot YAML (``yaml_path``, e.g. ``gym.make(...,
+    robot_config=PATH)``; it may name any subset of the fields) ← flat overrides.
+
+    Unknown sections or names, in the file or the overrides, raise ``TypeError`` listing valid ones."""
     base = load_yaml_params(yaml_path) if yaml_path else {}
+    for sec, entries in base.items():
+        if sec not in SECTIONS:
+            raise TypeError(f"{yaml_path}: unknown section {sec!r}; valid: {sorted(SECTIONS)}")
+        bad = sorted(set(entries) - {f.name for f in fields(SECTIONS[sec])})
+        if bad:
+            raise TypeError(f"{yaml_path}: unknown {sec} parameter(s) {bad}; valid: "
+                            f"{sorted(f.name for f in fields(SECTIONS[sec]))}")
     per: dict[str, dict[str, Any]] = {s: dict(base.get(s, {})) for s in SECTIONS}
     for name, value in (overrides or {}).items():
         sec = FIELD_SECTION.get(name)

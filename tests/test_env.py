@@ -6,8 +6,8 @@ from gymnasium.utils.env_checker import check_env
 
 import hexatip_gym  # noqa: F401
 from hexatip_gym.sim.stewart import PlatformPoseError
+from hexatip_gym.commands import NOOP
 
-NOOP = {"recover": 0, "leg": 0, "foothold": np.zeros(2, np.float32), "swing_time": np.array([1.0], np.float32)}
 FAST_CLIMB = dict(name="fast-climb", stance="135", tilt_azimuth_deg=90.0, tilt_peak_deg=-35.0,
                   tilt_rate_deg_s=4.0, tilt_start_s=1.0, hold_s=2.0)
 SAFE = dict(name="safe", stance="135", tilt_azimuth_deg=90.0, tilt_peak_deg=-8.0,

@@ -10,8 +10,8 @@ from hexatip_gym.baselines import make_policy
 from hexatip_gym.params import build_params
 from hexatip_gym.sim.simulator import HexapodSim
 from hexatip_gym.sim.terrain import Terrain
+from hexatip_gym.commands import NOOP
 
-NOOP = {"recover": 0, "leg": 0, "foothold": np.zeros(2, np.float32), "swing_time": np.array([1.0], np.float32)}
 FLAT2 = dict(name="flat-2", walk_cycles=2.0)            # 3 s standing + 2 cycles = 15 s
 
 

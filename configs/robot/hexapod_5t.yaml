@@ -25,13 +25,18 @@ robot:
   joint_damping:    {value: [200.0, 200.0, 200.0], source: "assumed: drive viscous friction"}
   leg_mass_split:   {value: [0.4, 0.3, 0.3], source: "assumed: thigh / carriage / shank share of the 100 kg leg"}
   foot_radius:      {value: 0.12, source: "assumed"}
+  thigh_com_z:      {value: -0.4, source: "assumed: thigh CoM at (0, L1/2, thigh_com_z) in the thigh frame (mass layout; shared with the robot's own CoG estimate)"}
+  carriage_com_frac: {value: 0.8, source: "assumed: carriage CoM at (0, L1, −carriage_com_frac·L2) in the carriage frame"}
+  shank_com_up:     {value: 0.4, source: "assumed: shank CoM this far (m) above the foot tip"}
   swing_lift:       {value: 0.5, source: "assumed: swing feet held 0.5 m above their stance height, high enough that a tipping robot is not caught passively before fall_tilt_deg"}
-contact:
+contact:   # the physics model: contact and the prescribed-motion plate
   timestep:         {value: 0.002, source: "assumed: physics step; 10 substeps per 0.02 s control tick"}
   solref:           {value: [0.02, 1.0], source: "assumed: contact time constant 0.02 s (≥ 2·timestep), critically damped — avoids foot chatter under the 4.4 t body without moving mass"}
   solimp:           {value: [0.95, 0.99, 0.002], source: "assumed"}
   cone:             {value: elliptic, source: "assumed: true Coulomb cone in the physics (the QP uses the inscribed pyramid)"}
   impratio:         {value: 10.0, source: "assumed: stiffer friction than normal, limits creep"}
+  platform_mass:    {value: 1.0e+7, source: "assumed: an 'infinitely' heavy prescribed-motion plate (kg; diagonal inertia 10× this in kg·m²)"}
+  platform_thickness: {value: 0.3, source: "assumed: plate thickness (m); the radius is the Stewart geometry's (§5.2)"}
 control:
   control_dt:       {value: 0.02, source: "paper §5.1: sample time 0.02 s"}
   posture_freq_hz:  {value: 1.0, source: "assumed: body posture PD bandwidth"}
@@ -46,3 +51,8 @@ control:
   contact_threshold: {value: 200.0, source: "assumed: N, a foot is in contact above this normal force"}
   xi_f_deg:         {value: 20.0, source: "paper §5.1: instability threshold ξ_f = 20°"}
   fall_tilt_deg:    {value: 10.0, source: "assumed: fallen = body tilted > 10° relative to the plate (the paper's controller stops once the posture changes severely, §5.1)"}
+  press_speed:      {value: 0.25, source: "assumed: m/s, lowering speed of a swing foot after its quintic (or planned touchdown) until contact"}
+  press_depth:      {value: 0.3, source: "assumed: m, how far below the planned foothold a landing foot searches for ground"}
+  settle_s:         {value: 0.5, source: "assumed: s of settling inside reset() before the first observation (the paper's 'robot status adjustment stage', §5.2, shortened)"}
+  edge_seat_tol:    {value: 0.02, source: "assumed: m, a foot over the void that touches within this of the top level sits on the edge (walking)"}
+  cone_max_force_error: {value: 0.05, source: "assumed: fraction of m·g the stability-cone QP (§4.3) may miss the desired force before the cone is dropped"}

@@ -21,14 +21,13 @@ import numpy as np
 
 from hexatip_gym.method import kinematics
 from hexatip_gym.method.force_qp import ForceQP, QPResult
-from hexatip_gym.params import ControlParams, RobotParams
+from hexatip_gym.params import G, ControlParams, RobotParams
 from hexatip_gym.method.ground import fit_plane
 from hexatip_gym.sim.sensors import Reading
 from hexatip_gym.method.stability_cone import solve_with_cone
 
 
 _Z_UP = np.array([0.0, 0.0, 1.0])
-CONE_MAX_FORCE_ERROR = 0.05   # fraction of m·g the cone-constrained QP may miss the desired force (assumed)
 
 
 def skew(v: np.ndarray) -> np.ndarray:
@@ -112,7 +111,7 @@ class StanceController:
         acc = -self.kp * disp - self.kd * rate           # desired (linear, angular) body acceleration
         qw, qx, qy, qz = rd.quat
         # third row of R (world←body) = body-frame components of world z; g_b = −g · that row
-        g_body = -9.81 * np.array([2 * (qx * qz - qy * qw), 2 * (qy * qz + qx * qw), 1 - 2 * (qx * qx + qy * qy)])
+        g_body = -G * np.array([2 * (qx * qz - qy * qw), 2 * (qy * qz + qx * qw), 1 - 2 * (qx * qx + qy * qy)])
         w = rd.gyro
         iw = self.inertia_diag * w
         wrench = np.empty(6)
@@ -129,7 +128,7 @@ class StanceController:
                 # the cone only redistributes forces; if it keeps the QP from balancing the body (e.g. a
                 # steep plate tilts gravity out of the cone) it would topple the robot: drop it this tick
                 ftrack = float(np.linalg.norm(res.forces.sum(axis=0) - wrench[:3])) / self.qp.mg
-                if ftrack > CONE_MAX_FORCE_ERROR:
+                if ftrack > self.control.cone_max_force_error:
                     res = self.qp.solve(idx, feet - rd.cog, wrench, normal, tangent=wrench[:3])
                     self.cone_status = "untrackable-dropped"
             if self.cone_status != "active":

@@ -88,8 +88,8 @@ from gymnasium import spaces
 from hexatip_gym.scenarios import Scenario, suite_label, suite_scenarios
 from hexatip_gym.envs.decision_features import N_CAND, PAIRS, Decision, DecisionFeaturizer, paper_policy_for  # noqa: F401
 from hexatip_gym.envs.tip_env import HexapodTipEnv
+from hexatip_gym.commands import NOOP
 
-NOOP = {"recover": 0, "leg": 0, "foothold": np.zeros(2, dtype=np.float32), "swing_time": np.array([1.0], dtype=np.float32)}
 HORIZONS = ("episode", "window")
 
 

@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from hexatip_gym.method import fasm as fasm_mod
+from hexatip_gym.params import G
 from hexatip_gym.method import adjustment_time, fit_plane, reachable_region_for_leg
 
 N_CAND = 3                              # most swing legs of any stance set (a tripod leaves three)
@@ -106,7 +107,7 @@ class DecisionFeaturizer:
     def _features(self, obs, view, normal, point, rate, acc, t_adj, mask) -> np.ndarray:
         obs = np.asarray(obs, dtype=float)
         sensor = obs[self._i_sensor].copy()
-        sensor[self._i_acc] /= 9.81
+        sensor[self._i_acc] /= G
         edges, is_edge, tip = np.zeros(15), np.zeros(15), np.zeros(15)
         contact = np.flatnonzero(obs[self._i_flags[:6]] > 0.5)
         if len(contact) >= 2:

@@ -43,7 +43,8 @@ from gymnasium import spaces
 from hexatip_gym.method import fasm as fasm_mod
 from hexatip_gym.method import kinematics
 from hexatip_gym.control.stance import StanceController, swing_hold_target
-from hexatip_gym.params import FIELD_SECTION, NoiseParams, build_params
+from hexatip_gym.commands import SWING_TIME_RANGE, action_space, parse_action  # noqa: F401
+from hexatip_gym.params import FIELD_SECTION, G, NoiseParams, build_params
 from hexatip_gym.method import Quintic, fit_plane, reachable_region_for_leg
 from hexatip_gym.scenarios import SCENARIO_FIELDS, Scenario, load_suite_file, make_scenario, sample_scenario
 from hexatip_gym.scoring import EpisodeScorer
@@ -51,13 +52,8 @@ from hexatip_gym.sim.sensors import Reading, SensorSuite
 from hexatip_gym.sim.simulator import HexapodSim, SimulationDiverged
 from hexatip_gym.sim.stewart import StewartGeometry
 
-SWING_TIME_RANGE = (0.2, 4.0)
-_ACTION_KEYS = frozenset({"recover", "leg", "foothold", "swing_time"})
-PRESS_SPEED = 0.25       # m/s, lowering speed after the quintic until contact (assumed)
 _Z_UP = np.array([0.0, 0.0, 1.0])
 NO_SUPPORT_DEG = -90.0  # reported margin when fewer than two feet touch
-SETTLE_S = 0.5          # s of settling inside reset() before the first observation (assumed)
-PRESS_DEPTH = 0.3        # m, how far below the planned foothold the leg searches for ground (assumed)
 
 
 class HexapodTipEnv(gym.Env):
@@ -66,7 +62,7 @@ class HexapodTipEnv(gym.Env):
     def __init__(self, scenario: Scenario | dict | str | None = "climb-135", privileged: bool = False,
                  render_mode: str | None = None, width: int = 480, height: int = 480, camera: str = "iso",
                  reset_noise_scale: float = 0.0, rho: float = 0.9, post_window_s: float = 2.0,
-                 counterfactual: bool = True, stability_cone: bool = True, cone_lambda: float = 0.5,
+                 counterfactual: bool = True, robot_config: str | None = None, stability_cone: bool = True, cone_lambda: float = 0.5,
                  cone_per_edge: bool = False, w_margin: float = 0.02, w_fall: float = 10.0,
                  w_command: float = 1.0, max_duration_s: float = 120.0, **kwargs: Any):
         param_kw = {k: v for k, v in kwargs.items() if k in FIELD_SECTION}
@@ -79,7 +75,7 @@ class HexapodTipEnv(gym.Env):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         if not 0.0 < rho < 1.0:
             raise ValueError(f"rho (safety factor ϱ, §4.2) must lie in (0, 1), got {rho}")
-        self.robot, self.contact, self.control = build_params(param_kw)
+        self.robot, self.contact, self.control = build_params(param_kw, yaml_path=robot_config)
         self._setup_scenarios(scenario, scen_kw)
         self.privileged, self.render_mode = privileged, render_mode
         self.width, self.height, self.camera = width, height, camera
@@ -102,14 +98,9 @@ class HexapodTipEnv(gym.Env):
         self.q_hold = np.array([swing_hold_target(self.robot, i) for i in range(6)])
         self.q_lo = np.array([self.robot.theta_range[0], self.robot.qx_range[0], self.robot.qz_range[0]])
         self.q_hi = np.array([self.robot.theta_range[1], self.robot.qx_range[1], self.robot.qz_range[1]])
-        self.weight = self.robot.total_mass * 9.81
+        self.weight = self.robot.total_mass * G
 
-        self.action_space = spaces.Dict({
-            "recover": spaces.Discrete(2),
-            "leg": spaces.Discrete(6),
-            "foothold": spaces.Box(-1.0, 1.0, (2,), dtype=np.float32),
-            "swing_time": spaces.Box(*SWING_TIME_RANGE, (1,), dtype=np.float32),
-        })
+        self.action_space = action_space()
         names = (["imu_qw", "imu_qx", "imu_qy", "imu_qz", "gyro_x", "gyro_y", "gyro_z", "acc_x", "acc_y", "acc_z"]
                  + [f"q_{j}{n}" for n in range(1, 7) for j in ("theta", "x", "z")]
                  + [f"qd_{j}{n}" for n in range(1, 7) for j in ("theta", "x", "z")]
@@ -190,7 +181,7 @@ class HexapodTipEnv(gym.Env):
         self._rd = self.sensors.read(self.np_random)
         # settle: the feet start just above the plate; let the stance legs take the load before the
         # first observation (the paper's "robot status adjustment stage", §5.2, shortened)
-        for _ in range(int(round(SETTLE_S / self.dt))):
+        for _ in range(int(round(self.control.settle_s / self.dt))):
             self._advance(self.np_random, swing_active=False)
         truth = self._truth()
         est = self._estimate(self._rd)
@@ -200,11 +191,11 @@ class HexapodTipEnv(gym.Env):
     def step(self, action):
         if self._rd is None:
             raise RuntimeError("call reset() before step()")
-        cmd = self._parse_action(action)
+        cmd = parse_action(action)
         rewards = {"margin": 0.0, "fall": 0.0, "command": 0.0}
         events: dict[str, Any] = {}
         if cmd is not None:
-            events.update(self._command(*cmd))
+            events.update(self._command(cmd.leg, cmd.foothold, cmd.swing_time))
             if events.get("command") == "accepted":
                 rewards["command"] = -self.w_command
         try:
@@ -242,31 +233,6 @@ class HexapodTipEnv(gym.Env):
         return self._obs(rd, est, truth), reward, terminated, truncated, info
 
     # ============================================================================== internals
-    def _parse_action(self, action):
-        try:
-            if set(action) != _ACTION_KEYS:
-                raise KeyError
-            rec = action["recover"]
-            leg = action["leg"]
-            rec = int(rec) if isinstance(rec, (int, np.integer)) else int(np.asarray(rec).item())
-            leg = int(leg) if isinstance(leg, (int, np.integer)) else int(np.asarray(leg).item())
-            uv = np.asarray(action["foothold"], dtype=float).reshape(2)
-            ts = float(np.asarray(action["swing_time"], dtype=float).reshape(1)[0])
-        except KeyError:
-            raise ValueError(f"action must be a dict with keys {sorted(_ACTION_KEYS)}, got {action!r}") from None
-        except (TypeError, ValueError, AttributeError) as e:
-            raise ValueError(f"malformed action {action!r}: {e}") from None
-        u, v = float(uv[0]), float(uv[1])
-        if not (math.isfinite(u) and math.isfinite(v) and math.isfinite(ts)):
-            raise ValueError(f"action contains NaN/inf: {action!r}")
-        if rec not in (0, 1) or not 0 <= leg <= 5:
-            raise ValueError(f"action out of range: recover={rec} (0|1), leg={leg} (0..5)")
-        if abs(u) > 1 + 1e-6 or abs(v) > 1 + 1e-6 or not SWING_TIME_RANGE[0] - 1e-6 <= ts <= SWING_TIME_RANGE[1] + 1e-6:
-            raise ValueError(f"action out of range: foothold {uv} must lie in [-1,1]², swing_time {ts} in {SWING_TIME_RANGE}")
-        if rec == 0:
-            return None
-        return leg, uv, ts
-
     def _command(self, leg: int, uv: np.ndarray, ts: float) -> dict:
         if self.commanded:
             return {"command": "ignored: a recovery was already commanded this episode"}
@@ -361,7 +327,7 @@ class HexapodTipEnv(gym.Env):
         tau = t - sw["t0"]
         p, _, _ = sw["traj"].eval(min(tau, sw["T"]))
         if tau > sw["T"]:   # lower along the fitted normal until contact (touchdown search)
-            p = p - sw["normal"] * min(PRESS_SPEED * (tau - sw["T"]), PRESS_DEPTH)
+            p = p - sw["normal"] * min(self.control.press_speed * (tau - sw["T"]), self.control.press_depth)
         try:
             q = kinematics.q_from_foot(p - self.coxa[leg], self.l1[leg], self.robot.l2)
         except ValueError:
@@ -386,7 +352,7 @@ class HexapodTipEnv(gym.Env):
             self.controller.cone_active = self.stability_cone      # §4.3: QP with the stability cone
             self.scorer.t_touchdown = self.sim.time
             events["touchdown"] = leg + 1
-        elif self.sim.time - sw["t0"] > sw["T"] + PRESS_DEPTH / PRESS_SPEED + 0.5:
+        elif self.sim.time - sw["t0"] > sw["T"] + self.control.press_depth / self.control.press_speed + 0.5:
             events["touchdown_failed"] = leg + 1
 
     def _truth(self) -> dict:

@@ -15,10 +15,10 @@ episode scores as :class:`~hexatip_gym.envs.tip_env.HexapodTipEnv` (it is a subc
   speed (velocity feed-forward), so the posture PD carries the body forward.  Swing legs are
   position-servoed along the gait's swing trajectory (inverse kinematics, eq. 1).
 * **Touchdown**: at its planned touchdown a leg joins the stance set once its foot force exceeds
-  ``contact_threshold``; until then it keeps lowering at ``PRESS_SPEED`` for at most ``PRESS_DEPTH``
+  ``contact_threshold``; until then it keeps lowering at ``press_speed`` for at most ``press_depth``
   (the tip env's touchdown search), then holds — a foot over the void never becomes a stance leg
   (``info["gait_events"]``: ``void_step`` when the search starts with the foot tip over the void,
-  ``edge_caught`` when such a foot still lands seated on the edge (tip within ``EDGE_SEAT_TOL`` of the
+  ``edge_caught`` when such a foot still lands seated on the edge (tip within ``edge_seat_tol`` of the
   top level) — the void step is then withdrawn; a foot that only grazes the edge corner further down
   joins the stance set on that contact but keeps its void step —,
   ``touchdown_failed``).
@@ -51,11 +51,10 @@ from hexatip_gym.scenarios import load_suite_file
 from hexatip_gym.sim.sensors import SensorSuite, quat_to_rot
 from hexatip_gym.sim.simulator import HexapodSim
 from hexatip_gym.walk_scenarios import WALK_FIELDS, WalkScenario, make_walk_scenario, sample_walk_scenario
-from hexatip_gym.envs.tip_env import PRESS_DEPTH, PRESS_SPEED, HexapodTipEnv
+from hexatip_gym.envs.tip_env import HexapodTipEnv
 
 STANCE, SWING, SEARCH, HOLD, RECOVERY = range(5)
 MODE_NAMES = ("stance", "swing", "search", "hold", "recovery")
-EDGE_SEAT_TOL = 0.02   # m: a foot over the void that touches within this of the top level sits on the edge (assumed)
 
 
 class HexapodWalkEnv(HexapodTipEnv):
@@ -179,10 +178,10 @@ class HexapodWalkEnv(HexapodTipEnv):
                     vs = w["void_steps"]
                     if vs and vs[-1][1] == i + 1 and vs[-1][0] == w["search_t0"][i]:
                         tip = self.sim.torso_pos() + self.sim.torso_rot() @ rd.feet[i]
-                        if tip[2] > -EDGE_SEAT_TOL:        # tip past the edge but the foot sits on it
+                        if tip[2] > -self.control.edge_seat_tol:        # tip past the edge but the foot sits on it
                             vs.pop()
                             w["events"].append(("edge_caught", i + 1, t))
-                elif t - w["search_t0"][i] > PRESS_DEPTH / PRESS_SPEED:
+                elif t - w["search_t0"][i] > self.control.press_depth / self.control.press_speed:
                     mode[i] = HOLD
                     w["events"].append(("touchdown_failed", i + 1, t))
         if changed:
@@ -218,9 +217,9 @@ class HexapodWalkEnv(HexapodTipEnv):
         for i in legs:
             p, v = pos[i].copy(), vel[i].copy()
             if mode[i] == SEARCH:   # keep moving back with the stance reference, lower until contact
-                lower = PRESS_SPEED * (t - w["search_t0"][i])
-                p[2] = self.nominal_feet[i, 2] + w["dz"][i] - min(lower, PRESS_DEPTH)
-                v[2] = -PRESS_SPEED if lower < PRESS_DEPTH else 0.0
+                lower = self.control.press_speed * (t - w["search_t0"][i])
+                p[2] = self.nominal_feet[i, 2] + w["dz"][i] - min(lower, self.control.press_depth)
+                v[2] = -self.control.press_speed if lower < self.control.press_depth else 0.0
             try:
                 q = kinematics.q_from_foot(p - self.coxa[i], self.l1[i], self.robot.l2)
             except ValueError:

@@ -18,12 +18,6 @@ import numpy as np
 from hexatip_gym.params import ContactParams, RobotParams
 from hexatip_gym.sim.stewart import StewartGeometry
 
-PLATFORM_MASS = 1.0e7   # assumed: "infinitely" heavy prescribed-motion plate (kg)
-PLATFORM_THICKNESS = 0.3
-# link CoMs in their own body frames (assumed mass layout; shared with the robot's CoG estimate)
-THIGH_COM_Z = -0.4          # thigh CoM at (0, L1/2, THIGH_COM_Z)
-CARRIAGE_COM_FRAC = 0.8     # carriage CoM at (0, L1, -CARRIAGE_COM_FRAC*L2)
-SHANK_COM_UP = 0.4          # shank CoM this far above the foot tip
 
 
 def _v(x) -> str:
@@ -62,15 +56,15 @@ def build_mjcf(robot: RobotParams, contact: ContactParams, stewart: StewartGeome
         <geom class="vis" type="cylinder" size="0.18 0.25" euler="0 1.5708 0" rgba=".25 .25 .28 1" mass="0"/>
         <body name="thigh{n}">
           <joint name="theta{n}" type="hinge" axis="1 0 0" range="{_v(robot.theta_range)}" armature="{robot.armature[0]}" damping="{robot.joint_damping[0]}"/>
-          <inertial pos="0 {0.5 * l1[i]:.4f} {THIGH_COM_Z}" mass="{m_th:.6g}" diaginertia="{m_th * 0.15:.4g} {m_th * 0.15:.4g} {m_th * 0.05:.4g}"/>
+          <inertial pos="0 {0.5 * l1[i]:.4f} {robot.thigh_com_z}" mass="{m_th:.6g}" diaginertia="{m_th * 0.15:.4g} {m_th * 0.15:.4g} {m_th * 0.05:.4g}"/>
           <geom class="vis" type="capsule" fromto="0 0 0 0 {l1[i]:.4f} {-robot.l2 * 0.6:.4f}" size="0.09" rgba=".85 .55 .15 1" mass="0"/>
           <body name="carriage{n}">
             <joint name="x{n}" type="slide" axis="1 0 0" range="{_v(robot.qx_range)}" armature="{robot.armature[1]}" damping="{robot.joint_damping[1]}"/>
-            <inertial pos="0 {l1[i]:.4f} {-robot.l2 * CARRIAGE_COM_FRAC:.4f}" mass="{m_ca:.6g}" diaginertia="{m_ca * 0.05:.4g} {m_ca * 0.05:.4g} {m_ca * 0.05:.4g}"/>
+            <inertial pos="0 {l1[i]:.4f} {-robot.l2 * robot.carriage_com_frac:.4f}" mass="{m_ca:.6g}" diaginertia="{m_ca * 0.05:.4g} {m_ca * 0.05:.4g} {m_ca * 0.05:.4g}"/>
             <geom class="vis" type="box" pos="0 {l1[i]:.4f} {-robot.l2 * 0.8:.4f}" size="0.22 0.07 0.12" rgba=".3 .3 .33 1" mass="0"/>
             <body name="shank{n}" pos="0 {l1[i]:.4f} {-robot.l2:.4f}">
               <joint name="z{n}" type="slide" axis="0 0 -1" range="{_v(robot.qz_range)}" armature="{robot.armature[2]}" damping="{robot.joint_damping[2]}"/>
-              <inertial pos="0 0 {SHANK_COM_UP}" mass="{m_sh:.6g}" diaginertia="{m_sh * 0.1:.4g} {m_sh * 0.1:.4g} {m_sh * 0.01:.4g}"/>
+              <inertial pos="0 0 {robot.shank_com_up}" mass="{m_sh:.6g}" diaginertia="{m_sh * 0.1:.4g} {m_sh * 0.1:.4g} {m_sh * 0.01:.4g}"/>
               <geom class="vis" type="capsule" fromto="0 0 {robot.foot_radius:.4f} 0 0 {robot.l2 * 0.9:.4f}" size="0.07" rgba=".85 .55 .15 1" mass="0"/>
               <geom name="foot{n}" class="foot" type="sphere" size="{robot.foot_radius}" pos="0 0 {robot.foot_radius}" mass="0"/>
               <site name="tip{n}" pos="0 0 0" size="0.03" rgba="1 0 0 1"/>
@@ -114,8 +108,8 @@ def build_mjcf(robot: RobotParams, contact: ContactParams, stewart: StewartGeome
     <camera name="wide" pos="16 -16 8" xyaxes="0.707 0.707 0 -0.25 0.25 0.93" mode="fixed"/>
     <body name="platform" pos="0 0 0" gravcomp="1">
       <joint name="platform" type="ball" damping="0"/>
-      <inertial pos="0 0 0" mass="{PLATFORM_MASS:.6g}" diaginertia="{PLATFORM_MASS * 10:.6g} {PLATFORM_MASS * 10:.6g} {PLATFORM_MASS * 10:.6g}"/>
-      <geom name="plate" type="cylinder" size="{stewart.platform_radius} {PLATFORM_THICKNESS / 2}" pos="0 0 {-PLATFORM_THICKNESS / 2}"
+      <inertial pos="0 0 0" mass="{contact.platform_mass:.6g}" diaginertia="{contact.platform_mass * 10:.6g} {contact.platform_mass * 10:.6g} {contact.platform_mass * 10:.6g}"/>
+      <geom name="plate" type="cylinder" size="{stewart.platform_radius} {contact.platform_thickness / 2}" pos="0 0 {-contact.platform_thickness / 2}"
             contype="0" conaffinity="6" condim="3" friction="0.8 0.005 0.0001" material="grid" mass="0"/>
     </body>"""
         cams = ""

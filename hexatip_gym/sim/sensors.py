@@ -16,8 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from hexatip_gym.method import kinematics
-from hexatip_gym.sim.model import CARRIAGE_COM_FRAC, SHANK_COM_UP, THIGH_COM_Z
-from hexatip_gym.params import NoiseParams, RobotParams
+from hexatip_gym.params import G, NoiseParams, RobotParams
 from hexatip_gym.sim.simulator import HexapodSim
 
 
@@ -60,7 +59,7 @@ class SensorSuite:
         m_th, m_ca, m_sh = self.m_links
         l1, l2 = self.l1, self.l2
         self._my_links = (m_th * 0.5 + m_ca + m_sh) * l1
-        self._mz_const = np.full(6, m_th * THIGH_COM_Z + m_ca * (-CARRIAGE_COM_FRAC * l2) + m_sh * (-l2 + SHANK_COM_UP))
+        self._mz_const = np.full(6, m_th * robot.thigh_com_z + m_ca * (-robot.carriage_com_frac * l2) + m_sh * (-l2 + robot.shank_com_up))
         # constant part: body CoM and the coxa offsets of all leg mass
         self._coxa_m = self.m_body * self.body_com + self.coxa.sum(0) * self.m_links.sum()
 
@@ -100,7 +99,7 @@ class SensorSuite:
             if nz.joint > 0:
                 q += rng.normal(0.0, nz.joint, (6, 3))
             if nz.force_frac > 0:
-                scale = nz.force_frac * self.m_total * 9.81 / 6.0
+                scale = nz.force_frac * self.m_total * G / 6.0
                 force = force + rng.normal(0.0, scale, (6, 3))
         rd = Reading(quat, gyro, acc, q, qd, force)
         # the kinematic estimate is needed by the controller, the FASM estimate and the policy's
@@ -120,8 +119,8 @@ class SensorSuite:
         """Whole-robot CoG in the body frame from the nominal mass model and the joint readings.
 
         Link CoMs (model.py's layout) in the thigh frame before the swing rotation θ about x:
-        thigh (0, L1/2, THIGH_COM_Z), carriage (q_x, L1, −CARRIAGE_COM_FRAC·L2), shank
-        (q_x, L1, −L2 − q_z + SHANK_COM_UP); then rotated by θ and offset by the coxa.
+        thigh (0, L1/2, thigh_com_z), carriage (q_x, L1, −carriage_com_frac·L2), shank
+        (q_x, L1, −L2 − q_z + shank_com_up); then rotated by θ and offset by the coxa.
         """
         qx, qz = q[:, 1], q[:, 2]
         if c is None:
