@@ -80,11 +80,9 @@ def _oracle(env, **kw):
 
 
 def _paper(env, nearest: bool = False, **kw):
-    from .paper import PaperPolicy, load_method_config
-    cfg = {k: v for k, v in load_method_config().items() if k != "cone_lambda"}
-    cfg.update(kw)
+    from .paper import PaperPolicy
     u = env.unwrapped
-    return PaperPolicy(u.obs_names, u.robot, env_rho=u.rho, dt=u.dt, nearest=nearest, **cfg)
+    return PaperPolicy(u.obs_names, u.robot, env_rho=u.rho, dt=u.dt, nearest=nearest, **kw)
 
 
 POLICIES = {

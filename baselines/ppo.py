@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hexatip_gym.envs.decision_features import DecisionFeaturizer, paper_policy_for
+from hexatip_gym.envs.decision_features import DecisionFeaturizer
 
 from .policies import NOOP
 
@@ -49,7 +49,7 @@ class PPOPolicy:
     def __init__(self, env, path: str | Path, n_u: int = 5, n_v: int = 5, rate_ticks: int = 5, model=None):
         u = env.unwrapped
         self.model, self.maskable = model if model is not None else load_model(path)
-        self.featurizer = DecisionFeaturizer(u, paper_policy_for(u), rate_ticks)
+        self.featurizer = DecisionFeaturizer(u, rate_ticks)
         want = (len(self.featurizer.obs_names),)
         got = tuple(self.model.observation_space.shape)
         if got != want:
@@ -83,5 +83,5 @@ class PPOPolicy:
         if not dec.mask[k]:                  # plain PPO ignores the mask: fall back to the first valid leg
             k = int(np.flatnonzero(dec.mask)[0])
         self.decision = {"leg": dec.candidates[k], "uv": (self.u_grid[i], self.v_grid[j]), "adjust_time": dec.adjust_time,
-                         "paper_leg": dec.paper_decision.get("leg")}
+                         "paper_leg": dec.paper_decision.leg if dec.paper_decision else None}
         return dec.command(k, (self.u_grid[i], self.v_grid[j]))

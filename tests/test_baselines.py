@@ -23,7 +23,7 @@ def episode(policy_name, scenario, **kw):
 
 def test_paper_policy_climbing_picks_leg_6_near_the_papers_foothold_and_recovers():
     s, pol = episode("paper", dict(FAST, name="climb", stance="135", tilt_azimuth_deg=90.0, tilt_peak_deg=-35.0))
-    assert s["chosen_leg"] == 6 and pol.decision["rule"] == "table"
+    assert s["chosen_leg"] == 6 and pol.decision.rule == "table"
     assert np.linalg.norm(np.array(s["target_foothold_body"]) - PAPER_TARGET[6]) < 0.15
     assert s["would_fall"] and s["success"] and s["recovered"] and not s["false_alarm"]
     assert s["post_recovery_margin_min"] > 30.0                 # paper: ≈ 40° after leg 6 lands
@@ -33,7 +33,7 @@ def test_paper_policy_climbing_picks_leg_6_near_the_papers_foothold_and_recovers
 def test_geometric_rule_and_table_nearest_pick_the_same_leg():
     sc = dict(FAST, name="climb", stance="135", tilt_azimuth_deg=90.0, tilt_peak_deg=-35.0)
     s_geo, pol = episode("paper", sc, leg_rule="geometric")
-    assert s_geo["chosen_leg"] == 6 and pol.decision["rule"] == "geometric"
+    assert s_geo["chosen_leg"] == 6 and pol.decision.rule == "geometric"
     s_near, _ = episode("table-nearest", sc)
     assert s_near["chosen_leg"] == 6
 

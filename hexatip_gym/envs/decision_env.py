@@ -2,14 +2,14 @@
 
 The paper's judgment decides WHEN (§3: the estimated FASM margin, the observation's ``fasm_est_deg``,
 falls below ξ_f = 20°); the agent decides only WHICH swing leg and WHERE it lands; the swing time is
-the paper's eq. (15) (:meth:`baselines.paper.PaperPolicy.decide`, ERRATA E4, ``configs/method/paper.yaml``).
+the paper's eq. (15) (:func:`hexatip_gym.method.paper_method.decide`, ERRATA E4, ``configs/method/paper.yaml``).
 So a learned policy and the scripted ones (:meth:`paper_action`, :meth:`oracle_action`) act in the same
 space on identically seeded episodes.
 
 Episode = one decision:
 
 * ``reset()`` resets the inner :class:`~hexatip_gym.envs.tip_env.HexapodTipEnv` and runs it with no-op
-  actions, feeding every observation to a :class:`~baselines.paper.PaperPolicy` (which keeps the margin
+  actions, feeding every observation to a :class:`~hexatip_gym.method.paper_method.PaperMethod` (which keeps the margin
   history for eq. 15) until the paper's trigger fires.  An episode gives no decision — the robot has
   no swing leg (stance ``"all"``: skipped right after the inner reset, without simulating), the episode
   ends without a trigger, or no candidate leg has reachable ground — and is then *discarded*: a new
@@ -86,7 +86,7 @@ import numpy as np
 from gymnasium import spaces
 
 from hexatip_gym.scenarios import Scenario, suite_label, suite_scenarios
-from hexatip_gym.envs.decision_features import N_CAND, PAIRS, Decision, DecisionFeaturizer, paper_policy_for  # noqa: F401
+from hexatip_gym.envs.decision_features import N_CAND, PAIRS, Decision, DecisionFeaturizer  # noqa: F401
 from hexatip_gym.envs.tip_env import HexapodTipEnv
 from hexatip_gym.commands import NOOP
 
@@ -151,9 +151,8 @@ class HexapodTipDecisionEnv(gym.Env):
         self.cache = bool(cache or pool_size is not None)
         self._store: dict = {}               # key -> cached trigger entry, or the reason it gives no decision
         self._pool_base: int | None = None
-        self.paper = paper_policy_for(self.inner, **(paper_kwargs or {}))
-        self.reader = self.paper.reader
-        self.featurizer = DecisionFeaturizer(self.inner, self.paper, rate_ticks)
+        self.featurizer = DecisionFeaturizer(self.inner, rate_ticks, **(paper_kwargs or {}))
+        self.reader = self.featurizer.reader
         self.dt = self.inner.dt
 
         self.action_space = spaces.MultiDiscrete([N_CAND, n_u, n_v])
@@ -210,7 +209,7 @@ class HexapodTipDecisionEnv(gym.Env):
                        "suite_index": idx, "pool_entry": key if self.pool_size is not None else None, "seed": ep_seed,
                        "cached": cached is not None, "time": self.inner.sim.time,
                        "candidates": list(self.candidates), "action_mask": self.action_masks(),
-                       "paper_decision": dict(self._dec.paper_decision), "adjust_time": self.adjust_time}
+                       "paper_decision": self._dec.paper_decision.as_dict() if self._dec.paper_decision else {}, "adjust_time": self.adjust_time}
                 return self._obs.copy(), out
             skipped.append((idx if idx is not None else (key if key is not None else self.inner.active.name), why))
         raise RuntimeError(f"HexapodTipDecisionEnv: no decision in {self.max_tries} tries ({skipped[-10:]}); the scenario "
@@ -234,9 +233,9 @@ class HexapodTipDecisionEnv(gym.Env):
         """The action closest to the paper baseline's decision at this trigger (its leg; the grid point
         nearest its (u, v)); when the paper finds no reachable leg: the first valid candidate, centre."""
         d = self._dec.paper_decision
-        if d and d["leg"] in self.candidates and self._mask[self.candidates.index(d["leg"])]:
-            k = self.candidates.index(d["leg"])
-            u, v = (float(np.clip(x, -1.0, 1.0)) for x in d["uv"])
+        if d is not None and d.leg in self.candidates and self._mask[self.candidates.index(d.leg)]:
+            k = self.candidates.index(d.leg)
+            u, v = (float(np.clip(x, -1.0, 1.0)) for x in d.uv)
             return np.array([k, int(np.abs(self.u_grid - u).argmin()), int(np.abs(self.v_grid - v).argmin())])
         return np.array([int(np.flatnonzero(self._mask)[0]), self.n_u // 2, self.n_v // 2])
 
@@ -296,12 +295,12 @@ class HexapodTipDecisionEnv(gym.Env):
     def _entry(self) -> dict:
         """What a revisit needs to continue from this trigger exactly (see ``cache``)."""
         return {"state": self.inner.save_state(), "rng": self.inner.np_random.bit_generator.state, "decision": self._dec,
-                "paper": (dict(self.paper.decision), self.paper.done)}
+                "paper": self.featurizer.method.snapshot()}
 
     def _restore(self, e: dict) -> None:
         self.inner.load_state(e["state"])
         self.inner.np_random.bit_generator.state = e["rng"]
-        self.paper.decision, self.paper.done = dict(e["paper"][0]), e["paper"][1]
+        self.featurizer.method.restore(e["paper"])
         self._dec = e["decision"]
 
     # the pending decision (read-only views kept for callers of the earlier attribute names)
@@ -363,7 +362,7 @@ class HexapodTipDecisionEnv(gym.Env):
                  "force": -self.w["force"] * peak / inner.weight,
                  "time": -self.w["time"] * self.adjust_time}
         out = {"leg": leg, "foothold_uv": uv.tolist(), "adjust_time": self.adjust_time, "command": command,
-               "paper_leg": self._dec.paper_decision.get("leg"), "success": bool(scores["success"] and not missed),
+               "paper_leg": self._dec.paper_decision.leg if self._dec.paper_decision else None, "success": bool(scores["success"] and not missed),
                "is_success": bool(scores["success"] and not missed),        # SB3 EvalCallback's success rate
                "fallen": fallen, "post_recovery_margin_min": pmin, "peak_force_mg": peak / inner.weight,
                "ticks": ticks, "time": inner.sim.time, "scores": scores, "scenario_name": inner.active.name}

@@ -1,10 +1,11 @@
 """The decision observation of :class:`~hexatip_gym.envs.decision_env.HexapodTipDecisionEnv`, built from
 HexapodTip-v0's observation stream — shared by the decision env (training) and by the learned policy
-that acts on HexapodTip-v0 in ``evaluate.py --policy ppo:PATH`` (:mod:`baselines.ppo`), so that a model
+that acts on HexapodTip-v0 in ``evaluate.py --policy ppo:PATH`` (:mod:`hexatip_gym.baselines.ppo`), so that a model
 sees exactly the same features in both.
 
 Per tick, :meth:`DecisionFeaturizer.observe` feeds the observation to the paper's judgment
-(:class:`baselines.paper.PaperPolicy`: keeps the margin history of eq. 15, fires at S_est < ξ_f, §3);
+(:class:`hexatip_gym.method.paper_method.PaperMethod`: keeps the margin history of eq. 15, fires at
+S_est < ξ_f, §3);
 when it fires, :meth:`DecisionFeaturizer.decide` returns a :class:`Decision` — the candidate swing
 legs, their action mask, the eq. (15) swing time and the flat feature vector (names in
 :attr:`DecisionFeaturizer.obs_names`; see the decision env's docstring) — or the reason why there is
@@ -14,13 +15,15 @@ from __future__ import annotations
 
 import itertools
 from collections import deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
 from hexatip_gym.method import fasm as fasm_mod
 from hexatip_gym.params import G
 from hexatip_gym.method import adjustment_time, fit_plane, reachable_region_for_leg
+from hexatip_gym.method.paper_method import PaperMethod, RecoveryDecision
+from hexatip_gym.observation import ObservationReader
 
 N_CAND = 3                              # most swing legs of any stance set (a tripod leaves three)
 PAIRS = list(itertools.combinations(range(1, 7), 2))     # the 15 leg pairs (i < j)
@@ -33,7 +36,7 @@ class Decision:
     mask: np.ndarray                    # (N_CAND,) bool: the candidate exists and has reachable ground
     adjust_time: float                  # eq. (15) swing time (s)
     features: np.ndarray                # float32 observation of the decision env
-    paper_decision: dict = field(default_factory=dict)   # the paper baseline's own choice (may be {})
+    paper_decision: RecoveryDecision | None = None     # the paper method's own choice (None: it found none)
 
     def command(self, k: int, uv) -> dict:
         """HexapodTip-v0 recovery command for candidate ``k`` and foothold ``uv`` ∈ [-1, 1]²."""
@@ -41,18 +44,15 @@ class Decision:
                 "swing_time": np.array([self.adjust_time], np.float32)}
 
 
-def paper_policy_for(inner, **kwargs):
-    from hexatip_gym.baselines import make_policy      # the paper's judgment and eq. (15) live in baselines/
-    return make_policy("paper", inner, **kwargs)
-
-
 class DecisionFeaturizer:
     """Judgment + features for one HexapodTipEnv (``inner``: its robot, sensors, rho, dt, obs_names)."""
 
-    def __init__(self, inner, paper, rate_ticks: int = 5):
+    def __init__(self, inner, rate_ticks: int = 5, **method_kw):
         if rate_ticks < 1:
             raise ValueError("rate_ticks must be >= 1")
-        self.inner, self.paper, self.reader = inner, paper, paper.reader
+        self.inner = inner
+        self.reader = ObservationReader(inner.obs_names, inner.robot)
+        self.method = PaperMethod(inner.robot, inner.rho, inner.dt, **method_kw)   # the paper's judgment, §3
         self.dt = inner.dt
         self._margins: deque = deque(maxlen=rate_ticks + 1)
         names = inner.obs_names
@@ -71,18 +71,18 @@ class DecisionFeaturizer:
         self.obs_names = out
 
     def reset(self) -> None:
-        self.paper.reset()
+        self.method.reset()
         self._margins.clear()
 
     def observe(self, obs) -> bool:
-        """Feed one HexapodTip-v0 observation; True when the paper's judgment fires on it."""
+        """Feed one HexapodTip-v0 observation; True once the paper's judgment has fired (S_est < ξ_f)."""
         self._margins.append(float(obs[self._i_margin]))
-        self._last_cmd = self.paper.act(obs)        # appends the margin history, fires at S_est < ξ_f
-        return self.paper.done
+        self.method.observe(self.reader.read(obs))     # appends the eq. (15) margin history
+        return self.method.done
 
     def decide(self, obs) -> Decision | str:
         """The decision at the tick :meth:`observe` fired on, or why there is none."""
-        inner, paper = self.inner, self.paper
+        inner, method = self.inner, self.method
         view = self.reader.read(obs)
         candidates = view.swing_legs
         if not candidates:
@@ -96,13 +96,14 @@ class DecisionFeaturizer:
                 pass
         if not mask.any():
             return "no reachable ground"
-        rate, acc = paper.margin_rate()
-        if self._last_cmd["recover"] == 1:
-            t_adj = float(self._last_cmd["swing_time"][0])
-        else:                                        # paper.decide found nothing: eq. (15) directly
-            t_adj = adjustment_time(view.margin_deg, rate, acc, paper.varkappa, paper.t_min, paper.t_max)
+        rate, acc = method.margin_rate()
+        d, cfg = method.decision, method.cfg
+        if d is not None:       # the swing time as the paper's command carries it (float32)
+            t_adj = float(np.float32(d.adjust_time))
+        else:                   # the method found no leg: eq. (15) directly
+            t_adj = adjustment_time(view.margin_deg, rate, acc, cfg.varkappa, cfg.t_min_s, cfg.t_max_s)
         feats = self._features(obs, view, normal, point, rate, acc, t_adj, mask)
-        return Decision(list(candidates), mask, t_adj, feats, dict(paper.decision))
+        return Decision(list(candidates), mask, t_adj, feats, d)
 
     def _features(self, obs, view, normal, point, rate, acc, t_adj, mask) -> np.ndarray:
         obs = np.asarray(obs, dtype=float)

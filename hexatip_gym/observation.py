@@ -1,4 +1,4 @@
-"""What a scripted policy can read from HexapodTip-v0's observation (the robot's own sensors only).
+"""What a policy can read from HexapodTip-v0's observation (the robot's own sensors only).
 
 Foot positions come from the joint encoders through eq. (1) with the robot's *nominal* geometry
 (``RobotParams``) — the robot knows its own kinematics, not the ground truth.
