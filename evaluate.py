@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hexatip_gym.scenarios import suite_label, suite_scenarios
+from hexatip_gym.scenarios import suite_label, suite_scenarios, suite_seed
 
 SUMMARY_COLS = ["policy", "episodes", "success_rate", "would_fall_rate", "recovered_rate", "false_alarm_rate",
                 "latency_median_s", "latency_p95_s", "lead_time_median_s", "post_margin_mean_deg",
@@ -40,8 +40,8 @@ def run_episode(job: tuple) -> tuple[dict, dict | None]:
 
     policy_name, suite, index, scenario, want_trace, env_kwargs = job
     # the scenario type picks the env: walking suites (env: walk) → HexapodWalk-v0
-    env = gym.make(getattr(scenario, "env_id", "hexatip_gym/HexapodTip-v0"), scenario=scenario, **env_kwargs)
-    seed = 1000 * (hash_suite(suite_label(suite)) % 100000) + index
+    env = gym.make(scenario.env_id, scenario=scenario, **env_kwargs)
+    seed = suite_seed(suite_label(suite), index)
     obs, info = env.reset(seed=seed)
     policy = make_policy(policy_name, env)
     policy.reset(seed)
@@ -68,10 +68,6 @@ def run_episode(job: tuple) -> tuple[dict, dict | None]:
     rec = {"policy": policy_name, "rollouts": getattr(policy, "rollouts", 0), "suite": suite_label(suite), "scenario": scenario.name, "seed": seed,
            "stance_legs": list(scenario.stance_legs), **s, "steps": steps, "wall_s": wall}
     return rec, trace
-
-
-def hash_suite(name: str) -> int:
-    return sum((i + 1) * ord(c) for i, c in enumerate(name))   # stable across processes (unlike hash())
 
 
 def _q(vals, q):

@@ -150,7 +150,7 @@ def test_bad_kwargs_raise_clear_errors():
         make(dict(FLAT2, duty_factor=0.3))
     with pytest.raises(ValueError, match="cliff_side"):
         make(dict(FLAT2, terrain="cliff", cliff_side="north"))
-    with pytest.raises(ValueError, match="unknown walking scenario"):
+    with pytest.raises(ValueError, match="unknown WalkScenario"):
         make("climb-135")
     with pytest.raises(ValueError, match="walk_cycles"):
         make(dict(FLAT2, walk_cycles=0.0))

@@ -85,21 +85,12 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from hexatip_gym.scenarios import Scenario, suite_label, suite_scenarios
+from hexatip_gym.scenarios import Scenario, suite_label, suite_scenarios, suite_seed  # noqa: F401
 from hexatip_gym.envs.decision_features import N_CAND, PAIRS, Decision, DecisionFeaturizer  # noqa: F401
 from hexatip_gym.envs.tip_env import HexapodTipEnv
 from hexatip_gym.commands import NOOP
 
 HORIZONS = ("episode", "window")
-
-
-def hash_suite(name: str) -> int:
-    """evaluate.py's stable suite hash (the per-episode seed is 1000·(hash % 100000) + index)."""
-    return sum((i + 1) * ord(c) for i, c in enumerate(name))
-
-
-def suite_seed(label: str, index: int) -> int:
-    return 1000 * (hash_suite(label) % 100000) + index
 
 
 def pool_seed(base: int, entry: int) -> int:

@@ -29,7 +29,7 @@ episode scores as :class:`~hexatip_gym.envs.tip_env.HexapodTipEnv` (it is a subc
   the gait: stance feet stop moving (the body stops), the other swing legs hold where they are.  The
   counterfactual no-intervention rollout (scores' ``t_fall``, lead time, false alarm) keeps walking.
 
-Scenarios (:mod:`hexatip_gym.walk_scenarios`): a :class:`WalkScenario`, a dict of its fields, a named
+Scenarios (:mod:`hexatip_gym.scenarios`): a :class:`WalkScenario`, a dict of its fields, a named
 one (``walk-straight``, ``walk-diagonal``, ``walk-payload``, ``cliff-paper``) or the randomized suite
 ``"cliff"`` (drawn per reset from the env's generator, like ``"random"`` in the tip env).
 
@@ -50,7 +50,7 @@ from hexatip_gym.params import NoiseParams
 from hexatip_gym.scenarios import load_suite_file
 from hexatip_gym.sim.sensors import SensorSuite, quat_to_rot
 from hexatip_gym.sim.simulator import HexapodSim
-from hexatip_gym.walk_scenarios import WALK_FIELDS, WalkScenario, make_walk_scenario, sample_walk_scenario
+from hexatip_gym.scenarios import WALK_FIELDS, WalkScenario, make_walk_scenario, sample_walk_scenario
 from hexatip_gym.envs.tip_env import HexapodTipEnv
 
 STANCE, SWING, SEARCH, HOLD, RECOVERY = range(5)
