@@ -14,7 +14,9 @@ import math
 
 import numpy as np
 
-from .policies import NOOP, _Base
+from hexatip_gym.commands import NOOP
+
+from .simple import _Base
 
 
 class OraclePolicy(_Base):

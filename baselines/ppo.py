@@ -15,7 +15,7 @@ import numpy as np
 
 from hexatip_gym.envs.decision_features import DecisionFeaturizer
 
-from .policies import NOOP
+from hexatip_gym.commands import NOOP
 
 
 def load_model(path: str | Path):

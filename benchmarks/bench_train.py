@@ -17,7 +17,6 @@ Needs the train extra (pip install -e '.[train]').
 from __future__ import annotations
 
 import argparse
-import sys
 import time
 from pathlib import Path
 

@@ -17,7 +17,6 @@ import time
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import gymnasium as gym  # noqa: E402
-import numpy as np  # noqa: E402
 
 import hexatip_gym  # noqa: E402,F401
 from bench_env import bench_ant  # noqa: E402  (the Ant-v5 reference, seconds per step)

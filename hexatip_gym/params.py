@@ -8,10 +8,9 @@ numbers (a test checks the YAML and the defaults agree), so the package works wi
 """
 from __future__ import annotations
 
-import dataclasses
 import importlib.resources
 import math
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
 

@@ -6,7 +6,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hexatip_gym.control.gait import TripodGait
+from hexatip_gym.control.gait import TripodGait, _blend
 from hexatip_gym.params import RobotParams
 from hexatip_gym.sim.terrain import Terrain
 
@@ -166,5 +166,40 @@ def test_vectorised_reference_equals_the_leg_by_leg_one(beta, S, T, psi, meaning
     lo = NOM + np.random.default_rng(seed).uniform(-0.1, 0.1, NOM.shape)
     for lo_feet in (None, lo):
         p1, v1 = g.foot_reference(t, NOM, lo_feet)
-        p2, v2 = g.foot_reference_loop(t, NOM, lo_feet)
+        p2, v2 = foot_reference_loop(g, t, NOM, lo_feet)
         assert np.allclose(p1, p2, atol=1e-9) and np.allclose(v1, v2, atol=1e-9)
+
+
+def foot_reference_loop(self: TripodGait, t: float, nominal: np.ndarray, lo_feet: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Leg-by-leg reference implementation of TripodGait.foot_reference from its scalar schedule methods.
+
+    ``nominal``: (6,3) nominal stance feet; ``lo_feet``: (6,3) actual feet at their latest lift-off
+    (optional: swings then start from there and blend their height to the nominal one).
+    """
+    e = self.direction
+    pos = np.array(nominal, dtype=float, copy=True)
+    vel = np.zeros((6, 3))
+    for i in range(6):
+        leg = i + 1
+        iv = self.swing_interval(leg, t)
+        if iv is None:
+            pos[i] += self.stance_offset(leg, t) * e
+            vel[i] = -self.body_speed_at(t) * e
+            continue
+        p_lo = None if lo_feet is None else lo_feet[i]
+        s_lo = None if p_lo is None else float((p_lo - nominal[i]) @ e)
+        s, ds, h, dh = self.swing_offset(leg, t, s_lo)
+        sig = (t - iv[0]) / self.swing_s
+        z0 = nominal[i, 2] if p_lo is None else p_lo[2]
+        bl, dbl = _blend(sig)
+        base = nominal[i] if p_lo is None else p_lo - ((p_lo - nominal[i]) @ e) * e
+        pos[i] = base + s * e
+        pos[i, 2] = z0 + (nominal[i, 2] - z0) * bl + h
+        vel[i] = ds * e
+        vel[i, 2] = (nominal[i, 2] - z0) * dbl / self.swing_s + dh
+        if p_lo is not None:     # the across-e error of the lift-off point closes with the same blend
+            lat = base - nominal[i]
+            lat[2] = 0.0
+            pos[i] -= lat * bl
+            vel[i] -= lat * dbl / self.swing_s
+    return pos, vel

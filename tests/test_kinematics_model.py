@@ -30,10 +30,18 @@ def test_eq1_hand_values():
     assert np.allclose(kinematics.foot_position(0.0, 0.2, math.pi / 2, KX, KZ, 0.66, L2), [0.0, 1.8, 0.66])
 
 
+def printed_inverse_kinematics(p: np.ndarray, kx: float, kz: float, l1: float, l2: float) -> np.ndarray:
+    """Eq. (2) exactly as printed (ERRATA E3: it is not the inverse of eq. 1)."""
+    px, py, pz = p
+    jz = math.sqrt(py**2 + pz**2 - l1**2 - l2**2) / kz
+    arg = (pz * l1 + py * math.sqrt(py**2 + pz**2 - l1**2)) / (l1 * (py**2 + pz**2))
+    return np.array([px / kx, jz, math.asin(max(-1.0, min(1.0, arg)))])
+
+
 def test_printed_eq2_is_not_the_inverse():
     """ERRATA E3: the printed J_z subtracts L2² inside the root; the round trip through it fails."""
     p = kinematics.foot_position(0.05, 0.19, 0.1, KX, KZ, 0.66, L2)
-    printed = kinematics.printed_inverse_kinematics(p, KX, KZ, 0.66, L2)
+    printed = printed_inverse_kinematics(p, KX, KZ, 0.66, L2)
     exact = kinematics.inverse_kinematics(p, KX, KZ, 0.66, L2)
     assert np.allclose(exact, [0.05, 0.19, 0.1])
     assert abs(printed[1] - 0.19) > 0.05

@@ -212,8 +212,8 @@ class TripodGait:
 
         ``nominal``: (6,3) nominal stance feet; ``lo_feet``: (6,3) actual feet at their latest lift-off
         (optional: swings then start from there and blend their height and across-e offset to the
-        plan).  Same numbers as :meth:`foot_reference_loop`, which spells the schedule out with the
-        scalar methods; this one is plain float arithmetic (numpy on 6×3 arrays costs more than it saves).
+        plan).  Plain float arithmetic: numpy on 6×3 arrays costs more than it saves here; the tests
+        compare it with a leg-by-leg version spelled out from the scalar schedule methods.
         """
         T, Tsw, v, eps = self.cycle_s, self.swing_s, self.speed, 1e-12
         half, t_move, hl = 0.5 * self.stroke, self.move_start_s, self.lift_height
@@ -254,37 +254,3 @@ class TripodGait:
             pos.append((bx + ss * ex - lx * bl, by + ss * ey - ly * bl, z0 + (nz - z0) * bl + hl * b))
             vel.append((ds * ex - lx * dbl / Tsw, ds * ey - ly * dbl / Tsw, (nz - z0) * dbl / Tsw + hl * db / Tsw))
         return np.array(pos), np.array(vel)
-
-    def foot_reference_loop(self, t: float, nominal: np.ndarray, lo_feet: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """Leg-by-leg reference implementation of :meth:`foot_reference` (the tests compare the two).
-
-        ``nominal``: (6,3) nominal stance feet; ``lo_feet``: (6,3) actual feet at their latest lift-off
-        (optional: swings then start from there and blend their height to the nominal one).
-        """
-        e = self.direction
-        pos = np.array(nominal, dtype=float, copy=True)
-        vel = np.zeros((6, 3))
-        for i in range(6):
-            leg = i + 1
-            iv = self.swing_interval(leg, t)
-            if iv is None:
-                pos[i] += self.stance_offset(leg, t) * e
-                vel[i] = -self.body_speed_at(t) * e
-                continue
-            p_lo = None if lo_feet is None else lo_feet[i]
-            s_lo = None if p_lo is None else float((p_lo - nominal[i]) @ e)
-            s, ds, h, dh = self.swing_offset(leg, t, s_lo)
-            sig = (t - iv[0]) / self.swing_s
-            z0 = nominal[i, 2] if p_lo is None else p_lo[2]
-            bl, dbl = _blend(sig)
-            base = nominal[i] if p_lo is None else p_lo - ((p_lo - nominal[i]) @ e) * e
-            pos[i] = base + s * e
-            pos[i, 2] = z0 + (nominal[i, 2] - z0) * bl + h
-            vel[i] = ds * e
-            vel[i, 2] = (nominal[i, 2] - z0) * dbl / self.swing_s + dh
-            if p_lo is not None:     # the across-e error of the lift-off point closes with the same blend
-                lat = base - nominal[i]
-                lat[2] = 0.0
-                pos[i] -= lat * bl
-                vel[i] -= lat * dbl / self.swing_s
-        return pos, vel

@@ -50,14 +50,6 @@ def inverse_kinematics(p: np.ndarray, kx: float, kz: float, l1: float, l2: float
     return np.array([px / kx, (r - l2) / kz, jtheta])
 
 
-def printed_inverse_kinematics(p: np.ndarray, kx: float, kz: float, l1: float, l2: float) -> np.ndarray:
-    """Eq. (2) exactly as printed — kept only so that the tests can show it is not (1)'s inverse (E3)."""
-    px, py, pz = p
-    jz = math.sqrt(py**2 + pz**2 - l1**2 - l2**2) / kz
-    arg = (pz * l1 + py * math.sqrt(py**2 + pz**2 - l1**2)) / (l1 * (py**2 + pz**2))
-    return np.array([px / kx, jz, math.asin(max(-1.0, min(1.0, arg)))])
-
-
 # ---- foot-space form used by the simulator: q = (J_θ, P_x, R − L2) -------------------------------
 
 def foot_from_q(q: np.ndarray, l1: np.ndarray, l2: float, c: np.ndarray | None = None,

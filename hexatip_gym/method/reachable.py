@@ -63,7 +63,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hexatip_gym.method.kinematics import q_from_foot
 from hexatip_gym.method.ground import Z_AXIS, project_to_plane
 
 __all__ = ["NoReachableGround", "ReachableRegion", "reachable_region", "reachable_region_for_leg"]
@@ -213,14 +212,6 @@ class _LegCheck:
             return None
         e1, e2 = self._e1, self._e2
         return py * e1[0] + pz * e1[1], py * e2[0] + pz * e2[1]
-
-    def point_ok(self, p: np.ndarray) -> bool:
-        try:
-            th, qx, qz = q_from_foot(p, self.l1, self.l2)
-        except ValueError:  # closer than |L1| to the swing axis
-            return False
-        return (self.th[0] <= th <= self.th[1] and self.qx[0] <= qx <= self.qx[1]
-                and self.qz[0] <= qz <= self.qz[1])
 
     def box_ok(self, s0: float, s1: float) -> bool:
         """Is the parallelogram {s ∈ [s0, s1], t ∈ [t_lo, t_hi]} entirely reachable?

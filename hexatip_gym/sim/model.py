@@ -38,20 +38,11 @@ def _terrain_xml(terrain) -> str:
     return '<body name="terrain">\n      ' + "\n      ".join(geoms) + "\n    </body>"
 
 
-def build_mjcf(robot: RobotParams, contact: ContactParams, stewart: StewartGeometry | None, terrain=None) -> str:
-    """MJCF text. ``terrain=None``: the robot on the Stewart plate (§5.2); a
-    :class:`~hexatip_gym.sim.terrain.Terrain`: on fixed ground (§5.1), no platform, cameras track the robot."""
-    body_i = box_inertia(robot.body_mass, robot.body_size)
-    half = np.array(robot.body_size) / 2
-    coxa = robot.coxa_positions()
-    l1 = robot.l1_signed()
+def _leg_xml(robot: RobotParams, i: int, coxa: np.ndarray, l1: np.ndarray) -> str:
+    """Leg i+1: the pantograph as the equivalent chain hinge θ → slide x → slide z that reproduces eq. (1)."""
+    n = i + 1
     m_th, m_ca, m_sh = (robot.leg_mass * f for f in robot.leg_mass_split)
-    kp0 = robot.force_limit
-    legs = []
-    for i in range(6):
-        n = i + 1
-        side = 1.0 if i < 3 else -1.0
-        legs.append(f"""
+    return f"""
       <body name="coxa{n}" pos="{_v(coxa[i])}">
         <geom class="vis" type="cylinder" size="0.18 0.25" euler="0 1.5708 0" rgba=".25 .25 .28 1" mass="0"/>
         <body name="thigh{n}">
@@ -71,7 +62,11 @@ def build_mjcf(robot: RobotParams, contact: ContactParams, stewart: StewartGeome
             </body>
           </body>
         </body>
-      </body>""")
+      </body>"""
+
+
+def _actuators(robot: RobotParams) -> list[str]:
+    kp0 = robot.force_limit
     actuators = []
     for n in range(1, 7):
         for j, jn in enumerate(("theta", "x", "z")):
@@ -81,26 +76,32 @@ def build_mjcf(robot: RobotParams, contact: ContactParams, stewart: StewartGeome
             # position servo for swing legs; gains are switched to 0 while the leg is in stance (sim.py)
             actuators.append(
                 f'<general name="s_{jn}{n}" joint="{jn}{n}" gaintype="fixed" biastype="affine" gainprm="0" biasprm="0 0 0" forcerange="{-kp0[j]:.6g} {kp0[j]:.6g}"/>')
+    return actuators
+
+
+def _sensors(on_plate: bool) -> list[str]:
     sensors = ['<framequat name="imu_quat" objtype="site" objname="imu"/>',
                '<gyro name="imu_gyro" site="imu"/>',
                '<accelerometer name="imu_acc" site="imu"/>']
-    for n in range(1, 7):
-        for jn in ("theta", "x", "z"):
-            sensors.append(f'<jointpos name="q_{jn}{n}" joint="{jn}{n}"/>')
-    for n in range(1, 7):
-        for jn in ("theta", "x", "z"):
-            sensors.append(f'<jointvel name="qd_{jn}{n}" joint="{jn}{n}"/>')
+    for kind in ("jointpos", "jointvel"):
+        prefix = "q" if kind == "jointpos" else "qd"
+        for n in range(1, 7):
+            for jn in ("theta", "x", "z"):
+                sensors.append(f'<{kind} name="{prefix}_{jn}{n}" joint="{jn}{n}"/>')
     # torso–plate contact (a fall by definition): one cheap sensor instead of scanning the contacts
-    ground = 'geom1="plate"' if terrain is None else 'body1="terrain"'
+    ground = 'geom1="plate"' if on_plate else 'body1="terrain"'
     sensors.append(f'<contact name="torso_hit" {ground} geom2="torso" data="found" num="1"/>')
     for n in range(1, 7):
         # ground reaction on foot n from the plate (or terrain), world frame (object 1 = ground → force on geom2)
         sensors.append(f'<contact name="grf{n}" {ground} geom2="foot{n}" data="found force pos" reduce="netforce" num="1"/>')
+    return sensors
 
-    if terrain is None:
-        bpts = stewart.base_points()
-        base_z = float(np.mean(bpts[:, 2]))
-        world = f"""<geom name="ground" class="vis" type="plane" pos="0 0 {base_z - 0.3:.4f}" size="40 40 0.1" rgba=".55 .58 .5 1"/>
+
+def _platform_world(contact: ContactParams, stewart: StewartGeometry) -> str:
+    """The Stewart scene (§5.2): ground, base, fixed cameras, the plate on a prescribed ball joint."""
+    bpts = stewart.base_points()
+    base_z = float(np.mean(bpts[:, 2]))
+    return f"""<geom name="ground" class="vis" type="plane" pos="0 0 {base_z - 0.3:.4f}" size="40 40 0.1" rgba=".55 .58 .5 1"/>
     <geom name="base" class="vis" type="cylinder" pos="0 0 {base_z - 0.15:.4f}" size="{stewart.base_radius + 0.3:.4f} 0.15" rgba=".35 .35 .4 1"/>
     <camera name="iso" pos="8.5 -8.5 5.5" xyaxes="0.707 0.707 0 -0.28 0.28 0.92" mode="fixed"/>
     <camera name="side" pos="0 -13 2.2" xyaxes="1 0 0 0 0.08 1" mode="fixed"/>
@@ -112,14 +113,27 @@ def build_mjcf(robot: RobotParams, contact: ContactParams, stewart: StewartGeome
       <geom name="plate" type="cylinder" size="{stewart.platform_radius} {contact.platform_thickness / 2}" pos="0 0 {-contact.platform_thickness / 2}"
             contype="0" conaffinity="6" condim="3" friction="0.8 0.005 0.0001" material="grid" mass="0"/>
     </body>"""
-        cams = ""
-    else:
-        world = _terrain_xml(terrain)
-        # same camera names as the platform scene, following the robot's CoM (orientation fixed)
-        cams = """<camera name="iso" pos="8.5 -8.5 3.75" xyaxes="0.707 0.707 0 -0.28 0.28 0.92" mode="trackcom"/>
+
+
+# on fixed ground the cameras keep the platform scene's names but follow the robot's CoM
+_TRACKING_CAMERAS = """<camera name="iso" pos="8.5 -8.5 3.75" xyaxes="0.707 0.707 0 -0.28 0.28 0.92" mode="trackcom"/>
       <camera name="side" pos="0 -13 0.45" xyaxes="1 0 0 0 0.08 1" mode="trackcom"/>
       <camera name="front" pos="13 0 0.45" xyaxes="0 1 0 -0.08 0 1" mode="trackcom"/>
       <camera name="wide" pos="16 -16 6.25" xyaxes="0.707 0.707 0 -0.25 0.25 0.93" mode="trackcom"/>"""
+
+
+def build_mjcf(robot: RobotParams, contact: ContactParams, stewart: StewartGeometry | None, terrain=None) -> str:
+    """MJCF text. ``terrain=None``: the robot on the Stewart plate (§5.2); a
+    :class:`~hexatip_gym.sim.terrain.Terrain`: on fixed ground (§5.1), no platform, cameras track the robot."""
+    body_i = box_inertia(robot.body_mass, robot.body_size)
+    half = np.array(robot.body_size) / 2
+    coxa, l1 = robot.coxa_positions(), robot.l1_signed()
+    legs = [_leg_xml(robot, i, coxa, l1) for i in range(6)]
+    actuators, sensors = _actuators(robot), _sensors(terrain is None)
+    if terrain is None:
+        world, cams = _platform_world(contact, stewart), ""
+    else:
+        world, cams = _terrain_xml(terrain), _TRACKING_CAMERAS
     payload_mass = 1e-6   # set per episode by HexapodSim.set_payload
     return f"""<mujoco model="hexatip">
   <compiler angle="radian" autolimits="true"/>
