@@ -13,7 +13,7 @@ Definitions (all in the body frame; x forward, y left, z up; the walking directi
   λ of wave-gait theory, Song & Waldron 1989).  Body speed ``v = S / T``, and a stance foot travels the
   *stroke* ``R = β S`` backwards relative to the body.  The paper does not define the term; with
   ``step_length_means="stroke"`` S is the stance-foot travel relative to the body instead
-  (``v = S / (β T)``, ``R = S``).  Both are kwargs; the default is an assumption (see WALK_NOTES.md).
+  (``v = S / (β T)``, ``R = S``).  Both are kwargs; the default is an assumption (see docs/walk_notes.md).
 * **gait time** τ = t − ``stand_s``.  Group A (``groups[0]``, legs 1-3-5) lifts off at
   ``τ = w + k T`` and group B (legs 2-4-6) at ``τ = w + T/2 + k T`` (k = 0, 1, …), w = (β − ½) T: the
   gait opens with a six-leg window as long as the steady ones.  Each swing lasts ``(1 − β) T``.  With

@@ -1,6 +1,6 @@
 """Render one episode of a policy on a scenario to an animated GIF (headless).
 
-    python render_episode.py --policy paper --scenario climb-135 --out docs/climb-135_paper.gif
+    python scripts/render_episode.py --policy paper --scenario climb-135 --out docs/climb-135_paper.gif
 
 Every ``--every``-th control tick is drawn (default 10 → 5 frames per simulated second); the title bar
 shows time, the true FASM margin, the stance legs and the platform tilt.  Rendering on a CPU machine

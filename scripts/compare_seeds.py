@@ -1,6 +1,6 @@
 """PPO seeds vs the paper baseline and the oracle on the same seeded random-suite episodes.
 
-    python docs/ppo/compare_seeds.py results/ppo-random/episodes.jsonl [results/oracle-random/episodes.jsonl]
+    python scripts/compare_seeds.py results/ppo-random/episodes.jsonl [results/oracle-random/episodes.jsonl]
 
 The first file holds the evaluate.py records of none, paper and the ppo:... policies; the optional
 second one supplies the oracle's records (the oracle costs 54 rollouts per triggered episode, so it is

@@ -1,6 +1,6 @@
 """Fig. 5-style figure of one HexapodWalk-v0 episode (paper §5.1): CoG and margin, foot z forces, snapshots.
 
-    MUJOCO_GL=egl python plot_walk.py --scenario cliff-paper --fall-tilt-deg 60 --out docs/figures/fig5_cliff.png
+    MUJOCO_GL=egl python scripts/plot_walk.py --scenario cliff-paper --fall-tilt-deg 60 --out docs/figures/fig5_cliff.png
 
 Panels: (a) the whole-robot CoG in the body frame (x, y, z; the paper's Fig. 5(a) is periodic in x and z,
 so it is drawn in the body frame) and the true and estimated FASM margin with ξ_f; (b) the z force on

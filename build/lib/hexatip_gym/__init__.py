@@ -1,0 +1,18 @@
+"""hexatip_gym: tip-over detection and recovery of a 5 t hexapod on a tilting Stewart platform.
+
+Importing the package registers the Gymnasium ids and, on a headless machine, picks an OpenGL backend
+for MuJoCo's renderer (it must be chosen before ``mujoco`` is first imported).
+"""
+import os as _os
+
+from hexatip_gym._gl import choose_headless_gl as _choose_headless_gl
+
+_choose_headless_gl(_os.environ)
+
+from gymnasium.envs.registration import register  # noqa: E402
+
+__version__ = "0.1.0"
+
+register(id="hexatip_gym/HexapodTip-v0", entry_point="hexatip_gym.envs:HexapodTipEnv")
+register(id="hexatip_gym/HexapodWalk-v0", entry_point="hexatip_gym.envs.walk_env:HexapodWalkEnv")
+register(id="hexatip_gym/HexapodTipDecision-v0", entry_point="hexatip_gym.envs.decision_env:HexapodTipDecisionEnv")

@@ -1,0 +1,46 @@
+"""The policy registry: ``make_policy(name, env)`` for every baseline (``none``, ``random``,
+``threshold``, ``table-nearest``, ``paper``, ``oracle``) and ``ppo:PATH`` (a model saved by train.py)."""
+from __future__ import annotations
+
+from .simple import NonePolicy, RandomPolicy, ThresholdPolicy
+
+
+def _oracle(env, **kw):
+    from .oracle import OraclePolicy
+    return OraclePolicy(env.unwrapped.obs_names, env, **kw)
+
+
+def _paper(env, nearest: bool = False, **kw):
+    from .paper import PaperPolicy
+    u = env.unwrapped
+    return PaperPolicy(u.obs_names, u.robot, env_rho=u.rho, dt=u.dt, nearest=nearest, **kw)
+
+
+POLICIES = {
+    "none": lambda env, **kw: NonePolicy(env.unwrapped.obs_names, **kw),
+    "random": lambda env, **kw: RandomPolicy(env.unwrapped.obs_names, **kw),
+    "threshold": lambda env, **kw: ThresholdPolicy(env.unwrapped.obs_names, **kw),
+    "paper": _paper,
+    "table-nearest": lambda env, **kw: _paper(env, nearest=True, **kw),
+    "oracle": _oracle,
+}
+
+
+def _ppo(env, path: str, **kw):
+    from .ppo import PPOPolicy
+    return PPOPolicy(env, path, **kw)
+
+
+def is_known(name: str) -> bool:
+    """A built-in policy name, or ``ppo:PATH`` (a model saved by train.py)."""
+    return name in POLICIES or (name.startswith("ppo:") and len(name) > 4)
+
+
+def make_policy(name: str, env, **kwargs):
+    """A policy for ``env`` (it reads the observation layout; the oracle also the simulator).
+    ``ppo:PATH`` loads a decision model saved by train.py (needs the ``train`` extra)."""
+    if name.startswith("ppo:") and len(name) > 4:
+        return _ppo(env, name[4:], **kwargs)
+    if name not in POLICIES:
+        raise ValueError(f"unknown policy {name!r}; available: {sorted(POLICIES)} or ppo:PATH")
+    return POLICIES[name](env, **kwargs)

@@ -1,0 +1,3 @@
+from hexatip_gym.envs.tip_env import HexapodTipEnv
+
+__all__ = ["HexapodTipEnv"]

@@ -1,0 +1,298 @@
+"""Scenarios and seeded suites: what the platform (or the ground) does, the stance, friction, payload and
+sensor noise of one episode.
+
+Two kinds share one base (:class:`ScenarioBase`: name, friction, payload, sensor noise, seed):
+
+* :class:`Scenario` (HexapodTip-v0, §5.2): the moving plate tilts about a horizontal axis through its
+  centre (azimuth ``tilt_azimuth_deg`` in the world x–y plane, right-hand rule) at ``tilt_rate_deg_s`` up
+  to the signed ``tilt_peak_deg`` and holds it.  Signs are explicit because the paper's wording is
+  ambiguous (ERRATA E9): azimuth 90° (axis +y), negative peak → the front rises: **climbing**; positive
+  peak → **descending**; azimuth 0° (axis +x), negative peak → the left (+y) side drops: **lateral**.
+* :class:`WalkScenario` (HexapodWalk-v0, §5.1): the tripod gait on fixed ground (flat or the unilateral
+  cliff).
+
+Suites live in ``configs/scenarios/*.yaml`` (package data): ``env: walk`` marks a walking suite; a suite
+is a list of named scenarios (``scenarios:``, with shared ``defaults:``) or a randomized
+``distribution:`` with a fixed base ``seed`` and an ``episodes`` count.  In a distribution a ``[lo, hi]``
+pair is uniform, a list of strings is a uniform choice, a scalar is fixed; ``payload_offset_{x,y,z}``
+build ``payload_offset``.  :func:`suite_seed` is the one per-episode seed of a suite's episode.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Any, ClassVar
+
+import numpy as np
+import yaml
+
+from hexatip_gym.control.gait import TripodGait
+from hexatip_gym.params import CONFIG_DIR, STANCE_SETS
+from hexatip_gym.sim.stewart import StewartGeometry, TiltProfile
+from hexatip_gym.sim.terrain import Terrain
+
+SCENARIO_DIR = CONFIG_DIR / "scenarios"
+
+
+@dataclass(frozen=True, kw_only=True)
+class ScenarioBase:
+    """Fields every scenario has: ground friction, payload, sensor noise (standard deviations), seed."""
+
+    kind: ClassVar[str] = ""
+    env_id: ClassVar[str] = ""          # the Gymnasium id that runs this kind
+    # draws of a distribution in this order (then any other key, sorted): the order fixes the suites
+    sample_order: ClassVar[tuple[str, ...]] = ()
+
+    name: str = "custom"
+    friction: float = 0.8
+    payload_mass: float = 0.0
+    payload_offset: tuple[float, float, float] = (0.0, 0.0, 0.3)
+    noise_attitude_deg: float = 0.0
+    noise_gyro: float = 0.0
+    noise_accel: float = 0.0
+    noise_joint: float = 0.0
+    noise_force_frac: float = 0.0
+    seed: int | None = None
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            v = getattr(self, f.name)
+            for x in (v if isinstance(v, tuple) else (v,)):
+                if isinstance(x, float) and not math.isfinite(x):
+                    raise ValueError(f"{type(self).__name__}.{f.name} must be finite, got {v}")
+        if self.friction <= 0 or self.payload_mass < 0:
+            raise ValueError(f"{type(self).__name__}: friction must be > 0 and payload_mass >= 0")
+        if len(self.payload_offset) != 3:
+            raise ValueError(f"{type(self).__name__}.payload_offset must be (x, y, z)")
+
+    def noise_kwargs(self) -> dict[str, float]:
+        return dict(attitude_deg=self.noise_attitude_deg, gyro=self.noise_gyro, accel=self.noise_accel,
+                    joint=self.noise_joint, force_frac=self.noise_force_frac)
+
+    def as_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+
+@dataclass(frozen=True, kw_only=True)
+class Scenario(ScenarioBase):
+    kind: ClassVar[str] = "tilt"
+    env_id: ClassVar[str] = "hexatip_gym/HexapodTip-v0"
+    sample_order: ClassVar[tuple[str, ...]] = (
+        "stance", "tilt_azimuth_deg", "tilt_peak_deg", "tilt_rate_deg_s", "tilt_start_s", "friction",
+        "payload_mass", "payload_offset_x", "payload_offset_y", "noise_attitude_deg", "noise_gyro",
+        "noise_accel", "noise_joint", "noise_force_frac")
+
+    stance: str = "135"
+    tilt_azimuth_deg: float = 90.0
+    tilt_rate_deg_s: float = 1.5
+    tilt_peak_deg: float = -30.0
+    tilt_start_s: float = 3.0
+    tilt_ramp_s: float = 0.5
+    hold_s: float = 5.0
+
+    def __post_init__(self) -> None:
+        if self.stance not in STANCE_SETS:
+            raise ValueError(f"Scenario.stance must be one of {sorted(STANCE_SETS)}, got {self.stance!r}")
+        super().__post_init__()
+        if self.tilt_rate_deg_s <= 0 or self.tilt_start_s < 0 or self.hold_s < 0 or self.tilt_ramp_s < 0:
+            raise ValueError("Scenario: tilt_rate_deg_s must be > 0; tilt_start_s, tilt_ramp_s, hold_s >= 0")
+
+    @property
+    def stance_legs(self) -> tuple[int, ...]:
+        return STANCE_SETS[self.stance]
+
+    def profile(self) -> TiltProfile:
+        return TiltProfile(azimuth_deg=self.tilt_azimuth_deg, rate_deg_s=self.tilt_rate_deg_s,
+                           peak_deg=self.tilt_peak_deg, start_s=self.tilt_start_s, ramp_s=self.tilt_ramp_s)
+
+    def duration_s(self) -> float:
+        return self.profile().end_time() + self.hold_s
+
+
+@dataclass(frozen=True, kw_only=True)
+class WalkScenario(ScenarioBase):
+    kind: ClassVar[str] = "walk"
+    env_id: ClassVar[str] = "hexatip_gym/HexapodWalk-v0"
+
+    name: str = "walk"
+    terrain: str = "flat"
+    walk_cycles: float = 10.0
+    # gait (paper §5.1 values; see hexatip_gym.control.gait for the meaning of each)
+    duty_factor: float = 14.0 / 24.0
+    step_length: float = 0.5
+    cycle_s: float = 6.0
+    stand_s: float = 3.0
+    direction_deg: float = 0.0
+    lift_height: float = 0.25
+    step_length_means: str = "stride"
+    # unilateral cliff (hexatip_gym.sim.terrain)
+    cliff_x: float = 3.64
+    cliff_side: str = "right"
+    cliff_depth: float = 2.0
+    cliff_y: float = 0.0
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if not self.walk_cycles > 0:
+            raise ValueError(f"WalkScenario.walk_cycles must be > 0, got {self.walk_cycles}")
+        self.gait()        # validates the gait kwargs
+        self.terrain_spec()
+
+    @property
+    def stance_legs(self) -> tuple[int, ...]:
+        return (1, 2, 3, 4, 5, 6)        # the robot starts standing on all six legs
+
+    def gait(self) -> TripodGait:
+        return TripodGait(duty_factor=self.duty_factor, step_length=self.step_length, cycle_s=self.cycle_s,
+                          stand_s=self.stand_s, direction_deg=self.direction_deg, lift_height=self.lift_height,
+                          step_length_means=self.step_length_means)
+
+    def terrain_spec(self) -> Terrain:
+        return Terrain(kind=self.terrain, cliff_x=self.cliff_x, cliff_side=self.cliff_side,
+                       cliff_depth=self.cliff_depth, cliff_y=self.cliff_y)
+
+    def duration_s(self) -> float:
+        return self.stand_s + self.walk_cycles * self.cycle_s
+
+
+KINDS: dict[str, type[ScenarioBase]] = {"tilt": Scenario, "walk": WalkScenario}
+SCENARIO_FIELDS = {f.name for f in fields(Scenario)}
+WALK_FIELDS = {f.name for f in fields(WalkScenario)}
+
+
+def field_names(cls: type[ScenarioBase]) -> set[str]:
+    return {f.name for f in fields(cls)}
+
+
+def _clean(d: dict) -> dict:
+    return {k: tuple(v) if isinstance(v, list) else v for k, v in d.items()}
+
+
+def _check_fields(cls: type[ScenarioBase], keys) -> None:
+    unknown = set(keys) - field_names(cls)
+    if unknown:
+        raise TypeError(f"unknown {cls.__name__} field(s) {sorted(unknown)}; valid: {sorted(field_names(cls))}")
+
+
+def make_scenario(spec: ScenarioBase | dict | str | None, cls: type[ScenarioBase] = Scenario,
+                  **overrides: Any) -> ScenarioBase:
+    """A scenario of type ``cls`` from an instance, a dict of its fields, a name (from the suites of
+    that kind) or None (the defaults), with ``overrides`` replacing single fields."""
+    if spec is None:
+        base = cls()
+    elif isinstance(spec, cls):
+        base = spec
+    elif isinstance(spec, str):
+        base = named_scenario(spec, cls)
+    elif isinstance(spec, dict):
+        _check_fields(cls, spec)
+        base = cls(**_clean(spec))
+    else:
+        raise TypeError(f"scenario must be a {cls.__name__}, dict or name, got {type(spec).__name__}")
+    if overrides:
+        _check_fields(cls, overrides)
+        base = dataclasses.replace(base, **_clean(overrides))
+    return base
+
+
+def sample_scenario(dist: dict, rng: np.random.Generator, name: str, cls: type[ScenarioBase] = Scenario,
+                    defaults: dict | None = None, stewart: StewartGeometry | None = None) -> ScenarioBase:
+    """Draw one scenario from a distribution (see the module docstring); ``defaults`` fill the rest."""
+    kw = dict(defaults or {})
+    off = list(kw.pop("payload_offset", cls.payload_offset if hasattr(cls, "payload_offset") else (0.0, 0.0, 0.3)))
+    order = [k for k in cls.sample_order if k in dist] + sorted(k for k in dist if k not in cls.sample_order)
+    for key in order:
+        spec = dist[key]
+        if isinstance(spec, (list, tuple)) and spec and all(isinstance(x, str) for x in spec):
+            val = str(rng.choice(spec))
+        elif isinstance(spec, (list, tuple)):
+            if len(spec) != 2:
+                raise ValueError(f"distribution {key}: a range is [lo, hi], got {spec}")
+            val = float(rng.uniform(*spec))
+        else:
+            val = spec
+        if key.startswith("payload_offset_"):
+            off["xyz".index(key[-1])] = float(val)
+        else:
+            kw[key] = val
+    kw["payload_offset"] = tuple(off)
+    _check_fields(cls, kw)
+    sc = cls(**_clean(dict(kw, name=name)))
+    if stewart is not None:
+        sc.profile().validate(stewart)
+    return sc
+
+
+# ------------------------------------------------------------------------------------------------ suites
+def load_suite_file(name: str) -> dict:
+    """A suite by name (``configs/scenarios/<name>.yaml``) or by path to a YAML file."""
+    path = Path(name) if name.endswith((".yaml", ".yml")) else SCENARIO_DIR / f"{name}.yaml"
+    if not path.exists():
+        raise ValueError(f"unknown suite {name!r}; available: {available_suites()}")
+    return yaml.safe_load(path.read_text())
+
+
+def available_suites() -> list[str]:
+    return sorted(p.stem for p in SCENARIO_DIR.glob("*.yaml"))
+
+
+def suite_label(name: str) -> str:
+    return Path(name).stem if name.endswith((".yaml", ".yml")) else name
+
+
+def suite_kind(spec: dict) -> type[ScenarioBase]:
+    kind = spec.get("env", "tilt")
+    if kind not in KINDS:
+        raise ValueError(f"suite kind (env:) must be one of {sorted(KINDS)}, got {kind!r}")
+    return KINDS[kind]
+
+
+def hash_suite(name: str) -> int:
+    return sum((i + 1) * ord(c) for i, c in enumerate(name))   # stable across processes (unlike hash())
+
+
+def suite_seed(label: str, index: int) -> int:
+    """The env seed of episode ``index`` of suite ``label`` (evaluate.py, the decision env)."""
+    return 1000 * (hash_suite(label) % 100000) + index
+
+
+def named_scenario(name: str, cls: type[ScenarioBase] = Scenario) -> ScenarioBase:
+    """A scenario by name from the named-list suites of its kind (e.g. ``climb-135`` from paper6)."""
+    names = []
+    for suite in available_suites():
+        spec = load_suite_file(suite)
+        if "scenarios" not in spec or suite_kind(spec) is not cls:
+            continue
+        for sc in suite_scenarios(suite):
+            if sc.name == name:
+                return sc
+            names.append(sc.name)
+    raise ValueError(f"unknown {cls.__name__} {name!r}; named ones: {names}")
+
+
+def suite_scenarios(name: str) -> list[ScenarioBase]:
+    """The scenarios of a suite, in a fixed order; randomized suites are drawn from their seed."""
+    spec = load_suite_file(name)
+    cls = suite_kind(spec)
+    defaults = spec.get("defaults", {})
+    if "scenarios" in spec:
+        return [make_scenario({**defaults, **s}, cls) for s in spec["scenarios"]]
+    rng = np.random.default_rng(int(spec["seed"]))
+    out = []
+    for i in range(int(spec["episodes"])):
+        seed = int(rng.integers(2**31 - 1))
+        sc = sample_scenario(spec["distribution"], np.random.default_rng(seed), f"{suite_label(name)}-{i:03d}",
+                             cls, defaults)
+        out.append(dataclasses.replace(sc, seed=seed))
+    return out
+
+
+# the walking env's names for the same functions
+def make_walk_scenario(spec, **overrides) -> WalkScenario:
+    return make_scenario(spec, WalkScenario, **overrides)
+
+
+def sample_walk_scenario(dist: dict, defaults: dict, rng: np.random.Generator, name: str) -> WalkScenario:
+    return sample_scenario(dist, rng, name, WalkScenario, defaults)

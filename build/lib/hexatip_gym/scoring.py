@@ -1,0 +1,121 @@
+"""Episode scores: detection latency and lead time, false alarms, recovery and post-recovery margin.
+
+Definitions (times in seconds of simulated time, margins in degrees, ground truth):
+
+* ``t_onset``: first tick at which the true FASM falls below ξ_f *in the no-intervention timeline*
+  (before a trigger this is the episode itself; after it, the counterfactual rollout).
+* ``t_detect``: the tick the policy commanded recovery; ``detect_latency = t_detect − t_onset``
+  (negative = the policy acted before the true margin crossed ξ_f).
+* ``t_fall``: when the robot tips over without intervention: for a triggered episode an exact
+  counterfactual rollout from the simulator state saved at the trigger, otherwise the episode itself;
+  ``lead_time = t_fall − t_detect``.
+* ``false_alarm``: a recovery was commanded and the no-intervention rollout does not fall.
+* ``fallen``: body tilted by more than ``fall_tilt_deg`` relative to the plate, or torso–plate contact.
+* ``recovered``: the commanded leg touched down, the robot had not fallen by the end of the episode
+  and the true margin stayed positive over the post-recovery window.
+* ``post_recovery_margin_mean/min``: the true margin over ``window_s`` after touchdown.
+* ``success``: not fallen at the end of the episode.
+* ``qp_failures``: ticks whose QP fell back to least squares; ``cone_drops``: ticks whose stability-cone
+  QP (§4.3) was infeasible or degenerate and was re-solved without the cone.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+def _nan_if_none(x):
+    return float("nan") if x is None else float(x)
+
+
+@dataclass
+class EpisodeScorer:
+    xi_f_deg: float
+    window_s: float = 2.0
+    t_onset: float | None = None
+    t_detect: float | None = None
+    t_touchdown: float | None = None
+    t_fall: float | None = None
+    t_fall_actual: float | None = None
+    cf_falls: bool | None = None
+    chosen_leg: int | None = None
+    adjust_time: float | None = None
+    target_foothold_body: tuple | None = None
+    peak_foot_force: float = 0.0
+    qp_failures: int = 0
+    cone_drops: int = 0
+    qp_time_total: float = 0.0
+    ticks: int = 0
+    max_slip: float = 0.0
+    sim_error: str | None = None
+    _post: list = field(default_factory=list)
+
+    def record(self, t: float, margin_true: float, peak_force: float, qp_failed: bool, qp_time: float,
+               fallen: bool, slip: float) -> None:
+        self.ticks += 1
+        if self.t_onset is None and self.t_detect is None and margin_true < self.xi_f_deg:
+            self.t_onset = t
+        self.peak_foot_force = max(self.peak_foot_force, peak_force)
+        self.qp_failures += int(qp_failed)
+        self.qp_time_total += qp_time
+        self.max_slip = max(self.max_slip, slip)
+        if fallen and self.t_fall_actual is None:
+            self.t_fall_actual = t
+        if self.t_touchdown is not None and t - self.t_touchdown <= self.window_s + 1e-9:
+            self._post.append(margin_true)
+
+    @property
+    def post_margins(self) -> list[float]:
+        """True margins recorded over the post-touchdown window so far."""
+        return list(self._post)
+
+    def post_window_done(self, t: float) -> bool:
+        """The post-touchdown window (the one ``post_recovery_margin_*`` use) is complete at ``t``."""
+        return self.t_touchdown is not None and t - self.t_touchdown >= self.window_s - 1e-9
+
+    def on_trigger(self, t: float, leg: int, target_body, adjust_time: float) -> None:
+        self.t_detect = t
+        self.chosen_leg = leg
+        self.target_foothold_body = tuple(float(v) for v in target_body)
+        self.adjust_time = adjust_time
+
+    def on_counterfactual(self, t_onset_cf: float | None, t_fall_cf: float | None) -> None:
+        if self.t_onset is None:
+            self.t_onset = t_onset_cf
+        self.t_fall = t_fall_cf
+        self.cf_falls = t_fall_cf is not None
+
+    def summary(self, fallen_at_end: bool) -> dict:
+        triggered = self.t_detect is not None
+        t_fall = self.t_fall if triggered else self.t_fall_actual
+        post = np.array(self._post) if self._post else None
+        recovered = bool(triggered and self.t_touchdown is not None and not fallen_at_end
+                         and post is not None and post.min() > 0)
+        out = {
+            "t_onset": _nan_if_none(self.t_onset),
+            "t_detect": _nan_if_none(self.t_detect),
+            "detect_latency": _nan_if_none(self.t_detect - self.t_onset) if triggered and self.t_onset is not None else float("nan"),
+            "t_fall": _nan_if_none(t_fall),
+            "lead_time": _nan_if_none(t_fall - self.t_detect) if triggered and t_fall is not None else float("nan"),
+            "would_fall": bool(t_fall is not None),
+            "false_alarm": bool(triggered and not self.cf_falls),
+            "triggered": triggered,
+            "fallen": bool(fallen_at_end),
+            "success": bool(not fallen_at_end and self.sim_error is None),
+            "recovered": recovered,
+            "chosen_leg": self.chosen_leg,
+            "target_foothold_body": list(self.target_foothold_body) if self.target_foothold_body else None,
+            "t_touchdown": _nan_if_none(self.t_touchdown),
+            "adjust_time": _nan_if_none(self.adjust_time),
+            "post_recovery_margin_mean": float(post.mean()) if post is not None else float("nan"),
+            "post_recovery_margin_min": float(post.min()) if post is not None else float("nan"),
+            "peak_foot_force": float(self.peak_foot_force),
+            "qp_failures": int(self.qp_failures),
+            "cone_drops": int(self.cone_drops),
+            "qp_time_mean_us": 1e6 * self.qp_time_total / max(self.ticks, 1),
+            "max_foot_slip": float(self.max_slip),
+            "sim_error": self.sim_error,
+        }
+        return {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in out.items()}
