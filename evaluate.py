@@ -1,13 +1,18 @@
-"""Evaluate policies on a scenario suite of HexapodTip-v0 (or HexapodWalk-v0) and print one table of scores.
+"""Evaluate policies on scenario suites of HexapodTip-v0 (or HexapodWalk-v0) and print one table of scores.
 
     python evaluate.py                     # default: none,random,table-nearest,paper,oracle on paper6
-    python evaluate.py --policy none,threshold --suite random --workers 2 --out results/ --plots results/plots
+    python evaluate.py --policy none,paper --suite random --seed 7 --workers 2 --out results/r7 --plots results/r7/plots
 
 Walking suites (``env: walk`` in their YAML: walk-flat, cliff, cliff-paper) run on HexapodWalk-v0.
-Every episode is seeded from (suite, scenario index), so results do not depend on --workers.
-``--out DIR`` writes DIR/episodes.jsonl (one record per episode) and DIR/summary.csv;
-``--plots DIR`` draws per-episode figures like the paper's Fig. 6 (margin with ξ_f, tipping edge,
-stance-foot z forces, trigger and touchdown marked).
+Every episode is seeded from (suite, scenario index), so results do not depend on ``--workers``;
+``--seed N`` re-draws a randomized suite from another base seed (held-out draws).
+
+``--out DIR`` appends one JSON record per episode to DIR/episodes.jsonl as episodes finish (so an
+interrupted run keeps what it finished; ``--resume`` continues it), then rewrites it in suite order and
+writes DIR/summary.csv.  An existing DIR/episodes.jsonl is refused unless ``--resume`` or
+``--overwrite`` is given.  An episode that raises is recorded with its ``error`` and the run goes on
+(exit status 1); a worker that dies is replaced and its episodes are re-run once, then recorded as
+errors.  ``--plots DIR`` draws per-episode figures like the paper's Fig. 6.
 """
 from __future__ import annotations
 
@@ -15,37 +20,54 @@ import argparse
 import csv
 import json
 import math
-import multiprocessing as mp
 import os
+import re
 import sys
 import time
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 
 import numpy as np
 
-from hexatip_gym.scenarios import suite_label, suite_scenarios, suite_seed
+from hexatip_gym.scenarios import available_suites, load_suite_file, suite_label, suite_scenarios, suite_seed
 
-SUMMARY_COLS = ["policy", "episodes", "success_rate", "would_fall_rate", "recovered_rate", "false_alarm_rate",
-                "latency_median_s", "latency_p95_s", "lead_time_median_s", "post_margin_mean_deg",
-                "post_margin_min_deg", "adjust_time_mean_s", "peak_foot_force_kN", "qp_failures", "cone_drops", "qp_time_us",
-                "max_slip_m"]
+SUMMARY_COLS = ["suite", "policy", "episodes", "errors", "success_rate", "success_ci95_lo", "success_ci95_hi",
+                "would_fall_rate", "recovered_rate", "false_alarm_rate", "latency_median_s", "latency_p95_s",
+                "lead_time_median_s", "post_margin_mean_deg", "post_margin_min_deg", "adjust_time_mean_s",
+                "peak_foot_force_kN", "qp_failures", "cone_drops", "qp_time_us", "max_slip_m", "counterfactual"]
+# the terminal table (fits 120 columns); summary.csv has every column
+TABLE_COLS = [("policy", "policy"), ("episodes", "eps"), ("errors", "err"), ("success", "success [95% CI]"),
+              ("would_fall_rate", "would_fall"), ("recovered_rate", "recovered"), ("false_alarm_rate", "false_alarm"),
+              ("lead_time_median_s", "lead_s"), ("post_margin_mean_deg", "post_mean°"),
+              ("post_margin_min_deg", "post_min°"), ("peak_foot_force_kN", "peak_kN"), ("cone_drops", "cone_drops")]
+TIMING_FIELDS = ("wall_s", "qp_time_mean_us")
+MAX_ATTEMPTS = 2          # a job whose worker died is re-run once, then recorded as an error
 
 
-def run_episode(job: tuple) -> tuple[dict, dict | None]:
-    """One episode → (record, trace). Runs in a worker process."""
+# ============================================================================== one episode (in a worker)
+def run_episode(job: dict) -> tuple[dict, dict | None]:
+    """One episode → (record, trace).  Never raises: an exception becomes the record's ``error``."""
+    try:
+        return _episode(job)
+    except Exception as e:                       # noqa: BLE001 — recorded, the run goes on
+        rec = {"policy": job["policy"], "suite": job["label"], "scenario": job["scenario"].name,
+               "seed": job["seed"], "error": f"{type(e).__name__}: {e}"}
+        return rec, None
+
+
+def _episode(job: dict) -> tuple[dict, dict | None]:
     import gymnasium as gym
 
-    import hexatip_gym  # noqa: F401  (registers the env)
+    import hexatip_gym  # noqa: F401  (registers the envs)
     from hexatip_gym.baselines import make_policy
 
-    policy_name, suite, index, scenario, want_trace, env_kwargs = job
-    # the scenario type picks the env: walking suites (env: walk) → HexapodWalk-v0
-    env = gym.make(scenario.env_id, scenario=scenario, **env_kwargs)
-    seed = suite_seed(suite_label(suite), index)
+    scenario, seed = job["scenario"], job["seed"]
+    env = gym.make(scenario.env_id, scenario=scenario, **job["env_kwargs"])   # the scenario type picks the env
     obs, info = env.reset(seed=seed)
-    policy = make_policy(policy_name, env)
+    policy = make_policy(job["policy"], env)
     policy.reset(seed)
-    trace = {k: [] for k in ("t", "margin_true", "margin_est", "axis", "fz", "tilt", "stance")} if want_trace else None
+    trace = {k: [] for k in ("t", "margin_true", "margin_est", "axis", "fz", "tilt", "stance")} if job["trace"] else None
     t0 = time.perf_counter()
     steps = 0
     while True:
@@ -64,33 +86,55 @@ def run_episode(job: tuple) -> tuple[dict, dict | None]:
             break
     wall = time.perf_counter() - t0
     env.close()
-    s = info["scores"]
-    rec = {"policy": policy_name, "rollouts": getattr(policy, "rollouts", 0), "suite": suite_label(suite), "scenario": scenario.name, "seed": seed,
-           "stance_legs": list(scenario.stance_legs), **s, "steps": steps, "wall_s": wall}
+    rec = {"policy": job["policy"], "rollouts": getattr(policy, "rollouts", 0), "suite": job["label"],
+           "scenario": scenario.name, "seed": seed, "stance_legs": list(scenario.stance_legs), **info["scores"],
+           "steps": steps, "wall_s": wall, "counterfactual": job["env_kwargs"]["counterfactual"], "error": None}
     return rec, trace
 
 
+def job_key(rec_or_job: dict) -> tuple:
+    return (rec_or_job["policy"], rec_or_job.get("suite", rec_or_job.get("label")), rec_or_job["seed"])
+
+
+# ============================================================================== summary
+def _clean(vals):
+    return [v for v in vals if v is not None and not (isinstance(v, float) and math.isnan(v))]
+
+
 def _q(vals, q):
-    vals = [v for v in vals if v is not None and not (isinstance(v, float) and math.isnan(v))]
+    vals = _clean(vals)
     return float(np.quantile(vals, q)) if vals else float("nan")
 
 
 def _mean(vals):
-    vals = [v for v in vals if v is not None and not (isinstance(v, float) and math.isnan(v))]
+    vals = _clean(vals)
     return float(np.mean(vals)) if vals else float("nan")
+
+
+def bootstrap_ci(vals, n: int = 2000, level: float = 0.95, seed: int = 0) -> tuple[float, float]:
+    """Percentile bootstrap interval of the mean (seeded: the same records give the same interval)."""
+    x = np.asarray(_clean(vals), dtype=float)
+    if len(x) == 0:
+        return float("nan"), float("nan")
+    means = x[np.random.default_rng(seed).integers(0, len(x), (n, len(x)))].mean(axis=1)
+    a = (1 - level) / 2
+    return float(np.quantile(means, a)), float(np.quantile(means, 1 - a))
 
 
 def summarize(records: list[dict]) -> list[dict]:
     rows = []
-    for pol in dict.fromkeys(r["policy"] for r in records):
-        rs = [r for r in records if r["policy"] == pol]
+    for suite, pol in dict.fromkeys((r["suite"], r["policy"]) for r in records):
+        allr = [r for r in records if r["policy"] == pol and r["suite"] == suite]
+        rs = [r for r in allr if not r.get("error")]
         trig = [r for r in rs if r["triggered"]]
+        succ = [float(r["success"]) for r in rs]
+        lo, hi = bootstrap_ci(succ)
         rows.append({
-            "policy": pol, "episodes": len(rs),
-            "success_rate": _mean([float(r["success"]) for r in rs]),
+            "suite": suite, "policy": pol, "episodes": len(allr), "errors": len(allr) - len(rs),
+            "success_rate": _mean(succ), "success_ci95_lo": lo, "success_ci95_hi": hi,
             "would_fall_rate": _mean([float(r["would_fall"]) for r in rs]),
             "recovered_rate": _mean([float(r["recovered"]) for r in trig]) if trig else float("nan"),
-            "false_alarm_rate": _mean([float(r["false_alarm"]) for r in rs if not r["would_fall"]]),
+            "false_alarm_rate": _mean([float(r["false_alarm"]) for r in trig]) if trig else float("nan"),
             "latency_median_s": _q([r["detect_latency"] for r in rs], 0.5),
             "latency_p95_s": _q([r["detect_latency"] for r in rs], 0.95),
             "lead_time_median_s": _q([r["lead_time"] for r in rs], 0.5),
@@ -102,33 +146,51 @@ def summarize(records: list[dict]) -> list[dict]:
             "cone_drops": int(sum(r["cone_drops"] for r in rs)),
             "qp_time_us": _mean([r["qp_time_mean_us"] for r in rs]),
             "max_slip_m": _q([r["max_foot_slip"] for r in rs], 1.0),
+            "counterfactual": all(r.get("counterfactual", True) for r in rs),
         })
     return rows
 
 
-def format_table(rows: list[dict]) -> str:
-    def fmt(v):
-        if isinstance(v, float):
-            return "—" if math.isnan(v) else f"{v:.3g}"
-        return str(v)
-    cols = SUMMARY_COLS
-    cells = [[fmt(r[c]) for c in cols] for r in rows]
-    widths = [max(len(c), *(len(row[i]) for row in cells)) for i, c in enumerate(cols)]
-    line = "  ".join(c.rjust(w) for c, w in zip(cols, widths))
-    out = [line, "-" * len(line)]
-    out += ["  ".join(v.rjust(w) for v, w in zip(row, widths)) for row in cells]
+def _fmt(v) -> str:
+    if isinstance(v, float):
+        return "—" if math.isnan(v) else f"{v:.3g}"
+    return str(v)
+
+
+def format_table(rows: list[dict], fmt: str = "text") -> str:
+    """The result table: ``text`` (≤ 120 columns), ``markdown`` or ``csv`` (every summary column)."""
+    if fmt == "csv":
+        lines = [",".join(SUMMARY_COLS)] + [",".join(_fmt(r[c]) for c in SUMMARY_COLS) for r in rows]
+        return "\n".join(lines)
+    cells = []
+    for r in rows:
+        ci = "" if math.isnan(r["success_ci95_lo"]) else f" [{r['success_ci95_lo']:.2f}, {r['success_ci95_hi']:.2f}]"
+        cells.append([_fmt(r["success_rate"]) + ci if k == "success" else _fmt(r[k]) for k, _ in TABLE_COLS])
+    heads = [h for _, h in TABLE_COLS]
+    out = []
+    if not all(r["counterfactual"] for r in rows):
+        out.append("(--no-counterfactual: would_fall, false_alarm, latency and lead time come from the episode "
+                   "itself, not from exact no-intervention rollouts)")
+    if fmt == "markdown":
+        out += ["| " + " | ".join(heads) + " |", "|" + "---|" * len(heads)]
+        out += ["| " + " | ".join(c) + " |" for c in cells]
+        return "\n".join(out)
+    widths = [max(len(h), *(len(c[i]) for c in cells)) for i, h in enumerate(heads)]
+    line = " ".join(h.rjust(w) for h, w in zip(heads, widths))
+    out += [line, "-" * len(line)] + [" ".join(v.rjust(w) for v, w in zip(c, widths)) for c in cells]
     return "\n".join(out)
 
 
+# ============================================================================== leg confusion (ppo:PATH vs paper)
 def leg_confusion(records: list[dict], policy: str, ref: str = "paper") -> dict:
     """Which leg ``policy`` chose where ``ref`` (the paper's Table II) chose which, on the same episodes.
 
     Returns {"counts": {(ref_leg, leg): n}, "success": {(ref_leg, leg): n_success}, "same_leg_foothold_dist_m":
     [...], "episodes": n} over the episodes where both made a decision."""
-    by = {(r["scenario"], r["seed"]): r for r in records if r["policy"] == ref}
+    by = {(r["scenario"], r["seed"]): r for r in records if r["policy"] == ref and not r.get("error")}
     counts, succ, dist = {}, {}, []
     for r in records:
-        if r["policy"] != policy or r["chosen_leg"] is None:
+        if r["policy"] != policy or r.get("error") or r["chosen_leg"] is None:
             continue
         q = by.get((r["scenario"], r["seed"]))
         if q is None or q["chosen_leg"] is None:
@@ -159,15 +221,22 @@ def format_confusion(conf: dict, policy: str, ref: str = "paper") -> str:
     return "\n".join(lines)
 
 
+# ============================================================================== plots
+def plot_file_name(rec: dict) -> str:
+    """A file name for an episode's figure (a ppo:PATH policy name holds '/' and ':')."""
+    return re.sub(r"[^\w.-]+", "_", f"{rec['policy']}_{rec['scenario']}") + ".png"
+
+
 def plot_episode(rec: dict, trace: dict, path: Path, xi_f: float = 20.0) -> None:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     t = np.array(trace["t"])
-    fig, ax = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
-    ax[0].plot(t, trace["margin_true"], label="FASM true")
-    ax[0].plot(t, trace["margin_est"], "--", label="FASM estimated")
+    fig, ax = plt.subplots(4, 1, figsize=(8, 10), sharex=True, gridspec_kw={"height_ratios": [3, 1, 2, 1.2]})
+    # the truth wide and light underneath, so the estimate stays visible where they coincide
+    ax[0].plot(t, trace["margin_true"], color="tab:blue", lw=3.0, alpha=0.45, label="FASM true", zorder=1)
+    ax[0].plot(t, trace["margin_est"], "--", color="tab:orange", lw=1.2, label="FASM estimated", zorder=2)
     ax[0].axhline(xi_f, color="r", lw=0.8, label="ξ_f")
     ax[0].axhline(0, color="k", lw=0.5)
     ax[0].set_ylabel("margin [deg]")
@@ -180,11 +249,13 @@ def plot_episode(rec: dict, trace: dict, path: Path, xi_f: float = 20.0) -> None
     for i in range(6):
         ax[2].plot(t, fz[:, i], label=f"leg {i + 1}")
     ax[2].set_ylabel("foot z force [kN]")
-    ax[2].set_xlabel("time [s]")
-    for a in ax:
-        for key, style in (("t_detect", "m:"), ("t_touchdown", "g:")):
-            if rec.get(key) is not None:
-                a.axvline(rec[key], color=style[0], ls=":", lw=1.2)
+    ax[3].plot(t, trace["tilt"], color="k", lw=1.0)
+    ax[3].set_ylabel("platform tilt [deg]")
+    ax[3].set_xlabel("time [s]")
+    for key, color, label in (("t_detect", "m", "trigger"), ("t_touchdown", "g", "touchdown")):
+        if rec.get(key) is not None:
+            for i, a in enumerate(ax):
+                a.axvline(rec[key], color=color, ls=":", lw=1.2, label=label if i == 0 else None)
     ax[0].legend(loc="lower left", fontsize=8)
     ax[2].legend(loc="upper left", fontsize=7, ncol=3)
     fig.suptitle(f"{rec['policy']} · {rec['scenario']} · leg {rec['chosen_leg']} · "
@@ -194,74 +265,207 @@ def plot_episode(rec: dict, trace: dict, path: Path, xi_f: float = 20.0) -> None
     plt.close(fig)
 
 
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--policy", default="none,random,table-nearest,paper,oracle", help="comma-separated: none, random, threshold, table-nearest, paper, oracle, ppo:PATH (model from train.py)")
-    ap.add_argument("--suite", default="paper6", help="paper6 | random | random-small (configs/scenarios/)")
-    ap.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
-    ap.add_argument("--episodes", type=int, default=None, help="use only the first N scenarios of the suite")
-    ap.add_argument("--out", type=Path, default=None)
-    ap.add_argument("--plots", type=Path, default=None)
-    ap.add_argument("--no-counterfactual", action="store_true", help="skip the exact no-intervention rollouts")
-    args = ap.parse_args(argv)
+# ============================================================================== running the jobs
+def run_jobs(jobs: list[dict], workers: int, on_result) -> None:
+    """Run every job, calling ``on_result(record, trace)`` as each finishes (in completion order).
 
-    from tqdm import tqdm
+    With ``workers > 1`` the jobs run in spawned processes; a worker that dies (killed, out of memory)
+    breaks the pool: it is replaced and the jobs that were in flight are re-run, at most
+    ``MAX_ATTEMPTS`` times each, then recorded as errors."""
+    if workers <= 1:
+        for job in jobs:
+            on_result(*run_episode(job))
+        return
+    import multiprocessing as mp
+    attempts = {id(j): 0 for j in jobs}
+    pending = list(jobs)
+    while pending:
+        ex = ProcessPoolExecutor(max_workers=min(workers, len(pending)), mp_context=mp.get_context("spawn"))
+        futs = {}
+        try:
+            futs = {ex.submit(run_episode, j): j for j in pending}
+            pending = []
+            not_done = set(futs)
+            while not_done:
+                done, not_done = wait(not_done, return_when=FIRST_COMPLETED)
+                for f in done:
+                    job = futs[f]
+                    try:
+                        on_result(*f.result())
+                    except BrokenProcessPool:
+                        attempts[id(job)] += 1
+                        if attempts[id(job)] >= MAX_ATTEMPTS:
+                            on_result({"policy": job["policy"], "suite": job["label"], "scenario": job["scenario"].name,
+                                       "seed": job["seed"], "error": "worker process died (killed or crashed) twice"}, None)
+                        else:
+                            pending.append(job)
+        finally:
+            ex.shutdown(wait=True, cancel_futures=True)
 
+
+# ============================================================================== output directory
+def prepare_out(out: Path, resume: bool, overwrite: bool) -> list[dict]:
+    """Check ``out`` is writable now (not after the run); return the records of a run to resume."""
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / "episodes.jsonl"
+    if path.exists() and not (resume or overwrite):
+        raise SystemExit(f"error: {path} exists; pass --resume to continue that run or --overwrite to replace it")
+    done = []
+    if path.exists() and resume:
+        for line in path.read_text().splitlines():
+            try:
+                rec = json.loads(line)
+            except json.JSONDecodeError:       # a line cut by a kill: that episode runs again
+                continue
+            if not rec.get("error"):
+                done.append(rec)
+    if overwrite or not resume:
+        for stale in ("episodes.jsonl", "summary.csv", "confusion.csv"):
+            (out / stale).unlink(missing_ok=True)
+    with open(path, "w") as f:                 # proves the directory is writable before any episode runs
+        for rec in done:
+            f.write(json.dumps(rec) + "\n")
+    return done
+
+
+# ============================================================================== CLI
+def parse_args(argv=None) -> argparse.Namespace:
     from hexatip_gym.baselines import POLICIES, is_known
-    policies = [p.strip() for p in args.policy.split(",") if p.strip()]
-    for p in policies:
+
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--policy", default="none,random,table-nearest,paper,oracle",
+                    help="comma-separated: " + ", ".join(sorted(POLICIES)) + ", ppo:PATH (a model from train.py) "
+                         "(default: %(default)s)")
+    ap.add_argument("--suite", default="paper6",
+                    help="comma-separated suite names or YAML paths; available: " + ", ".join(available_suites())
+                         + " (default: %(default)s)")
+    ap.add_argument("--seed", type=int, default=None,
+                    help="re-draw randomized suites from this base seed (held-out draws; default: the suite's own)")
+    ap.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1),
+                    help="worker processes (default: %(default)s); results do not depend on it")
+    ap.add_argument("--episodes", type=int, default=None, help="use only the first N scenarios of each suite")
+    ap.add_argument("--out", type=Path, default=None, help="directory for episodes.jsonl, summary.csv (+ confusion.csv)")
+    ap.add_argument("--resume", action="store_true", help="continue the run in --out (skip finished episodes)")
+    ap.add_argument("--overwrite", action="store_true", help="replace an existing run in --out")
+    ap.add_argument("--plots", type=Path, default=None, help="directory for per-episode figures (Fig. 6 style)")
+    ap.add_argument("--format", choices=("text", "markdown", "csv"), default="text", help="table format (default: %(default)s)")
+    ap.add_argument("--no-counterfactual", action="store_true",
+                    help="skip the exact no-intervention rollouts (would-fall, false alarm and lead time then come "
+                         "from the episode itself; the table says so)")
+    args = ap.parse_args(argv)
+    args.policies = [p.strip() for p in args.policy.split(",") if p.strip()]
+    if not args.policies:
+        ap.error("--policy names no policy")
+    for p in args.policies:
         if not is_known(p):
             ap.error(f"unknown policy {p!r}; available: {sorted(POLICIES)} or ppo:PATH (a model saved by train.py)")
         if p.startswith("ppo:") and not Path(p[4:]).is_file():
             ap.error(f"{p}: no such model file")
-    scenarios = suite_scenarios(args.suite)
-    if args.episodes:
-        scenarios = scenarios[:args.episodes]
+    args.suites = [s.strip() for s in args.suite.split(",") if s.strip()]
+    if not args.suites:
+        ap.error("--suite names no suite")
+    for s in args.suites:
+        try:
+            load_suite_file(s)
+        except ValueError as e:
+            ap.error(str(e))
+    if args.workers < 1:
+        ap.error(f"--workers must be >= 1, got {args.workers}")
+    if args.episodes is not None and args.episodes < 1:
+        ap.error(f"--episodes must be >= 1, got {args.episodes}")
+    if args.resume and args.overwrite:
+        ap.error("--resume and --overwrite exclude each other")
+    if (args.resume or args.overwrite) and args.out is None:
+        ap.error("--resume / --overwrite need --out")
+    return args
+
+
+def make_jobs(args) -> list[dict]:
     env_kwargs = {"counterfactual": not args.no_counterfactual}
-    jobs = [(p, args.suite, i, sc, args.plots is not None, env_kwargs) for p in policies for i, sc in enumerate(scenarios)]
+    jobs = []
+    for suite in args.suites:
+        label = suite_label(suite) if args.seed is None else f"{suite_label(suite)}@{args.seed}"
+        scenarios = suite_scenarios(suite, seed=args.seed)
+        if args.episodes:
+            scenarios = scenarios[:args.episodes]
+        for p in args.policies:
+            for i, sc in enumerate(scenarios):
+                jobs.append({"policy": p, "label": label, "scenario": sc, "seed": suite_seed(label, i),
+                             "trace": args.plots is not None, "env_kwargs": env_kwargs})
+    return jobs
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    from tqdm import tqdm
+
+    jobs = make_jobs(args)
+    done = prepare_out(args.out, args.resume, args.overwrite) if args.out else []
+    finished = {job_key(r): (r, None) for r in done}
+    todo = [j for j in jobs if job_key(j) not in finished]
+    if args.plots:
+        args.plots.mkdir(parents=True, exist_ok=True)
+    workers = min(args.workers, max(1, len(todo)))     # never more processes than episodes
+    stream = open(args.out / "episodes.jsonl", "a") if args.out else None
+    bar = tqdm(total=len(todo), desc=",".join(args.suites), unit="ep")
+
+    def on_result(rec, trace):
+        finished[job_key(rec)] = (rec, trace)
+        if stream:
+            stream.write(json.dumps(rec) + "\n")
+            stream.flush()
+        if args.plots and trace is not None:
+            plot_episode(rec, trace, args.plots / plot_file_name(rec))
+        bar.update(1)
+
     t0 = time.perf_counter()
-    results = []
-    if args.workers > 1:
-        ctx = mp.get_context("spawn")
-        with ctx.Pool(args.workers) as pool:
-            for res in tqdm(pool.imap(run_episode, jobs), total=len(jobs), desc=f"{args.suite}", unit="ep"):
-                results.append(res)
-    else:
-        for job in tqdm(jobs, desc=f"{args.suite}", unit="ep"):
-            results.append(run_episode(job))
+    interrupted = False
+    try:
+        run_jobs(todo, workers, on_result)
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        bar.close()
+        if stream:
+            stream.close()
     wall = time.perf_counter() - t0
-    records = [r for r, _ in results]
+    records = [finished[job_key(j)][0] for j in jobs if job_key(j) in finished]   # suite order
     rows = summarize(records)
     print()
-    print(format_table(rows))
-    print(f"\n{len(records)} episodes in {wall:.1f} s with {args.workers} worker(s)")
-    confusions = {p: leg_confusion(records, p) for p in policies if p.startswith("ppo:") and "paper" in policies}
+    print(format_table(rows, args.format))
+    errors = [r for r in records if r.get("error")]
+    print(f"\n{len(records)} of {len(jobs)} episodes ({len(todo)} run now) in {wall:.1f} s with {workers} worker(s)"
+          + (f"; {len(errors)} error(s), first: {errors[0]['scenario']} {errors[0]['error']}" if errors else ""))
+    confusions = {p: leg_confusion(records, p) for p in args.policies if p.startswith("ppo:") and "paper" in args.policies}
     for p, conf in confusions.items():
         print()
         print(format_confusion(conf, p))
     if args.out:
-        args.out.mkdir(parents=True, exist_ok=True)
-        with open(args.out / "episodes.jsonl", "w") as f:
-            for r in records:
-                f.write(json.dumps(r) + "\n")
-        with open(args.out / "summary.csv", "w", newline="") as f:
-            w = csv.DictWriter(f, fieldnames=SUMMARY_COLS)
-            w.writeheader()
-            w.writerows(rows)
-        if confusions:
-            with open(args.out / "confusion.csv", "w", newline="") as f:
-                w = csv.writer(f)
-                w.writerow(["policy", "paper_leg", "policy_leg", "episodes", "successes"])
-                for p, conf in confusions.items():
-                    for (a, b), n in sorted(conf["counts"].items()):
-                        w.writerow([p, a, b, n, conf["success"][(a, b)]])
-        print(f"wrote {args.out / 'episodes.jsonl'} and {args.out / 'summary.csv'}")
-    if args.plots:
-        args.plots.mkdir(parents=True, exist_ok=True)
-        for rec, tr in results:
-            plot_episode(rec, tr, args.plots / f"{rec['policy']}_{rec['scenario']}.png")
-        print(f"wrote {len(results)} figures to {args.plots}")
-    return 0
+        write_outputs(args.out, records, rows, confusions)
+    if interrupted:
+        print("interrupted: the finished episodes are in the records; --resume continues", file=sys.stderr)
+        return 130
+    return 1 if errors else 0
+
+
+def write_outputs(out: Path, records: list[dict], rows: list[dict], confusions: dict) -> None:
+    tmp = out / "episodes.jsonl.tmp"
+    with open(tmp, "w") as f:                   # in suite order, whatever order the workers finished in
+        for r in records:
+            f.write(json.dumps(r) + "\n")
+    tmp.replace(out / "episodes.jsonl")
+    with open(out / "summary.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=SUMMARY_COLS)
+        w.writeheader()
+        w.writerows(rows)
+    if confusions:
+        with open(out / "confusion.csv", "w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(["policy", "paper_leg", "policy_leg", "episodes", "successes"])
+            for p, conf in confusions.items():
+                for (a, b), n in sorted(conf["counts"].items()):
+                    w.writerow([p, a, b, n, conf["success"][(a, b)]])
+    print(f"wrote {out / 'episodes.jsonl'} and {out / 'summary.csv'}")
 
 
 if __name__ == "__main__":

@@ -272,20 +272,21 @@ def named_scenario(name: str, cls: type[ScenarioBase] = Scenario) -> ScenarioBas
     raise ValueError(f"unknown {cls.__name__} {name!r}; named ones: {names}")
 
 
-def suite_scenarios(name: str) -> list[ScenarioBase]:
-    """The scenarios of a suite, in a fixed order; randomized suites are drawn from their seed."""
+def suite_scenarios(name: str, seed: int | None = None) -> list[ScenarioBase]:
+    """The scenarios of a suite, in a fixed order; randomized suites are drawn from their base seed, or
+    from ``seed`` (a held-out re-draw of the same distribution)."""
     spec = load_suite_file(name)
     cls = suite_kind(spec)
     defaults = spec.get("defaults", {})
     if "scenarios" in spec:
         return [make_scenario({**defaults, **s}, cls) for s in spec["scenarios"]]
-    rng = np.random.default_rng(int(spec["seed"]))
+    rng = np.random.default_rng(int(spec["seed"] if seed is None else seed))
+    prefix = suite_label(name) if seed is None else f"{suite_label(name)}@{seed}"
     out = []
     for i in range(int(spec["episodes"])):
-        seed = int(rng.integers(2**31 - 1))
-        sc = sample_scenario(spec["distribution"], np.random.default_rng(seed), f"{suite_label(name)}-{i:03d}",
-                             cls, defaults)
-        out.append(dataclasses.replace(sc, seed=seed))
+        ep_seed = int(rng.integers(2**31 - 1))
+        sc = sample_scenario(spec["distribution"], np.random.default_rng(ep_seed), f"{prefix}-{i:03d}", cls, defaults)
+        out.append(dataclasses.replace(sc, seed=ep_seed))
     return out
 
 

@@ -35,9 +35,12 @@ def _run(suite, out, workers, plots=None):
 def test_evaluate_outputs_and_worker_independence(suite, tmp_path, capsys):
     r1 = _run(suite, tmp_path / "w1", 1, plots=tmp_path / "plots")
     table = capsys.readouterr().out
-    assert "success_rate" in table and "threshold" in table
+    assert "success [95% CI]" in table and "threshold" in table
+    lines = table.splitlines()
+    head = next(i for i, line in enumerate(lines) if "success [95% CI]" in line)
+    assert max(len(line) for line in lines[head:head + 4]) <= 120        # header, rule, two policies
     r2 = _run(suite, tmp_path / "w2", 2)
-    timing = {"wall_s", "qp_time_mean_us"}                 # wall-clock measurements differ run to run
+    timing = set(evaluate.TIMING_FIELDS)                 # wall-clock measurements differ run to run
     strip = lambda rs: [{k: v for k, v in r.items() if k not in timing} for r in rs]  # noqa: E731
     assert strip(r1) == strip(r2)                         # identical whatever the number of workers
     assert len(r1) == 4
@@ -53,11 +56,18 @@ def test_evaluate_outputs_and_worker_independence(suite, tmp_path, capsys):
     assert len(list((tmp_path / "plots").glob("*.png"))) == 4
 
 
-def test_unknown_policy_and_suite_are_refused(suite):
-    with pytest.raises(SystemExit):
-        evaluate.main(["--policy", "nope", "--suite", suite])
-    with pytest.raises(ValueError, match="unknown suite"):
-        evaluate.main(["--policy", "none", "--suite", "no-such-suite"])
+@pytest.mark.parametrize("argv", [
+    ["--policy", "nope"], ["--suite", "no-such-suite"], ["--policy", ""], ["--policy", ","], ["--suite", ""],
+    ["--workers", "0"], ["--workers", "-1"], ["--episodes", "0"], ["--episodes", "-1"], ["--format", "html"],
+    ["--resume"], ["--overwrite"], ["--resume", "--overwrite", "--out", "x"], ["--seed", "abc"],
+])
+def test_bad_cli_values_exit_2_at_once(suite, argv, capsys):
+    args = argv if "--suite" in argv else argv + ["--suite", suite]
+    with pytest.raises(SystemExit) as e:
+        evaluate.main(args)
+    assert e.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err and ": error: " in err[-1]          # one line saying what is wrong
 
 
 def test_missing_ppo_model_is_refused(suite, tmp_path):
@@ -82,3 +92,125 @@ def test_leg_confusion_counts_pairs_and_foothold_distance():
     assert sorted(conf["same_leg_foothold_dist_m"]) == pytest.approx([0.5, 1.0])
     text = evaluate.format_confusion(conf, "ppo:m")
     assert "same leg in 2/3" in text and "1 (0)" in text
+
+
+# ------------------------------------------------------------------------------------------- hardening
+BAD = """
+defaults: {tilt_rate_deg_s: 6.0, tilt_ramp_s: 0.3, hold_s: 1.0, tilt_start_s: 1.0}
+scenarios:
+  - {name: ok,        stance: "135", tilt_azimuth_deg: 0.0, tilt_peak_deg: 5.0}
+  - {name: too-steep, stance: "135", tilt_azimuth_deg: 90.0, tilt_peak_deg: -85.0}
+"""
+
+
+@pytest.fixture(scope="module")
+def bad_suite(tmp_path_factory):
+    p = tmp_path_factory.mktemp("bad") / "bad.yaml"
+    p.write_text(BAD)
+    return str(p)
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_a_raising_episode_is_recorded_and_the_run_finishes(bad_suite, tmp_path, workers):
+    """A tilt peak the Stewart platform cannot reach raises PlatformPoseError in the env: with a pool of
+    workers this used to hang (the exception did not unpickle); now it is a record with its error."""
+    code = evaluate.main(["--policy", "none", "--suite", bad_suite, "--workers", str(workers), "--out", str(tmp_path)])
+    assert code == 1
+    recs = {r["scenario"]: r for r in map(json.loads, open(tmp_path / "episodes.jsonl"))}
+    assert recs["ok"]["error"] is None and recs["ok"]["success"]
+    assert recs["too-steep"]["error"].startswith("PlatformPoseError")
+    rows = list(csv.DictReader(open(tmp_path / "summary.csv")))
+    assert rows[0]["errors"] == "1"
+
+
+def test_existing_out_is_refused_and_resume_continues(suite, tmp_path, capsys):
+    out = tmp_path / "run"
+    assert evaluate.main(["--policy", "none", "--suite", suite, "--workers", "1", "--episodes", "1", "--out", str(out)]) == 0
+    with pytest.raises(SystemExit, match="exists"):
+        evaluate.main(["--policy", "none", "--suite", suite, "--workers", "1", "--out", str(out)])
+    capsys.readouterr()
+    # --resume runs only the missing episode and ends with both, in suite order
+    assert evaluate.main(["--policy", "none", "--suite", suite, "--workers", "1", "--out", str(out), "--resume"]) == 0
+    assert "(1 run now)" in capsys.readouterr().out
+    recs = [json.loads(line) for line in open(out / "episodes.jsonl")]
+    assert [r["scenario"] for r in recs] == ["quick-climb", "quick-safe"]
+    # --overwrite starts again and removes stale outputs
+    (out / "confusion.csv").write_text("stale")
+    assert evaluate.main(["--policy", "none", "--suite", suite, "--workers", "1", "--episodes", "1", "--out", str(out),
+                          "--overwrite"]) == 0
+    assert not (out / "confusion.csv").exists()
+    assert len(open(out / "episodes.jsonl").readlines()) == 1
+
+
+def test_unwritable_out_fails_before_the_run(suite, tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    with pytest.raises((OSError, SystemExit)):
+        evaluate.main(["--policy", "none", "--suite", suite, "--workers", "1", "--out", str(blocker / "sub")])
+
+
+def test_plots_for_a_ppo_policy_name_are_plain_file_names():
+    assert evaluate.plot_file_name({"policy": "ppo:models/ppo_s0.zip", "scenario": "climb-135"}) == \
+        "ppo_models_ppo_s0.zip_climb-135.png"
+
+
+def test_no_counterfactual_is_marked_in_the_table(suite, tmp_path, capsys):
+    assert evaluate.main(["--policy", "threshold", "--suite", suite, "--workers", "1", "--episodes", "1",
+                          "--no-counterfactual"]) == 0
+    assert "--no-counterfactual" in capsys.readouterr().out
+
+
+def test_seed_redraws_a_randomized_suite():
+    from hexatip_gym.scenarios import suite_scenarios
+    a, b, c = suite_scenarios("random-small"), suite_scenarios("random-small", seed=7), suite_scenarios("random-small", seed=7)
+    assert a != b and b == c and b[0].name.startswith("random-small@7")
+
+
+def test_a_killed_worker_is_replaced_and_its_episode_rerun(suite, tmp_path, monkeypatch):
+    """SIGKILL of a pool worker breaks the pool: the runner replaces it and re-runs what was in flight."""
+    jobs = evaluate.make_jobs(evaluate.parse_args(["--policy", "none", "--suite", suite, "--workers", "2"]))
+    jobs[0] = dict(jobs[0], _kill_marker=str(tmp_path / "killed"))
+    got = []
+    monkeypatch.setattr(evaluate, "run_episode", _killing_run_episode)
+    evaluate.run_jobs(jobs, 2, lambda rec, tr: got.append(rec))
+    assert sorted(r["scenario"] for r in got) == ["quick-climb", "quick-safe"]
+    assert all(r["error"] is None for r in got)
+    assert (tmp_path / "killed").exists()           # the first attempt really died
+
+
+def _killing_run_episode(job):
+    import os
+    import signal
+    marker = job.get("_kill_marker")
+    if marker and not os.path.exists(marker):
+        open(marker, "w").close()
+        os.kill(os.getpid(), signal.SIGKILL)
+    return evaluate._episode(job)
+
+
+def test_sigint_keeps_the_finished_episodes(suite, tmp_path):
+    """Records are appended as episodes finish: an interrupted run keeps them and --resume completes it."""
+    import signal
+    import subprocess
+    import sys
+    import time
+    from pathlib import Path
+    out = tmp_path / "run"
+    root = Path(evaluate.__file__).resolve().parent
+    cmd = [sys.executable, str(root / "evaluate.py"), "--policy", "none,threshold", "--suite", suite, "--workers", "1",
+           "--out", str(out)]
+    p = subprocess.Popen(cmd, cwd=root, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    path = out / "episodes.jsonl"
+    deadline = time.time() + 120
+    while time.time() < deadline and not (path.exists() and path.read_text().count("\n") >= 1):
+        time.sleep(0.05)
+    p.send_signal(signal.SIGINT)
+    _, err = p.communicate(timeout=120)
+    kept = [json.loads(line) for line in path.read_text().splitlines()]
+    assert p.returncode in (0, 130), err.decode()[-500:]
+    assert len(kept) >= 1
+    if p.returncode == 130:
+        assert b"--resume" in err
+        assert evaluate.main(["--policy", "none,threshold", "--suite", suite, "--workers", "1", "--out", str(out),
+                              "--resume"]) == 0
+        assert len(path.read_text().splitlines()) == 4

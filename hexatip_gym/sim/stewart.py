@@ -132,7 +132,13 @@ class PlatformPoseError(ValueError):
             msg += "; also out of range: actuator " + ", ".join(others)
         if context:
             msg = f"{context}: {msg}"
+        self.context = context
         super().__init__(msg)
+
+    def __reduce__(self):
+        # pickle by the constructor's arguments, so the error crosses process boundaries (worker pools,
+        # AsyncVectorEnv, SubprocVecEnv) as itself instead of failing to unpickle there
+        return (type(self), (self.actuator, self.length, self.l_min, self.l_max, self.violations, self.context))
 
 
 def _finite(name: str, value) -> float:
