@@ -33,6 +33,71 @@ class CheckpointError(RuntimeError):
     """--resume points at something that is not a loadable SB3 checkpoint."""
 
 
+class ConfigError(ValueError):
+    """A training config entry is missing or has a bad value (the message names the key)."""
+
+
+MIN_POOL_SIZE = 8    # scenario seeds per env: ≈ 60 % of random-suite episodes reach a decision, so a pool
+                     # of 8 has no decision episode with probability 0.4⁸ < 1e-3 (smaller pools stall)
+_TOP_KEYS = {"algo", "seed", "train_seed_base", "total_steps", "max_minutes", "n_envs", "env", "eval",
+             "checkpoint_freq", "ppo"}
+
+
+def _need(cfg: dict, key: str, kind, check=None, what: str = "", optional: bool = False):
+    path = key.split(".")
+    node = cfg
+    for k in path[:-1]:
+        node = node.get(k) if isinstance(node, dict) else None
+    if not isinstance(node, dict) or path[-1] not in node:
+        if optional:
+            return None
+        raise ConfigError(f"config key {key!r} is missing")
+    v = node[path[-1]]
+    if v is None and optional:
+        return None
+    ok = isinstance(v, kind) and not isinstance(v, bool) and (check is None or check(v))
+    if not ok:
+        raise ConfigError(f"config key {key!r} must be {what or kind}, got {v!r}")
+    return v
+
+
+def validate_config(cfg) -> None:
+    """Every entry train.py reads, checked before anything slow (the held-out scan, SB3 imports)."""
+    if not isinstance(cfg, dict):
+        raise ConfigError(f"the config must be a mapping, got {type(cfg).__name__}")
+    unknown = sorted(set(cfg) - _TOP_KEYS)
+    if unknown:
+        raise ConfigError(f"unknown config key(s) {unknown}; valid: {sorted(_TOP_KEYS)}")
+    _need(cfg, "algo", str, lambda v: v in ("maskable_ppo", "ppo"), "'maskable_ppo' or 'ppo'")
+    _need(cfg, "seed", int, lambda v: v >= 0, "an integer >= 0")
+    _need(cfg, "train_seed_base", int, lambda v: v >= 0, "an integer >= 0")
+    _need(cfg, "total_steps", int, lambda v: v >= 1, "an integer >= 1")
+    _need(cfg, "max_minutes", (int, float), lambda v: v > 0 and v == v, "a number > 0 or null", optional=True)
+    _need(cfg, "n_envs", int, lambda v: v >= 1, "an integer >= 1")
+    _need(cfg, "checkpoint_freq", int, lambda v: v >= 1, "an integer >= 1")
+    _need(cfg, "env", dict, what="a mapping of HexapodTipDecisionEnv kwargs")
+    _need(cfg, "env.suite", str, what="a randomized suite name")
+    _need(cfg, "env.pool_size", int, lambda v: v >= MIN_POOL_SIZE, f"an integer >= {MIN_POOL_SIZE} or null",
+          optional=True)
+    _need(cfg, "eval", dict, what="a mapping")
+    _need(cfg, "eval.scenarios", str, what="a suite name")
+    _need(cfg, "eval.episodes", int, lambda v: v >= 1, "an integer >= 1 or null", optional=True)
+    _need(cfg, "eval.freq", int, lambda v: v >= 1, "an integer >= 1")
+    _need(cfg, "ppo", dict, what="a mapping of SB3 PPO kwargs")
+    _need(cfg, "ppo.learning_rate", (int, float), lambda v: v > 0, "a number > 0")
+    for k in ("n_steps", "batch_size", "n_epochs"):
+        _need(cfg, f"ppo.{k}", int, lambda v: v >= 1, "an integer >= 1")
+    from hexatip_gym.scenarios import load_suite_file
+    for key in ("env.suite", "eval.scenarios"):
+        node, leaf = key.split(".")
+        try:
+            spec = load_suite_file(cfg[node][leaf])
+        except ValueError as e:
+            raise ConfigError(f"config key {key!r}: {e}") from None
+        if key == "env.suite" and "distribution" not in spec:
+            raise ConfigError(f"config key 'env.suite': {cfg['env']['suite']!r} is not a randomized suite")
+
+
 # ---------------------------------------------------------------------------------------------- config
 def load_config(path: str | Path) -> dict:
     p = Path(path)
@@ -75,12 +140,22 @@ def check_checkpoint(path: str | Path) -> Path:
     return p
 
 
-def load_checkpoint(path: str | Path, algo_cls, env, **kwargs):
+def load_checkpoint(path: str | Path, model):
+    """Continue ``model`` (built fresh from the config) from a checkpoint's weights, optimizer state and
+    step count — read as weights and plain JSON only, so a crafted archive cannot run code here."""
+    from hexatip_gym.baselines.ppo import UntrustedModelError, read_meta, read_weights
     p = check_checkpoint(path)
     try:
-        return algo_cls.load(p, env=env, **kwargs)
-    except Exception as e:                  # noqa: BLE001 — re-raise with the path and the algorithm
-        raise CheckpointError(f"--resume: could not load {p} as {algo_cls.__name__}: {type(e).__name__}: {e}") from e
+        meta = read_meta(p)
+        model.policy.load_state_dict(read_weights(p))
+        with zipfile.ZipFile(p) as z:
+            has_opt = "policy.optimizer.pth" in z.namelist()
+        if has_opt:
+            model.policy.optimizer.load_state_dict(read_weights(p, "policy.optimizer.pth"))
+    except (UntrustedModelError, RuntimeError, ValueError) as e:
+        raise CheckpointError(f"--resume: could not load {p}: {e}") from e
+    model.num_timesteps = meta["num_timesteps"]
+    return model
 
 
 def pick_algo(name: str):
@@ -245,6 +320,7 @@ def main(argv: list[str] | None = None) -> int:
         cfg["max_minutes"] = args.max_minutes
     for item in args.set:
         apply_override(cfg, item)
+    validate_config(cfg)
     if args.resume is not None:
         check_checkpoint(args.resume)       # before anything slow
     t_start = time.perf_counter()
@@ -285,12 +361,11 @@ def main(argv: list[str] | None = None) -> int:
     eval_venv = DummyVecEnv([lambda: Monitor(held, str(out / "monitor" / "eval"), info_keywords=("success", "leg"))])
 
     # 4. model (new, or resumed from a checkpoint)
+    model = algo_cls("MlpPolicy", venv, seed=seed, verbose=1, tensorboard_log=str(out / "tb"), **cfg["ppo"])
     if args.resume:
-        model = load_checkpoint(args.resume, algo_cls, venv, tensorboard_log=str(out / "tb"))
+        load_checkpoint(args.resume, model)
         model.set_random_seed(seed + model.num_timesteps)   # fresh scenarios, not a replay of the first run's
         print(f"resumed {args.resume} at {model.num_timesteps} decisions")
-    else:
-        model = algo_cls("MlpPolicy", venv, seed=seed, verbose=1, tensorboard_log=str(out / "tb"), **cfg["ppo"])
 
     # 5. callbacks: held-out eval (best model), periodic checkpoints
     eval_cb = EvalCallback(eval_venv, n_eval_episodes=len(indices), eval_freq=max(int(cfg["eval"]["freq"]) // n_envs, 1),
@@ -301,8 +376,12 @@ def main(argv: list[str] | None = None) -> int:
 
     # 6. learn
     t0, n0 = time.perf_counter(), model.num_timesteps
-    model.learn(total_timesteps=int(cfg["total_steps"]), callback=CallbackList([eval_cb, ckpt_cb, wall_cb]),
-                progress_bar=not args.no_progress, reset_num_timesteps=not args.resume, tb_log_name="ppo")
+    try:
+        model.learn(total_timesteps=int(cfg["total_steps"]), callback=CallbackList([eval_cb, ckpt_cb, wall_cb]),
+                    progress_bar=not args.no_progress, reset_num_timesteps=not args.resume, tb_log_name="ppo")
+    except (EOFError, BrokenPipeError, ConnectionResetError) as e:   # a SubprocVecEnv worker died
+        raise ConfigError(f"a training env worker died ({type(e).__name__}); its traceback is above. If it says "
+                          f"'no decision in N tries', raise env.pool_size or env.max_tries") from e
     wall = time.perf_counter() - t0
     model.save(out / "final_model.zip")
     done = model.num_timesteps - n0
@@ -327,5 +406,6 @@ def main(argv: list[str] | None = None) -> int:
 if __name__ == "__main__":
     try:
         sys.exit(main())
-    except CheckpointError as e:
-        sys.exit(f"error: {e}")
+    except (CheckpointError, ConfigError, FileNotFoundError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        sys.exit(2)

@@ -8,6 +8,7 @@ features (deterministic: the most likely action under the action mask), the swin
 """
 from __future__ import annotations
 
+import json
 import zipfile
 from pathlib import Path
 
@@ -18,29 +19,90 @@ from hexatip_gym.envs.decision_features import DecisionFeaturizer
 from hexatip_gym.commands import NOOP
 
 
-def load_model(path: str | Path):
-    """An SB3 model saved by train.py (MaskablePPO when sb3-contrib can read it, else PPO)."""
+class UntrustedModelError(ValueError):
+    """A model file that does not hold what a weights-only load needs (or holds more than data)."""
+
+
+def read_meta(path: str | Path) -> dict:
+    """What the policy network needs from an SB3 archive, read as plain JSON (nothing deserialized).
+
+    SB3's ``data`` entry also carries cloudpickled objects (``:serialized:``); loading those would run
+    code from the file, so they are never touched: only the JSON fields below are read."""
     p = Path(path)
     if not p.is_file() or not zipfile.is_zipfile(p):
         raise FileNotFoundError(f"ppo:{p}: not a saved SB3 model (.zip written by train.py)")
+    with zipfile.ZipFile(p) as z:
+        names = set(z.namelist())
+        if "data" not in names or "policy.pth" not in names:
+            raise UntrustedModelError(f"{p}: lacks SB3's 'data'/'policy.pth' entries (found {sorted(names)[:6]})")
+        try:
+            data = json.loads(z.read("data"))
+        except (json.JSONDecodeError, UnicodeDecodeError) as e:
+            raise UntrustedModelError(f"{p}: 'data' is not JSON: {e}") from None
+    try:
+        module = data["policy_class"]["__module__"]
+        net_arch = data.get("policy_kwargs", {}).get("net_arch")      # None: SB3's default
+        obs_dim = int(data["observation_space"]["_shape"][0])
+        nvec = [int(x) for x in str(data["action_space"]["nvec"]).strip("[]").split()]
+        num_timesteps = int(data.get("num_timesteps", 0))
+    except (KeyError, TypeError, ValueError, IndexError) as e:
+        raise UntrustedModelError(f"{p}: missing or malformed model metadata ({type(e).__name__}: {e})") from None
+    def sizes(v):
+        return isinstance(v, list) and all(isinstance(n, int) and not isinstance(n, bool) and n > 0 for n in v)
+    if not (net_arch is None or sizes(net_arch)
+            or (isinstance(net_arch, dict) and set(net_arch) <= {"pi", "vf"} and all(map(sizes, net_arch.values())))):
+        raise UntrustedModelError(f"{p}: policy_kwargs.net_arch must be layer sizes, got {net_arch!r}")
+    return {"maskable": "maskable" in module, "net_arch": net_arch, "obs_dim": obs_dim, "nvec": nvec,
+            "num_timesteps": num_timesteps}
+
+
+def read_weights(path: str | Path, entry: str = "policy.pth") -> dict:
+    """A state dict from the archive with ``torch.load(weights_only=True)``: tensors and plain containers
+    only — a pickle that would build any other object is refused, not executed."""
+    import io
+
+    import torch
+    with zipfile.ZipFile(path) as z:
+        raw = z.read(entry)
+    try:
+        return torch.load(io.BytesIO(raw), map_location="cpu", weights_only=True)
+    except Exception as e:                  # noqa: BLE001 — torch raises UnpicklingError and others
+        raise UntrustedModelError(f"{path}: {entry} is not a plain weights file: {type(e).__name__}: {e}") from None
+
+
+def build_policy(obs_dim: int, nvec: list[int], net_arch: list[int], maskable: bool):
+    """The actor-critic network train.py trains, built from the known spaces (no code from the file)."""
+    from gymnasium import spaces
+    obs_space = spaces.Box(-np.inf, np.inf, (obs_dim,), dtype=np.float32)
+    act_space = spaces.MultiDiscrete(nvec)
+    if maskable:
+        from sb3_contrib.common.maskable.policies import MaskableActorCriticPolicy as cls
+    else:
+        from stable_baselines3.common.policies import ActorCriticPolicy as cls
+    return cls(obs_space, act_space, lr_schedule=lambda _: 0.0, net_arch=net_arch)
+
+
+def load_model(path: str | Path):
+    """(policy network, maskable?) from an archive saved by train.py, loading the weights only."""
     try:
         import torch
         torch.set_num_threads(1)            # one decision at a time; evaluate.py parallelises episodes
     except ImportError as e:
         raise ImportError("ppo:PATH needs the train extra: pip install -e '.[train]'") from e
-    try:
-        from sb3_contrib import MaskablePPO
+    meta = read_meta(path)
+    maskable = meta["maskable"]
+    if maskable:
         try:
-            return MaskablePPO.load(p, device="cpu"), True
-        except Exception:                   # noqa: BLE001 — a plain PPO archive
-            pass
-    except ImportError:
-        pass
+            import sb3_contrib  # noqa: F401
+        except ImportError:
+            maskable = False                # same network; the action mask is then applied by PPOPolicy
+    policy = build_policy(meta["obs_dim"], meta["nvec"], meta["net_arch"], maskable)
     try:
-        from stable_baselines3 import PPO
-    except ImportError as e:
-        raise ImportError("ppo:PATH needs the train extra: pip install -e '.[train]'") from e
-    return PPO.load(p, device="cpu"), False
+        policy.load_state_dict(read_weights(path))
+    except RuntimeError as e:
+        raise UntrustedModelError(f"{path}: weights do not fit the network {meta['net_arch']}: {e}") from None
+    policy.set_training_mode(False)
+    return policy, maskable
 
 
 class PPOPolicy:
