@@ -7,7 +7,6 @@ ground (§4.2) along a quintic in ``swing_time`` seconds; ``recover = 0`` does n
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -37,33 +36,54 @@ NOOP = noop()   # shared read-only instance for policies that return it as is
 
 @dataclass(frozen=True)
 class RecoveryCommand:
-    leg: int                 # 0..5 (leg leg + 1)
-    foothold: np.ndarray     # (u, v) ∈ [-1, 1]²
-    swing_time: float        # s
+    leg: int                      # 0..5 (leg leg + 1)
+    foothold: np.ndarray          # (u, v) ∈ [-1, 1]²
+    swing_time: float             # s
+    clipped: tuple[str, ...] = ()  # Box fields that were out of range and clipped (Gymnasium's Box convention)
+
+
+def _index(name: str, x, n: int) -> int:
+    """A Discrete(n) value: a Python or numpy integer, or a one-element integer array."""
+    if isinstance(x, np.ndarray):
+        if x.size != 1 or x.dtype.kind not in "iu":
+            raise ValueError(f"action[{name!r}] must be an integer in 0..{n - 1}, got {x!r}")
+        x = x.reshape(()).item()
+    if isinstance(x, (bool, np.bool_)) or not isinstance(x, (int, np.integer)):
+        raise ValueError(f"action[{name!r}] must be an integer in 0..{n - 1}, got {x!r} ({type(x).__name__})")
+    if not 0 <= x < n:
+        raise ValueError(f"action[{name!r}] = {x} out of range 0..{n - 1}")
+    return int(x)
+
+
+def _box(name: str, x, shape: tuple[int, ...], lo: float, hi: float) -> tuple[np.ndarray, bool]:
+    """A Box value of exactly ``shape``, real and finite; out-of-range values are clipped (and flagged)."""
+    try:
+        a = np.asarray(x)
+    except Exception as e:                  # noqa: BLE001 — ragged sequences and the like
+        raise ValueError(f"action[{name!r}] is not an array: {e}") from None
+    if a.dtype.kind not in "iuf":
+        raise ValueError(f"action[{name!r}] must be real numbers, got dtype {a.dtype} ({x!r})")
+    if a.shape != shape:
+        raise ValueError(f"action[{name!r}] must have shape {shape}, got {a.shape}")
+    a = a.astype(float)
+    if not np.isfinite(a).all():
+        raise ValueError(f"action[{name!r}] contains NaN/inf: {x!r}")
+    c = np.clip(a, lo, hi)
+    return c, bool((c != a).any())
 
 
 def parse_action(action) -> RecoveryCommand | None:
-    """The command in ``action``, or ``None`` for ``recover = 0``; a malformed action raises ``ValueError``."""
-    try:
-        if set(action) != ACTION_KEYS:
-            raise KeyError
-        rec = action["recover"]
-        leg = action["leg"]
-        rec = int(rec) if isinstance(rec, (int, np.integer)) else int(np.asarray(rec).item())
-        leg = int(leg) if isinstance(leg, (int, np.integer)) else int(np.asarray(leg).item())
-        uv = np.asarray(action["foothold"], dtype=float).reshape(2)
-        ts = float(np.asarray(action["swing_time"], dtype=float).reshape(1)[0])
-    except KeyError:
-        raise ValueError(f"action must be a dict with keys {sorted(ACTION_KEYS)}, got {action!r}") from None
-    except (TypeError, ValueError, AttributeError) as e:
-        raise ValueError(f"malformed action {action!r}: {e}") from None
-    u, v = float(uv[0]), float(uv[1])
-    if not (math.isfinite(u) and math.isfinite(v) and math.isfinite(ts)):
-        raise ValueError(f"action contains NaN/inf: {action!r}")
-    if rec not in (0, 1) or not 0 <= leg <= 5:
-        raise ValueError(f"action out of range: recover={rec} (0|1), leg={leg} (0..5)")
-    if abs(u) > 1 + 1e-6 or abs(v) > 1 + 1e-6 or not SWING_TIME_RANGE[0] - 1e-6 <= ts <= SWING_TIME_RANGE[1] + 1e-6:
-        raise ValueError(f"action out of range: foothold {uv} must lie in [-1,1]², swing_time {ts} in {SWING_TIME_RANGE}")
+    """The command in ``action``, or ``None`` for ``recover = 0``.
+
+    Wrong keys, types, shapes or NaN raise ``ValueError``; finite values outside a Box are clipped to it
+    (Gymnasium's convention for Box actions) and named in :attr:`RecoveryCommand.clipped`."""
+    if not isinstance(action, dict) or set(action) != ACTION_KEYS:
+        raise ValueError(f"action must be a dict with keys {sorted(ACTION_KEYS)}, got {action!r}")
+    rec = _index("recover", action["recover"], 2)
+    leg = _index("leg", action["leg"], 6)
+    uv, c1 = _box("foothold", action["foothold"], (2,), -1.0, 1.0)
+    ts, c2 = _box("swing_time", action["swing_time"], (1,), *SWING_TIME_RANGE)
     if rec == 0:
         return None
-    return RecoveryCommand(leg, uv, ts)
+    clipped = tuple(n for n, c in (("foothold", c1), ("swing_time", c2)) if c)
+    return RecoveryCommand(leg, uv, float(ts[0]), clipped)

@@ -17,6 +17,8 @@ from typing import Any
 import numpy as np
 import yaml
 
+from hexatip_gym.validation import coerce_fields
+
 # the shipped YAML (package data: the repository's configs/ installed as hexatip_gym.configs)
 CONFIG_DIR = Path(str(importlib.resources.files("hexatip_gym.configs")))
 G = 9.81
@@ -96,6 +98,13 @@ class RobotParams:
                 raise ValueError(f"RobotParams.{name} must be (lo, hi) with lo < hi, got {(lo, hi)}")
         if abs(sum(self.leg_mass_split) - 1.0) > 1e-9:
             raise ValueError("RobotParams.leg_mass_split must sum to 1")
+        _positive(self, "force_limit", "body_size")
+        _positive(self, "armature", "joint_damping", "leg_mass_split", allow_zero=True)
+        if not self.qz_range[0] > -self.l2:
+            raise ValueError(f"RobotParams.qz_range: the leg length q_z + L2 must stay > 0, got {self.qz_range} "
+                             f"with l2 = {self.l2}")
+        if not (-math.pi / 2 < self.theta_range[0] and self.theta_range[1] < math.pi / 2):
+            raise ValueError(f"RobotParams.theta_range must lie within (−π/2, π/2), got {self.theta_range}")
 
     @property
     def total_mass(self) -> float:
@@ -136,6 +145,13 @@ class ContactParams:
             raise ValueError("ContactParams.timestep must be > 0")
         if self.cone not in ("elliptic", "pyramidal"):
             raise ValueError(f"ContactParams.cone must be 'elliptic' or 'pyramidal', got {self.cone!r}")
+        # MuJoCo's solref is (time constant, damping ratio) > 0, or (−stiffness, −damping) < 0
+        if not (all(x > 0 for x in self.solref) or all(x < 0 for x in self.solref)):
+            raise ValueError(f"ContactParams.solref must be two positive or two negative numbers, got {self.solref}")
+        d0, dw, width = self.solimp
+        if not (0 < d0 < 1 and 0 < dw < 1 and width > 0):
+            raise ValueError(f"ContactParams.solimp needs 0 < d0, d_width < 1 and width > 0, got {self.solimp}")
+        _positive(self, "impratio", "platform_mass", "platform_thickness")
 
 
 @dataclass(frozen=True)
@@ -171,6 +187,11 @@ class ControlParams:
             raise ValueError("ControlParams.qp_mu must be > 0 and qp_mu_scale in (0, 1]")
         if self.contact_threshold < 0:
             raise ValueError("ControlParams.contact_threshold must be >= 0")
+        if not 0 <= self.xi_f_deg < 90:
+            raise ValueError(f"ControlParams.xi_f_deg (ξ_f, §5.1) must lie in [0, 90), got {self.xi_f_deg}")
+        _positive(self, "swing_kp", "swing_kv", "press_speed", "press_depth", "posture_damping",
+                  "qp_fz_max_frac", "cone_max_force_error")
+        _positive(self, "stance_kv", "settle_s", "edge_seat_tol", allow_zero=True)
 
 
 @dataclass(frozen=True)
@@ -191,12 +212,15 @@ class NoiseParams:
 
 
 def _check_finite(obj: Any) -> None:
-    for f in fields(obj):
-        v = getattr(obj, f.name)
-        vals = v if isinstance(v, tuple) else (v,)
-        for x in vals:
-            if isinstance(x, (int, float)) and not math.isfinite(x):
-                raise ValueError(f"{type(obj).__name__}.{f.name} must be finite, got {v}")
+    coerce_fields(obj)      # types, finiteness, tuple lengths (hexatip_gym.validation)
+
+
+def _positive(obj: Any, *names: str, allow_zero: bool = False) -> None:
+    for name in names:
+        v = getattr(obj, name)
+        for x in (v if isinstance(v, tuple) else (v,)):
+            if x < 0 or (x == 0 and not allow_zero):
+                raise ValueError(f"{type(obj).__name__}.{name} must be {'>= 0' if allow_zero else '> 0'}, got {v}")
 
 
 

@@ -20,7 +20,6 @@ build ``payload_offset``.  :func:`suite_seed` is the one per-episode seed of a s
 from __future__ import annotations
 
 import dataclasses
-import math
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any, ClassVar
@@ -32,6 +31,7 @@ from hexatip_gym.control.gait import TripodGait
 from hexatip_gym.params import CONFIG_DIR, STANCE_SETS
 from hexatip_gym.sim.stewart import StewartGeometry, TiltProfile
 from hexatip_gym.sim.terrain import Terrain
+from hexatip_gym.validation import coerce_fields
 
 SCENARIO_DIR = CONFIG_DIR / "scenarios"
 
@@ -57,15 +57,12 @@ class ScenarioBase:
     seed: int | None = None
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            v = getattr(self, f.name)
-            for x in (v if isinstance(v, tuple) else (v,)):
-                if isinstance(x, float) and not math.isfinite(x):
-                    raise ValueError(f"{type(self).__name__}.{f.name} must be finite, got {v}")
+        coerce_fields(self)     # types, finiteness, tuple lengths
         if self.friction <= 0 or self.payload_mass < 0:
             raise ValueError(f"{type(self).__name__}: friction must be > 0 and payload_mass >= 0")
-        if len(self.payload_offset) != 3:
-            raise ValueError(f"{type(self).__name__}.payload_offset must be (x, y, z)")
+        for f in fields(self):
+            if f.name.startswith("noise_") and getattr(self, f.name) < 0:
+                raise ValueError(f"{type(self).__name__}.{f.name} must be >= 0, got {getattr(self, f.name)}")
 
     def noise_kwargs(self) -> dict[str, float]:
         return dict(attitude_deg=self.noise_attitude_deg, gyro=self.noise_gyro, accel=self.noise_accel,
