@@ -97,3 +97,33 @@ def test_bad_scenario_fields_are_refused(kw, match):
 def test_numpy_scalars_are_accepted_as_numbers():
     env = gym.make("hexatip_gym/HexapodTip-v0", body_mass=np.float32(4400.0), scenario={"hold_s": np.float64(1.0)})
     assert env.unwrapped.robot.body_mass == 4400.0 and type(env.unwrapped.robot.body_mass) is float
+
+
+# ------------------------------------------------------------------------------------------- decision env
+def _decision_env(**kw):
+    from hexatip_gym.envs.decision_env import HexapodTipDecisionEnv
+    return HexapodTipDecisionEnv(scenarios=[{"stance": "135", "tilt_azimuth_deg": 90.0, "tilt_peak_deg": -35.0,
+                                             "tilt_rate_deg_s": 6.0, "tilt_start_s": 0.5, "tilt_ramp_s": 0.3,
+                                             "hold_s": 0.5}], cache=True, **kw)
+
+
+def test_decision_env_before_reset_and_bad_actions():
+    env = _decision_env()
+    for call in (env.action_masks, env.paper_action):
+        with pytest.raises(RuntimeError, match="reset"):
+            call()
+    env.reset(seed=0)
+    for bad in (np.array([0 + 1j, 0, 0]), np.array([True, False, True]), np.zeros((1, 3), int), [0, 0],
+                np.array([0.5, 1.0, 1.0]), "012", None):
+        with pytest.raises(ValueError, match="3 integers"):
+            env.step(bad)
+    with pytest.raises(ValueError, match="w_fall"):
+        _decision_env(w_fall=float("inf"))
+
+
+def test_decision_env_renders_the_inner_frame():
+    env = _decision_env(render_mode="rgb_array", width=64, height=48)
+    env.reset(seed=0)
+    frame = env.render()
+    assert frame.shape == (48, 64, 3)
+    env.close()

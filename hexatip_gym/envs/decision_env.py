@@ -99,7 +99,7 @@ def pool_seed(base: int, entry: int) -> int:
 
 
 class HexapodTipDecisionEnv(gym.Env):
-    metadata = {"render_modes": []}
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
 
     def __init__(self, suite: str = "random", scenarios: str | list | None = None, indices: list[int] | None = None,
                  n_u: int = 5, n_v: int = 5, horizon: str = "episode", max_tries: int = 20, rate_ticks: int = 5,
@@ -116,6 +116,9 @@ class HexapodTipDecisionEnv(gym.Env):
             raise ValueError(f"pool_size must be a positive integer or None, got {pool_size!r}")
         self.n_u, self.n_v, self.horizon, self.max_tries = n_u, n_v, horizon, max_tries
         self.w = {"margin": w_margin, "fall": w_fall, "force": w_force, "time": w_time}
+        for name, v in self.w.items():
+            if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)) or not np.isfinite(v):
+                raise ValueError(f"w_{name} must be a finite number, got {v!r}")
         self.u_grid, self.v_grid = np.linspace(-1.0, 1.0, n_u), np.linspace(-1.0, 1.0, n_v)
         if scenarios is not None:            # fixed list (held-out evaluation)
             if pool_size is not None:
@@ -145,6 +148,7 @@ class HexapodTipDecisionEnv(gym.Env):
         self.featurizer = DecisionFeaturizer(self.inner, rate_ticks, **(paper_kwargs or {}))
         self.reader = self.featurizer.reader
         self.dt = self.inner.dt
+        self.render_mode = self.inner.render_mode      # frames are the inner env's (rgb_array)
 
         self.action_space = spaces.MultiDiscrete([N_CAND, n_u, n_v])
         self.obs_names = self.featurizer.obs_names
@@ -215,14 +219,20 @@ class HexapodTipDecisionEnv(gym.Env):
         info.update({f"reward_{n}": v for n, v in terms.items()})
         return self._obs.copy(), float(sum(terms.values())), True, False, info
 
+    def _need_decision(self, what: str) -> None:
+        if getattr(self, "_dec", None) is None:
+            raise RuntimeError(f"{what} needs a pending decision: call reset() first")
+
     def action_masks(self) -> np.ndarray:
         """Flattened per MultiDiscrete dimension: [3 leg candidates, n_u, n_v] (sb3-contrib layout)."""
+        self._need_decision("action_masks()")
         return np.concatenate([self._mask, np.ones(self.n_u + self.n_v, dtype=bool)])
 
     # ============================================================================== scripted policies
     def paper_action(self) -> np.ndarray:
         """The action closest to the paper baseline's decision at this trigger (its leg; the grid point
         nearest its (u, v)); when the paper finds no reachable leg: the first valid candidate, centre."""
+        self._need_decision("paper_action()")
         d = self._dec.paper_decision
         if d is not None and d.leg in self.candidates and self._mask[self.candidates.index(d.leg)]:
             k = self.candidates.index(d.leg)
@@ -313,12 +323,15 @@ class HexapodTipDecisionEnv(gym.Env):
 
     def _parse(self, action) -> tuple[int, int, int]:
         try:
-            a = np.asarray(action).reshape(-1)
-            if a.shape != (3,) or not np.all(np.isfinite(a.astype(float))) or np.any(a != np.round(a)):
-                raise ValueError
-            k, i, j = (int(x) for x in a)
-        except (TypeError, ValueError):
-            raise ValueError(f"action must be 3 integers (leg candidate, u index, v index), got {action!r}") from None
+            a = np.asarray(action)
+        except Exception:                   # noqa: BLE001 — ragged input
+            a = np.asarray(None)
+        # exactly three integers (floats only when integral: SB3 may hand over float arrays)
+        ok = a.shape == (3,) and (a.dtype.kind in "iu" or (a.dtype.kind == "f" and bool(np.all(np.isfinite(a)))
+                                                             and bool(np.all(a == np.round(a)))))
+        if not ok:
+            raise ValueError(f"action must be 3 integers (leg candidate, u index, v index), got {action!r}")
+        k, i, j = (int(x) for x in a)
         if not (0 <= k < N_CAND and 0 <= i < self.n_u and 0 <= j < self.n_v):
             raise ValueError(f"action {a.tolist()} out of MultiDiscrete([{N_CAND}, {self.n_u}, {self.n_v}])")
         if not self._mask[k]:
@@ -358,3 +371,10 @@ class HexapodTipDecisionEnv(gym.Env):
                "fallen": fallen, "post_recovery_margin_min": pmin, "peak_force_mg": peak / inner.weight,
                "ticks": ticks, "time": inner.sim.time, "scores": scores, "scenario_name": inner.active.name}
         return terms, out
+
+    def render(self):
+        """The inner HexapodTip-v0 frame at the current decision (or after the last rollout)."""
+        return self.inner.render()
+
+    def close(self):
+        self.inner.close()
