@@ -16,14 +16,14 @@ inside a 24-facet pyramid of half-angle 12° around body z (rows
 (cos φ_j, sin φ_j, −tan 12°)·Σ f_i ≤ 0); they are active in part of the problems.
 
 Every call passes ``tangent=F`` (the demanded force), as the stance controller
-does (hexatip_gym/controller.py); ``--no-tangent`` uses the default pyramid
+does (hexatip_gym/control/stance.py); ``--no-tangent`` uses the default pyramid
 orientation instead.
 
 It also reports OSQP's accuracy against DAQP's exact dense solution
-(max ‖x − x*‖/‖x*‖, max constraint violation) and which step of the OSQP
-polish chain produced x (ForceQP.last_polish).
+(max ‖x − x*‖/‖x*‖, max constraint violation) and how many OSQP solves ended
+as the flagged fallback (iteration limit).
 
-    .venv/bin/python benchmarks/bench_qp.py [--n 300] [--seed 0] [--no-tangent]
+    python benchmarks/bench_qp.py [--n 300] [--seed 0] [--no-tangent]
 """
 from __future__ import annotations
 
@@ -31,17 +31,15 @@ import argparse
 import math
 import os
 import platform
-import sys
 import time
-from collections import Counter
-from pathlib import Path
 
 import numpy as np
 
-from hexatip_gym.method.force_qp import OSQP_SETTINGS, ForceQP  # noqa: E402
+from hexatip_gym.method.force_qp import OSQP_SETTINGS, ForceQP
+from hexatip_gym.params import G
 
 M = 5000.0
-MG = M * 9.81
+MG = M * G
 LEG_ANGLES = np.deg2rad([60.0, 120.0, 180.0, 240.0, 300.0, 0.0])
 R0 = np.c_[2.4 * np.cos(LEG_ANGLES), 2.4 * np.sin(LEG_ANGLES), np.full(6, -1.7)]
 FEET = {3: np.array([0, 2, 4]), 4: np.array([0, 2, 3, 5]), 6: np.arange(6)}
@@ -91,7 +89,7 @@ def run(solver: str, problems, extra: bool, tangent: bool = True):
     for p, t in zip(problems[:10], tan):                 # warm-up (imports, caches)
         qp.solve(*p, G=G, h=h, tangent=t)
     qp = ForceQP(M, solver=solver)
-    times, forces, status, routes, viol = [], [], [], Counter(), 0.0
+    times, forces, status, viol = [], [], [], 0.0
     for p, t in zip(problems, tan):
         t0 = time.perf_counter()
         res = qp.solve(*p, G=G, h=h, tangent=t)
@@ -99,14 +97,12 @@ def run(solver: str, problems, extra: bool, tangent: bool = True):
         forces.append(res.forces)
         status.append(res.status)
         viol = max(viol, res.violation_N if res.status == "solved" else 0.0)
-        if solver == "osqp":
-            routes[qp.last_polish if res.status == "solved" else "fallback"] += 1
     t = np.array(times) * 1e6
     n_active = 0
     if extra:
         n_active = sum(bool(np.any(G @ f.ravel() - h > -1.0)) for f in forces)
     return dict(med=float(np.median(t)), p95=float(np.percentile(t, 95)), forces=forces,
-                status=status, routes=routes, viol=viol, n_active=n_active)
+                status=status, viol=viol, n_active=n_active)
 
 
 def main(argv=None) -> None:
@@ -124,7 +120,7 @@ def main(argv=None) -> None:
           f"tangent={'none' if args.no_tangent else 'F'}\n")
     hdr = (f"{'scenario':8s} {'k':>2s} {'extra':>5s} | {'osqp med':>9s} {'p95':>8s} | "
            f"{'daqp med':>9s} {'p95':>8s} | {'speed-up':>8s} | {'osqp err':>9s} {'viol N':>7s} | "
-           f"{'G active':>8s} | osqp x from")
+           f"{'G active':>8s} | fallbacks osqp/daqp")
     print(hdr)
     print("-" * len(hdr))
     summary = []
@@ -137,13 +133,12 @@ def main(argv=None) -> None:
                 errs = [np.linalg.norm(fo - fd) / np.linalg.norm(fd)
                         for fo, fd, so, sd in zip(o["forces"], d["forces"], o["status"], d["status"])
                         if so == sd == "solved"]
-                n_fb = sum(s != "solved" for s in o["status"]) + sum(s != "solved" for s in d["status"])
+                n_fo = sum(s != "solved" for s in o["status"])
+                n_fd = sum(s != "solved" for s in d["status"])
                 err = max(errs) if errs else float("nan")
-                routes = ", ".join(f"{kk} {vv}" for kk, vv in sorted(o["routes"].items()))
                 print(f"{scen:8s} {k:2d} {24 if extra else 0:5d} | {o['med']:9.0f} {o['p95']:8.0f} | "
                       f"{d['med']:9.0f} {d['p95']:8.0f} | {o['med'] / d['med']:7.1f}x | {err:9.1e} "
-                      f"{o['viol']:7.3f} | {d['n_active']:4d}/{args.n:<3d} | {routes}"
-                      + (f"  [{n_fb} fallbacks]" if n_fb else ""))
+                      f"{o['viol']:7.3f} | {d['n_active']:4d}/{args.n:<3d} | {n_fo}/{n_fd}")
                 summary.append((o["med"], d["med"], err))
     med_o = np.median([s[0] for s in summary])
     med_d = np.median([s[1] for s in summary])

@@ -1,13 +1,16 @@
 """Tests of hexatip_gym.method.force_qp: the foot-force QP of eqs. (17)-(18), ERRATA E5.
 
-The reference optimum is computed here independently of the module: the dense
-QP is built from the paper's definitions in kN and metres (the module works in
-units of m g and a per-call length scale), solved by DAQP's dense active-set
-method and certified by its own KKT conditions.
+Everything goes through the public API.  The reference optimum is computed here independently of
+the module: the dense QP is built from the paper's definitions in kN and metres (the module works in
+units of m g), solved by DAQP's dense active-set method and certified by its own KKT conditions.
 """
 from __future__ import annotations
 
+import copy
 import math
+import pickle
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -15,11 +18,16 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from hexatip_gym.method.force_qp import ForceQP, QPResult, QPWeights, tangent_basis
+from hexatip_gym.params import G as G0
 
 M = 5000.0
-G0 = 9.81
 MG = M * G0
 LEG_ANGLES = np.deg2rad([60.0, 120.0, 180.0, 240.0, 300.0, 0.0])  # an arbitrary hexagonal test layout
+SOLVERS = ["daqp", "osqp"]
+# Elementwise agreement with an exact answer, N.  DAQP is exact; OSQP's ADMM stops at eps = 1e-9
+# (in m g) on a problem with λ_max/λ_min ~ 1e5, which leaves up to ~0.1 N in the weakly held
+# internal-force directions (module docstring).
+ATOL = {"daqp": 1e-2, "osqp": 0.2}
 
 
 # ----------------------------------------------------------------------------- reference
@@ -32,21 +40,38 @@ def A_matrix(r):
     return np.hstack([np.vstack([np.eye(3), skew(ri)]) for ri in r])
 
 
-def basis(n):
-    """The documented pyramid orientation: t1 = body x (or y if |n_x| > 0.9) projected."""
-    a = np.array([0.0, 1.0, 0.0]) if abs(n[0]) > 0.9 else np.array([1.0, 0.0, 0.0])
-    t1 = a - (a @ n) * n
-    t1 /= np.linalg.norm(t1)
-    return t1, np.cross(n, t1)
+def bases(normals, d=None):
+    """The documented pyramid orientation: t1 = body x (or y if |n_x| > 0.9) projected; with a
+    direction d, turned so that d's projection bisects t1 and t2 (unless d is normal to a foot)."""
+    if d is not None:
+        e = [np.asarray(d, float) - (np.asarray(d, float) @ n) * n for n in normals]
+        if all(np.linalg.norm(ei) > 1e-9 for ei in e):
+            out = []
+            for n, ei in zip(normals, e):
+                ei = ei / np.linalg.norm(ei)
+                t1 = (ei - np.cross(n, ei)) / math.sqrt(2.0)
+                out.append((t1, np.cross(n, t1)))
+            return out
+    out = []
+    for n in normals:
+        a = np.array([0.0, 1.0, 0.0]) if abs(n[0]) > 0.9 else np.array([1.0, 0.0, 0.0])
+        t1 = a - (a @ n) * n
+        t1 /= np.linalg.norm(t1)
+        out.append((t1, np.cross(n, t1)))
+    return out
 
 
-def constraint_rows(normals, mu, fz_min, fz_max):
+def unit_normals(normals, k):
+    n = np.broadcast_to(np.asarray(normals, float), (k, 3))
+    return n / np.linalg.norm(n, axis=1, keepdims=True)
+
+
+def constraint_rows(normals, mu, fz_min, fz_max, d=None):
     """Rows/bounds (N) of the unilateral limits and the inscribed pyramid |t·f| ≤ (μ/√2) n·f."""
     k = len(normals)
     c = mu / math.sqrt(2.0)
     rows, lo, hi = [], [], []
-    for i, n in enumerate(normals):
-        t1, t2 = basis(n)
+    for i, (n, (t1, t2)) in enumerate(zip(normals, bases(normals, d))):
         for v, l_, u_ in ((n, fz_min, fz_max), (t1 - c * n, -np.inf, 0.0), (-t1 - c * n, -np.inf, 0.0),
                           (t2 - c * n, -np.inf, 0.0), (-t2 - c * n, -np.inf, 0.0)):
             row = np.zeros(3 * k)
@@ -57,20 +82,20 @@ def constraint_rows(normals, mu, fz_min, fz_max):
     return np.array(rows), np.array(lo), np.array(hi)
 
 
-def reference(r, b, normals, mu=0.8, fz_min_frac=0.0, fz_max_frac=1.0, w=QPWeights(), G=None, h=None):
+def reference(r, b, normals, mu=0.8, fz_min_frac=0.0, fz_max_frac=1.0, w=QPWeights(), G=None, h=None,
+              tangent=None):
     """Exact optimum of eq. (17) in kN (independent dense build + DAQP + KKT certificate)."""
     import daqp
 
     k = len(r)
-    normals = np.broadcast_to(np.asarray(normals, float), (k, 3))
-    normals = normals / np.linalg.norm(normals, axis=1, keepdims=True)
+    normals = unit_normals(normals, k)
     A = A_matrix(r)
     S = np.diag(w.S)
     W = np.diag(np.tile(w.W_diag, k))
     bk = np.asarray(b, float) / 1e3
     H = 2 * A.T @ S @ A + 2 * w.kappa * W          # eq. (18), in kN
     f = -2 * A.T @ S @ bk
-    C, lo, hi = constraint_rows(normals, mu, fz_min_frac * MG / 1e3, fz_max_frac * MG / 1e3)
+    C, lo, hi = constraint_rows(normals, mu, fz_min_frac * MG / 1e3, fz_max_frac * MG / 1e3, tangent)
     if G is not None:
         C = np.vstack([C, G])
         lo = np.concatenate([lo, np.full(len(h), -np.inf)])
@@ -87,17 +112,16 @@ def reference(r, b, normals, mu=0.8, fz_min_frac=0.0, fz_max_frac=1.0, w=QPWeigh
     return x.reshape(k, 3) * 1e3
 
 
-def violation(forces, normals, mu, fz_min, fz_max, G=None, h=None):
+def violation(forces, normals, mu, fz_min, fz_max, G=None, h=None, tangent=None):
+    """Largest violation (N); extra rows normalised to unit norm (zero rows left as they are)."""
     k = len(forces)
-    normals = np.broadcast_to(np.asarray(normals, float), (k, 3))
-    normals = normals / np.linalg.norm(normals, axis=1, keepdims=True)
-    C, lo, hi = constraint_rows(normals, mu, fz_min, fz_max)
+    C, lo, hi = constraint_rows(unit_normals(normals, k), mu, fz_min, fz_max, tangent)
     z = C @ forces.ravel()
     v = max(0.0, np.max(z - hi), np.max(lo - z))
     if G is not None:
-        Gn = G / np.linalg.norm(G, axis=1, keepdims=True)
-        hn = h / np.linalg.norm(G, axis=1)
-        v = max(v, np.max(Gn @ forces.ravel() - hn))
+        nrm = np.linalg.norm(G, axis=1)
+        nrm = np.where(nrm > 1e-12, nrm, 1.0)
+        v = max(v, np.max((G @ forces.ravel() - h) / nrm))
     return v
 
 
@@ -106,6 +130,11 @@ def obj17(r, b, forces, w=QPWeights()):
     x = forces.ravel()
     res = A @ x - b
     return res @ np.diag(w.S) @ res + w.kappa * x @ np.diag(np.tile(w.W_diag, len(r))) @ x
+
+
+def rel_err(x, x_ref):
+    """‖x − x*‖/‖x*‖, with ‖x*‖ floored at 1 N (a cone of extra rows can unload every foot)."""
+    return np.linalg.norm(x - x_ref) / max(np.linalg.norm(x_ref), 1.0)
 
 
 def random_problem(rng, k, per_foot_normals=False, kind="near_gravity"):
@@ -129,14 +158,30 @@ def random_problem(rng, k, per_foot_normals=False, kind="near_gravity"):
     return feet, r, b, normals
 
 
-@pytest.fixture(scope="module")
-def qp():
-    return ForceQP(M)
-
-
-@pytest.fixture(scope="module")
-def qpd():
-    return ForceQP(M, solver="daqp")
+def mixed_cases(rng, n_cases):
+    """Random problems with every optional input: tangent (also a degenerate one), μ override,
+    a net-force cone of extra rows (often active, sometimes with a zero row), non-unit normals."""
+    for i in range(n_cases):
+        k = int(rng.integers(3, 7))
+        feet, r, b, n = random_problem(rng, k, per_foot_normals=(i % 4 == 3),
+                                       kind=("near_gravity", "sliding", "tipping")[i % 3])
+        kw = {}
+        if i % 2:
+            kw["tangent"] = b[:3] + rng.normal(0, 0.1, 3) * MG
+        if i % 7 == 0:
+            kw["tangent"] = np.atleast_2d(n)[0].copy()          # degenerate: default basis
+        if i % 5 == 1:
+            kw["mu"] = 0.5
+        if i % 3 == 2:
+            m = int(rng.integers(1, 25))
+            phi = 2 * np.pi * np.arange(m) / m
+            d = np.c_[np.cos(phi), np.sin(phi), np.full(m, -math.tan(math.radians(12.0)))]
+            kw["G"], kw["h"] = np.tile(d, (1, k)), np.zeros(m)  # net-force cone, often active
+            if i % 4 == 0:
+                kw["G"][0], kw["h"][0] = 0.0, 1.0               # a zero row (left unscaled)
+        if i % 11 == 5:
+            n = n * 3.7                                         # not unit: normalised inside
+        yield feet, r, b, n, kw
 
 
 def tripod(R=2.4, z=-1.7, offset=(0.0, 0.0)):
@@ -145,8 +190,11 @@ def tripod(R=2.4, z=-1.7, offset=(0.0, 0.0)):
     return np.array([0, 2, 4]), r
 
 
+HEX_R = np.c_[2.4 * np.cos(LEG_ANGLES), 2.4 * np.sin(LEG_ANGLES), np.full(6, -1.7)]
+
+
 # ----------------------------------------------------------------------------- 1. hand-derived
-@pytest.mark.parametrize("solver", ["osqp", "daqp"])
+@pytest.mark.parametrize("solver", SOLVERS)
 @pytest.mark.parametrize("offset", [(0.0, 0.0), (0.35, -0.2)])
 def test_tripod_static_balance(solver, offset):
     feet, r = tripod(offset=offset)
@@ -168,30 +216,33 @@ def test_tripod_static_balance(solver, offset):
     x = np.linalg.solve(A.T @ S @ A + w.kappa * np.eye(9), A.T @ S @ b).reshape(3, 3)
     res = ForceQP(M, solver=solver).solve(feet, r, b, np.array([0.0, 0.0, 1.0]))
     assert res.status == "solved"
-    np.testing.assert_allclose(res.forces, x, rtol=1e-6, atol=1e-3)
+    np.testing.assert_allclose(res.forces, x, rtol=1e-6, atol=ATOL[solver] / 10)
     np.testing.assert_allclose(res.forces[:, 2], fz, rtol=2e-3)
+    # force balance: A x tracks b up to the κ-shrinkage
+    np.testing.assert_allclose(A @ res.forces.ravel(), b, atol=2e-3 * MG)
 
 
-@pytest.mark.parametrize("solver", ["osqp", "daqp"])
+@pytest.mark.parametrize("solver", SOLVERS)
 def test_six_feet_symmetric(solver):
     feet = np.arange(6)
-    r = np.c_[2.4 * np.cos(LEG_ANGLES), 2.4 * np.sin(LEG_ANGLES), np.full(6, -1.7)]
     b = np.array([0.0, 0.0, MG, 0.0, 0.0, 0.0])
-    res = ForceQP(M, solver=solver, weights=QPWeights(kappa=1e-7)).solve(feet, r, b, [0, 0, 1.0])
-    np.testing.assert_allclose(res.forces[:, 2], MG / 6, rtol=1e-6)
+    res = ForceQP(M, solver=solver, weights=QPWeights(kappa=1e-7)).solve(feet, HEX_R, b, [0, 0, 1.0])
+    # κ = 1e-7 makes λ_max/λ_min ~ 1e9: OSQP's ADMM gets the loads to 1e-3 only
+    np.testing.assert_allclose(res.forces[:, 2], MG / 6, rtol=1e-6 if solver == "daqp" else 1e-3)
     assert np.allclose(res.forces[:, :2], 0.0, atol=0.1)
     # default κ: S_F(6s − mg)² + 6κ s² is minimal at s = (mg/6)/(1 + κ/(6 S_F))
-    res = ForceQP(M, solver=solver).solve(feet, r, b, [0, 0, 1.0])
-    np.testing.assert_allclose(res.forces[:, 2], MG / 6 / (1 + 1e-3 / 6), rtol=1e-7)
+    res = ForceQP(M, solver=solver).solve(feet, HEX_R, b, [0, 0, 1.0])
+    np.testing.assert_allclose(res.forces[:, 2], MG / 6 / (1 + 1e-3 / 6), rtol=1e-7 if solver == "daqp" else 1e-5)
 
 
-def test_feet_order_and_per_foot_normals(qp):
+def test_feet_order_and_per_foot_normals():
+    q = ForceQP(M)
     feet, r = tripod(offset=(0.2, 0.1))
     b = np.array([0.03 * MG, -0.02 * MG, MG, 0.01 * MG, 0.0, 0.02 * MG])
     normals = np.array([[0.0, 0.0, 1.0], [0.1, 0.0, 1.0], [0.0, -0.1, 1.0]])
-    res = qp.solve(feet, r, b, normals)
+    res = q.solve(feet, r, b, normals)
     perm = np.array([2, 0, 1])
-    res_p = qp.solve(feet[perm], r[perm], b, normals[perm])
+    res_p = q.solve(feet[perm], r[perm], b, normals[perm])
     np.testing.assert_allclose(res_p.forces, res.forces[perm], rtol=1e-6, atol=1e-3)
     np.testing.assert_allclose(res.forces, reference(r, b, normals), rtol=1e-6, atol=1e-3)
 
@@ -201,22 +252,29 @@ def test_tangent_basis_orthonormal():
     n = rng.normal(size=(200, 3))
     n[:5] = [[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, 0, 1], [0, 0, -1]]
     n /= np.linalg.norm(n, axis=1, keepdims=True)
-    t1, t2 = tangent_basis(n)
-    for u, v in ((t1, t1), (t2, t2)):
-        np.testing.assert_allclose(np.sum(u * v, axis=1), 1.0, atol=1e-12)
-    for u, v in ((t1, t2), (t1, n), (t2, n)):
-        np.testing.assert_allclose(np.sum(u * v, axis=1), 0.0, atol=1e-12)
-    np.testing.assert_allclose(np.cross(t1, t2), n, atol=1e-12)   # right-handed (t1, t2, n)
+    for d in (None, np.array([0.3, -1.0, 0.2])):
+        t1, t2 = tangent_basis(n, d)
+        for u, v in ((t1, t1), (t2, t2)):
+            np.testing.assert_allclose(np.sum(u * v, axis=1), 1.0, atol=1e-12)
+        for u, v in ((t1, t2), (t1, n), (t2, n)):
+            np.testing.assert_allclose(np.sum(u * v, axis=1), 0.0, atol=1e-12)
+        np.testing.assert_allclose(np.cross(t1, t2), n, atol=1e-12)   # right-handed (t1, t2, n)
+        for (a1, a2), c1, c2 in zip(bases(n, d), t1, t2):             # the documented orientation
+            np.testing.assert_allclose(np.r_[c1, c2], np.r_[a1, a2], atol=1e-12)
+    # with a direction: its projection lies on the bisector of t1 and t2 (a pyramid edge)
+    d = np.array([0.3, -1.0, 0.2])
+    t1, t2 = tangent_basis(n, d)
+    e = d - (n @ d)[:, None] * n
+    np.testing.assert_allclose((t1 + t2) / math.sqrt(2.0), e / np.linalg.norm(e, axis=1)[:, None], atol=1e-12)
 
 
 # ----------------------------------------------------------------------------- 2. vs exact dense
-@pytest.mark.parametrize("solver", ["osqp", "daqp"])
+@pytest.mark.parametrize("solver", SOLVERS)
 def test_matches_exact_dense_solve(solver):
     rng = np.random.default_rng(2024)
     q = ForceQP(M, solver=solver)
     worst_err = worst_viol = 0.0
     kinds = ["near_gravity", "sliding", "tipping"]
-    routes = []
     for i in range(120):
         k = int(rng.integers(3, 7))
         feet, r, b, n = random_problem(rng, k, per_foot_normals=(i % 4 == 3), kind=kinds[i % 3])
@@ -224,34 +282,54 @@ def test_matches_exact_dense_solve(solver):
         res = q.solve(feet, r, b, n)
         assert res.status == "solved", res.solver_status
         assert res.forces.shape == (k, 3)
-        err = np.linalg.norm(res.forces - x_ref) / np.linalg.norm(x_ref)
         viol = violation(res.forces, n, 0.8, 0.0, MG)
-        worst_err, worst_viol = max(worst_err, err), max(worst_viol, viol)
+        worst_err, worst_viol = max(worst_err, rel_err(res.forces, x_ref)), max(worst_viol, viol)
         assert abs(res.violation_N - viol) < 1e-3
-        routes.append(q.last_polish)
     assert worst_viol < 1.0, worst_viol
     assert worst_err < 1e-3, worst_err
-    if solver == "osqp":
-        # the exact answers come from OSQP (+ certified polish), not from the DAQP safety net
-        assert routes.count("daqp") + routes.count("admm") <= 3, routes
 
 
-def test_osqp_fast_path_matches_public_api(capfd):
-    rng = np.random.default_rng(9)
-    fast, slow = ForceQP(M), ForceQP(M)
-    slow.fast_osqp = False
-    slow._setup_osqp()
-    assert fast._ext is not None and slow._ext is None
-    for i in range(30):
-        feet, r, b, n = random_problem(rng, int(rng.integers(3, 7)), kind=("near_gravity", "sliding")[i % 2])
-        a, c = fast.solve(feet, r, b, n), slow.solve(feet, r, b, n)
-        assert a.status == c.status == "solved"
-        np.testing.assert_allclose(a.forces, c.forces, rtol=1e-6, atol=1e-2)
-    # no-active-constraint problems: the anchor keeps OSQP from printing (osqp/osqp#785)
-    feet, r = tripod()
-    for q in (fast, slow):
-        q.solve(feet, r, np.r_[0, 0, MG, 0, 0, 0], [0, 0, 1.0])
-    assert "Polishing" not in capfd.readouterr().out
+@pytest.mark.parametrize("cfg", [dict(), dict(fz_min_frac=0.05, fz_max_frac=0.3),
+                                 dict(fz_min_frac=0.25, fz_max_frac=0.25)])
+def test_every_input_matches_independent_reference(cfg):
+    """Tangent, μ override, extra rows (incl. a zero row), non-unit and per-foot normals: forces,
+    violation_N and objective against the independent reference; a repeated call is bit-identical."""
+    rng = np.random.default_rng(21)
+    q = ForceQP(M, **cfg)
+    fz_min, fz_max = cfg.get("fz_min_frac", 0.0), cfg.get("fz_max_frac", 1.0)
+    for feet, r, b, n, kw in mixed_cases(rng, 120):
+        res = q.solve(feet, r, b, n, **kw)
+        assert res.status == "solved", res.solver_status
+        mu = kw.get("mu", 0.8)
+        x_ref = reference(r, b, n, mu=mu, fz_min_frac=fz_min, fz_max_frac=fz_max, G=kw.get("G"),
+                          h=kw.get("h"), tangent=kw.get("tangent"))
+        assert rel_err(res.forces, x_ref) < 1e-6
+        v = violation(res.forces, n, mu, fz_min * MG, fz_max * MG, kw.get("G"), kw.get("h"), kw.get("tangent"))
+        assert abs(res.violation_N - v) < 1e-6 and res.violation_N < 1.0
+        assert res.objective == pytest.approx(obj17(r, b, res.forces), rel=1e-9)
+        again = q.solve(feet, r, b, n, **kw)
+        np.testing.assert_array_equal(again.forces, res.forces)
+        assert (again.violation_N, again.objective) == (res.violation_N, res.objective)
+
+
+def test_input_forms_give_identical_results():
+    """Lists, tuples, int32 legs and Fortran-ordered arrays are the same problem, bit for bit; a
+    non-finite tangent is ignored (default pyramid orientation), as documented."""
+    rng = np.random.default_rng(4)
+    q = ForceQP(M)
+    feet, r, b, n = random_problem(rng, 4, kind="sliding")
+    first = q.solve(feet, r, b, n, tangent=b[:3])
+    for args in [(list(feet), r.tolist(), b.tolist(), n.tolist()), (tuple(feet), np.asfortranarray(r), b, n),
+                 (feet.astype(np.int32), r, b, n)]:
+        res = q.solve(*args, tangent=list(b[:3]))
+        assert res.status == "solved"
+        np.testing.assert_array_equal(res.forces, first.forces)
+    plain = q.solve(feet, r, b, n)
+    nan_t = q.solve(feet, r, b, n, tangent=np.array([np.nan, 0.0, 0.0]))
+    np.testing.assert_array_equal(nan_t.forces, plain.forces)
+    assert q.solve(feet, r, np.r_[np.nan, b[1:]], n).status == "fallback"
+    with pytest.raises(ValueError, match="r must have shape"):
+        q.solve(feet, r[:3], b, n)
 
 
 def test_fz_limits_and_mu_override():
@@ -265,10 +343,12 @@ def test_fz_limits_and_mu_override():
             res = q.solve(feet, r, b, n, mu=mu)
             assert res.status == "solved"
             assert violation(res.forces, n, m_, 0.05 * MG, 0.3 * MG) < 1.0
-            assert np.linalg.norm(res.forces - x_ref) / np.linalg.norm(x_ref) < 1e-3
+            fn = res.forces @ n
+            assert np.all(fn >= 0.05 * MG - 1.0) and np.all(fn <= 0.3 * MG + 1.0)
+            assert rel_err(res.forces, x_ref) < 1e-6
 
 
-@pytest.mark.parametrize("solver", ["osqp", "daqp"])
+@pytest.mark.parametrize("solver", SOLVERS)
 def test_fixed_normal_loads(solver):
     """fz_min = fz_max: every stance foot carries exactly that normal load (equality rows)."""
     rng = np.random.default_rng(12)
@@ -279,18 +359,16 @@ def test_fixed_normal_loads(solver):
         assert res.status == "solved"
         np.testing.assert_allclose(res.forces @ n, 0.25 * MG, atol=1.0)
         x_ref = reference(r, b, n, fz_min_frac=0.25, fz_max_frac=0.25)
-        assert np.linalg.norm(res.forces - x_ref) / np.linalg.norm(x_ref) < 1e-3
+        assert rel_err(res.forces, x_ref) < 1e-3
 
 
 # ----------------------------------------------------------------------------- 3. friction
-@pytest.mark.parametrize("solver", ["osqp", "daqp"])
+@pytest.mark.parametrize("solver", SOLVERS)
 def test_friction_pyramid_saturates(solver):
     mu = 0.5
     q = ForceQP(M, mu=mu, solver=solver)
-    feet = np.arange(6)
-    r = np.c_[2.4 * np.cos(LEG_ANGLES), 2.4 * np.sin(LEG_ANGLES), np.full(6, -1.7)]
     b = np.array([0.6 * MG, 0.0, MG, 0.0, 0.0, 0.0])   # asks for fx = 0.6 mg > (μ/√2)·mg
-    res = q.solve(feet, r, b, [0.0, 0.0, 1.0])
+    res = q.solve(np.arange(6), HEX_R, b, [0.0, 0.0, 1.0])
     assert res.status == "solved"
     f = res.forces
     c = mu / math.sqrt(2.0)
@@ -300,7 +378,7 @@ def test_friction_pyramid_saturates(solver):
     np.testing.assert_allclose(f[:, 0], c * f[:, 2], atol=1.0)    # every foot on its facet
     assert f[:, 0].sum() < 0.6 * MG - 0.2 * MG                    # b is NOT tracked
     assert res.violation_N < 1.0
-    np.testing.assert_allclose(f, reference(r, b, [0, 0, 1.0], mu=mu), rtol=1e-6, atol=1e-2)
+    np.testing.assert_allclose(f, reference(HEX_R, b, [0, 0, 1.0], mu=mu), rtol=1e-6, atol=ATOL[solver])
 
 
 def test_friction_tilted_ground():
@@ -309,42 +387,91 @@ def test_friction_tilted_ground():
     q = ForceQP(M, mu=mu)
     th = np.deg2rad(25.0)                                       # tan 25° > μ/√2: must slide
     n = np.array([np.sin(th), 0.0, np.cos(th)])
-    feet = np.arange(6)
-    r = np.c_[2.4 * np.cos(LEG_ANGLES), 2.4 * np.sin(LEG_ANGLES), np.full(6, -1.7)]
     b = np.r_[MG * np.array([0.0, 0.0, 1.0]), np.zeros(3)]     # world-vertical support asked
-    res = q.solve(feet, r, b, n)
+    res = q.solve(np.arange(6), HEX_R, b, n)
     assert res.status == "solved"
     t1, t2 = tangent_basis(np.tile(n, (6, 1)))
     fn = res.forces @ n
     assert np.all(np.abs(np.sum(res.forces * t1, 1)) <= mu / math.sqrt(2) * fn + 1.0)
     assert np.all(np.abs(np.sum(res.forces * t2, 1)) <= mu / math.sqrt(2) * fn + 1.0)
-    np.testing.assert_allclose(res.forces, reference(r, b, n, mu=mu), rtol=1e-5, atol=1e-2)
+    np.testing.assert_allclose(res.forces, reference(HEX_R, b, n, mu=mu), rtol=1e-5, atol=1e-2)
 
 
-# ----------------------------------------------------------------------------- 4. warm start
-def test_warm_start_equals_cold():
-    rng = np.random.default_rng(7)
-    warm = ForceQP(M)
-    feet6 = np.arange(6)
-    r0 = np.c_[2.4 * np.cos(LEG_ANGLES), 2.4 * np.sin(LEG_ANGLES), np.full(6, -1.7)]
-    for t in range(60):
+def test_tangent_direction_gets_full_mu():
+    """With tangent = the demanded force, the pyramid edge lies along it: up to μ (not μ/√2) of the
+    normal load is carried in that direction, and the result is still inside the true cone."""
+    mu = 0.5
+    d = np.array([1.0, 0.0, 0.0])           # along t1 of the default pyramid: μ/√2 there
+    b = np.r_[0.45 * MG * d + np.array([0, 0, MG]), np.zeros(3)]  # |F_t| = 0.45 mg: μ/√2 < 0.45 < μ
+    q = ForceQP(M, mu=mu)
+    plain = q.solve(np.arange(6), HEX_R, b, [0, 0, 1.0])
+    turned = q.solve(np.arange(6), HEX_R, b, [0, 0, 1.0], tangent=b[:3])
+    ratio = lambda res: float(res.forces.sum(axis=0) @ d / res.forces[:, 2].sum())  # noqa: E731
+    assert ratio(plain) < mu / math.sqrt(2.0) + 1e-9 < 0.44 < ratio(turned)
+    f = turned.forces
+    assert np.all(np.hypot(f[:, 0], f[:, 1]) <= mu * f[:, 2] + 1.0)
+
+
+# ----------------------------------------------------------------------------- 4. warm start, copies
+def _control_sequence(n_steps=60, seed=7):
+    """A slowly varying control-loop sequence; the stance set changes every 15 ticks."""
+    rng = np.random.default_rng(seed)
+    for t in range(n_steps):
         s = t * 0.02
         roll, pitch = 0.25 * math.sin(1.3 * s), 0.15 * math.sin(0.7 * s)
         g_body = np.array([-math.sin(pitch), math.sin(roll), math.cos(roll) * math.cos(pitch)])
         n = g_body + 0.05 * rng.normal(size=3)
         n /= np.linalg.norm(n)
         b = np.r_[MG * g_body, 0.1 * MG * np.array([math.sin(s), math.cos(s), 0.1])]
-        r = r0 + np.array([0.1 * math.sin(s), 0.05 * s, 0.0])
-        feet = feet6 if (t // 15) % 2 == 0 else np.array([0, 2, 4, 1])   # stance set changes
-        idx = feet
-        res_w = warm.solve(feet, r[idx], b, n)
-        res_c = ForceQP(M).solve(feet, r[idx], b, n)
+        r = HEX_R + np.array([0.1 * math.sin(s), 0.05 * s, 0.0])
+        feet = np.arange(6) if (t // 15) % 2 == 0 else np.array([0, 2, 4, 1])
+        kw = {"tangent": b[:3]}
+        if t % 3 == 2:                                                 # extra rows now and then
+            phi = 2 * np.pi * np.arange(8) / 8
+            d = np.c_[np.cos(phi), np.sin(phi), np.full(8, -math.tan(math.radians(12.0)))]
+            kw["G"], kw["h"] = np.tile(d, (1, len(feet))), np.zeros(8)
+        yield feet, r[feet], b, n, kw
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_warm_start_equals_cold(solver):
+    """One instance through a control sequence == a fresh instance per tick (DAQP: bit for bit)."""
+    warm = ForceQP(M, solver=solver)
+    iters_warm = iters_cold = 0
+    for feet, r, b, n, kw in _control_sequence():
+        res_w = warm.solve(feet, r, b, n, **kw)
+        res_c = ForceQP(M, solver=solver).solve(feet, r, b, n, **kw)
         assert res_w.status == res_c.status == "solved"
-        np.testing.assert_allclose(res_w.forces, res_c.forces, rtol=1e-6, atol=1e-2)
+        if solver == "daqp":
+            np.testing.assert_array_equal(res_w.forces, res_c.forces)
+        np.testing.assert_allclose(res_w.forces, res_c.forces, rtol=1e-6, atol=ATOL[solver])
+        iters_warm += res_w.iterations
+        iters_cold += res_c.iterations
+    if solver == "osqp":
+        assert iters_warm < iters_cold                  # the warm start is used
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_copy_and_pickle_continue_bit_identical(solver):
+    """A deep copy or a pickle round trip taken mid-sequence gives exactly the original's next
+    solves (forces, status, violation, objective, iterations) — the env's snapshot/replay relies
+    on it."""
+    seq = list(_control_sequence(40, seed=3))
+    q = ForceQP(M, solver=solver)
+    for feet, r, b, n, kw in seq[:17]:
+        q.solve(feet, r, b, n, **kw)
+    copies = [copy.deepcopy(q), pickle.loads(pickle.dumps(q))]
+    for feet, r, b, n, kw in seq[17:]:
+        ref = q.solve(feet, r, b, n, **kw)
+        for c in copies:
+            res = c.solve(feet, r, b, n, **kw)
+            np.testing.assert_array_equal(res.forces, ref.forces)
+            assert ((res.status, res.violation_N, res.objective, res.iterations, res.solver_status)
+                    == (ref.status, ref.violation_N, ref.objective, ref.iterations, ref.solver_status))
 
 
 # ----------------------------------------------------------------------------- 5. extra rows
-@pytest.mark.parametrize("solver", ["osqp", "daqp"])
+@pytest.mark.parametrize("solver", SOLVERS)
 def test_extra_rows_active_and_unused_inactive(solver):
     q = ForceQP(M, solver=solver, n_extra_max=24)
     feet, r = tripod(offset=(0.1, 0.0))
@@ -366,13 +493,13 @@ def test_extra_rows_active_and_unused_inactive(solver):
     assert abs(g @ x - h_cut) < 1.0                          # the cutting row is active
     assert np.all(G_unused @ x < h_unused - 1.0)             # the others are not
     assert res.violation_N < 1.0
-    np.testing.assert_allclose(res.forces, reference(r, b, n, G=G, h=h), rtol=1e-6, atol=1e-2)
+    np.testing.assert_allclose(res.forces, reference(r, b, n, G=G, h=h), rtol=1e-6, atol=ATOL[solver])
     assert np.linalg.norm(res.forces - free.forces) > 0.01 * MG
     # Only the cutting row gives the same answer; rows never leak into the next solve.
     only = q.solve(feet, r, b, n, G=g[None], h=np.array([h_cut]))
-    np.testing.assert_allclose(only.forces, res.forces, rtol=1e-6, atol=1e-2)
+    np.testing.assert_allclose(only.forces, res.forces, rtol=1e-6, atol=ATOL[solver])
     again = q.solve(feet, r, b, n)
-    np.testing.assert_allclose(again.forces, free.forces, rtol=1e-6, atol=1e-2)
+    np.testing.assert_allclose(again.forces, free.forces, rtol=1e-6, atol=ATOL[solver])
 
 
 def test_extra_rows_random_cuts():
@@ -390,10 +517,9 @@ def test_extra_rows_random_cuts():
         h = np.where(gx0 > gxf, gxf + rng.uniform(0.2, 0.8, m) * (gx0 - gxf), gx0 + MG)
         h[m // 2:] = gx0[m // 2:] + MG * np.linalg.norm(G[m // 2:], axis=1)
         res = q.solve(feet, r, b, n, G=G, h=h)
-        x_ref = reference(r, b, n, G=G, h=h)
         assert res.status == "solved"
         assert res.violation_N < 1.0
-        assert np.linalg.norm(res.forces - x_ref) / np.linalg.norm(x_ref) < 1e-3
+        assert rel_err(res.forces, reference(r, b, n, G=G, h=h)) < 1e-6
 
 
 # ----------------------------------------------------------------------------- 6. failures
@@ -404,7 +530,7 @@ def _check_fallback(res, k):
     assert np.all(np.isfinite(res.forces))
 
 
-@pytest.mark.parametrize("solver", ["osqp", "daqp"])
+@pytest.mark.parametrize("solver", SOLVERS)
 def test_infeasible_and_nan_fall_back(solver):
     q = ForceQP(M, solver=solver, fz_min_frac=0.2)
     feet, r = tripod()
@@ -420,6 +546,7 @@ def test_infeasible_and_nan_fall_back(solver):
     _check_fallback(res, 3)
     assert np.all(res.forces @ n >= 0.0)                      # clipped: no pulling feet
     assert res.violation_N > 1.0
+    assert res.violation_N == pytest.approx(violation(res.forces, n, 0.8, 0.2 * MG, MG, G, [0.1 * MG]))
     # non-finite data
     for bad in (dict(b=np.r_[np.nan, 0, MG, 0, 0, 0]), dict(b=np.r_[0, 0, np.inf, 0, 0, 0]),
                 dict(r=np.where(np.eye(3, dtype=bool), np.nan, r)), dict(n=np.array([0.0, 0.0, 0.0])),
@@ -430,7 +557,7 @@ def test_infeasible_and_nan_fall_back(solver):
     # the solver recovers: the next ordinary problem is solved exactly
     res = q.solve(feet, r, b, n)
     assert res.status == "solved"
-    np.testing.assert_allclose(res.forces, reference(r, b, n, fz_min_frac=0.2), rtol=1e-6, atol=1e-2)
+    np.testing.assert_allclose(res.forces, reference(r, b, n, fz_min_frac=0.2), rtol=1e-6, atol=ATOL[solver])
 
 
 def test_fallback_is_regularised_least_squares():
@@ -448,6 +575,56 @@ def test_fallback_is_regularised_least_squares():
     x_ls = np.linalg.solve(A.T @ S @ A + w.kappa * np.eye(9), A.T @ S @ b).reshape(3, 3)
     assert np.all(x_ls[:, 2] > 0)                   # nothing to clip in this case
     np.testing.assert_allclose(res.forces, x_ls, rtol=1e-6, atol=1e-3)
+    assert res.objective == pytest.approx(obj17(r, b, res.forces), rel=1e-9)
+
+
+def test_fallback_clips_into_the_pyramid():
+    """A fallback whose least-squares forces pull and slide: clipped per foot, in the documented
+    basis, normal load into [0, fz_max]."""
+    mu = 0.3
+    q = ForceQP(M, mu=mu, fz_max_frac=0.5)
+    feet, r = tripod()
+    b = np.array([0.5 * MG, 0.2 * MG, MG, 2.0 * MG, 0.0, 0.0])   # sliding and a large roll moment
+    g = np.zeros(9)
+    g[0] = 1.0
+    res = q.solve(feet, r, b, [0, 0, 1.0], G=np.vstack([g, -g]), h=np.array([-1.0, -1.0]))
+    assert res.status == "fallback"
+    f = res.forces
+    assert np.all(f[:, 2] >= 0.0) and np.all(f[:, 2] <= 0.5 * MG + 1e-6)
+    assert np.any(f[:, 2] == 0.0)                                # one foot would pull: unloaded
+    c = mu / math.sqrt(2.0)
+    assert np.all(np.abs(f[:, :2]) <= c * f[:, 2:] * (1 + 1e-12) + 1e-9)
+
+
+class _Scripted:
+    """A QPBackend returning a fixed answer (to test how ForceQP treats backend results)."""
+
+    name = "scripted"
+
+    def __init__(self, x, status):
+        self.x, self.status = x, status
+
+    def solve(self, H, f, A, l, u):
+        return self.x, self.status, 7
+
+
+def test_backend_interface_inaccurate_results():
+    """A backend's non-"solved" x is accepted only if feasible to 1 N, else the flagged fallback."""
+    feet, r = tripod()
+    b = np.array([0.0, 0.0, MG, 0.0, 0.0, 0.0])
+    exact = ForceQP(M).solve(feet, r, b, [0, 0, 1.0])
+    q = ForceQP(M)
+    q.backend = _Scripted(exact.forces.ravel() / q.mg, "solved inaccurate")
+    res = q.solve(feet, r, b, [0, 0, 1.0])
+    assert (res.status, res.iterations, res.solver_status) == ("solved", 7, "solved inaccurate")
+    np.testing.assert_allclose(res.forces, exact.forces, rtol=1e-12)
+    pull = exact.forces.copy()
+    pull[0, 2] = -10.0                                           # a foot pulling with 10 N
+    q.backend = _Scripted(pull.ravel() / q.mg, "solved inaccurate")
+    res = q.solve(feet, r, b, [0, 0, 1.0])
+    assert res.status == "fallback" and res.solver_status == "solved inaccurate"
+    q.backend = _Scripted(None, "primal infeasible")
+    assert q.solve(feet, r, b, [0, 0, 1.0]).status == "fallback"
 
 
 @settings(max_examples=40, deadline=None)
@@ -484,6 +661,8 @@ def test_no_feet_and_misuse():
         q.solve(np.array([0, 0, 2]), r, b, [0, 0, 1.0])
     with pytest.raises(ValueError, match="0..5"):
         q.solve(np.array([0, 2, 6]), r, b, [0, 0, 1.0])
+    with pytest.raises(ValueError, match="integer"):
+        q.solve(np.array([0.0, 2.0, 4.0]), r, b, [0, 0, 1.0])
     with pytest.raises(ValueError, match="r must have shape"):
         q.solve(feet, r[:2], b, [0, 0, 1.0])
     with pytest.raises(ValueError, match="normal"):
@@ -492,6 +671,8 @@ def test_no_feet_and_misuse():
         q.solve(feet, r, b, [0, 0, 1.0], G=np.zeros((25, 9)), h=np.zeros(25))
     with pytest.raises(ValueError, match="together"):
         q.solve(feet, r, b, [0, 0, 1.0], G=np.zeros((1, 9)))
+    with pytest.raises(ValueError, match="tangent"):
+        q.solve(feet, r, b, [0, 0, 1.0], tangent=np.zeros(2))
 
 
 # ----------------------------------------------------------------------------- 7. constructor
@@ -520,14 +701,38 @@ def test_bad_parameters_raise(kwargs, match):
         ForceQP(**args)
 
 
+def test_defaults():
+    q = ForceQP(M)
+    assert q.solver == "daqp" and q.backend.name == "daqp"       # the env's solver
+    assert q.g == G0 and q.mg == M * G0
+
+
+def test_import_does_not_load_osqp_or_scipy():
+    """scipy.sparse / osqp are loaded only by the OSQP backend (≈ 0.1 s of import time)."""
+    code = ("import sys, hexatip_gym.method.force_qp as m; m.ForceQP(5000.0).solve([0, 2, 4], "
+            "[[1, 2, -1], [-2, 0, -1], [1, -2, -1]], [0, 0, 5e4, 0, 0, 0], [0, 0, 1]); "
+            "print(sorted({'scipy', 'osqp'} & {n.split('.')[0] for n in sys.modules}))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"
+
+
+def test_osqp_is_quiet(capfd):
+    """No constraint active: OSQP must not print (it does with polishing on, osqp/osqp#785)."""
+    feet, r = tripod()
+    res = ForceQP(M, solver="osqp").solve(feet, r, np.r_[0, 0, MG, 0, 0, 0], [0, 0, 1.0])
+    assert res.status == "solved"
+    assert capfd.readouterr().out == ""
+
+
 # ----------------------------------------------------------------------------- 8. eq. 17 == eq. 18
-def test_objective_17_equals_18(qp):
+def test_objective_17_equals_18():
+    q = ForceQP(M)
     rng = np.random.default_rng(8)
     w = QPWeights()
     for _ in range(20):
         k = int(rng.integers(3, 7))
         feet, r, b, n = random_problem(rng, k, kind="sliding")
-        res = qp.solve(feet, r, b, n)
+        res = q.solve(feet, r, b, n)
         x = res.forces.ravel()
         A = A_matrix(r)
         S = np.diag(w.S)
@@ -537,107 +742,19 @@ def test_objective_17_equals_18(qp):
         j17 = obj17(r, b, res.forces)
         assert j17 == pytest.approx(j18, rel=1e-9, abs=1e-6 * (b @ S @ b))
         assert res.objective == pytest.approx(j17, rel=1e-9)
-        assert qp.objective17(r, b, res.forces) == pytest.approx(j17, rel=1e-12)
+        assert q.objective17(r, b, res.forces) == pytest.approx(j17, rel=1e-12)
         # and it is the minimum: the reference optimum has the same value
         assert obj17(r, b, reference(r, b, n)) == pytest.approx(j17, rel=1e-8)
 
 
-# ----------------------------------------------------------------------------- 9. fast path
-def _reference_path(q, feet, r, b, n, mu=None, G=None, h=None, tangent=None):
-    """The straightforward (pre-fast-path) construction: _geometry + _dense + DAQP, and the
-    violation / objective from _violation_s / _objective_s.  Returns (forces, violation_N, objective)."""
-    mu = q.mu if mu is None else mu
-    r, b, n = np.asarray(r, float), np.asarray(b, float), np.asarray(n, float)
-    L, C, A, S = q._geometry(r, n, mu, tangent)
-    b_s = b / q.mg
-    b_s[3:] /= L
-    Gn = hn = None
-    if G is not None:
-        Gn, hn = q._normalise_rows(np.asarray(G, float), np.asarray(h, float), q.mg)
-    x, st, _ = q._solve_daqp_dense(*q._dense(C, A, S, b_s, Gn, hn))
-    assert st == "solved"
-    k = len(feet)
-    return (x.reshape(k, 3) * q.mg, q._violation_s(C, x.reshape(k, 3), Gn, hn) * q.mg,
-            q._objective_s(A, S, b_s, x))
-
-
-def _fast_path_cases(rng, n_cases):
-    for i in range(n_cases):
-        k = int(rng.integers(3, 7))
-        feet, r, b, n = random_problem(rng, k, per_foot_normals=(i % 4 == 3),
-                                       kind=("near_gravity", "sliding", "tipping")[i % 3])
-        kw = {}
-        if i % 2:
-            kw["tangent"] = b[:3] + rng.normal(0, 0.1, 3) * MG
-        if i % 7 == 0:
-            kw["tangent"] = np.atleast_2d(n)[0].copy()          # degenerate: default basis
-        if i % 5 == 1:
-            kw["mu"] = 0.5
-        if i % 3 == 2:
-            m = int(rng.integers(1, 25))
-            phi = 2 * np.pi * np.arange(m) / m
-            d = np.c_[np.cos(phi), np.sin(phi), np.full(m, -math.tan(math.radians(12.0)))]
-            kw["G"], kw["h"] = np.tile(d, (1, k)), np.zeros(m)  # net-force cone, often active
-            if i % 4 == 0:
-                kw["G"][0], kw["h"][0] = 0.0, 1.0               # a zero row (left unscaled)
-        if i % 11 == 5:
-            n = n * 3.7                                         # not unit: normalised inside
-        yield feet, r, b, n, kw
-
-
-@pytest.mark.parametrize("cfg", [dict(), dict(fz_min_frac=0.05, fz_max_frac=0.3),
-                                 dict(fz_min_frac=0.25, fz_max_frac=0.25)])
-def test_fast_path_matches_reference_path(cfg):
-    """The preallocated fast path == the straightforward construction to round-off (DAQP, exact)."""
-    rng = np.random.default_rng(21)
-    q = ForceQP(M, solver="daqp", **cfg)
-    for feet, r, b, n, kw in _fast_path_cases(rng, 120):
-        for _ in range(2):                                     # 1st: general path, 2nd: fast path
-            res = q.solve(feet, r, b, n, **kw)
-            assert res.status == "solved"
-            x_ref, v_ref, o_ref = _reference_path(q, feet, r, b, n, **kw)
-            scale = max(np.linalg.norm(x_ref), 1e-6 * MG)
-            assert np.linalg.norm(res.forces - x_ref) <= 1e-9 * scale
-            assert abs(res.violation_N - v_ref) < 1e-6
-            assert res.objective == pytest.approx(o_ref, rel=1e-9)
-
-
-@pytest.mark.parametrize("solver", ["osqp", "daqp"])
-def test_fast_path_is_taken_and_equals_general_path(solver, monkeypatch):
-    """A known stance set with plain data skips _solve_general; inputs in other forms (lists,
-    tuples, float32, non-contiguous) give the same answer."""
-    rng = np.random.default_rng(4)
-    q = ForceQP(M, solver=solver)
-    feet, r, b, n = random_problem(rng, 4, kind="sliding")
-    first = q.solve(feet, r, b, n, tangent=b[:3])
-    calls = []
-    orig = q._solve_general
-    monkeypatch.setattr(q, "_solve_general", lambda *a: calls.append(1) or orig(*a))
-    r_nc = np.asfortranarray(r)
-    for args in [(feet, r, b, n), (list(feet), r.tolist(), b.tolist(), n.tolist()),
-                 (tuple(feet), r_nc, b, n), (feet.astype(np.int32), r, b, n)]:
-        res = q.solve(*args, tangent=b[:3])
-        assert res.status == "solved"
-        np.testing.assert_allclose(res.forces, first.forces, rtol=1e-9, atol=1e-6)
-    assert calls == []
-    # still validated and still falls back: misuse raises, non-finite data fall back
-    with pytest.raises(ValueError, match="r must have shape"):
-        q.solve(feet, r[:3], b, n)
-    assert q.solve(feet, r, np.r_[np.nan, b[1:]], n).status == "fallback"
-    assert len(calls) == 2
-    # non-finite tangent: ignored (default pyramid orientation), as documented
-    plain = q.solve(feet, r, b, n)
-    nan_t = q.solve(feet, r, b, n, tangent=np.array([np.nan, 0.0, 0.0]))
-    np.testing.assert_allclose(nan_t.forces, plain.forces, rtol=1e-9, atol=1e-6)
-
-
-@pytest.mark.parametrize("solver", ["osqp", "daqp"])
+# ----------------------------------------------------------------------------- 9. buffers
+@pytest.mark.parametrize("solver", SOLVERS)
 def test_no_state_leaks_between_calls(solver):
     """Buffers are reused per k: changing k, stance sets and the number of extra rows from call
     to call gives the answers of a fresh instance, and results do not alias the buffers."""
     rng = np.random.default_rng(13)
     q = ForceQP(M, solver=solver)
-    cases = list(_fast_path_cases(rng, 40))
+    cases = list(mixed_cases(rng, 40))
     out = []
     for feet, r, b, n, kw in cases + cases[::-1]:
         res = q.solve(feet, r, b, n, **kw)
@@ -649,87 +766,29 @@ def test_no_state_leaks_between_calls(solver):
         if solver == "daqp":                  # stateless: bit-identical (the env's exact replay)
             np.testing.assert_array_equal(res.forces, fresh.forces)
             assert (res.violation_N, res.objective) == (fresh.violation_N, fresh.objective)
-        np.testing.assert_allclose(res.forces, fresh.forces, rtol=1e-6, atol=1e-2)   # OSQP: warm start
+        np.testing.assert_allclose(res.forces, fresh.forces, rtol=1e-6, atol=ATOL[solver])   # OSQP: warm start
         assert res.objective == pytest.approx(fresh.objective, rel=1e-7)
 
 
-def test_kkt_certificate_fast_equals_reference():
-    """_kkt_viol (≤ 0 form, used on every OSQP solve) == _kkt_ok, on exact and perturbed (x, y)."""
-    import daqp
-
-    rng = np.random.default_rng(17)
-    q = ForceQP(M, solver="daqp", fz_min_frac=0.02)
-    verdicts = []
-    for feet, r, b, n, kw in _fast_path_cases(rng, 60):
-        kw.pop("mu", None)
-        q.solve(feet, r, b, n, **kw)                            # fills the buffers of k
-        kd = q._kdata[len(feet)]
-        m = 0 if kw.get("G") is None else len(kw["h"])
-        nc = kd.nf + m
-        H, f, Acon, bl, bu = kd.H, kd.f, kd.Acon[:nc], kd.bl[:nc], kd.bu[:nc]
-        x, _, flag, info = daqp.solve(H, f, Acon, bu, bl, np.zeros(nc, dtype=np.intc), primal_tol=1e-12)
-        assert flag == 1
-        y = info["lam"]
-        for dx, dy in [(0.0, 0.0), (1e-7, 0.0), (0.0, 1e-6), (1e-10, 1e-10)]:
-            xp = x + dx * rng.normal(size=x.size)
-            yp = y + dy * rng.normal(size=y.size)
-            ok = q._kkt_ok(H, f, Acon, bl, bu, xp, yp)
-            v = q._kkt_viol(kd, nc, xp, yp)
-            assert ok == (v is not None)
-            verdicts.append(ok)
-            if v is not None:
-                z = Acon @ xp
-                assert v == pytest.approx(max(0.0, np.max(z - bu), np.max(bl - z)), abs=1e-15)
-    assert any(verdicts) and not all(verdicts)
-
-
-def test_osqp_warm_start_across_stance_sets():
-    """Switching stance sets / k re-uses the previous solution per leg: no cold restarts."""
-    q, qd = ForceQP(M), ForceQP(M, solver="daqp")
-    sets = [np.array([0, 2, 4]), np.array([1, 3, 5]), np.array([0, 2, 3, 5]), np.arange(6)]
-    r0 = np.c_[2.4 * np.cos(LEG_ANGLES), 2.4 * np.sin(LEG_ANGLES), np.full(6, -1.7)]
-    iters = []
-    for t in range(200):
-        s = 0.02 * t
-        feet = sets[(t // 10) % 4]
-        g = np.array([0.1 * math.sin(s), 0.05 * math.cos(s), 1.0])
-        g /= np.linalg.norm(g)
-        b = np.r_[MG * g, 0.05 * MG * np.array([math.sin(s), math.cos(s), 0.1])]
-        res = q.solve(feet, r0[feet], b, g, tangent=b[:3])
-        assert res.status == "solved"
-        exact = qd.solve(feet, r0[feet], b, g, tangent=b[:3])
-        np.testing.assert_allclose(res.forces, exact.forces, rtol=1e-6, atol=1e-2)
-        iters.append(res.iterations)
-    assert max(iters[10:]) <= 90, iters          # cold restarts need ~110 here
-
-
-def test_polish_rejects_spurious_active_rows():
-    """_polish_kkt on an iterate that wrongly flags an inactive row (slack s at the optimum) as
-    active: the forced face needs a wrong-sign multiplier ~ s·λ_min(H); with the certificate's
-    tolerance it is dropped again (or, for tiny s, the error stays ~ tol/λ_min)."""
-    import daqp
-
-    rng = np.random.default_rng(5)
-    q = ForceQP(M, solver="daqp")
-    worst = 0.0
-    for i in range(20):
-        k = int(rng.integers(3, 7))
-        feet, r, b, n = random_problem(rng, k, kind=("near_gravity", "sliding", "tipping")[i % 3])
-        q.solve(feet, r, b, n)
-        kd = q._kdata[k]
-        nc = kd.nf
-        H, f, Acon, bl, bu = kd.H.copy(), kd.f.copy(), kd.Acon[:nc].copy(), kd.bl[:nc].copy(), kd.bu[:nc].copy()
-        x, _, flag, info = daqp.solve(H, f, Acon, bu, bl, np.zeros(nc, dtype=np.intc), primal_tol=1e-12)
-        assert flag == 1
-        lam, z = info["lam"], Acon @ x
-        C = q._C_rows(kd, [tuple(n / np.linalg.norm(n))], q.mu, None)
-        for j in np.flatnonzero((lam == 0) & (bu - z > 1e-6)):
-            for s in (1e-6, 1e-5, 1e-4):
-                bu2 = bu.copy()
-                bu2[j] = z[j] + s                     # still inactive: x stays the optimum
-                y = lam.copy()
-                y[j] = 2 * s                          # ... but the guess says "upper-active"
-                xp = q._polish_kkt(H, f, Acon, bl, bu2, C, x, y)
-                if xp is not None:
-                    worst = max(worst, np.linalg.norm(xp - x) / np.linalg.norm(x))
-    assert worst < 1e-4, worst                        # 6e-4 with the former tolerance 1e-7
+def test_osqp_matches_exact_solve_on_hard_problems():
+    """The OSQP adapter against DAQP's exact solve, 600 hard random problems (tangent, μ, extra
+    rows, load limits): where it reports "solved" the violation is < 1 N and the relative error
+    < 1e-3; the few that reach OSQP's iteration limit are flagged fallbacks."""
+    rng = np.random.default_rng(2025)
+    worst_err = worst_viol = 0.0
+    n_fallback = n = 0
+    for cfg in (dict(), dict(fz_min_frac=0.05, fz_max_frac=0.3)):
+        qo, qd = ForceQP(M, solver="osqp", **cfg), ForceQP(M, **cfg)
+        for feet, r, b, nrm, kw in mixed_cases(rng, 300):
+            exact = qd.solve(feet, r, b, nrm, **kw)
+            res = qo.solve(feet, r, b, nrm, **kw)
+            assert exact.status == "solved"
+            n += 1
+            if res.status != "solved":
+                n_fallback += 1
+                continue
+            worst_err = max(worst_err, rel_err(res.forces, exact.forces))
+            worst_viol = max(worst_viol, res.violation_N)
+    assert worst_viol < 1.0, worst_viol
+    assert worst_err < 1e-3, worst_err
+    assert n_fallback <= 0.01 * n, n_fallback

@@ -27,9 +27,10 @@ from hexatip_gym.method.stability_cone import (
     implied_margin_deg,
     solve_with_cone,
 )
+from hexatip_gym.params import G as GRAVITY
 
 M = 5000.0
-MG = M * 9.81
+MG = M * GRAVITY  # ForceQP's force unit
 Z = np.array([0.0, 0.0, 1.0])
 SQ = np.array([[1.0, 1.0, -1.0], [-1.0, 1.0, -1.0], [-1.0, -1.0, -1.0], [1.0, -1.0, -1.0]])
 O = np.zeros(3)
