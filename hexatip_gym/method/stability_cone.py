@@ -271,6 +271,18 @@ def _core(points, cog, lam, plane_normal, form, need_alpha=True):
     lam = _check_lam(lam)
     if form not in ("facet", "square"):
         raise ValueError(f"form must be 'facet' or 'square', got {form!r}")
+    pts, g, order = _support(points, cog)
+    V = [pts[i] for i in order]
+    n, Q, Gs, d_min = _base_disk(pts, V, plane_normal)
+    rho = lam * d_min
+    ch, ugx, ugy, T, alpha, gens = _generators(Gs, g, n, rho, form, need_alpha)
+    N = _facet_normals(gens, ch)
+    A, L, LN, B = _edge_data(V, g)
+    return (order, n, Q, Gs, d_min, rho, ch, ugx, ugy, T, alpha, gens, N, A, L, LN, B, pts, g, form)
+
+
+def _support(points, cog) -> tuple[list, list, list]:
+    """(feet, CoG, support-polygon order) as Python floats / ints; DegenerateConeError without area."""
     P = points if type(points) is _ndarray and points.dtype.char == "d" else np.asarray(points, dtype=float)
     if P.ndim != 2 or P.shape[1] != 3 or P.shape[0] < 1:
         raise ValueError(f"points must be (k, 3) with k >= 1, got shape {P.shape}")
@@ -278,8 +290,7 @@ def _core(points, cog, lam, plane_normal, form, need_alpha=True):
         raise DegenerateConeError(f"{P.shape[0]} stance feet: no support area, the cone is undefined")
     pts = P.tolist()
     g = np.asarray(cog, dtype=float).reshape(3).tolist()
-    gx_, gy_, gz_ = g
-    tot = gx_ + gy_ + gz_
+    tot = g[0] + g[1] + g[2]
     for p in pts:
         tot += p[0] + p[1] + p[2]
     if not math.isfinite(tot) and not (all(map(math.isfinite, g))
@@ -289,11 +300,16 @@ def _core(points, cog, lam, plane_normal, form, need_alpha=True):
         order = support_polygon(P).tolist()
     except ValueError as e:  # fewer than two distinct feet seen along z
         raise DegenerateConeError(str(e)) from None
-    m = len(order)
-    if m < 3:
+    if len(order) < 3:
         raise DegenerateConeError("support polygon has no area (collinear feet): the cone is undefined")
+    return pts, g, order
+
+
+def _base_disk(pts: list, V: list, plane_normal) -> tuple:
+    """Eq. (21): support-plane normal n, polygon V projected on the plane along body z (P'_i), its
+    area centroid G_s and the distance d_min from G_s to the nearest edge line."""
     (ox, oy, oz), (nx, ny, nz) = _plane(pts, plane_normal)
-    V = [pts[i] for i in order]
+    m = len(V)
     # vertices projected on the plane along body z: (V + t z − o)·n = 0
     Q = [(x, y, z - ((x - ox) * nx + (y - oy) * ny + (z - oz) * nz) / nz) for x, y, z in V]
     # area centroid G_s: triangle fan from Q0, signed areas along n
@@ -321,7 +337,13 @@ def _core(points, cog, lam, plane_normal, form, need_alpha=True):
         d /= _sqrt(ex * ex + ey * ey + ez * ez)
         if d < d_min:
             d_min = d
-    rho = lam * d_min
+    return (nx, ny, nz), Q, Gs, d_min
+
+
+def _generators(Gs, g, n, rho, form, need_alpha) -> tuple:
+    """Cone axis ĉ, ĝx, ĝy, T1..T4 and α_j (eq. 22), and the pyramid's 4 generators (``form``)."""
+    gx_, gy_, gz_ = g
+    nx, ny, nz = n
     c0 = (Gs[0] - gx_, Gs[1] - gy_, Gs[2] - gz_)
     c0n = _sqrt(c0[0] ** 2 + c0[1] ** 2 + c0[2] ** 2)
     if not -(c0[0] * nx + c0[1] * ny + c0[2] * nz) > 1e-9 * max(1.0, c0n):
@@ -337,22 +359,26 @@ def _core(points, cog, lam, plane_normal, form, need_alpha=True):
         cr = _sqrt((ch[1] * z - ch[2] * y) ** 2 + (ch[2] * x - ch[0] * z) ** 2 + (ch[0] * y - ch[1] * x) ** 2)
         alpha.append(math.atan2(cr, ch[0] * x + ch[1] * y + ch[2] * z))
     if form == "facet":
-        gens = t
-    else:  # the paper's S_M square in the cone frame (ĉ, ê_x, ê_y)
-        d = ugx[0] * ch[0] + ugx[1] * ch[1] + ugx[2] * ch[2]
-        ex = _unit3(ugx[0] - d * ch[0], ugx[1] - d * ch[1], ugx[2] - d * ch[2])
-        d1 = ugy[0] * ch[0] + ugy[1] * ch[1] + ugy[2] * ch[2]
-        d2 = ugy[0] * ex[0] + ugy[1] * ex[1] + ugy[2] * ex[2]
-        ey = _unit3(ugy[0] - d1 * ch[0] - d2 * ex[0], ugy[1] - d1 * ch[1] - d2 * ex[1],
-                    ugy[2] - d1 * ch[2] - d2 * ex[2])  # Gram-Schmidt: ê_y ≈ +ĝy (left), T2's side
-        ta = [math.tan(a) * _INV_SQRT2 for a in alpha]
-        gens = []
-        for sx, sy in ((1.0, 1.0), (-1.0, 1.0), (-1.0, -1.0), (1.0, -1.0)):
-            u = sx * (ta[0] if sx > 0 else ta[2])
-            v = sy * (ta[1] if sy > 0 else ta[3])
-            gens.append((ch[0] + u * ex[0] + v * ey[0], ch[1] + u * ex[1] + v * ey[1],
-                         ch[2] + u * ex[2] + v * ey[2]))
-    # facet normals N_q ∝ g_q × g_{q+1}, oriented so that N_q·ĉ < 0, unit
+        return ch, ugx, ugy, T, alpha, t
+    # the paper's S_M square in the cone frame (ĉ, ê_x, ê_y)
+    d = ugx[0] * ch[0] + ugx[1] * ch[1] + ugx[2] * ch[2]
+    ex = _unit3(ugx[0] - d * ch[0], ugx[1] - d * ch[1], ugx[2] - d * ch[2])
+    d1 = ugy[0] * ch[0] + ugy[1] * ch[1] + ugy[2] * ch[2]
+    d2 = ugy[0] * ex[0] + ugy[1] * ex[1] + ugy[2] * ex[2]
+    ey = _unit3(ugy[0] - d1 * ch[0] - d2 * ex[0], ugy[1] - d1 * ch[1] - d2 * ex[1],
+                ugy[2] - d1 * ch[2] - d2 * ex[2])  # Gram-Schmidt: ê_y ≈ +ĝy (left), T2's side
+    ta = [math.tan(a) * _INV_SQRT2 for a in alpha]
+    gens = []
+    for sx, sy in ((1.0, 1.0), (-1.0, 1.0), (-1.0, -1.0), (1.0, -1.0)):
+        u = sx * (ta[0] if sx > 0 else ta[2])
+        v = sy * (ta[1] if sy > 0 else ta[3])
+        gens.append((ch[0] + u * ex[0] + v * ey[0], ch[1] + u * ex[1] + v * ey[1],
+                     ch[2] + u * ex[2] + v * ey[2]))
+    return ch, ugx, ugy, T, alpha, gens
+
+
+def _facet_normals(gens, ch) -> list:
+    """Unit facet normals N_q ∝ g_q × g_{q+1}, oriented so that N_q·ĉ < 0 (the pyramid is N w ≤ 0)."""
     N = []
     for q in range(4):
         (ax, ay, az), (bx, by, bz) = gens[q], gens[(q + 1) % 4]
@@ -361,7 +387,13 @@ def _core(points, cog, lam, plane_normal, form, need_alpha=True):
         if fx * ch[0] + fy * ch[1] + fz * ch[2] > 0.0:
             s = -s
         N.append((fx / s, fy / s, fz / s))
-    # FASM edge data of the 3-D feet (fasm.py, eqs. 5–6): â, l, ‖l‖, b̂ = â × l̂
+    return N
+
+
+def _edge_data(V, g) -> tuple[list, list, list, list]:
+    """FASM edge data of the 3-D feet (fasm.py, eqs. 5–6) per polygon edge: â, l, ‖l‖, b̂ = â × l̂."""
+    gx_, gy_, gz_ = g
+    m = len(V)
     A, L, LN, B = [], [], [], []
     for i in range(m):
         (px, py, pz), (qx, qy, qz) = V[i], V[i + 1 if i + 1 < m else 0]
@@ -377,8 +409,7 @@ def _core(points, cog, lam, plane_normal, form, need_alpha=True):
         L.append((lx, ly, lz))
         LN.append(ln)
         B.append((ay * uz - az * uy, az * ux - ax * uz, ax * uy - ay * ux))
-    return (order, (nx, ny, nz), Q, Gs, d_min, rho, ch, ugx, ugy, T, alpha, gens, N, A, L, LN, B,
-            pts, g, form)
+    return A, L, LN, B
 
 
 def cone_geometry(points, cog, lam, plane_normal=None, form: str = "facet") -> ConeGeometry:
