@@ -448,6 +448,23 @@ def test_positive_scaling_of_loads_invariance(case, s):
 # ------------------------------------------------------------------------------------------------
 
 
+def test_coincident_points_are_one_contact():
+    """Feet closer than 1e-9 of the support's extent are merged (lexicographically first kept). The
+    falsifying example of test_permutation_invariance: two feet 7e-44 m apart made a zero-length edge
+    once G was subtracted, and a NaN margin."""
+    P = np.array([(0.0, 0.0, 0.0), (0.0, 1.0, 0.0), (-7.275443134302462e-44, 1.0, 0.0)])
+    G, f, n = np.array([0.1, -0.2, 1.5]), np.array([0.1, 0.05, -1.0]), np.array([0.2, -0.1, 0.3])
+    res, line = fasm(P, G, f, n), fasm(P[[0, 2]], G, f, n)
+    assert math.isfinite(res.margin_deg) and res.margin_deg == line.margin_deg
+    assert sorted(map(tuple, P[res.order])) == sorted(map(tuple, P[[0, 2]]))
+    # a line support runs between its true ends, also when x hardly varies along it
+    assert sorted(support_polygon(np.vstack([P, (0.0, 2.0, 0.0)])).tolist()) == [0, 3]
+    assert sorted(support_polygon(np.array([(0.0, 0, 0), (1e-12, 1, 0), (0, 2, 0)])).tolist()) == [0, 2]
+    # 1e-6 of the extent apart: two real contacts, a short but proper edge
+    sq = np.array([(-1.0, -1.0, 0.0), (1.0, -1.0, 0.0), (1.0, 1.0, 0.0), (-1.0, 1.0, 0.0)])
+    assert len(support_polygon(np.vstack([sq, sq[2] + (1e-6, -1e-6, 0.0)]))) == 5
+
+
 def test_two_points_give_two_edges():
     P = np.array([[1.0, 0.0, 0.0], [-1.0, 0.0, 0.0]])
     res = fasm(P, [0.0, 0.0, 1.0], GRAV, ZERO)

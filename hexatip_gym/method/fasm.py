@@ -67,6 +67,10 @@ Guards (documented choices):
 * arccos's argument needs no clipping: the atan2 form above has no domain to leave.
 * ‖l_i‖ = 0 (G on the edge line itself): the atan2 form gives the limit of eq. (8) as ‖l‖ → 0, i.e.
   ∓90° from the sign of â·n_r (f_ni → ∞ ⟂ l), and 0 when n_r has no component along the edge.
+* Coincident contacts: points closer than 1e-9 of the support's extent (projected along u) are one
+  contact — the hull keeps the lexicographically first — so no polygon edge is (nearly) zero-length:
+  such an edge has no direction â (one 1e-44 m long vanishes in the subtraction of G: NaN margin).
+  A line support runs between its two farthest points.
 * Zero-length edge (only possible when calling :func:`edge_angles` with repeated vertices): NaN.
   :func:`support_polygon` never produces one.
 * Fewer than two distinct contact points (projected along u), or non-finite points: ValueError.
@@ -188,6 +192,68 @@ def _project(pts: list, up) -> list:
 
 
 def _hull_2d(pts: list) -> list[int]:
+    """Convex hull (input indices, CCW) of ``pts``, a list of k [e1, e2, h] lists, with coincident
+    points merged: no edge is shorter than 1e-9 of the support's extent (module docstring, Guards).
+
+    The check costs one pass over the hull's edges; only a hull with a (nearly) zero-length edge, or
+    a line support of k >= 3 points, takes :func:`_degenerate_hull`.
+    """
+    h = _chains(pts)
+    m = len(h)
+    if m > 2:
+        p = pts[h[-1]]
+        px = p[0]
+        py = p[1]
+        lo = _INF  # shortest and longest edge², in the plane
+        hi = 0.0
+        for i in h:
+            p = pts[i]
+            x = p[0]
+            y = p[1]
+            d = (x - px) * (x - px) + (y - py) * (y - py)
+            if d < lo:
+                lo = d
+            if d > hi:
+                hi = d
+            px = x
+            py = y
+        # extent² <= (m/2)² hi (perimeter >= 2 × extent): this test sees every edge <= 1e-9 extent
+        if lo > 0.25e-18 * m * m * hi:
+            return h
+    elif len(pts) == 2:
+        return h
+    return _degenerate_hull(pts, h)
+
+
+def _degenerate_hull(pts: list, h: list[int]) -> list[int]:
+    """``h`` corrected for coincident points and line supports. Cold path.
+
+    Points closer than 1e-9 of the extent (max coordinate range in the plane, as the literal polygon's
+    de-duplication) are merged if they made an edge of ``h``, keeping the lexicographically first of
+    each group (so the result does not depend on the input order). A line support (2 vertices) is
+    then checked to span the farthest pair: the chains take the lexicographic extremes, which for a
+    nearly vertical line of nearly collinear points need not be its ends.
+    """
+    xs = [p[0] for p in pts]
+    ys = [p[1] for p in pts]
+    tol2 = (1e-9 * max(max(xs) - min(xs), max(ys) - min(ys))) ** 2
+    d2 = lambda i, j: (pts[i][0] - pts[j][0]) ** 2 + (pts[i][1] - pts[j][1]) ** 2  # noqa: E731
+    idx = sorted(range(len(pts)), key=pts.__getitem__)
+    if any(d2(i, j) <= tol2 for i, j in zip(h, h[1:] + h[:1])):
+        keep: list[int] = []
+        for i in idx:
+            if all(d2(i, j) > tol2 for j in keep):
+                keep.append(i)
+        h = [keep[i] for i in _chains([pts[i] for i in keep])]
+        idx = keep
+    if len(h) == 2:
+        far = max(((d2(i, j), i, j) for a, i in enumerate(idx) for j in idx[a + 1:]), key=lambda t: t[0])
+        if far[0] > d2(h[0], h[1]) + tol2:
+            h = [far[1], far[2]]
+    return h
+
+
+def _chains(pts: list) -> list[int]:
     """Andrew's monotone chain, CCW, interior-collinear and duplicate points dropped.
 
     ``pts`` is a list of k [e1, e2, h] lists: the two in-plane coordinates and the height along up. The
@@ -259,7 +325,7 @@ def _hull_2d(pts: list) -> list[int]:
 
 
 def _chain4(p0: list, p1: list, p2: list, p3: list, eps: float) -> tuple[int, ...]:
-    """One monotone chain of :func:`_hull_2d` over four points in chain order, unrolled: the positions
+    """One monotone chain of :func:`_chains` over four points in chain order, unrolled: the positions
     (0..3) of the chain's vertices, without its last point (always p3). ``turn(o, a, p) > eps`` is
     the left-turn test of the generic loop, with the same operands."""
     x0, y0 = p0[0], p0[1]
