@@ -47,7 +47,7 @@ control:
   qp_mu:            {value: null, source: "assumed: null = qp_mu_scale × the scenario's plate friction (the paper assumes no slipping, §2.2); the pyramid is turned so that the demanded tangential force lies on a pyramid edge (full μ there, never outside the cone)"}
   qp_mu_scale:      {value: 0.8, source: "assumed: safety factor on the plate friction; with the full μ the QP's equal spreading of tangential load drives the unloaded uphill feet onto the cone and they slip"}
   qp_fz_max_frac:   {value: 1.0, source: "assumed: max normal force per foot = robot weight"}
-  qp_solver:        {value: daqp, source: "measured (benchmarks/bench_qp.py): the dense active-set solver daqp is exact, stateless (snapshots replay bit for bit) and 2–7× faster than OSQP on this 18-variable QP; 'osqp' (set up once, warm-started, scaled, KKT-checked) gives the same forces to < 1e-3 relative"}
+  qp_solver:        {value: daqp, source: "measured (benchmarks/bench_qp.py): the dense active-set solver daqp is exact and stateless (snapshots replay bit for bit) and ≈ 18× faster than the thin OSQP adapter on this 18-variable QP; 'osqp' (warm-started, unpolished, eps 1e-9) agrees to ≈ 1e-4 relative and is selectable"}
   contact_threshold: {value: 200.0, source: "assumed: N, a foot is in contact above this normal force"}
   xi_f_deg:         {value: 20.0, source: "paper §5.1: instability threshold ξ_f = 20°"}
   fall_tilt_deg:    {value: 10.0, source: "assumed: fallen = body tilted > 10° relative to the plate (the paper's controller stops once the posture changes severely, §5.1)"}
