@@ -303,6 +303,36 @@ def run_jobs(jobs: list[dict], workers: int, on_result) -> None:
             ex.shutdown(wait=True, cancel_futures=True)
 
 
+def run_jobs_ray(jobs: list[dict], workers: int, on_result, address: str | None = None) -> None:
+    """The same jobs as Ray tasks (``--backend ray``): a local Ray starts by itself when ``address`` is
+    None; with an address (``ray://host:10001`` or ``auto``) they spread over a cluster.  Ray re-runs a
+    task whose worker died (``max_retries``); results stream back as they finish."""
+    try:
+        import ray
+    except ImportError as e:
+        raise SystemExit("--backend ray needs the dist extra: pip install -e '.[dist]'") from e
+    started = not ray.is_initialized()
+    if started:
+        kw = {"address": address} if address else {"num_cpus": workers, "include_dashboard": False}
+        ray.init(log_to_driver=False, **kw)
+    try:
+        task = ray.remote(num_cpus=1, max_retries=MAX_ATTEMPTS - 1, retry_exceptions=False)(run_episode)
+        refs = {task.remote(j): j for j in jobs}
+        pending = list(refs)
+        while pending:
+            done, pending = ray.wait(pending, num_returns=1)
+            for ref in done:
+                job = refs[ref]
+                try:
+                    on_result(*ray.get(ref))
+                except ray.exceptions.RayError as e:      # retries used up (a worker died twice)
+                    on_result({"policy": job["policy"], "suite": job["label"], "scenario": job["scenario"].name,
+                               "seed": job["seed"], "error": f"ray: {type(e).__name__}: {e}"[:500]}, None)
+    finally:
+        if started:
+            ray.shutdown()
+
+
 # ============================================================================== output directory
 def prepare_out(out: Path, resume: bool, overwrite: bool) -> list[dict]:
     """Check ``out`` is writable now (not after the run); return the records of a run to resume."""
@@ -349,6 +379,10 @@ def parse_args(argv=None) -> argparse.Namespace:
     ap.add_argument("--overwrite", action="store_true", help="replace an existing run in --out")
     ap.add_argument("--plots", type=Path, default=None, help="directory for per-episode figures (Fig. 6 style)")
     ap.add_argument("--format", choices=("text", "markdown", "csv"), default="text", help="table format (default: %(default)s)")
+    ap.add_argument("--backend", choices=("process", "ray"), default="process",
+                    help="process: a local pool of --workers processes; ray: Ray tasks (dist extra), a local Ray "
+                         "with --workers CPUs unless --address names a cluster (default: %(default)s)")
+    ap.add_argument("--address", default=None, help="Ray cluster address for --backend ray (e.g. ray://head:10001, auto)")
     ap.add_argument("--no-counterfactual", action="store_true",
                     help="skip the exact no-intervention rollouts (would-fall, false alarm and lead time then come "
                          "from the episode itself; the table says so)")
@@ -377,6 +411,8 @@ def parse_args(argv=None) -> argparse.Namespace:
         ap.error("--resume and --overwrite exclude each other")
     if (args.resume or args.overwrite) and args.out is None:
         ap.error("--resume / --overwrite need --out")
+    if args.address and args.backend != "ray":
+        ap.error("--address is for --backend ray")
     return args
 
 
@@ -421,7 +457,10 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     interrupted = False
     try:
-        run_jobs(todo, workers, on_result)
+        if args.backend == "ray":
+            run_jobs_ray(todo, workers, on_result, args.address)
+        else:
+            run_jobs(todo, workers, on_result)
     except KeyboardInterrupt:
         interrupted = True
     finally:
@@ -434,7 +473,8 @@ def main(argv=None) -> int:
     print()
     print(format_table(rows, args.format))
     errors = [r for r in records if r.get("error")]
-    print(f"\n{len(records)} of {len(jobs)} episodes ({len(todo)} run now) in {wall:.1f} s with {workers} worker(s)"
+    where = f"Ray ({args.address or f'local, {workers} CPUs'})" if args.backend == "ray" else f"{workers} worker(s)"
+    print(f"\n{len(records)} of {len(jobs)} episodes ({len(todo)} run now) in {wall:.1f} s with {where}"
           + (f"; {len(errors)} error(s), first: {errors[0]['scenario']} {errors[0]['error']}" if errors else ""))
     confusions = {p: leg_confusion(records, p) for p in args.policies if p.startswith("ppo:") and "paper" in args.policies}
     for p, conf in confusions.items():

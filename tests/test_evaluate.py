@@ -214,3 +214,14 @@ def test_sigint_keeps_the_finished_episodes(suite, tmp_path):
         assert evaluate.main(["--policy", "none,threshold", "--suite", suite, "--workers", "1", "--out", str(out),
                               "--resume"]) == 0
         assert len(path.read_text().splitlines()) == 4
+
+
+def test_ray_backend_gives_the_records_of_one_worker(suite, tmp_path):
+    """--backend ray (a local Ray started by itself) writes the same records as --workers 1."""
+    pytest.importorskip("ray")
+    r1 = _run(suite, tmp_path / "w1", 1)
+    assert evaluate.main(["--policy", "none,threshold", "--suite", suite, "--backend", "ray", "--workers", "2",
+                          "--out", str(tmp_path / "ray")]) == 0
+    r2 = [json.loads(line) for line in open(tmp_path / "ray" / "episodes.jsonl")]
+    strip = lambda rs: [{k: v for k, v in r.items() if k not in evaluate.TIMING_FIELDS} for r in rs]  # noqa: E731
+    assert strip(r1) == strip(r2)
