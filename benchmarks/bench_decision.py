@@ -49,7 +49,7 @@ def main() -> None:
     obs, *_ = env.step(a)
     while u.scorer.t_touchdown is None:
         obs, *_ = env.step(pol.act(obs))
-    c, rd = u.controller, u._rd
+    c, rd = u.controller, u.reading
     idx = np.flatnonzero(u.stance)
     feet = rd.feet[idx]
     from hexatip_gym.method import fit_plane

@@ -58,9 +58,8 @@ def bench_hexapod(steps: int, solver: str) -> dict:
     simmod.mujoco.mj_step = timed("physics", orig_step)
     qp = u.controller.qp
     qp.solve = timed("qp", qp.solve)
-    import hexatip_gym.envs.tip_env as te
-    orig_fasm = te.fasm_mod.fasm
-    te.fasm_mod.fasm = timed("fasm", orig_fasm)
+    orig_fasm = fasm_mod.fasm
+    fasm_mod.fasm = timed("fasm", orig_fasm)
     sensors.read = timed("sensors", sensors.read)
     try:
         t0 = time.perf_counter()
@@ -69,7 +68,7 @@ def bench_hexapod(steps: int, solver: str) -> dict:
         wall = time.perf_counter() - t0
     finally:
         simmod.mujoco.mj_step = orig_step
-        te.fasm_mod.fasm = orig_fasm
+        fasm_mod.fasm = orig_fasm
     per = {k: v / steps for k, v in timers.items()}
     per["total"] = wall / steps
     per["other"] = per["total"] - sum(per[k] for k in ("physics", "qp", "fasm", "sensors"))

@@ -20,6 +20,7 @@ Definitions (times in seconds of simulated time, margins in degrees, ground trut
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -86,6 +87,26 @@ class EpisodeScorer:
             self.t_onset = t_onset_cf
         self.t_fall = t_fall_cf
         self.cf_falls = t_fall_cf is not None
+
+    def on_touchdown(self, t: float) -> None:
+        """The commanded leg landed: the post-recovery window starts."""
+        self.t_touchdown = t
+
+    def on_sim_error(self, message: str) -> None:
+        self.sim_error = message
+
+    def on_cone_drops(self, n: int) -> None:
+        """The stance controller's count of ticks whose stability-cone QP was dropped (§4.3)."""
+        self.cone_drops = n
+
+    def snapshot(self) -> EpisodeScorer:
+        """An independent copy of every score so far (for :meth:`restore`)."""
+        return dataclasses.replace(self, _post=list(self._post))
+
+    def restore(self, snap: EpisodeScorer) -> None:
+        for f in dataclasses.fields(self):
+            setattr(self, f.name, getattr(snap, f.name))
+        self._post = list(snap._post)
 
     def summary(self, fallen_at_end: bool) -> dict:
         triggered = self.t_detect is not None

@@ -139,6 +139,7 @@ def test_diverging_simulation_is_flagged_and_truncated():
     obs, r, term, trunc, info = env.step(NOOP)
     assert trunc and not term and "diverged" in info["sim_error"]
     assert np.isfinite(obs).all() and info["scores"]["sim_error"]
+    assert r == sum(v for k, v in info.items() if k.startswith("reward_"))
 
 
 def test_vector_env_survives_a_diverging_member():
@@ -238,7 +239,7 @@ def test_observation_layout_matches_its_names():
     obs, info = env.reset(seed=0)
     obs, *_, info = env.step(NOOP)
     n = env.obs_names
-    rd = env._rd
+    rd = env.reading
     assert obs[n.index("q_z3")] == np.float32(rd.q[2, 2]) and obs[n.index("qd_x6")] == np.float32(rd.qd[5, 1])
     assert obs[n.index("force_z5")] == pytest.approx(rd.force[4, 2] / (5000 * 9.81), rel=1e-6)
     assert obs[n.index("stance2")] == 0.0 and obs[n.index("stance1")] == 1.0
@@ -247,3 +248,12 @@ def test_observation_layout_matches_its_names():
     a, b = info["tipping_axis_est"]
     assert obs[n.index(f"tip_axis{a}")] == 1.0 and obs[n.index(f"tip_axis{b}")] == 1.0
     assert obs[[n.index(f"tip_axis{i}") for i in range(1, 7)]].sum() == 2.0
+
+
+def test_observation_blocks_follow_the_names():
+    env = make(SAFE, privileged=True).unwrapped
+    layout, names = env.layout, env.obs_names
+    assert [n for b in layout.blocks for n in names[layout[b]]] == names
+    assert names[layout["force"]] == [f"force_{a}{n}" for n in range(1, 7) for a in "xyz"]
+    assert names[layout["fasm_est"]] == ["fasm_est_deg"] and names[layout["true_contact"]][-1] == "true_contact6"
+    assert "fasm_true" not in make(SAFE).unwrapped.layout

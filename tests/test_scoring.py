@@ -58,3 +58,17 @@ def test_sim_error_is_not_success():
     s = sc.summary(fallen_at_end=False)
     assert not s["success"] and s["sim_error"] == "physics diverged"
     assert all(not (isinstance(v, float) and math.isnan(v)) for v in s.values())   # JSON-safe: None, not NaN
+
+
+def test_snapshot_and_restore_are_independent_copies():
+    sc = EpisodeScorer(xi_f_deg=20.0, window_s=1.0)
+    feed(sc, [30, 25])
+    sc.on_touchdown(0.04)
+    snap = sc.snapshot()
+    feed(sc, [10, 5], t0=0.04)
+    after = sc.summary(fallen_at_end=False)
+    assert sc.post_margins == [10, 5] and snap.post_margins == []
+    sc.restore(snap)
+    assert sc.post_margins == [] and sc.ticks == 2
+    feed(sc, [10, 5], t0=0.04)
+    assert sc.summary(fallen_at_end=False) == after and snap.post_margins == []

@@ -45,7 +45,7 @@ def test_flat_walking_two_cycles(flat_walk):
     """Two gait cycles: no fall, advance ≈ v (t − 6 s) with v = 0.5 m / 6 s, straight, ≈ level margins."""
     env, infos, term, trunc = flat_walk
     assert trunc and not term and not infos[-1]["fallen"]
-    g = env.gait
+    g = env.driver.gait
     t = infos[-1]["time"]
     planned = g.speed * (t - g.move_start_s)
     pos = infos[-1]["body_pos"]

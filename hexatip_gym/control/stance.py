@@ -16,6 +16,7 @@ One control tick (0.02 s, §5.1):
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -32,6 +33,26 @@ _Z_UP = np.array([0.0, 0.0, 1.0])
 
 def skew(v: np.ndarray) -> np.ndarray:
     return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+
+
+@dataclass(frozen=True)
+class StanceSnapshot:
+    """What :meth:`StanceController.restore` needs to continue from a saved tick."""
+
+    p_ref: np.ndarray
+    p_ref_vel: np.ndarray | None
+    cone_active: bool
+    cone_status: str
+    cone_drops: int
+    qp_failures: int
+    qp_time: float
+    last_qp: QPResult | None
+
+
+def _copies_itself(obj) -> bool:
+    """The object's class defines its own copy/pickle protocol (rather than object's defaults)."""
+    return any(name in vars(cls) for cls in type(obj).__mro__[:-1]
+               for name in ("__deepcopy__", "__getstate__", "__reduce__", "__reduce_ex__"))
 
 
 class StanceController:
@@ -51,8 +72,10 @@ class StanceController:
                                               (mid[:, 0]**2 + mid[:, 1]**2).sum()])
         self.inertia_diag = inertia
         self.force_limit = np.array(robot.force_limit)
-        self.qp = ForceQP(total_mass, mu=control.qp_mu if control.qp_mu is not None else control.qp_mu_scale * mu, fz_min_frac=0.0, fz_max_frac=control.qp_fz_max_frac,
-                          solver=control.qp_solver)
+        qp_mu = control.qp_mu if control.qp_mu is not None else control.qp_mu_scale * mu
+        self._qp_args = dict(total_mass=total_mass, mu=qp_mu, fz_min_frac=0.0, fz_max_frac=control.qp_fz_max_frac,
+                             solver=control.qp_solver)
+        self.qp = ForceQP(**self._qp_args)
         self.l1 = robot.l1_signed()
         self.p_ref = robot.nominal_feet_body().copy()
         self.p_ref_vel: np.ndarray | None = None   # (6,3) reference foot velocities (walking), None = at rest
@@ -68,6 +91,44 @@ class StanceController:
         self.cone_drops = 0
         self.qp_failures = 0
         self.qp_time = 0.0
+
+    # ------------------------------------------------------------------ state
+    def snapshot(self) -> StanceSnapshot:
+        return StanceSnapshot(self.p_ref.copy(), None if self.p_ref_vel is None else self.p_ref_vel.copy(),
+                              self.cone_active, self.cone_status, self.cone_drops, self.qp_failures, self.qp_time,
+                              self.last_qp)
+
+    def restore(self, snap: StanceSnapshot) -> None:
+        """Continue from ``snap``.  The posture fit's pseudo-inverse is rebuilt from the restored references
+        on the next tick (it is otherwise kept from the last stance-set change, see set_references).
+        The QP solver's own state is not restored: "daqp" has none; OSQP's warm start then differs."""
+        self.p_ref[:] = snap.p_ref
+        self.p_ref_vel = None if snap.p_ref_vel is None else snap.p_ref_vel.copy()
+        self.cone_active, self.cone_status, self.cone_drops = snap.cone_active, snap.cone_status, snap.cone_drops
+        self.qp_failures, self.qp_time, self.last_qp = snap.qp_failures, snap.qp_time, snap.last_qp
+        self._pinv_key = None
+
+    def __getstate__(self) -> dict:
+        # a copied ForceQP drifts from the original (its buffers hold numpy views, which a copy turns
+        # into independent arrays); the stateless daqp solver is rebuilt instead, which is exact
+        state = self.__dict__.copy()
+        if _copies_itself(self.qp):
+            return state
+        if self.qp.solver != "daqp":
+            raise TypeError(f"a StanceController with qp_solver={self.qp.solver!r} cannot be copied or pickled exactly "
+                            "(the solver's warm-start workspace is not copyable); use qp_solver='daqp' (the default)")
+        state["qp"] = None
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        if self.qp is None:
+            self.qp = ForceQP(**self._qp_args)
+
+    # ------------------------------------------------------------------ references and the cone
+    def set_cone(self, active: bool) -> None:
+        """Switch the §4.3 stability cone on (after a recovery leg lands) or off."""
+        self.cone_active = active
 
     def set_reference(self, leg_idx: int, p_body: np.ndarray) -> None:
         self.p_ref[leg_idx] = p_body

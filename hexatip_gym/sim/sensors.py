@@ -33,6 +33,12 @@ class Reading:
     jac: np.ndarray | None = None    # (6,3,3) leg Jacobians at q
 
 
+@dataclass(frozen=True)
+class SensorSnapshot:
+    noise: NoiseParams
+    last: Reading | None
+
+
 def quat_to_rot(q: np.ndarray) -> np.ndarray:
     w, x, y, z = q / np.linalg.norm(q)
     return np.array([
@@ -43,11 +49,16 @@ def quat_to_rot(q: np.ndarray) -> np.ndarray:
 
 
 class SensorSuite:
-    """Reads the simulator's sensors, adds noise, and computes the robot's own estimate."""
+    """Reads the simulator's sensors, adds noise, and computes the robot's own estimate.
+
+    ``last`` is the latest reading: what the robot knows until the next one (readings are never
+    modified after they are made, so snapshots share them).
+    """
 
     def __init__(self, sim: HexapodSim, robot: RobotParams, noise: NoiseParams):
         self.sim, self.robot = sim, robot
         self.noise = noise
+        self.last: Reading | None = None
         self.coxa = robot.coxa_positions()
         self.l1 = robot.l1_signed()
         self.l2 = robot.l2
@@ -71,6 +82,12 @@ class SensorSuite:
     def noise(self, noise: NoiseParams) -> None:
         self._noise = noise
         self._any_noise = any(v > 0 for v in vars(noise).values())
+
+    def snapshot(self) -> SensorSnapshot:
+        return SensorSnapshot(self.noise, self.last)
+
+    def restore(self, snap: SensorSnapshot) -> None:
+        self.noise, self.last = snap.noise, snap.last
 
     def read(self, rng: np.random.Generator) -> Reading:
         sim = self.sim
@@ -108,6 +125,7 @@ class SensorSuite:
         rd.feet = self.coxa + kinematics.foot_from_q(q, self.l1, self.l2, c, s)
         rd.cog = self.cog_body(q, c, s)
         rd.jac = kinematics.jacobian_from_q(q, self.l1, self.l2, c, s)
+        self.last = rd
         return rd
 
     # ---------------------------------------------------------------- estimate (body frame)
@@ -136,8 +154,3 @@ class SensorSuite:
         tot_y = y_r.sum() + self._coxa_m[1]
         tot_z = z_r.sum() + self._coxa_m[2]
         return np.array([tot_x, tot_y, tot_z]) / self.m_total
-
-    @staticmethod
-    def foot_velocities_body(rd: Reading, idx: np.ndarray) -> np.ndarray:
-        """Foot velocities relative to the body, (len(idx),3), legs ``idx``."""
-        return np.einsum("nij,nj->ni", rd.jac[idx], rd.qd[idx])

@@ -192,6 +192,15 @@ class HexapodSim:
     def total_mass(self) -> float:
         return float(self.model.body_subtreemass[self.torso_id])
 
+    # ------------------------------------------------------------------ copies
+    def __setstate__(self, state: dict) -> None:
+        # a copied or unpickled MjData carries its own copy of the model: re-seat the data on this sim's
+        # model, the one that the per-episode edits (friction, payload, stance gains) change
+        self.__dict__.update(state)
+        data = mujoco.MjData(self.model)
+        mujoco.mj_copyData(data, self.model, state["data"])
+        self.data = data
+
     # ------------------------------------------------------------------ snapshots
     def snapshot(self) -> SimState:
         spec = mujoco.mjtState.mjSTATE_INTEGRATION

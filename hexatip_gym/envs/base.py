@@ -1,0 +1,441 @@
+"""``HexapodEnv``: the 5 t hexapod's Gymnasium env, on whatever ground a *ground driver* provides.
+
+The env owns what every ground shares: the robot's sensors and estimate, the stance controller, the
+recovery command (§4.2 foothold, quintic swing, touchdown search, §4.3 stability cone), the
+counterfactual no-intervention rollout, the observation, the reward terms, the info keys and the
+episode scores.  The driver (:class:`GroundDriver`) owns the ground: which scenarios exist and how one
+is drawn per reset, the simulator model, and what the ground and the gait do every tick.
+
+Snapshots: :meth:`HexapodEnv.save_state` / :meth:`HexapodEnv.load_state` continue an episode exactly
+(physics, sensors, controller, scorer, driver and the env's own bookkeeping); ``copy.deepcopy`` and
+``pickle`` copy the whole env (the renderer is dropped and recreated on the next ``render()``).
+"""
+from __future__ import annotations
+
+from collections.abc import Collection
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from hexatip_gym.commands import RecoveryCommand, action_space, parse_action
+from hexatip_gym.control.stance import StanceController, StanceSnapshot
+from hexatip_gym.envs import measure
+from hexatip_gym.envs.legs import LegGeometry
+from hexatip_gym.envs.obs import observation_layout
+from hexatip_gym.envs.recovery import SwingState, plan_foothold, start_swing
+from hexatip_gym.params import FIELD_SECTION, G, NoiseParams, build_params
+from hexatip_gym.scoring import EpisodeScorer
+from hexatip_gym.sim.sensors import Reading, SensorSnapshot, SensorSuite
+from hexatip_gym.sim.simulator import HexapodSim, SimState, SimulationDiverged
+
+REWARD_TERMS = ("margin", "fall", "command")
+
+
+class GroundDriver(Protocol):
+    """The ground under the robot: the piece that HexapodTip-v0 and HexapodWalk-v0 differ in.
+
+    Built as ``Driver(scenario, scenario_kwargs, robot=, contact=, control=, legs=)``.  Each tick the
+    env calls ``before_control`` (the ground moves, the gait changes the stance set and the stance
+    references), computes the stance forces, calls ``after_control`` (feed-forwards, swing-leg servo
+    targets) and then adds the recovery swing's target.
+    """
+
+    env_name: str                       # the env's id without the namespace, for messages
+    scenario_fields: Collection[str]    # scenario fields accepted as env kwargs
+    scenario: Any                       # the constructor's scenario (reset's default)
+
+    def make_scenario(self, spec: Any, overrides: dict | None = None) -> Any:
+        """A scenario of this ground from a name, dict or scenario object."""
+
+    def sample_scenario(self, rng: np.random.Generator) -> Any:
+        """A draw from the randomized suite named at construction (only when ``randomized``)."""
+
+    @property
+    def randomized(self) -> bool: ...
+
+    def make_sim(self) -> HexapodSim: ...
+
+    def begin(self, sc: Any, sim: HexapodSim) -> HexapodSim:
+        """Prepare the ground for episode ``sc``; returns the simulator to use (a new one for a new model)."""
+
+    def before_control(self, t: float, sim: HexapodSim, rd: Reading, stance: np.ndarray,
+                       controller: StanceController) -> None: ...
+
+    def after_control(self, t: float, rd: Reading, stance: np.ndarray, controller: StanceController,
+                      motor: np.ndarray, servo: np.ndarray) -> None: ...
+
+    def on_recovery(self, leg: int, t: float, controller: StanceController) -> None:
+        """A recovery command for ``leg`` (0..5) was accepted at ``t``."""
+
+    def swinging(self) -> np.ndarray:
+        """(6,) bool: legs the driver moves through the air (the observation's ``swinging`` flags)."""
+
+    def begin_step(self) -> None: ...
+
+    def add_info(self, info: dict, sim: HexapodSim) -> None:
+        """Add the driver's keys to every info dict (reset and step)."""
+
+    def end_step(self, info: dict, sim: HexapodSim) -> None:
+        """Add the driver's per-step keys and, on the last step, its scores to ``info["scores"]``."""
+
+    def snapshot(self) -> Any: ...
+    def restore(self, snap: Any) -> None: ...
+    def render(self, renderer, sim: HexapodSim, camera: str) -> np.ndarray: ...
+
+
+@dataclass(frozen=True)
+class EnvState:
+    """A saved tick of an episode (see :meth:`HexapodEnv.save_state`)."""
+
+    sim: SimState
+    sensors: SensorSnapshot
+    controller: StanceSnapshot
+    scorer: EpisodeScorer
+    driver: Any
+    stance: np.ndarray
+    servo: np.ndarray
+    swing: SwingState | None
+    commanded: bool
+    fallen: bool
+    sim_error: str | None
+    slip: measure.SlipTracker
+    last: tuple[dict, dict]
+
+
+class HexapodEnv(gym.Env):
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
+
+    def __init__(self, driver: type, scenario: Any, privileged: bool = False,
+                 render_mode: str | None = None, width: int = 480, height: int = 480, camera: str = "iso",
+                 reset_noise_scale: float = 0.0, rho: float = 0.9, post_window_s: float = 2.0,
+                 counterfactual: bool = True, robot_config: str | None = None, stability_cone: bool = True,
+                 cone_lambda: float = 0.5, cone_per_edge: bool = False, w_margin: float = 0.02,
+                 w_fall: float = 10.0, w_command: float = 1.0, max_duration_s: float = 120.0, **kwargs: Any):
+        param_kw = {k: v for k, v in kwargs.items() if k in FIELD_SECTION}
+        scen_kw = {k: v for k, v in kwargs.items() if k in driver.scenario_fields}
+        unknown = set(kwargs) - set(param_kw) - set(scen_kw)
+        if unknown:
+            raise TypeError(f"{driver.env_name} got unknown kwarg(s) {sorted(unknown)}; physical constants: "
+                            f"{sorted(FIELD_SECTION)}; scenario fields: {sorted(driver.scenario_fields)}")
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        if not 0.0 < rho < 1.0:
+            raise ValueError(f"rho (safety factor ϱ, §4.2) must lie in (0, 1), got {rho}")
+        self.robot, self.contact, self.control = build_params(param_kw, yaml_path=robot_config)
+        self.legs = LegGeometry.of(self.robot)
+        self.driver: GroundDriver = driver(scenario, scen_kw, robot=self.robot, contact=self.contact,
+                                           control=self.control, legs=self.legs)
+        self.scenario = self.driver.scenario
+        self.privileged, self.render_mode = privileged, render_mode
+        self.width, self.height, self.camera = width, height, camera
+        self.reset_noise_scale, self.rho, self.post_window_s = reset_noise_scale, rho, post_window_s
+        self.counterfactual = counterfactual
+        if not cone_lambda > 0:
+            raise ValueError(f"cone_lambda (λ, §4.3) must be > 0, got {cone_lambda}")
+        self.stability_cone, self.cone_lambda, self.cone_per_edge = stability_cone, cone_lambda, cone_per_edge
+        self.w_margin, self.w_fall, self.w_command = w_margin, w_fall, w_command
+        self.max_duration_s = max_duration_s
+
+        self.sim = self.driver.make_sim()
+        self.sensors = SensorSuite(self.sim, self.robot, NoiseParams())
+        self.frame_skip = self.sim.frame_skip
+        self.dt = self.control.control_dt
+        self.weight = self.robot.total_mass * G
+        self.action_space = action_space()
+        self.layout = observation_layout(privileged)
+        self.obs_names = self.layout.names
+        self.observation_space = spaces.Box(-np.inf, np.inf, (len(self.layout),), dtype=np.float32)
+        self._renderer = None
+
+    @property
+    def reading(self) -> Reading | None:
+        """The latest sensor reading (None before the first reset)."""
+        return self.sensors.last
+
+    # ============================================================================== gym API
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        sc = self._episode_scenario(options or {})
+        q0 = self._begin_episode(sc)
+        self.controller = StanceController(self.robot, self.control, self.robot.total_mass + sc.payload_mass,
+                                           mu=sc.friction, cone_lambda=self.cone_lambda,
+                                           cone_per_edge=self.cone_per_edge)
+        self.servo = q0.copy()
+        self.swing: SwingState | None = None         # the active recovery swing
+        self.commanded = False
+        self.scorer = EpisodeScorer(self.control.xi_f_deg, self.post_window_s)
+        self.slip = measure.SlipTracker.new()
+        self.fallen = False
+        self.sim_error: str | None = None
+        self.sensors.read(self.np_random)
+        # settle: the feet start just above the ground; let the stance legs take the load before the
+        # first observation (the paper's "robot status adjustment stage", §5.2, shortened)
+        for _ in range(int(round(self.control.settle_s / self.dt))):
+            self._advance(self.np_random, swing_active=False)
+        truth, est = self._measure()
+        return self._obs(truth, est), self._info(truth, est, dict.fromkeys(REWARD_TERMS, 0.0), None)
+
+    def _episode_scenario(self, options: dict):
+        if "scenario" in options:
+            return self.driver.make_scenario(options["scenario"])
+        if self.driver.randomized:
+            return self.driver.sample_scenario(self.np_random)
+        return self.scenario
+
+    def _begin_episode(self, sc) -> np.ndarray:
+        """Ground, friction, payload, noise, stance set and the simulator reset; the initial joints (6,3)."""
+        sim = self.driver.begin(sc, self.sim)
+        if sim is not self.sim:
+            self.sim = sim
+            self.sensors = SensorSuite(sim, self.robot, NoiseParams())
+            self.close()               # the renderer belongs to the old model
+        self.active = sc
+        self.t_end = min(sc.duration_s(), self.max_duration_s)
+        sim.set_friction(sc.friction)
+        sim.set_payload(sc.payload_mass, sc.payload_offset)
+        self.sensors.noise = NoiseParams(**sc.noise_kwargs())
+        self.stance = np.zeros(6, dtype=bool)
+        self.stance[[i - 1 for i in sc.stance_legs]] = True
+        q0 = np.where(self.stance[:, None], self.legs.q_nominal, self.legs.q_hold)
+        if self.reset_noise_scale > 0:
+            q0 = q0 + self.np_random.uniform(-self.reset_noise_scale, self.reset_noise_scale, q0.shape)
+        sim.reset(q0, np.array([0.0, 0.0, self.robot.stance_height + 0.003]), np.array([1.0, 0.0, 0.0, 0.0]), self.stance)
+        return q0
+
+    def step(self, action):
+        if self.sensors.last is None:
+            raise RuntimeError("call reset() before step()")
+        self.driver.begin_step()
+        cmd = parse_action(action)
+        rewards = dict.fromkeys(REWARD_TERMS, 0.0)
+        events: dict[str, Any] = {}
+        if cmd is not None:
+            events.update(self._command(cmd))
+            if events.get("command") == "accepted":
+                rewards["command"] = -self.w_command
+        try:
+            self._advance(self.np_random, swing_active=True)
+        except SimulationDiverged as e:
+            self.sim_error = str(e)
+        if self.sim_error is not None:
+            out = self._failed_step(rewards)
+        else:
+            out = self._finish_step(rewards, events)
+        self.driver.end_step(out[-1], self.sim)
+        return out
+
+    def _failed_step(self, rewards: dict) -> tuple:
+        """The simulation failed: truncate with the last good measurement."""
+        self.scorer.on_sim_error(self.sim_error)
+        truth, est = self._last
+        info = self._info(truth, est, rewards, None)
+        info["sim_error"] = self.sim_error
+        info["scores"] = self.scorer.summary(fallen_at_end=self.fallen)
+        return self._obs(truth, est), float(sum(rewards.values())), False, True, info
+
+    def _finish_step(self, rewards: dict, events: dict) -> tuple:
+        truth, est = self._measure()
+        self._update_swing(events)
+        fallen_now = truth["fallen"] and not self.fallen
+        self.fallen = self.fallen or truth["fallen"]
+        c = self.controller
+        self.scorer.record(self.sim.time, truth["margin"], truth["peak_force"],
+                           c.last_qp is not None and c.last_qp.status != "solved", c.qp_time, truth["fallen"],
+                           truth["slip"])
+        rewards["margin"] = self.w_margin * float(np.clip(truth["margin"] / 45.0, -1.0, 1.0))
+        if fallen_now:
+            rewards["fall"] = -self.w_fall
+        reward = float(sum(rewards.values()))
+        terminated = bool(self.fallen)
+        truncated = bool(not terminated and self.sim.time >= self.t_end - 1e-9)
+        info = self._info(truth, est, rewards, events)
+        if terminated or truncated:
+            self.scorer.on_cone_drops(c.cone_drops)
+            info["scores"] = self.scorer.summary(fallen_at_end=self.fallen)
+        return self._obs(truth, est), reward, terminated, truncated, info
+
+    # ============================================================================== one tick
+    def _advance(self, rng: np.random.Generator, swing_active: bool) -> None:
+        """Ground and gait → stance control → swing targets → one control tick → new sensor reading."""
+        sim, rd, driver = self.sim, self.sensors.last, self.driver
+        t = sim.time
+        driver.before_control(t, sim, rd, self.stance, self.controller)
+        motor, _ = self.controller.compute(rd, self.stance)
+        driver.after_control(t, rd, self.stance, self.controller, motor, self.servo)
+        sw = self.swing
+        if swing_active and sw is not None and sw.in_air:
+            self.servo[sw.leg] = sw.joint_target(t + self.dt, self.control, self.legs, self.servo[sw.leg])
+        sim.tick(motor, self.servo)
+        self.sensors.read(rng)
+
+    def _measure(self) -> tuple[dict, dict]:
+        """Ground truth and the robot's estimate now; kept for a step whose simulation then fails."""
+        self._last = (measure.ground_truth(self.sim, self.control, self.slip),
+                      measure.estimate(self.sensors.last, self.control))
+        return self._last
+
+    # ============================================================================== the recovery command
+    def _command(self, cmd: RecoveryCommand) -> dict:
+        leg = cmd.leg
+        if self.commanded:
+            return {"command": "ignored: a recovery was already commanded this episode"}
+        if self.stance[leg]:
+            return {"command": "rejected", "action_rejected": f"leg {leg + 1} is a stance leg"}
+        feet = self.sensors.last.feet
+        plan = plan_foothold(self.robot, feet, self.stance, leg, cmd.foothold, self.rho)
+        if isinstance(plan, str):
+            return {"command": "rejected", "action_rejected": plan}
+        target, normal = plan
+        self.commanded = True
+        t = self.sim.time
+        self.scorer.on_trigger(t, leg + 1, target, cmd.swing_time)
+        if self.counterfactual:
+            self._run_counterfactual()
+        self.swing = start_swing(leg, t, cmd.swing_time, feet[leg].copy(), target, normal)
+        self.driver.on_recovery(leg, t, self.controller)
+        return {"command": "accepted", "target_foothold_body": target.tolist()}
+
+    def _update_swing(self, events: dict) -> None:
+        sw, c, t = self.swing, self.controller, self.sim.time
+        if sw is None:
+            return
+        if sw.touchdown:
+            # §4.3: the cone shapes the force distribution right after the adjustment leg lands
+            if c.cone_active and t - self.scorer.t_touchdown > self.post_window_s:
+                c.set_cone(False)
+            return
+        rd = self.sensors.last
+        if sw.touches(rd.force[sw.leg], self.control):
+            sw.touchdown = True
+            self.stance[sw.leg] = True
+            self.sim.set_stance(self.stance)
+            c.set_reference(sw.leg, rd.feet[sw.leg])
+            c.set_cone(self.stability_cone)      # §4.3: QP with the stability cone
+            self.scorer.on_touchdown(t)
+            events["touchdown"] = sw.leg + 1
+        elif sw.search_failed(t, self.control):
+            events["touchdown_failed"] = sw.leg + 1
+
+    def _run_counterfactual(self) -> None:
+        """Exact no-intervention rollout from the current state (for t_fall, lead time, false alarm)."""
+        st = self.save_state()
+        rng = np.random.default_rng(int(self.np_random.integers(2**31 - 1)))
+        t_onset = t_fall = None
+        try:
+            while self.sim.time < self.t_end - 1e-9:
+                self._advance(rng, swing_active=False)
+                tr = measure.ground_truth(self.sim, self.control, self.slip)
+                if t_onset is None and tr["margin"] < self.control.xi_f_deg:
+                    t_onset = self.sim.time
+                if tr["fallen"]:
+                    t_fall = self.sim.time
+                    break
+        except SimulationDiverged:
+            t_fall = self.sim.time      # a blown-up no-intervention rollout counts as a fall (documented)
+        self.load_state(st)
+        self.scorer.on_counterfactual(t_onset, t_fall)
+
+    # ============================================================================== state snapshots
+    def save_state(self) -> EnvState:
+        """Everything needed to continue this episode exactly: physics, control and bookkeeping.
+
+        Used for the exact counterfactual rollouts and by planners (e.g. the oracle baseline) that try
+        several commands from the same state.  The random generator is not included: callers that
+        roll out use their own generator so that the main episode's noise stream is untouched.
+        """
+        return EnvState(sim=self.sim.snapshot(), sensors=self.sensors.snapshot(), controller=self.controller.snapshot(),
+                        scorer=self.scorer.snapshot(), driver=self.driver.snapshot(), stance=self.stance.copy(),
+                        servo=self.servo.copy(), swing=None if self.swing is None else self.swing.copy(),
+                        commanded=self.commanded, fallen=self.fallen, sim_error=self.sim_error,
+                        slip=self.slip.copy(), last=self._last)
+
+    def load_state(self, st: EnvState) -> None:
+        self.sim.restore(st.sim)
+        self.sensors.restore(st.sensors)
+        self.controller.restore(st.controller)
+        self.scorer.restore(st.scorer)
+        self.driver.restore(st.driver)
+        self.stance, self.servo = st.stance.copy(), st.servo.copy()
+        self.swing = None if st.swing is None else st.swing.copy()
+        self.commanded, self.fallen, self.sim_error = st.commanded, st.fallen, st.sim_error
+        self.slip, self._last = st.slip.copy(), st.last
+
+    # ============================================================================== observation, info
+    def _obs(self, truth: dict, est: dict) -> np.ndarray:
+        rd, L = self.sensors.last, self.layout
+        o = np.empty(len(L))
+        o[L["imu_quat"]], o[L["gyro"]], o[L["acc"]] = rd.quat, rd.gyro, rd.acc
+        o[L["q"]] = rd.q.ravel()
+        o[L["qd"]] = rd.qd.ravel()
+        o[L["force"]] = rd.force.ravel()
+        o[L["force"]] *= 1.0 / self.weight
+        o[L["contact"]] = est["contact"]
+        o[L["stance"]] = self.stance
+        swinging = o[L["swinging"]]
+        swinging[:] = self.driver.swinging()
+        if self.swing is not None and self.swing.in_air:
+            swinging[self.swing.leg] = 1.0
+        o[L["fasm_est"]] = est["margin"]
+        axis = o[L["tip_axis"]]
+        axis[:] = 0.0
+        if est["axis"] is not None:
+            axis[est["axis"][0] - 1] = axis[est["axis"][1] - 1] = 1.0
+        if self.privileged:
+            o[L["fasm_true"]] = truth["margin"]
+            o[L["cog"]] = truth["cog"]
+            o[L["platform_tilt"]] = truth["tilt"]
+            o[L["true_contact"]] = truth["contact"]
+        return o.astype(np.float32)
+
+    def _info(self, truth: dict, est: dict, rewards: dict, events: dict | None) -> dict:
+        c = self.controller
+        info = {
+            "time": self.sim.time,
+            "fasm_true_deg": truth["margin"],
+            "fasm_est_deg": est["margin"],
+            "fasm_true_edges_deg": np.asarray(truth["edges"]).copy(),
+            "support_points": np.asarray(truth["support"]).copy(),
+            "support_legs": [int(x) for x in truth["support_legs"]],
+            "cog": truth["cog"].copy(),
+            "net_force": truth["net_force"].copy(),
+            "net_moment": truth["net_moment"].copy(),
+            "stance_legs": [int(i) + 1 for i in np.flatnonzero(self.stance)],
+            "tipping_axis": truth["axis"],
+            "tipping_axis_est": est["axis"],
+            "effective_support_legs_est": est["effective_support_legs"],
+            "platform_tilt_deg": truth["tilt"],
+            "body_tilt_rel_platform_deg": truth["body_rel_tilt"],
+            "foot_forces": truth["forces"].copy(),
+            "fallen": truth["fallen"],
+            "qp_status": c.last_qp.status if c.last_qp else "none",
+            "cone_status": c.cone_status,
+            "scenario": self.active.name,
+        }
+        info.update({f"reward_{k}": v for k, v in rewards.items()})
+        if events:
+            info.update(events)
+        self.driver.add_info(info, self.sim)
+        return info
+
+    # ============================================================================== rendering, copies
+    def render(self):
+        if self.render_mode != "rgb_array":
+            return None
+        if self._renderer is None:
+            from hexatip_gym.sim.render import make_renderer
+            self._renderer = make_renderer(self.sim.model, self.height, self.width)
+        return self.driver.render(self._renderer, self.sim, self.camera)
+
+    def close(self):
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    def __getstate__(self) -> dict:
+        # an OpenGL context cannot be copied: the copy makes its own on its first render()
+        state = self.__dict__.copy()
+        state["_renderer"] = None
+        return state

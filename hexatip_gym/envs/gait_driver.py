@@ -1,0 +1,284 @@
+"""The ground of HexapodWalk-v0: fixed terrain under the §5.1 tripod gait.
+
+Every control tick the planned stance legs are force-controlled by the env's stance controller with
+moving foot references (each stance foot moves backwards at the walking speed), and the swing legs
+are position-servoed along the gait's swing trajectories.  At its planned touchdown a leg searches
+downwards for ground and joins the stance set on contact; a foot that finds none holds (see
+:mod:`hexatip_gym.envs.walk_env` for the events and scores this adds).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from hexatip_gym.control.gait import TripodGait
+from hexatip_gym.params import ContactParams, ControlParams, RobotParams
+from hexatip_gym.scenarios import load_suite_file
+from hexatip_gym.sim.render import render_frame
+from hexatip_gym.sim.sensors import Reading, quat_to_rot
+from hexatip_gym.sim.simulator import HexapodSim
+from hexatip_gym.sim.terrain import Terrain
+from hexatip_gym.walk_scenarios import WALK_FIELDS, WalkScenario, make_walk_scenario, sample_walk_scenario
+from hexatip_gym.envs.legs import LegGeometry
+
+STANCE, SWING, SEARCH, HOLD, RECOVERY = range(5)
+MODE_NAMES = ("stance", "swing", "search", "hold", "recovery")
+
+
+@dataclass
+class WalkState:
+    """Per-leg gait bookkeeping of one episode."""
+
+    mode: np.ndarray            # (6,) STANCE / SWING / SEARCH / HOLD / RECOVERY
+    liftoff_t: np.ndarray       # (6,) planned lift-off time of the leg's current or last swing (nan: none yet)
+    liftoff_feet: np.ndarray    # (6,3) foot at that lift-off, body frame (start of the swing trajectory)
+    search_t0: np.ndarray       # (6,) start of the current touchdown search (nan: none yet)
+    dz: np.ndarray              # (6,) ground step under each foot, relative to the mean foot height
+    frozen_at: float | None = None          # when a recovery command stopped the gait
+    void_steps: list = field(default_factory=list)   # [(t, leg 1..6)] touchdown searches begun over the void
+    events: list = field(default_factory=list)       # [(kind, leg 1..6, t)] of the current step
+
+    @classmethod
+    def standing(cls, nominal_feet: np.ndarray) -> WalkState:
+        return cls(mode=np.full(6, STANCE), liftoff_t=np.full(6, np.nan), liftoff_feet=nominal_feet.copy(),
+                   search_t0=np.full(6, np.nan), dz=np.zeros(6))
+
+    def copy(self) -> WalkState:
+        return WalkState(self.mode.copy(), self.liftoff_t.copy(), self.liftoff_feet.copy(), self.search_t0.copy(),
+                         self.dz.copy(), self.frozen_at, list(self.void_steps), list(self.events))
+
+    @property
+    def moving(self) -> np.ndarray:
+        """Legs the gait itself moves through the air (swinging or searching for ground)."""
+        return (self.mode == SWING) | (self.mode == SEARCH)
+
+
+class GaitDriver:
+    """Scenario resolution and sampling for walking scenarios, and the gait's part of every tick."""
+
+    env_name = "HexapodWalk-v0"
+    scenario_fields = WALK_FIELDS
+
+    def __init__(self, scenario: WalkScenario | dict | str | None, scen_kw: dict, *, robot: RobotParams,
+                 contact: ContactParams, control: ControlParams, legs: LegGeometry):
+        self.robot, self.contact, self.control, self.legs = robot, contact, control, legs
+        self.nominal_feet = legs.nominal_feet
+        # the swing servo kp (q* − q) − kv q̇ lags a moving target by kv/kp · q̇ (s, per joint)
+        self._servo_lead = np.array(control.swing_kv) / np.array(control.swing_kp)
+        self._kv_stance = np.array(control.stance_kv)
+        self._random: tuple[dict, dict, str] | None = None     # (distribution, defaults, suite name)
+        self.scenario = self._resolve(scenario, scen_kw)
+        self.gait: TripodGait | None = None
+        self.terrain: Terrain | None = None
+        self.state: WalkState | None = None
+
+    def _resolve(self, scenario, scen_kw: dict) -> WalkScenario:
+        """A walking scenario (a name, dict or WalkScenario), or a randomized walking suite's name."""
+        if isinstance(scenario, str):
+            try:
+                spec = load_suite_file(scenario)
+            except ValueError:
+                spec = None
+            if spec is not None and "distribution" in spec:
+                if spec.get("env") != "walk":
+                    raise ValueError(f"suite {scenario!r} is not a walking suite (no 'env: walk')")
+                defaults = {**spec.get("defaults", {}), **scen_kw}
+                self._random = (spec["distribution"], defaults, scenario)
+                return self.make_scenario(defaults, {})
+        return self.make_scenario(scenario, scen_kw)
+
+    # the calls into hexatip_gym.walk_scenarios, one place each
+    @staticmethod
+    def make_scenario(spec, overrides: dict | None = None) -> WalkScenario:
+        return make_walk_scenario(spec, **(overrides or {}))
+
+    def sample_scenario(self, rng: np.random.Generator) -> WalkScenario:
+        dist, defaults, name = self._random
+        return sample_walk_scenario(dist, defaults, rng, name)
+
+    @property
+    def randomized(self) -> bool:
+        """The constructor named a randomized suite: every reset draws a scenario."""
+        return self._random is not None
+
+    # ------------------------------------------------------------------ per episode
+    def make_sim(self, terrain: Terrain | None = None) -> HexapodSim:
+        return HexapodSim(self.robot, self.contact, self.control, None,
+                          terrain=terrain if terrain is not None else self.scenario.terrain_spec())
+
+    def begin(self, sc: WalkScenario, sim: HexapodSim) -> HexapodSim:
+        """The episode's gait and ground; a new ground needs a new model (≈ 0.1 s)."""
+        self.gait = sc.gait()
+        self.terrain = sc.terrain_spec()
+        if self.terrain != sim.terrain:
+            sim = self.make_sim(self.terrain)
+        self.state = WalkState.standing(self.nominal_feet)
+        return sim
+
+    # ------------------------------------------------------------------ every tick
+    def before_control(self, t: float, sim: HexapodSim, rd: Reading, stance: np.ndarray, controller) -> None:
+        if self.state.frozen_at is None:
+            self._gait_update(t, sim, rd, stance, controller)
+
+    def after_control(self, t: float, rd: Reading, stance: np.ndarray, controller, motor: np.ndarray,
+                      servo: np.ndarray) -> None:
+        if self.state.frozen_at is None:
+            self._damping_feedforward(rd, stance, controller, motor)
+            self._gait_servo(t + self.control.control_dt, servo)
+
+    def _gait_update(self, t: float, sim: HexapodSim, rd: Reading, stance: np.ndarray, controller) -> None:
+        """Lift-offs, touchdowns and touchdown searches at time t; then the moving stance references."""
+        g, w, ctl = self.gait, self.state, self.control
+        mode = w.mode
+        changed = False
+        for i in range(6):
+            m = mode[i]
+            if m == RECOVERY:
+                continue
+            iv = g.swing_interval(i + 1, t)
+            if iv is not None and iv[0] != w.liftoff_t[i]:          # a planned swing begins: lift off
+                mode[i] = SWING
+                w.liftoff_t[i] = iv[0]
+                w.liftoff_feet[i] = rd.feet[i]
+                if stance[i]:
+                    stance[i] = False
+                    changed = True
+                w.events.append(("liftoff", i + 1, t))
+            elif m == SWING and iv is None:                         # planned touchdown: search for ground
+                mode[i] = SEARCH
+                w.search_t0[i] = t
+                p = sim.torso_pos() + sim.torso_rot() @ rd.feet[i]
+                if self.terrain.in_void(float(p[0]), float(p[1])):
+                    w.void_steps.append((t, i + 1))      # withdrawn below if the foot still finds the edge
+                    w.events.append(("void_step", i + 1, t))
+            if mode[i] == SEARCH:
+                if rd.force[i, 2] > ctl.contact_threshold:
+                    mode[i] = STANCE
+                    stance[i] = True
+                    changed = True
+                    self._measure_step(i, rd, stance)
+                    w.events.append(("touchdown", i + 1, t))
+                    self._check_edge(i, sim, rd, t)
+                elif t - w.search_t0[i] > ctl.press_depth / ctl.press_speed:
+                    mode[i] = HOLD
+                    w.events.append(("touchdown_failed", i + 1, t))
+        if changed:
+            sim.set_stance(stance)
+        pos, vel = g.foot_reference(t, self.nominal_feet)
+        pos[:, 2] += w.dz
+        controller.set_references(pos, vel)
+
+    def _measure_step(self, i: int, rd: Reading, stance: np.ndarray) -> None:
+        """Ground step under the landed foot ``i`` relative to the other stance feet (0 on flat ground),
+        measured along gravity from the IMU attitude so that a body tilt is not taken for a step (it
+        would then never be corrected)."""
+        dz = self.state.dz
+        others = np.flatnonzero(stance & (np.arange(6) != i))
+        if len(others):
+            up = quat_to_rot(rd.quat)[2]          # world z in body coordinates
+            h = rd.feet @ up
+            dz[i] = h[i] - float(np.mean(h[others] - dz[others]))
+            dz -= dz.mean()      # the body height is set by the mean foot height
+
+    def _check_edge(self, i: int, sim: HexapodSim, rd: Reading, t: float) -> None:
+        """A foot whose search began over the void but that sits on the edge did not step into it."""
+        w = self.state
+        vs = w.void_steps
+        if vs and vs[-1][1] == i + 1 and vs[-1][0] == w.search_t0[i]:
+            tip = sim.torso_pos() + sim.torso_rot() @ rd.feet[i]
+            if tip[2] > -self.control.edge_seat_tol:        # tip past the edge but the foot sits on it
+                vs.pop()
+                w.events.append(("edge_caught", i + 1, t))
+
+    def _damping_feedforward(self, rd: Reading, stance: np.ndarray, controller, motor: np.ndarray) -> None:
+        """Cancel the stance legs' drive damping (``stance_kv``, sim.set_stance) at the reference joint
+        velocity: the feet of a walking robot move relative to the body, and −kv q̇ would otherwise be a
+        constant ≈ 1 kN drag that the posture PD only resists with a steady lag (which every step
+        then bakes into the next footholds)."""
+        idx = np.flatnonzero(stance)
+        vref = controller.p_ref_vel
+        if not len(idx) or vref is None:
+            return
+        try:
+            qd_ref = np.linalg.solve(rd.jac[idx], vref[idx][..., None])[..., 0]
+        except np.linalg.LinAlgError:
+            return
+        motor[idx] += self._kv_stance * qd_ref
+        np.clip(motor, -controller.force_limit, controller.force_limit, out=motor)
+
+    def _gait_servo(self, t: float, servo: np.ndarray) -> None:
+        """Joint targets of the gait's swing and searching legs for time t (the end of this tick)."""
+        w, ctl, legs = self.state, self.control, self.legs
+        mode = w.mode
+        moving = np.flatnonzero(w.moving)
+        if not len(moving):
+            return
+        pos, vel = self.gait.foot_reference(t, self.nominal_feet, w.liftoff_feet)
+        for i in moving:
+            p, v = pos[i].copy(), vel[i].copy()
+            if mode[i] == SEARCH:   # keep moving back with the stance reference, lower until contact
+                lower = ctl.press_speed * (t - w.search_t0[i])
+                p[2] = self.nominal_feet[i, 2] + w.dz[i] - min(lower, ctl.press_depth)
+                v[2] = -ctl.press_speed if lower < ctl.press_depth else 0.0
+            try:
+                q = legs.joints_for(i, p)
+            except ValueError:
+                continue
+            # velocity feed-forward: the servo kp (q* − q) − kv q̇ tracks a moving target with a lag of
+            # kv/kp · q̇; leading the target by that much removes it (otherwise every foot lands
+            # ≈ 8 mm off its planned point and the body loses that much per step)
+            # q̇ = J⁻¹ v in closed form (kinematics.jacobian_from_q: x row (0, 1, 0); y, z rows (a, 0, s), (b, 0, −c))
+            c, sn = math.cos(q[0]), math.sin(q[0])
+            r = q[2] + legs.l2
+            a, b = -legs.l1[i] * sn + r * c, legs.l1[i] * c + r * sn
+            det = -a * c - sn * b
+            if abs(det) > 1e-9:
+                qd = np.array([(-c * v[1] - sn * v[2]) / det, v[0], (a * v[2] - b * v[1]) / det])
+                q = q + self._servo_lead * qd
+            servo[i] = legs.clip(q)
+
+    def on_recovery(self, leg: int, t: float, controller) -> None:
+        """Stop the gait: stance references fixed where they are now, other swing legs hold."""
+        w = self.state
+        pos, _ = self.gait.foot_reference(t, self.nominal_feet)
+        pos[:, 2] += w.dz
+        controller.set_references(pos, None)
+        w.frozen_at = t
+        w.mode[w.moving] = HOLD
+        w.mode[leg] = RECOVERY
+        w.events.append(("gait_frozen", leg + 1, t))
+
+    def swinging(self) -> np.ndarray:
+        return self.state.moving
+
+    # ------------------------------------------------------------------ info, state, rendering
+    def begin_step(self) -> None:
+        self.state.events = []
+
+    def add_info(self, info: dict, sim: HexapodSim) -> None:
+        rot = sim.torso_rot()
+        info["body_pos"] = sim.torso_pos().copy()
+        info["heading_deg"] = math.degrees(math.atan2(rot[1, 0], rot[0, 0]))
+        info["gait_modes"] = [MODE_NAMES[m] for m in self.state.mode]
+        info["gait_frozen"] = self.state.frozen_at is not None
+
+    def end_step(self, info: dict, sim: HexapodSim) -> None:
+        w = self.state
+        if w.events:
+            info["gait_events"] = list(w.events)
+        if "scores" in info:
+            vs = w.void_steps
+            info["scores"]["t_void_step"] = vs[0][0] if vs else None
+            info["scores"]["void_leg"] = vs[0][1] if vs else None
+            info["scores"]["distance_m"] = float(np.linalg.norm(sim.torso_pos()[:2]))
+
+    def snapshot(self) -> WalkState:
+        return self.state.copy()
+
+    def restore(self, snap: WalkState) -> None:
+        self.state = snap.copy()
+
+    def render(self, renderer, sim: HexapodSim, camera: str) -> np.ndarray:
+        return render_frame(renderer, sim, None, camera)      # fixed ground: no Stewart actuators to draw

@@ -1,0 +1,88 @@
+"""What the env measures each tick: the ground truth (world frame, from the simulator) and the robot's
+own estimate (body frame, from its sensor reading), both around the FASM of §2–3."""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from hexatip_gym.method import fasm as fasm_mod
+from hexatip_gym.params import ControlParams
+from hexatip_gym.sim.sensors import Reading
+from hexatip_gym.sim.simulator import HexapodSim
+
+_Z_UP = np.array([0.0, 0.0, 1.0])
+NO_SUPPORT_DEG = -90.0  # reported margin when fewer than two feet touch
+
+
+@dataclass
+class SlipTracker:
+    """Foot slip: the horizontal drift (ground frame) of each contact point since it first touched."""
+
+    ref: np.ndarray     # (6,3) contact point at touch, ground frame
+    on: np.ndarray      # (6,) in contact at the last update
+
+    @classmethod
+    def new(cls) -> SlipTracker:
+        return cls(np.zeros((6, 3)), np.zeros(6, dtype=bool))
+
+    def copy(self) -> SlipTracker:
+        return SlipTracker(self.ref.copy(), self.on.copy())
+
+    def update(self, local: np.ndarray, on: np.ndarray, idx: np.ndarray) -> float:
+        """Largest drift (m) of the feet ``idx`` now in contact; ``local`` their points, ground frame."""
+        new = on & ~self.on
+        self.ref[new] = local[new]
+        self.on = on
+        if not len(idx):
+            return 0.0
+        dxy = local[idx, :2] - self.ref[idx, :2]
+        return math.sqrt(float(np.einsum("ij,ij->i", dxy, dxy).max()))
+
+
+def _acos_deg(c: float) -> float:
+    return math.degrees(math.acos(max(-1.0, min(1.0, c))))
+
+
+def ground_truth(sim: HexapodSim, control: ControlParams, slip: SlipTracker) -> dict:
+    """True FASM, support polygon, CoG, net contact wrench, fall check, tilt and slip (world, SI, deg)."""
+    found, f, pos = sim.grf()
+    fn2 = np.einsum("ij,ij->i", f, f)
+    on = found & (fn2 > control.contact_threshold ** 2)
+    idx = np.flatnonzero(on)
+    cog = sim.cog().copy()
+    up = sim.torso_rot()[:, 2].copy()
+    fr, nr = fasm_mod.net_wrench_from_contacts(pos[idx], f[idx], cog)
+    if len(idx) >= 2:
+        res = fasm_mod.fasm(pos[idx], cog, fr, nr, up=up)
+        order = idx[res.order]
+        margin, edges = res.margin_deg, res.edges_deg
+        axis = (int(idx[res.min_edge[0]]) + 1, int(idx[res.min_edge[1]]) + 1)
+    else:
+        order, margin, edges, axis = idx, NO_SUPPORT_DEG, np.zeros(0), None
+    prot = sim.platform_rot()
+    pz = prot[:, 2]
+    rel = _acos_deg(float(up @ pz))
+    fallen = rel > control.fall_tilt_deg or sim.body_platform_contact()
+    local = (pos - sim.data.xpos[sim.platform_id]) @ prot
+    return {"margin": float(margin), "edges": edges, "support": pos[order], "support_legs": order + 1,
+            "cog": cog, "net_force": fr, "net_moment": nr, "axis": axis, "fallen": bool(fallen),
+            "tilt": _acos_deg(float(pz[2])), "body_rel_tilt": rel, "forces": f.copy(), "contact": on,
+            "peak_force": math.sqrt(float(fn2.max())), "slip": slip.update(local, on, idx)}
+
+
+def estimate(rd: Reading, control: ControlParams) -> dict:
+    """The robot's own FASM, tipping axis and effective support legs (§2.2) from one sensor reading."""
+    on = rd.force[:, 2] > control.contact_threshold
+    idx = np.flatnonzero(on)
+    if len(idx) >= 2:
+        feet, fb = rd.feet[idx], rd.force[idx]
+        fr, nr = fasm_mod.net_wrench_from_contacts(feet, fb, rd.cog)
+        res = fasm_mod.fasm(feet, rd.cog, fr, nr)
+        axis = (int(idx[res.min_edge[0]]) + 1, int(idx[res.min_edge[1]]) + 1)
+        margin = res.margin_deg
+        eff = fasm_mod.effective_support_legs(fb, _Z_UP, tuple(int(i) + 1 for i in idx))   # §2.2
+    else:
+        margin, axis, eff = NO_SUPPORT_DEG, None, None
+    return {"margin": float(margin), "axis": axis, "contact": on, "effective_support_legs": eff}
