@@ -46,7 +46,8 @@ def _imports(name: str, path: Path, mods: dict[str, Path]) -> set[str]:
                 mod = ".".join(base + ([node.module] if node.module else []))
             else:
                 mod = node.module or ""
-            targets = [mod] + [f"{mod}.{a.name}" for a in node.names]
+            # "from pkg import submodule" imports the submodule; "from pkg import name" the package
+            targets = [f"{mod}.{a.name}" if f"{mod}.{a.name}" in mods else mod for a in node.names]
         for t in targets:
             while t and t not in mods:
                 t = t.rpartition(".")[0]
