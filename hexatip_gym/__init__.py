@@ -13,6 +13,12 @@ from gymnasium.envs.registration import register  # noqa: E402
 
 __version__ = "0.1.0"
 
-register(id="hexatip_gym/HexapodTip-v0", entry_point="hexatip_gym.envs:HexapodTipEnv")
-register(id="hexatip_gym/HexapodWalk-v0", entry_point="hexatip_gym.envs.walk_env:HexapodWalkEnv")
-register(id="hexatip_gym/HexapodTipDecision-v0", entry_point="hexatip_gym.envs.decision_env:HexapodTipDecisionEnv")
+# step limits: a tick is 0.02 s (§5.1) and an episode lasts at most max_duration_s = 120 s; the env
+# itself truncates (with its scores) at the limit, so an outer TimeLimit never cuts an episode short
+MAX_EPISODE_STEPS = 6000
+register(id="hexatip_gym/HexapodTip-v0", entry_point="hexatip_gym.envs:HexapodTipEnv",
+         max_episode_steps=MAX_EPISODE_STEPS)
+register(id="hexatip_gym/HexapodWalk-v0", entry_point="hexatip_gym.envs.walk_env:HexapodWalkEnv",
+         max_episode_steps=MAX_EPISODE_STEPS)
+register(id="hexatip_gym/HexapodTipDecision-v0", entry_point="hexatip_gym.envs.decision_env:HexapodTipDecisionEnv",
+         max_episode_steps=1)      # one step = one recovery decision

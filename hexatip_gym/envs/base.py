@@ -105,6 +105,34 @@ class EnvState:
     last: tuple[dict, dict]
 
 
+def _check_env_kwargs(*, rho, post_window_s, reset_noise_scale, cone_lambda, w_margin, w_fall, w_command,
+                      max_duration_s, width, height, flags) -> None:
+    """The env-level kwargs: real, finite and in range, or a ValueError naming the kwarg."""
+    def real(name, v):
+        if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, float, np.integer, np.floating)) \
+                or not np.isfinite(v):
+            raise ValueError(f"{name} must be a finite number, got {v!r}")
+        return float(v)
+    if not 0.0 < real("rho", rho) < 1.0:
+        raise ValueError(f"rho (safety factor ϱ, §4.2) must lie in (0, 1), got {rho}")
+    for name, v in (("post_window_s", post_window_s), ("cone_lambda", cone_lambda), ("max_duration_s", max_duration_s)):
+        if not real(name, v) > 0:
+            raise ValueError(f"{name} must be > 0, got {v!r}")
+    for name, v in (("reset_noise_scale", reset_noise_scale), ("w_margin", w_margin), ("w_fall", w_fall),
+                    ("w_command", w_command)):
+        if real(name, v) < 0:
+            raise ValueError(f"{name} must be >= 0, got {v!r}")
+    for name, v in (("width", width), ("height", height)):
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
+            raise ValueError(f"{name} must be a positive integer, got {v!r}")
+    for name, v in flags.items():
+        if not isinstance(v, (bool, np.bool_)):
+            raise ValueError(f"{name} must be True or False, got {v!r}")
+
+
+RESET_OPTIONS = ("scenario",)
+
+
 class HexapodEnv(gym.Env):
     metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
 
@@ -122,8 +150,11 @@ class HexapodEnv(gym.Env):
                             f"{sorted(FIELD_SECTION)}; scenario fields: {sorted(driver.scenario_fields)}")
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
-        if not 0.0 < rho < 1.0:
-            raise ValueError(f"rho (safety factor ϱ, §4.2) must lie in (0, 1), got {rho}")
+        _check_env_kwargs(rho=rho, post_window_s=post_window_s, reset_noise_scale=reset_noise_scale,
+                          cone_lambda=cone_lambda, w_margin=w_margin, w_fall=w_fall, w_command=w_command,
+                          max_duration_s=max_duration_s, width=width, height=height,
+                          flags=dict(privileged=privileged, counterfactual=counterfactual,
+                                     stability_cone=stability_cone, cone_per_edge=cone_per_edge))
         self.robot, self.contact, self.control = build_params(param_kw, yaml_path=robot_config)
         self.legs = LegGeometry.of(self.robot)
         self.driver: GroundDriver = driver(scenario, scen_kw, robot=self.robot, contact=self.contact,
@@ -133,8 +164,6 @@ class HexapodEnv(gym.Env):
         self.width, self.height, self.camera = width, height, camera
         self.reset_noise_scale, self.rho, self.post_window_s = reset_noise_scale, rho, post_window_s
         self.counterfactual = counterfactual
-        if not cone_lambda > 0:
-            raise ValueError(f"cone_lambda (λ, §4.3) must be > 0, got {cone_lambda}")
         self.stability_cone, self.cone_lambda, self.cone_per_edge = stability_cone, cone_lambda, cone_per_edge
         self.w_margin, self.w_fall, self.w_command = w_margin, w_fall, w_command
         self.max_duration_s = max_duration_s
@@ -157,6 +186,13 @@ class HexapodEnv(gym.Env):
 
     # ============================================================================== gym API
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        if options is not None and not isinstance(options, dict):
+            raise ValueError(f"reset(options=...) must be a dict (keys {list(RESET_OPTIONS)}) or None, got {options!r}")
+        unknown = sorted(set(options or {}) - set(RESET_OPTIONS))
+        if unknown:
+            raise ValueError(f"unknown reset option(s) {unknown}; valid: {list(RESET_OPTIONS)}")
+        if options is not None and "scenario" in options and options["scenario"] is None:
+            raise ValueError("reset(options={'scenario': ...}) needs a scenario name, dict or object, got None")
         super().reset(seed=seed)
         sc = self._episode_scenario(options or {})
         q0 = self._begin_episode(sc)
@@ -170,13 +206,23 @@ class HexapodEnv(gym.Env):
         self.slip = measure.SlipTracker.new()
         self.fallen = False
         self.sim_error: str | None = None
+        self._steps, self._over = 0, False
         self.sensors.read(self.np_random)
         # settle: the feet start just above the ground; let the stance legs take the load before the
         # first observation (the paper's "robot status adjustment stage", §5.2, shortened)
-        for _ in range(int(round(self.control.settle_s / self.dt))):
-            self._advance(self.np_random, swing_active=False)
+        try:
+            for _ in range(int(round(self.control.settle_s / self.dt))):
+                self._advance(self.np_random, swing_active=False)
+        except SimulationDiverged as e:
+            # an impossible configuration: a flagged episode whose first step truncates, not a crash
+            # that would take a whole vector of envs down
+            self.sim_error = f"during reset (settling): {e}"
         truth, est = self._measure()
-        return self._obs(truth, est), self._info(truth, est, dict.fromkeys(REWARD_TERMS, 0.0), None)
+        info = self._info(truth, est, dict.fromkeys(REWARD_TERMS, 0.0), None)
+        info["scenario"] = sc.as_dict()           # what this episode runs
+        if self.sim_error:
+            info["sim_error"] = self.sim_error
+        return self._obs(truth, est), info
 
     def _episode_scenario(self, options: dict):
         if "scenario" in options:
@@ -208,23 +254,28 @@ class HexapodEnv(gym.Env):
     def step(self, action):
         if self.sensors.last is None:
             raise RuntimeError("call reset() before step()")
-        self.driver.begin_step()
+        if self._over:
+            raise RuntimeError("the episode has ended (terminated or truncated): call reset() before step()")
         cmd = parse_action(action)
+        self.driver.begin_step()
+        self._steps += 1
         rewards = dict.fromkeys(REWARD_TERMS, 0.0)
         events: dict[str, Any] = {}
         if cmd is not None:
             events.update(self._command(cmd))
             if events.get("command") == "accepted":
                 rewards["command"] = -self.w_command
-        try:
-            self._advance(self.np_random, swing_active=True)
-        except SimulationDiverged as e:
-            self.sim_error = str(e)
+        if self.sim_error is None:
+            try:
+                self._advance(self.np_random, swing_active=True)
+            except SimulationDiverged as e:
+                self.sim_error = str(e)
         if self.sim_error is not None:
             out = self._failed_step(rewards)
         else:
             out = self._finish_step(rewards, events)
         self.driver.end_step(out[-1], self.sim)
+        self._over = bool(out[2] or out[3])
         return out
 
     def _failed_step(self, rewards: dict) -> tuple:
@@ -250,7 +301,11 @@ class HexapodEnv(gym.Env):
             rewards["fall"] = -self.w_fall
         reward = float(sum(rewards.values()))
         terminated = bool(self.fallen)
-        truncated = bool(not terminated and self.sim.time >= self.t_end - 1e-9)
+        # the scenario's end, or the registered step limit (so an outer TimeLimit never ends an episode
+        # without its scores)
+        limit = self.spec.max_episode_steps if self.spec is not None else None
+        truncated = bool(not terminated and (self.sim.time >= self.t_end - 1e-9
+                                             or (limit is not None and self._steps >= limit)))
         info = self._info(truth, est, rewards, events)
         if terminated or truncated:
             self.scorer.on_cone_drops(c.cone_drops)
@@ -412,7 +467,7 @@ class HexapodEnv(gym.Env):
             "fallen": truth["fallen"],
             "qp_status": c.last_qp.status if c.last_qp else "none",
             "cone_status": c.cone_status,
-            "scenario": self.active.name,
+            "scenario_name": self.active.name,
         }
         info.update({f"reward_{k}": v for k, v in rewards.items()})
         if events:

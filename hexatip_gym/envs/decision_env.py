@@ -85,7 +85,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from hexatip_gym.scenarios import Scenario, suite_label, suite_scenarios, suite_seed  # noqa: F401
+from hexatip_gym.scenarios import Scenario, load_suite_file, suite_label, suite_scenarios, suite_seed  # noqa: F401
 from hexatip_gym.envs.decision_features import N_CAND, PAIRS, Decision, DecisionFeaturizer  # noqa: F401
 from hexatip_gym.envs.tip_env import HexapodTipEnv
 from hexatip_gym.commands import NOOP
@@ -136,7 +136,7 @@ class HexapodTipDecisionEnv(gym.Env):
             self._cursor = 0
             self.inner = HexapodTipEnv(scenario=scs[self.indices[0]], counterfactual=counterfactual, **inner_kwargs)
         else:
-            if not suite.startswith("random"):
+            if "distribution" not in load_suite_file(suite):
                 raise ValueError(f"suite must name a randomized suite (random, random-small, ...), got {suite!r}; "
                                  "for a fixed list pass scenarios=")
             self.fixed, self.label = None, suite
@@ -200,7 +200,7 @@ class HexapodTipDecisionEnv(gym.Env):
                     self._store[key] = why if why is not None else self._entry()
             if why is None:
                 self._ready = True
-                out = {"tries": tries, "skipped": skipped, "scenario": self.inner.active, "scenario_name": info["scenario"],
+                out = {"tries": tries, "skipped": skipped, "scenario": self.inner.active, "scenario_name": info["scenario_name"],
                        "suite_index": idx, "pool_entry": key if self.pool_size is not None else None, "seed": ep_seed,
                        "cached": cached is not None, "time": self.inner.sim.time,
                        "candidates": list(self.candidates), "action_mask": self.action_masks(),

@@ -68,7 +68,7 @@ class GaitDriver:
         # the swing servo kp (q* − q) − kv q̇ lags a moving target by kv/kp · q̇ (s, per joint)
         self._servo_lead = np.array(control.swing_kv) / np.array(control.swing_kp)
         self._kv_stance = np.array(control.stance_kv)
-        self._random: tuple[dict, dict, str] | None = None     # (distribution, defaults, suite name)
+        self._random: tuple | None = None     # (distribution, defaults, suite name, overrides)
         self.scenario = self._resolve(scenario, scen_kw)
         self.gait: TripodGait | None = None
         self.terrain: Terrain | None = None
@@ -84,8 +84,9 @@ class GaitDriver:
             if spec is not None and "distribution" in spec:
                 if spec.get("env") != "walk":
                     raise ValueError(f"suite {scenario!r} is not a walking suite (no 'env: walk')")
+                # scenario-field kwargs apply to every draw (they replace the drawn values)
                 defaults = {**spec.get("defaults", {}), **scen_kw}
-                self._random = (spec["distribution"], defaults, scenario)
+                self._random = (spec["distribution"], defaults, scenario, dict(scen_kw))
                 return self.make_scenario(defaults, {})
         return self.make_scenario(scenario, scen_kw)
 
@@ -95,8 +96,9 @@ class GaitDriver:
         return make_walk_scenario(spec, **(overrides or {}))
 
     def sample_scenario(self, rng: np.random.Generator) -> WalkScenario:
-        dist, defaults, name = self._random
-        return sample_walk_scenario(dist, defaults, rng, name)
+        dist, defaults, name, overrides = self._random
+        sc = sample_walk_scenario(dist, defaults, rng, name)
+        return self.make_scenario(sc, overrides) if overrides else sc
 
     @property
     def randomized(self) -> bool:

@@ -14,6 +14,17 @@ _NO_LEGS = np.zeros(6, dtype=bool)
 _NO_LEGS.setflags(write=False)
 
 
+def _randomized_suite(scenario) -> dict | None:
+    """The suite file named by ``scenario`` when it is a randomized tilting suite (random, detect, ...)."""
+    if not isinstance(scenario, str):
+        return None
+    try:
+        spec = load_suite_file(scenario)
+    except ValueError:                       # a scenario name such as climb-135
+        return None
+    return spec if "distribution" in spec and spec.get("env", "tilt") == "tilt" else None
+
+
 class PlatformDriver:
     """Scenario resolution and sampling for tilting scenarios, and the plate's pose every tick.
 
@@ -28,9 +39,11 @@ class PlatformDriver:
                  contact: ContactParams, control: ControlParams, legs: LegGeometry):
         self.robot, self.contact, self.control = robot, contact, control
         self.stewart = StewartGeometry()
-        self._random: tuple[dict, str] | None = None      # (distribution, suite name) of a randomized suite
-        if isinstance(scenario, str) and scenario.startswith("random"):
-            self._random = (load_suite_file(scenario)["distribution"], scenario)
+        self._random: tuple | None = None      # (distribution, suite name, overrides) of a randomized suite
+        spec = _randomized_suite(scenario)
+        if spec is not None:
+            # scenario-field kwargs apply to every draw (they replace the drawn values)
+            self._random = (spec["distribution"], scenario, dict(scen_kw))
             self.scenario = self.make_scenario(None, scen_kw)
         else:
             self.scenario = self.make_scenario(scenario, scen_kw)
@@ -43,8 +56,9 @@ class PlatformDriver:
         return make_scenario(spec, **(overrides or {}))
 
     def sample_scenario(self, rng: np.random.Generator) -> Scenario:
-        dist, name = self._random
-        return sample_scenario(dist, rng, name=name)
+        dist, name, overrides = self._random
+        sc = sample_scenario(dist, rng, name=name)
+        return self.make_scenario(sc, overrides) if overrides else sc
 
     @property
     def randomized(self) -> bool:

@@ -38,6 +38,10 @@ def quat_from_rotmat(r: np.ndarray) -> np.ndarray:
 
 
 class HexapodSim:
+    # MuJoCo warnings after which it has reset the state itself (or zeroed a control): never a normal score
+    _RESET_WARNINGS = (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
+                       mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADCTRL)
+
     MAX_QVEL = 50.0   # m/s or rad/s — anything faster is a numerical blow-up for a 5 t machine
 
     def __init__(self, robot: RobotParams, contact: ContactParams, control: ControlParams,
@@ -151,17 +155,22 @@ class HexapodSim:
     def tick(self, motor: np.ndarray, servo_target: np.ndarray) -> None:
         """Run one control period. ``motor`` (6,3) joint forces, ``servo_target`` (6,3) joint targets."""
         d = self.data
+        if not (np.isfinite(motor).all() and np.isfinite(servo_target).all()):
+            # MuJoCo would zero a NaN control silently (mjWARN_BADCTRL) and go on with a wrong force
+            raise SimulationDiverged(f"non-finite joint command at t={d.time:.3f}s")
         self.motor[:] = motor
         self.servo_target[:] = servo_target
         d.ctrl[self.motor_ids] = motor
         d.ctrl[self.servo_ids] = servo_target
         mujoco.mj_step(self.model, d, nstep=self.frame_skip)
+        for w in self._RESET_WARNINGS:
+            if d.warning[w].number > 0:
+                # MuJoCo resets the state itself (time jumps back) after these: the episode cannot go on
+                raise SimulationDiverged(f"physics diverged: MuJoCo warning {mujoco.mjtWarning(w).name} "
+                                         f"(it resets the state itself) near t={d.time:.3f}s")
         qv = d.qvel
-        if not (np.isfinite(qv).all() and np.abs(qv).max() < self.MAX_QVEL):
+        if not (np.isfinite(d.qpos).all() and np.isfinite(qv).all() and np.abs(qv).max() < self.MAX_QVEL):
             raise SimulationDiverged(f"physics diverged at t={d.time:.3f}s (max |qvel|={np.nanmax(np.abs(qv)):.3g})")
-        if d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0:
-            # MuJoCo resets the state itself after a bad qacc: the episode cannot go on
-            raise SimulationDiverged("physics diverged: MuJoCo reported a NaN/inf/huge acceleration and reset its state")
 
     # ------------------------------------------------------------------ raw truth (world frame)
     @property
