@@ -220,9 +220,11 @@ class HexapodEnv(gym.Env):
         truth, est = self._measure()
         info = self._info(truth, est, dict.fromkeys(REWARD_TERMS, 0.0), None)
         info["scenario"] = sc.as_dict()           # what this episode runs
+        obs = self._obs(truth, est)
         if self.sim_error:
             info["sim_error"] = self.sim_error
-        return self._obs(truth, est), info
+            obs = np.nan_to_num(obs, nan=0.0, posinf=0.0, neginf=0.0)   # the state is garbage: no NaN leaks
+        return obs, info
 
     def _episode_scenario(self, options: dict):
         if "scenario" in options:
@@ -262,6 +264,8 @@ class HexapodEnv(gym.Env):
         rewards = dict.fromkeys(REWARD_TERMS, 0.0)
         events: dict[str, Any] = {}
         if cmd is not None:
+            if cmd.clipped:
+                events["action_clipped"] = list(cmd.clipped)      # Gymnasium's Box convention: clipped, flagged
             events.update(self._command(cmd))
             if events.get("command") == "accepted":
                 rewards["command"] = -self.w_command
@@ -285,7 +289,8 @@ class HexapodEnv(gym.Env):
         info = self._info(truth, est, rewards, None)
         info["sim_error"] = self.sim_error
         info["scores"] = self.scorer.summary(fallen_at_end=self.fallen)
-        return self._obs(truth, est), float(sum(rewards.values())), False, True, info
+        obs = np.nan_to_num(self._obs(truth, est), nan=0.0, posinf=0.0, neginf=0.0)
+        return obs, float(sum(rewards.values())), False, True, info
 
     def _finish_step(self, rewards: dict, events: dict) -> tuple:
         truth, est = self._measure()
@@ -303,7 +308,7 @@ class HexapodEnv(gym.Env):
         terminated = bool(self.fallen)
         # the scenario's end, or the registered step limit (so an outer TimeLimit never ends an episode
         # without its scores)
-        limit = self.spec.max_episode_steps if self.spec is not None else None
+        limit = self._step_limit()
         truncated = bool(not terminated and (self.sim.time >= self.t_end - 1e-9
                                              or (limit is not None and self._steps >= limit)))
         info = self._info(truth, est, rewards, events)
@@ -311,6 +316,23 @@ class HexapodEnv(gym.Env):
             self.scorer.on_cone_drops(c.cone_drops)
             info["scores"] = self.scorer.summary(fallen_at_end=self.fallen)
         return self._obs(truth, est), reward, terminated, truncated, info
+
+    def _step_limit(self) -> int | None:
+        """The registered step limit of this id (gym.make's TimeLimit default)."""
+        if self.spec is None:
+            return None
+        try:
+            return gym.spec(self.spec.id).max_episode_steps
+        except gym.error.Error:
+            return None
+
+    def episode_scores(self) -> dict:
+        """The episode's scores so far (``info["scores"]`` at the end): for an episode cut short by an
+        outer limit shorter than the registered one (``gym.make(..., max_episode_steps=N)``)."""
+        if self.sensors.last is None:
+            raise RuntimeError("call reset() first")
+        self.scorer.on_cone_drops(self.controller.cone_drops)
+        return self.scorer.summary(fallen_at_end=self.fallen)
 
     # ============================================================================== one tick
     def _advance(self, rng: np.random.Generator, swing_active: bool) -> None:
