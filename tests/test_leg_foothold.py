@@ -333,3 +333,18 @@ def test_foothold_lies_in_region_and_on_plane(leg, tilt, az, height, rho, axis, 
 
 def test_default_threshold_documented_value():
     assert DEFAULT_ANGLE_THRESHOLD_DEG == 45.0
+
+
+def test_no_leg_helps_is_flagged():
+    """Stance {1, 2, 3, 6} tipping about a13 (the left side): the swing legs 4 and 5 stand on the right,
+    their reachable ground lies inside the edge — the choice says so instead of pretending."""
+    from hexatip_gym.method.ground import fit_plane
+    robot = RobotParams()
+    nom = robot.nominal_feet_body()
+    feet = {leg: nom[leg - 1] for leg in (1, 2, 3, 6)}
+    normal, point = fit_plane(np.array(list(feet.values())))
+    c = choose_leg("table", feet, (1, 3), robot, normal, point, 0.46)
+    assert c.rule == "geometric" and c.leg in (4, 5) and not c.helps and c.score < 0
+    tripod = {leg: nom[leg - 1] for leg in (1, 3, 5)}
+    n2, p2 = fit_plane(np.array(list(tripod.values())))
+    assert choose_leg("table", tripod, (1, 3), robot, n2, p2, 0.46).helps

@@ -169,6 +169,7 @@ class LegChoice:
     leg: int
     rule: str
     score: float | None = None
+    helps: bool = True            # False: no swing leg can reach beyond the tipping edge ("no leg helps")
 
 
 def choose_leg(rule: str, stance_feet_body, axis, robot, normal, point, rho, *,
@@ -194,4 +195,6 @@ def choose_leg(rule: str, stance_feet_body, axis, robot, normal, point, rho, *,
             return LegChoice(leg=leg, rule="table")
     leg, score = geometric_leg(feet, cands, (i, j), robot, normal, point, rho,
                                interior_point=interior_point)
-    return LegChoice(leg=leg, rule="geometric", score=score)
+    # every candidate's reachable ground lies on the support side of the tipping edge: moving a leg
+    # cannot widen the support across it (e.g. stance {1,2,3,6} tipping about a13)
+    return LegChoice(leg=leg, rule="geometric", score=score, helps=score > 0.0)

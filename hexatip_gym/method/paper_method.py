@@ -123,6 +123,7 @@ class RecoveryDecision:
     adjust_time: float           # eq. (15) (s)
     rule: str                    # leg rule used ("table" / "geometric")
     resid: float                 # distance of the target from the env region's plane (m)
+    helps: bool = True           # False: no swing leg reaches beyond the tipping edge (the move cannot widen it)
 
     def as_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -160,7 +161,8 @@ def decide(cfg: MethodConfig, robot: RobotParams, *, stance_legs: list[int], swi
     t_adj = adjustment_time(margin_deg, rate, acc, cfg.varkappa, cfg.t_min_s, cfg.t_max_s)   # eq. (15)
     env_region = reachable_region_for_leg(robot, leg, normal, point, env_rho)
     u, v, resid = env_region.uv(target)
-    return RecoveryDecision(leg, axis, np.asarray(target), label, (u, v), rate, acc, t_adj, choice.rule, resid)
+    return RecoveryDecision(leg, axis, np.asarray(target), label, (u, v), rate, acc, t_adj, choice.rule, resid,
+                            choice.helps)
 
 
 class PaperMethod:
