@@ -30,7 +30,8 @@ import yaml
 
 from hexatip_gym.control.gait import TripodGait
 from hexatip_gym.params import CONFIG_DIR, STANCE_SETS
-from hexatip_gym.sim.stewart import StewartGeometry, TiltProfile
+from hexatip_gym.sim.motion import MotionProfile
+from hexatip_gym.sim.stewart import PlatformPoseError, StewartGeometry, TiltProfile
 from hexatip_gym.sim.terrain import Terrain
 
 SCENARIO_DIR = CONFIG_DIR / "scenarios"
@@ -91,8 +92,24 @@ class Scenario(ScenarioBase):
     tilt_start_s: float = 3.0
     tilt_ramp_s: float = 0.5
     hold_s: float = 5.0
+    # extra platform motion (hexatip_gym.sim.motion), superposed on the ramp; the defaults add none, and
+    # then profile() is the plain TiltProfile (every older scenario and suite is bit-identical)
+    sine_amplitude_deg: float = 0.0
+    sine_period_s: float = 8.0
+    sine_azimuth_deg: float = 0.0
+    sine_phase_deg: float = 0.0
+    jolt_time_s: float = 0.0
+    jolt_rate_deg_s: float = 0.0
+    jolt_duration_s: float = 0.0
+    jolt_azimuth_deg: float = 0.0
+    random_motion_deg: float = 0.0          # total tilt RMS of the band-limited random motion
+    random_band_lo_hz: float = 0.05
+    random_band_hi_hz: float = 0.3
+    random_motion_seed: int = 0
+    motion_end_s: float = 0.0               # the motion counts as going on until then (hold_s after it)
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "random_motion_seed", int(self.random_motion_seed))   # a drawn float → int
         if self.stance not in STANCE_SETS:
             raise ValueError(f"Scenario.stance must be one of {sorted(STANCE_SETS)}, got {self.stance!r}")
         super().__post_init__()
@@ -103,9 +120,23 @@ class Scenario(ScenarioBase):
     def stance_legs(self) -> tuple[int, ...]:
         return STANCE_SETS[self.stance]
 
-    def profile(self) -> TiltProfile:
-        return TiltProfile(azimuth_deg=self.tilt_azimuth_deg, rate_deg_s=self.tilt_rate_deg_s,
+    @property
+    def has_extra_motion(self) -> bool:
+        return bool(self.sine_amplitude_deg or self.jolt_rate_deg_s or self.random_motion_deg or self.motion_end_s)
+
+    def profile(self) -> TiltProfile | MotionProfile:
+        ramp = TiltProfile(azimuth_deg=self.tilt_azimuth_deg, rate_deg_s=self.tilt_rate_deg_s,
                            peak_deg=self.tilt_peak_deg, start_s=self.tilt_start_s, ramp_s=self.tilt_ramp_s)
+        if not self.has_extra_motion:
+            return ramp
+        mp = MotionProfile(
+            ramp, sine_amplitude_deg=self.sine_amplitude_deg, sine_period_s=self.sine_period_s,
+            sine_azimuth_deg=self.sine_azimuth_deg, sine_phase_deg=self.sine_phase_deg,
+            jolt_time_s=self.jolt_time_s, jolt_rate_deg_s=self.jolt_rate_deg_s,
+            jolt_duration_s=self.jolt_duration_s, jolt_azimuth_deg=self.jolt_azimuth_deg,
+            random_rms_deg=self.random_motion_deg, random_band_hz=(self.random_band_lo_hz, self.random_band_hi_hz),
+            random_seed=self.random_motion_seed, end_s=self.motion_end_s)
+        return dataclasses.replace(mp, horizon_s=mp.end_time() + self.hold_s)
 
     def duration_s(self) -> float:
         return self.profile().end_time() + self.hold_s
@@ -197,6 +228,25 @@ def make_scenario(spec: ScenarioBase | dict | str | None, cls: type[ScenarioBase
     return base
 
 
+def _draw(key: str, spec, rng: np.random.Generator):
+    """One value of a distribution entry: ``[lo, hi]`` uniform, a list of strings a uniform choice, a
+    scalar fixed, or ``{p: P, draw: SPEC, else: VALUE}`` — SPEC's draw with probability P, else VALUE
+    (default 0.0; both draws are always made, so the stream does not depend on the outcome)."""
+    if isinstance(spec, dict):
+        if set(spec) - {"p", "draw", "else"} or "p" not in spec or "draw" not in spec:
+            raise ValueError(f"distribution {key}: a gated entry is {{p, draw[, else]}}, got {spec}")
+        on = float(rng.uniform()) < float(spec["p"])
+        val = _draw(key, spec["draw"], rng)
+        return val if on else spec.get("else", 0.0)
+    if isinstance(spec, (list, tuple)) and spec and all(isinstance(x, str) for x in spec):
+        return str(rng.choice(spec))
+    if isinstance(spec, (list, tuple)):
+        if len(spec) != 2:
+            raise ValueError(f"distribution {key}: a range is [lo, hi], got {spec}")
+        return float(rng.uniform(*spec))
+    return spec
+
+
 def sample_scenario(dist: dict, rng: np.random.Generator, name: str, cls: type[ScenarioBase] = Scenario,
                     defaults: dict | None = None, stewart: StewartGeometry | None = None) -> ScenarioBase:
     """Draw one scenario from a distribution (see the module docstring); ``defaults`` fill the rest."""
@@ -204,15 +254,7 @@ def sample_scenario(dist: dict, rng: np.random.Generator, name: str, cls: type[S
     off = list(kw.pop("payload_offset", cls.payload_offset if hasattr(cls, "payload_offset") else (0.0, 0.0, 0.3)))
     order = [k for k in cls.sample_order if k in dist] + sorted(k for k in dist if k not in cls.sample_order)
     for key in order:
-        spec = dist[key]
-        if isinstance(spec, (list, tuple)) and spec and all(isinstance(x, str) for x in spec):
-            val = str(rng.choice(spec))
-        elif isinstance(spec, (list, tuple)):
-            if len(spec) != 2:
-                raise ValueError(f"distribution {key}: a range is [lo, hi], got {spec}")
-            val = float(rng.uniform(*spec))
-        else:
-            val = spec
+        val = _draw(key, dist[key], rng)
         if key.startswith("payload_offset_"):
             off["xyz".index(key[-1])] = float(val)
         else:
@@ -272,20 +314,37 @@ def named_scenario(name: str, cls: type[ScenarioBase] = Scenario) -> ScenarioBas
     raise ValueError(f"unknown {cls.__name__} {name!r}; named ones: {names}")
 
 
-def suite_scenarios(name: str) -> list[ScenarioBase]:
-    """The scenarios of a suite, in a fixed order; randomized suites are drawn from their seed."""
+def suite_scenarios(name: str, seed: int | None = None, episodes: int | None = None) -> list[ScenarioBase]:
+    """The scenarios of a suite, in a fixed order; randomized suites are drawn from their seed.
+
+    ``seed`` replaces a randomized suite's base seed (held-out draws: the names become
+    ``<label>@<seed>-<i>``), ``episodes`` its episode count (a prefix of the same stream when smaller).
+    A suite with ``unreachable: redraw`` checks every draw against the Stewart platform's strokes
+    (:meth:`Scenario.profile` ``.validate``) and re-draws an unreachable one from the episode seed
+    ``default_rng([seed_i, k])`` for k = 1, 2, … (deterministic; the episode keeps the seed it drew with).
+    """
     spec = load_suite_file(name)
     cls = suite_kind(spec)
     defaults = spec.get("defaults", {})
     if "scenarios" in spec:
         return [make_scenario({**defaults, **s}, cls) for s in spec["scenarios"]]
-    rng = np.random.default_rng(int(spec["seed"]))
+    rng = np.random.default_rng(int(spec["seed"]) if seed is None else int(seed))
+    label = suite_label(name) if seed is None else f"{suite_label(name)}@{int(seed)}"
+    stewart = StewartGeometry() if spec.get("unreachable") == "redraw" else None
     out = []
-    for i in range(int(spec["episodes"])):
-        seed = int(rng.integers(2**31 - 1))
-        sc = sample_scenario(spec["distribution"], np.random.default_rng(seed), f"{suite_label(name)}-{i:03d}",
-                             cls, defaults)
-        out.append(dataclasses.replace(sc, seed=seed))
+    for i in range(int(spec["episodes"]) if episodes is None else int(episodes)):
+        seed_i = int(rng.integers(2**31 - 1))
+        for k in range(100 if stewart is not None else 1):
+            s_k = seed_i if k == 0 else int(np.random.default_rng([seed_i, k]).integers(2**31 - 1))
+            try:
+                sc = sample_scenario(spec["distribution"], np.random.default_rng(s_k), f"{label}-{i:03d}",
+                                     cls, defaults, stewart)
+                break
+            except PlatformPoseError:
+                continue
+        else:
+            raise ValueError(f"{label}-{i:03d}: no reachable draw in 100 tries")
+        out.append(dataclasses.replace(sc, seed=s_k))
     return out
 
 

@@ -1,0 +1,340 @@
+"""The detection track: honest labels and detector scores in one pass per episode.
+
+Per episode (:func:`run_episode`):
+
+1. ONE no-intervention rollout (``NOOP`` every tick) records every detector's score on every
+   observation, the true and the estimated FASM margin, and an exact env snapshot (``save_state`` +
+   the env generator's state) at every tick.
+2. Labels from that rollout: ``would_fall`` (the robot fell — a simulation failure counts as a fall, as in
+   the env's own counterfactual) and ``t_fall`` (the time of the fall).
+3. ``t_last``: the latest tick at which the *reference recovery* still saves the robot (no fall until the
+   scenario's end).  The reference recovery is the paper's method (:func:`~hexatip_gym.method.paper_method.decide`)
+   decided from that tick's observation with its eq. (15) margin history, commanded through the env
+   (:func:`~hexatip_gym.baselines.paper.decision_command`).  Found by bisection over the saved states,
+   ASSUMING monotonicity (saved at t ⇒ saved at every t' in [t_lo, t]) on [t_lo, t_fall), where t_lo
+   is the start of the final excursion: the last tick before the fall with S_true ≥ ξ_f (tick 0 if
+   none).  If the recovery at t_lo fails, ``t_last = None`` (not recoverable by the reference recovery).
+   Cost: 1 + ⌈log2(n)⌉ recovery rollouts per would-fall episode (n ticks in the excursion).
+
+Scores (:func:`summarize`), per detector at its default threshold (fires on the first tick with
+score ≥ threshold): on a recoverable would-fall episode *timely* if it fires at or before t_last, *late*
+if after, *missed* if never (these three rates are over the recoverable would-fall episodes); a *false
+alarm* if it fires on an episode that would not fall (rate over those); ``lead_time = t_fall − t_detect``
+(detected would-fall episodes, fired before the fall); ``ttf_error = |ttf − (t_fall − t_detect)|`` for
+detectors that predict a time to fall.  ROC over all thresholds: the false-alarm rate (max score of a
+safe episode ≥ θ) against the timely rate (max score up to t_last ≥ θ); AUC = the Mann–Whitney
+probability that a recoverable falling episode's pre-deadline max beats a safe episode's max (ties ½).
+95 % intervals: percentile bootstrap over episodes (seeded).  Deterministic for any number of workers.
+"""
+from __future__ import annotations
+
+import csv
+import json
+import math
+import multiprocessing as mp
+import time
+from pathlib import Path
+
+import numpy as np
+
+from hexatip_gym.scenarios import suite_label, suite_scenarios, suite_seed
+
+DEFAULT_DETECTORS = ("fasm", "fasm-ttf", "tilt", "zmp", "nesm", "learned")
+TABLE_COLS = ["detector", "episodes", "n_would_fall", "n_recoverable", "threshold", "auc", "far", "timely_rate",
+              "late_rate", "missed_rate", "lead_time_median_s", "ttf_error_median_s"]
+CI_STATS = ("auc", "far", "timely_rate", "late_rate", "missed_rate", "lead_time_median_s", "ttf_error_median_s")
+
+
+# ------------------------------------------------------------------------------------------- rollouts
+def _make_env(scenario):
+    import gymnasium as gym
+
+    import hexatip_gym  # noqa: F401  (registers the env)
+    return gym.make(scenario.env_id, scenario=scenario, counterfactual=False)
+
+
+def _restore(env, snap) -> None:
+    env.load_state(snap[0])
+    env.np_random.bit_generator.state = snap[1]
+
+
+def recovery_saves(env, snap, obs, margin_hist, method) -> bool:
+    """Trigger the reference recovery from a saved tick: True when the robot does not fall to the end."""
+    from hexatip_gym.baselines.paper import decision_command
+    from hexatip_gym.commands import NOOP
+    from hexatip_gym.observation import ObservationReader
+
+    _restore(env, snap)
+    method.reset()
+    method.judgment.history.extend(margin_hist)
+    view = ObservationReader(env.obs_names, env.robot).read(obs)
+    if not view.swing_legs:
+        return False
+    d = method.decide(view)
+    if d is None:
+        return False
+    _, _, term, trunc, info = env.step(decision_command(d))
+    if info.get("command") != "accepted":
+        return False
+    while not (term or trunc):
+        _, _, term, trunc, info = env.step(NOOP)
+    return not (info["fallen"] or info.get("sim_error"))
+
+
+def run_episode(job: tuple) -> dict:
+    """One episode → its record (labels, per-detector first-fire times and ROC summaries)."""
+    from hexatip_gym.commands import NOOP
+    from hexatip_gym.detectors import make_detector
+    from hexatip_gym.method.paper_method import PaperMethod
+
+    label, index, scenario, det_specs, env_seed = job
+    t_wall = time.perf_counter()
+    env = _make_env(scenario)
+    u = env.unwrapped
+    obs, info = env.reset(seed=env_seed, options={"scenario": scenario})
+    dets = {name: make_detector(name.split(":")[0], u.obs_names, u.robot, u.dt, **kw) for name, kw in det_specs}
+    for d in dets.values():
+        d.reset()
+    snaps, observations, times, s_true, s_est = [], [], [], [], []
+    scores = {n: [] for n in dets}
+    ttf = {n: [] for n in dets}
+    fell = False
+    while True:
+        snaps.append((u.save_state(), u.np_random.bit_generator.state))
+        observations.append(obs)
+        times.append(float(info["time"]))
+        s_true.append(float(info["fasm_true_deg"]))
+        s_est.append(float(info["fasm_est_deg"]))
+        for n, d in dets.items():
+            scores[n].append(float(d.update(obs)))
+            tf = d.time_to_fall() if hasattr(d, "time_to_fall") else None
+            ttf[n].append(math.nan if tf is None else float(tf))
+        obs, _, term, trunc, info = env.step(NOOP)
+        if term or trunc:
+            fell = bool(info["fallen"] or info.get("sim_error"))
+            break
+    t_fall = float(info["time"]) if fell else None
+    t_last, rollouts, t_lo = None, 0, None
+    if fell:
+        method = PaperMethod(u.robot, u.rho, u.dt)
+        window = method.judgment.history.maxlen
+        xi_f = method.cfg.xi_f_deg
+        above = [i for i, s in enumerate(s_true) if s >= xi_f]
+        lo, hi = (above[-1] if above else 0), len(snaps)
+
+        def saves(i):
+            return recovery_saves(u, snaps[i], observations[i], s_est[max(0, i - window + 1):i + 1], method)
+
+        t_lo = times[lo]
+        rollouts = 1
+        if saves(lo):
+            while hi - lo > 1:
+                mid = (lo + hi) // 2
+                rollouts += 1
+                if saves(mid):
+                    lo = mid
+                else:
+                    hi = mid
+            t_last = times[lo]
+    env.close()
+    times_a = np.asarray(times)
+    rec = {"suite": label, "index": index, "scenario": scenario.name, "seed": env_seed,
+           "stance": scenario.stance, "would_fall": fell, "t_fall": t_fall, "t_last": t_last, "t_lo": t_lo,
+           "recoverable": t_last is not None, "min_margin_true_deg": float(min(s_true)),
+           "ticks": len(times), "rollouts": rollouts, "detectors": {}}
+    for n, d in dets.items():
+        sc = np.asarray(scores[n])
+        fire = np.flatnonzero(sc >= d.threshold)
+        i_fire = int(fire[0]) if fire.size else None
+        pre = sc[times_a <= t_last] if t_last is not None else sc[:0]
+        rec["detectors"][n] = {
+            "threshold": d.threshold,
+            "t_detect": float(times_a[i_fire]) if i_fire is not None else None,
+            "ttf_at_detect": (ttf[n][i_fire] if i_fire is not None and not math.isnan(ttf[n][i_fire]) else None),
+            "max_score": float(sc.max()),
+            "max_score_pre_deadline": float(pre.max()) if pre.size else None,
+        }
+    rec["wall_s"] = time.perf_counter() - t_wall
+    return rec
+
+
+# ------------------------------------------------------------------------------------------- scoring
+def auc_mann_whitney(pos, neg) -> float:
+    """P(pos > neg) + ½ P(pos = neg) over all pairs (NaN if either side is empty); −inf entries allowed."""
+    pos, neg = np.asarray(pos, float), np.asarray(neg, float)
+    if pos.size == 0 or neg.size == 0:
+        return math.nan
+    neg_s = np.sort(neg)
+    below = np.searchsorted(neg_s, pos, side="left")
+    le = np.searchsorted(neg_s, pos, side="right")
+    return float((below + 0.5 * (le - below)).sum() / (pos.size * neg.size))
+
+
+def roc_curve(pos, neg) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(thresholds, far, timely) for every distinct score, descending threshold, from (0, 0) to (1, 1)."""
+    pos, neg = np.asarray(pos, float), np.asarray(neg, float)
+    th = np.unique(np.concatenate([pos, neg]))[::-1]
+    th = th[np.isfinite(th)]
+    far = np.array([0.0] + [float((neg >= t).mean()) if neg.size else math.nan for t in th] + [1.0])
+    tpr = np.array([0.0] + [float((pos >= t).mean()) if pos.size else math.nan for t in th] + [1.0])
+    return np.concatenate([[math.inf], th, [-math.inf]]), far, tpr
+
+
+def _episode_arrays(records: list[dict], det: str) -> dict:
+    """Per-episode indicator/value arrays of one detector (NaN where not applicable)."""
+    wf = np.array([r["would_fall"] for r in records])
+    recov = np.array([r["recoverable"] for r in records])
+    nan = math.nan
+    td = np.array([nan if r["detectors"][det]["t_detect"] is None else r["detectors"][det]["t_detect"]
+                   for r in records])
+    tl = np.array([nan if r["t_last"] is None else r["t_last"] for r in records])
+    tf = np.array([nan if r["t_fall"] is None else r["t_fall"] for r in records])
+    fired = ~np.isnan(td)
+    ttf = np.array([nan if r["detectors"][det]["ttf_at_detect"] is None else r["detectors"][det]["ttf_at_detect"]
+                    for r in records])
+    lead = np.where(wf & fired & (td < tf), tf - td, nan)
+    pre = np.array([-math.inf if r["detectors"][det]["max_score_pre_deadline"] is None
+                    else r["detectors"][det]["max_score_pre_deadline"] for r in records])
+    mx = np.array([r["detectors"][det]["max_score"] for r in records])
+    return {"safe": ~wf, "rwf": wf & recov, "fa": ~wf & fired, "timely": wf & recov & fired & (td <= tl),
+            "late": wf & recov & fired & (td > tl), "missed": wf & recov & ~fired, "lead": lead,
+            "ttf_err": np.where(~np.isnan(lead), np.abs(ttf - lead), nan), "pre": pre, "max": mx}
+
+
+def _stats(a: dict, idx: np.ndarray) -> dict:
+    """The table's statistics of one detector on the episodes ``idx`` (a resample)."""
+    safe, rwf = a["safe"][idx], a["rwf"][idx]
+    ns, nr = safe.sum(), rwf.sum()
+
+    def rate(key, n):
+        return float(a[key][idx].sum() / n) if n else math.nan
+
+    lead, te = a["lead"][idx], a["ttf_err"][idx]
+    return {"auc": auc_mann_whitney(a["pre"][idx][rwf], a["max"][idx][safe]), "far": rate("fa", ns),
+            "timely_rate": rate("timely", nr), "late_rate": rate("late", nr),
+            "missed_rate": rate("missed", nr),
+            "lead_time_median_s": float(np.nanmedian(lead)) if np.isfinite(lead).any() else math.nan,
+            "ttf_error_median_s": float(np.nanmedian(te)) if np.isfinite(te).any() else math.nan}
+
+
+def summarize(records: list[dict], detectors: list[str] | None = None, n_boot: int = 1000,
+              seed: int = 0) -> list[dict]:
+    """The detection table (one row per detector) with percentile-bootstrap 95 % intervals."""
+    if not records:
+        return []
+    detectors = detectors or list(records[0]["detectors"])
+    n = len(records)
+    rng = np.random.default_rng(seed)
+    boot = rng.integers(0, n, (n_boot, n))
+    rows = []
+    for det in detectors:
+        a = _episode_arrays(records, det)
+        row = {"detector": det, "episodes": n, "n_would_fall": int(sum(r["would_fall"] for r in records)),
+               "n_recoverable": int(a["rwf"].sum()), "threshold": records[0]["detectors"][det]["threshold"],
+               **_stats(a, np.arange(n))}
+        bs = [_stats(a, b) for b in boot]
+        for k in CI_STATS:
+            vals = np.array([s[k] for s in bs], float)
+            vals = vals[np.isfinite(vals)]
+            row[f"{k}_lo"], row[f"{k}_hi"] = ((float(np.percentile(vals, 2.5)), float(np.percentile(vals, 97.5)))
+                                              if vals.size else (math.nan, math.nan))
+        rows.append(row)
+    return rows
+
+
+def plot_roc(records: list[dict], detectors: list[str], path: Path) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(5.5, 5))
+    for det in detectors:
+        a = _episode_arrays(records, det)
+        _, far, tpr = roc_curve(a["pre"][a["rwf"]], a["max"][a["safe"]])
+        auc = auc_mann_whitney(a["pre"][a["rwf"]], a["max"][a["safe"]])
+        line, = ax.plot(far, tpr, drawstyle="steps-post", label=f"{det} (AUC {auc:.3f})")
+        st = _stats(a, np.arange(len(records)))
+        ax.plot([st["far"]], [st["timely_rate"]], "o", color=line.get_color())
+    ax.plot([0, 1], [0, 1], ":", color="grey")
+    ax.set(xlabel="false-alarm rate (safe episodes)", ylabel="timely rate (recoverable falls)", xlim=(-0.02, 1.02),
+           ylim=(-0.02, 1.02), title=f"detection ROC ({len(records)} episodes; dot: default threshold)")
+    ax.legend(loc="lower right", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+# ------------------------------------------------------------------------------------------- driver
+def _init_worker() -> None:
+    try:
+        import torch
+        torch.set_num_threads(1)
+    except ImportError:
+        pass
+
+
+def _det_specs(detectors) -> list[tuple[str, dict]]:
+    out = []
+    for d in detectors:
+        out.append((d, {}) if isinstance(d, str) else (d[0], dict(d[1])))
+    return out
+
+
+def run_detection(suite: str, detectors=DEFAULT_DETECTORS, workers: int = 1, out_dir: str | Path | None = None,
+                  seed: int | None = None, episodes: int | None = None, n_boot: int = 1000,
+                  progress: bool = True) -> list[dict]:
+    """Label and score ``suite`` (``seed``: a held-out re-draw of a randomized suite; ``episodes``: the
+    first N) with ``detectors`` (names, or (name, kwargs) pairs); write ``detection.csv``, ``roc.png``
+    and ``detection_episodes.jsonl`` to ``out_dir``; return the table rows."""
+    from tqdm import tqdm
+
+    scs = suite_scenarios(suite, seed=seed, episodes=episodes)
+    label = suite_label(suite) if seed is None else f"{suite_label(suite)}@{int(seed)}"
+    specs = _det_specs(detectors)
+    jobs = [(label, i, sc, specs, suite_seed(label, i)) for i, sc in enumerate(scs)]
+    t0 = time.perf_counter()
+    if workers > 1:
+        with mp.get_context("spawn").Pool(workers, initializer=_init_worker) as pool:
+            records = list(tqdm(pool.imap(run_episode, jobs), total=len(jobs), disable=not progress,
+                                desc=f"detect {label}"))
+    else:
+        _init_worker()
+        records = [run_episode(j) for j in tqdm(jobs, disable=not progress, desc=f"detect {label}")]
+    wall = time.perf_counter() - t0
+    names = [n for n, _ in specs]
+    rows = summarize(records, names, n_boot=n_boot)
+    if out_dir is not None:
+        out = Path(out_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        cols = TABLE_COLS + [f"{k}_{s}" for k in CI_STATS for s in ("lo", "hi")]
+        with open(out / "detection.csv", "w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=cols)
+            w.writeheader()
+            for r in rows:
+                w.writerow({k: (f"{r[k]:.4g}" if isinstance(r[k], float) else r[k]) for k in cols})
+        with open(out / "detection_episodes.jsonl", "w") as f:
+            for r in records:
+                f.write(json.dumps(r) + "\n")
+        plot_roc(records, names, out / "roc.png")
+        (out / "run.json").write_text(json.dumps({"suite": suite, "seed": seed, "episodes": len(records),
+                                                  "workers": workers, "wall_s": wall}, indent=1))
+    return rows
+
+
+def main(argv=None) -> None:
+    import argparse
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--suite", default="detect")
+    p.add_argument("--detectors", default=",".join(DEFAULT_DETECTORS))
+    p.add_argument("--workers", type=int, default=1)
+    p.add_argument("--out", default="results/detection")
+    p.add_argument("--seed", type=int, default=None)
+    p.add_argument("--episodes", type=int, default=None)
+    a = p.parse_args(argv)
+    rows = run_detection(a.suite, a.detectors.split(","), a.workers, a.out, a.seed, a.episodes)
+    for r in rows:
+        print(" ".join(f"{k}={r[k]:.3f}" if isinstance(r[k], float) else f"{k}={r[k]}" for k in TABLE_COLS))
+
+
+if __name__ == "__main__":
+    main()
