@@ -130,12 +130,10 @@ class Scenario(ScenarioBase):
         if not self.has_extra_motion:
             return ramp
         mp = MotionProfile(
-            ramp, sine_amplitude_deg=self.sine_amplitude_deg, sine_period_s=self.sine_period_s,
-            sine_azimuth_deg=self.sine_azimuth_deg, sine_phase_deg=self.sine_phase_deg,
-            jolt_time_s=self.jolt_time_s, jolt_rate_deg_s=self.jolt_rate_deg_s,
-            jolt_duration_s=self.jolt_duration_s, jolt_azimuth_deg=self.jolt_azimuth_deg,
-            random_rms_deg=self.random_motion_deg, random_band_hz=(self.random_band_lo_hz, self.random_band_hi_hz),
-            random_seed=self.random_motion_seed, end_s=self.motion_end_s)
+            ramp, sine=(self.sine_amplitude_deg, self.sine_period_s, self.sine_azimuth_deg, self.sine_phase_deg),
+            jolt=(self.jolt_time_s, self.jolt_rate_deg_s, self.jolt_duration_s, self.jolt_azimuth_deg),
+            random=(self.random_motion_deg, self.random_band_lo_hz, self.random_band_hi_hz, self.random_motion_seed),
+            end_s=self.motion_end_s)
         return dataclasses.replace(mp, horizon_s=mp.end_time() + self.hold_s)
 
     def duration_s(self) -> float:

@@ -20,7 +20,7 @@ Components (all ASSUMED shapes; the paper only ramps the plate, §5.2):
   then stays offset by ``w_j D``): the rate is discontinuous on purpose — a knock on the platform;
 * random: each horizontal component a sum of ``n`` sinusoids with frequencies evenly spaced in the
   band [f_lo, f_hi] plus a seeded jitter and seeded random phases, scaled so that the total tilt RMS
-  (over both components) is ``random_rms_deg``; same fade-in envelope.
+  (over both components) is the given RMS; same fade-in envelope.
 
 Heave (vertical translation) is NOT modelled: the plate sits on a prescribed ball joint (rotation only).
 
@@ -59,17 +59,9 @@ class MotionProfile:
     """
 
     ramp: TiltProfile
-    sine_amplitude_deg: float = 0.0
-    sine_period_s: float = 8.0
-    sine_azimuth_deg: float = 0.0
-    sine_phase_deg: float = 0.0
-    jolt_time_s: float = 0.0
-    jolt_rate_deg_s: float = 0.0
-    jolt_duration_s: float = 0.0
-    jolt_azimuth_deg: float = 0.0
-    random_rms_deg: float = 0.0
-    random_band_hz: tuple[float, float] = (0.05, 0.3)
-    random_seed: int = 0
+    sine: tuple[float, float, float, float] = (0.0, 8.0, 0.0, 0.0)     # amplitude deg, period s, azimuth deg, phase deg
+    jolt: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)     # start s, rate deg/s, duration s, azimuth deg
+    random: tuple[float, float, float, int] = (0.0, 0.05, 0.3, 0)      # RMS deg, band lo Hz, band hi Hz, seed
     random_components: int = 8
     fade_s: float = 2.0
     end_s: float = 0.0          # the motion's "end" for the episode length (≥ the ramp's end)
@@ -78,29 +70,27 @@ class MotionProfile:
     _c: dict = field(init=False, repr=False, compare=False)
 
     def __post_init__(self):
-        for name in ("sine_amplitude_deg", "sine_period_s", "sine_azimuth_deg", "sine_phase_deg", "jolt_time_s",
-                     "jolt_rate_deg_s", "jolt_duration_s", "jolt_azimuth_deg", "random_rms_deg", "fade_s", "end_s"):
-            v = float(getattr(self, name))
+        amp, period, s_az, s_ph = (float(x) for x in self.sine)
+        j_t, j_w, j_d, j_az = (float(x) for x in self.jolt)
+        rms, lo, hi = (float(x) for x in self.random[:3])
+        for v in (amp, period, s_az, s_ph, j_t, j_w, j_d, j_az, rms, lo, hi, self.fade_s, self.end_s):
             if not math.isfinite(v):
-                raise ValueError(f"MotionProfile.{name} must be finite, got {v}")
-        lo, hi = (float(x) for x in self.random_band_hz)
-        if self.sine_period_s <= 0 or self.jolt_duration_s < 0 or self.jolt_time_s < 0 or self.fade_s < 0:
-            raise ValueError("MotionProfile: sine_period_s > 0; jolt_time_s, jolt_duration_s, fade_s >= 0")
-        if self.random_rms_deg < 0 or not 0 < lo <= hi or self.random_components < 1:
-            raise ValueError("MotionProfile: random_rms_deg >= 0, 0 < band lo <= hi, random_components >= 1")
-        c = {"sa": self.sine_amplitude_deg * _DEG, "sw": _TWO_PI / self.sine_period_s,
-             "sp": self.sine_phase_deg * _DEG, "sux": math.cos(self.sine_azimuth_deg * _DEG),
-             "suy": math.sin(self.sine_azimuth_deg * _DEG), "jw": self.jolt_rate_deg_s * _DEG,
-             "jt0": float(self.jolt_time_s), "jt1": float(self.jolt_time_s + self.jolt_duration_s),
-             "jux": math.cos(self.jolt_azimuth_deg * _DEG), "juy": math.sin(self.jolt_azimuth_deg * _DEG),
+                raise ValueError(f"MotionProfile: every parameter must be finite, got {self}")
+        if period <= 0 or j_d < 0 or j_t < 0 or self.fade_s < 0:
+            raise ValueError("MotionProfile: sine period > 0; jolt start, jolt duration, fade_s >= 0")
+        if rms < 0 or not 0 < lo <= hi or self.random_components < 1:
+            raise ValueError("MotionProfile: random RMS >= 0, 0 < band lo <= hi, random_components >= 1")
+        c = {"sa": amp * _DEG, "sw": _TWO_PI / period, "sp": s_ph * _DEG, "sux": math.cos(s_az * _DEG),
+             "suy": math.sin(s_az * _DEG), "jw": j_w * _DEG, "jt0": j_t, "jt1": j_t + j_d,
+             "jux": math.cos(j_az * _DEG), "juy": math.sin(j_az * _DEG),
              "rux": self.ramp._ux, "ruy": self.ramp._uy, "rnd": ()}
-        if self.random_rms_deg > 0:
+        if rms > 0:
             n = int(self.random_components)
-            rng = np.random.default_rng(int(self.random_seed))
+            rng = np.random.default_rng(int(self.random[3]))
             freqs = np.linspace(lo, hi, n) + rng.uniform(-0.5, 0.5, n) * (hi - lo) / max(n, 1)
             phases = rng.uniform(0.0, _TWO_PI, (2, n))
-            amp = self.random_rms_deg * _DEG / math.sqrt(n)     # each sine has RMS amp/√2; 2n of them
-            c["rnd"] = tuple((amp, _TWO_PI * float(f), float(phases[0, k]), float(phases[1, k]))
+            a = rms * _DEG / math.sqrt(n)     # each sine has RMS a/√2; 2n of them
+            c["rnd"] = tuple((a, _TWO_PI * float(f), float(phases[0, k]), float(phases[1, k]))
                              for k, f in enumerate(np.clip(freqs, 0.2 * lo, None)))
         object.__setattr__(self, "_c", c)
 
@@ -173,8 +163,8 @@ class MotionProfile:
     def end_time(self) -> float:
         """When the scripted motion is over: the ramp's end, the jolt's end, or ``end_s`` (the latest)."""
         t = max(self.ramp.end_time(), self.end_s)
-        if self.jolt_rate_deg_s != 0.0:
-            t = max(t, self.jolt_time_s + self.jolt_duration_s)
+        if self.jolt[1] != 0.0:
+            t = max(t, self.jolt[0] + self.jolt[2])
         return t
 
     # ------------------------------------------------------------------ reachability
