@@ -99,11 +99,12 @@ class LearnedDetector(_Base):
 # ------------------------------------------------------------------------------------------- training
 def _collect_episode(job) -> dict:
     """One no-intervention rollout → per-tick features, times, would_fall, t_fall."""
+    import gymnasium as gym
+
     from hexatip_gym.commands import NOOP
-    from hexatip_gym.detection import _make_env
 
     sc, env_seed = job
-    env = _make_env(sc)
+    env = gym.make(sc.env_id, scenario=sc, counterfactual=False)
     obs, info = env.reset(seed=env_seed, options={"scenario": sc})
     fmap = FeatureMap(env.unwrapped.obs_names)
     feats, times = [], []

@@ -1,0 +1,122 @@
+"""The pluggable detectors on hand-made observations (hexatip_gym.detectors)."""
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import hexatip_gym
+from hexatip_gym.detectors import available_detectors, make_detector
+from hexatip_gym.detectors.builtin import up_in_body
+
+HAND = ["fasm", "tilt", "zmp", "nesm"]
+
+
+@pytest.fixture(scope="module")
+def level():
+    """(obs_names, robot, a level six-leg standing observation, a level tripod observation)."""
+    out = {}
+    for stance in ("all", "135"):
+        env = gym.make("hexatip_gym/HexapodTip-v0", scenario={"stance": stance, "tilt_peak_deg": -1.0,
+                                                             "tilt_start_s": 50.0}, counterfactual=False)
+        obs, _ = env.reset(seed=0)
+        for _ in range(10):
+            obs, *_ = env.step(hexatip_gym.commands.NOOP)
+        out[stance] = obs.astype(float)
+        names, robot = env.unwrapped.obs_names, env.unwrapped.robot
+        env.close()
+    return names, robot, out["all"], out["135"]
+
+
+def _tilted(names, obs, deg=30.0):
+    """The same observation with the IMU tilted ``deg`` nose-down about body y, the forces on the front
+    legs (1, 4) and a low estimated margin: what a robot tipping forward would read."""
+    o = obs.copy()
+    ix = {n: i for i, n in enumerate(names)}
+    h = math.radians(deg) / 2
+    o[[ix["imu_qw"], ix["imu_qx"], ix["imu_qy"], ix["imu_qz"]]] = [math.cos(h), 0.0, math.sin(h), 0.0]
+    fz = [ix[f"force_z{n}"] for n in range(1, 7)]
+    tot = o[fz].sum()
+    w = np.array([0.45, 0.02, 0.01, 0.45, 0.05, 0.02])
+    o[fz] = tot * w / w.sum()
+    o[ix["fasm_est_deg"]] = 3.0
+    return o
+
+
+def test_registry():
+    assert set(available_detectors()) == {"fasm", "fasm-ttf", "tilt", "zmp", "nesm", "learned"}
+    with pytest.raises(ValueError, match="unknown detector"):
+        make_detector("nope", [])
+
+
+@pytest.mark.parametrize("name", HAND)
+def test_level_scores_low_tilted_higher(level, name):
+    names, robot, lvl, _ = level
+    d = make_detector(name, names, robot, 0.02)
+    d.reset()
+    s_level = d.update(lvl)
+    assert s_level < d.threshold, (name, s_level)
+    d.reset()
+    s_tilt = d.update(_tilted(names, lvl))
+    assert s_tilt > s_level, (name, s_level, s_tilt)
+
+
+def test_hand_values(level):
+    names, robot, lvl, tripod = level
+    assert make_detector("fasm", names, robot).update(lvl) == pytest.approx(20.0 - lvl[names.index("fasm_est_deg")])
+    assert make_detector("tilt", names, robot).update(lvl) < 1.0
+    assert make_detector("tilt", names, robot).update(_tilted(names, lvl, 30.0)) == pytest.approx(30.0, abs=1e-6)
+    assert abs(make_detector("zmp", names, robot).update(lvl)) < 0.1          # CoP near the centroid
+    h6 = -make_detector("nesm", names, robot).update(lvl)
+    h3 = -make_detector("nesm", names, robot).update(tripod)
+    assert 0.5 < h6 < 1.2 and 0.1 < h3 < h6                                  # a tripod is less stable
+    assert np.allclose(up_in_body([1.0, 0.0, 0.0, 0.0]), [0.0, 0.0, 1.0])
+
+
+def test_fasm_ttf_predicts_the_zero_crossing(level):
+    names, robot, lvl, _ = level
+    d = make_detector("fasm-ttf", names, robot, 0.02)
+    i = names.index("fasm_est_deg")
+    o = lvl.copy()
+    for k in range(40):                      # margin falls at 20 °/s from 30°
+        o[i] = 30.0 - 20.0 * 0.02 * k
+        s = d.update(o)
+    assert d.time_to_fall() == pytest.approx(o[i] / 20.0, rel=1e-6)
+    assert s == -d.time_to_fall()
+    d.reset()
+    assert d.update(lvl) == -60.0            # no history yet: no prediction
+
+
+def test_detectors_import_without_torch():
+    code = ("import sys; sys.modules['torch'] = None\n"
+            "import hexatip_gym.detectors as D\n"
+            "assert 'learned' in D.available_detectors()\n"
+            "try:\n    D.make_detector('learned', [])\nexcept ImportError as e:\n    print('ERR', e)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert "ERR" in out and "train" in out
+
+
+def test_learned_weights_only_round_trip(tmp_path, level):
+    torch = pytest.importorskip("torch")
+    from hexatip_gym.detectors import learned
+    cfg = {"window": 25, "channels": 8, "kernel": 5, "features": learned.N_FEATURES,
+           "mean": [0.0] * learned.N_FEATURES, "std": [1.0] * learned.N_FEATURES, "threshold": 0.25}
+    torch.manual_seed(0)
+    net = learned.build_net(cfg)
+    path = tmp_path / "det.pt"
+    torch.save(net.state_dict(), path)
+    path.with_suffix(".json").write_text(json.dumps(cfg))
+    net2, cfg2 = learned.load_model(path)
+    x = torch.randn(3, learned.N_FEATURES, 25)
+    with torch.no_grad():
+        assert torch.equal(net(x), net2(x))
+    names, robot, lvl, _ = level
+    d = make_detector("learned", names, robot, 0.02, weights=str(path))
+    assert d.threshold == 0.25
+    s = [d.update(lvl) for _ in range(30)]
+    assert all(np.isfinite(s)) and s[-1] == pytest.approx(s[-2])   # a steady window: a steady score
