@@ -103,6 +103,8 @@ class EnvState:
     sim_error: str | None
     slip: measure.SlipTracker
     last: tuple[dict, dict]
+    steps: int = 0               # steps taken (the step limit)
+    over: bool = False           # the episode had ended (a planner may restore a state from before)
 
 
 def _check_env_kwargs(*, rho, post_window_s, reset_noise_scale, cone_lambda, w_margin, w_fall, w_command,
@@ -427,7 +429,7 @@ class HexapodEnv(gym.Env):
                         scorer=self.scorer.snapshot(), driver=self.driver.snapshot(), stance=self.stance.copy(),
                         servo=self.servo.copy(), swing=None if self.swing is None else self.swing.copy(),
                         commanded=self.commanded, fallen=self.fallen, sim_error=self.sim_error,
-                        slip=self.slip.copy(), last=self._last)
+                        slip=self.slip.copy(), last=self._last, steps=self._steps, over=self._over)
 
     def load_state(self, st: EnvState) -> None:
         self.sim.restore(st.sim)
@@ -439,6 +441,7 @@ class HexapodEnv(gym.Env):
         self.swing = None if st.swing is None else st.swing.copy()
         self.commanded, self.fallen, self.sim_error = st.commanded, st.fallen, st.sim_error
         self.slip, self._last = st.slip.copy(), st.last
+        self._steps, self._over = st.steps, st.over
 
     # ============================================================================== observation, info
     def _obs(self, truth: dict, est: dict) -> np.ndarray:

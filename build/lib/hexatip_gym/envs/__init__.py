@@ -1,3 +1,0 @@
-from hexatip_gym.envs.tip_env import HexapodTipEnv
-
-__all__ = ["HexapodTipEnv"]
