@@ -364,8 +364,12 @@ def parse_args(argv=None) -> argparse.Namespace:
 
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--policy", default="none,random,table-nearest,paper,oracle",
-                    help="comma-separated: " + ", ".join(sorted(POLICIES)) + ", ppo:PATH (a model from train.py) "
-                         "(default: %(default)s)")
+                    help="comma-separated: " + ", ".join(sorted(POLICIES)) + ", ppo:PATH (a model from train.py), "
+                         "detect:DETECTOR+paper (a detector triggers the paper's recovery) (default: %(default)s)")
+    ap.add_argument("--detectors", default=None,
+                    help="run the DETECTION track instead of policies: 'all' or comma-separated detector names "
+                         "(fasm, fasm-ttf, tilt, zmp, nesm, learned); one no-intervention rollout per episode, "
+                         "writes DIR/detection.csv, DIR/roc.png, DIR/detection_episodes.jsonl")
     ap.add_argument("--suite", default="paper6",
                     help="comma-separated suite names or YAML paths; available: " + ", ".join(available_suites())
                          + " (default: %(default)s)")
@@ -387,6 +391,13 @@ def parse_args(argv=None) -> argparse.Namespace:
                     help="skip the exact no-intervention rollouts (would-fall, false alarm and lead time then come "
                          "from the episode itself; the table says so)")
     args = ap.parse_args(argv)
+    if args.detectors is not None:
+        from hexatip_gym.detectors import available_detectors
+        names = available_detectors() if args.detectors == "all" else [d.strip() for d in args.detectors.split(",") if d.strip()]
+        bad = [d for d in names if d not in available_detectors()]
+        if not names or bad:
+            ap.error(f"--detectors: unknown {bad or args.detectors!r}; available: {available_detectors()} or 'all'")
+        args.detector_names = names
     args.policies = [p.strip() for p in args.policy.split(",") if p.strip()]
     if not args.policies:
         ap.error("--policy names no policy")
@@ -431,8 +442,34 @@ def make_jobs(args) -> list[dict]:
     return jobs
 
 
+def run_detection_track(args) -> int:
+    """``--detectors``: label and score every suite's episodes for each detector (hexatip_gym.detection)."""
+    from hexatip_gym.detection import TABLE_COLS as DET_COLS
+    from hexatip_gym.detection import run_detection
+    for suite in args.suites:
+        out = None
+        if args.out:
+            out = args.out if len(args.suites) == 1 else args.out / suite_label(suite)
+        t0 = time.perf_counter()
+        rows = run_detection(suite, args.detector_names, args.workers, out, seed=args.seed, episodes=args.episodes)
+        cols = [c for c in DET_COLS if c not in ("n_would_fall", "n_recoverable")]
+        print(f"\ndetection on {suite}" + (f"@{args.seed}" if args.seed is not None else "")
+              + f": {rows[0]['episodes']} episodes, {rows[0]['n_would_fall']} would fall, "
+              f"{rows[0]['n_recoverable']} recoverable ({time.perf_counter() - t0:.0f} s)")
+        cells = [[_fmt(r[c]) for c in cols] for r in rows]
+        widths = [max(len(c), *(len(x[i]) for x in cells)) for i, c in enumerate(cols)]
+        print(" ".join(c.rjust(w) for c, w in zip(cols, widths)))
+        for x in cells:
+            print(" ".join(v.rjust(w) for v, w in zip(x, widths)))
+        if out:
+            print(f"wrote {out}/detection.csv, roc.png, detection_episodes.jsonl")
+    return 0
+
+
 def main(argv=None) -> int:
     args = parse_args(argv)
+    if args.detectors is not None:
+        return run_detection_track(args)
     from tqdm import tqdm
 
     jobs = make_jobs(args)

@@ -32,7 +32,14 @@ def _ppo(env, path: str, **kw):
 
 
 def is_known(name: str) -> bool:
-    """A built-in policy name, or ``ppo:PATH`` (a model saved by train.py)."""
+    """A built-in policy name, ``ppo:PATH`` (a model saved by train.py) or ``detect:DETECTOR+paper``."""
+    if name.startswith("detect:"):
+        from .detect import parse
+        try:
+            parse(name)
+        except ValueError:
+            return False
+        return True
     return name in POLICIES or (name.startswith("ppo:") and len(name) > 4)
 
 
@@ -41,6 +48,9 @@ def make_policy(name: str, env, **kwargs):
     ``ppo:PATH`` loads a decision model saved by train.py (needs the ``train`` extra)."""
     if name.startswith("ppo:") and len(name) > 4:
         return _ppo(env, name[4:], **kwargs)
+    if name.startswith("detect:"):
+        from .detect import DetectPolicy
+        return DetectPolicy(env, name, **kwargs)
     if name not in POLICIES:
         raise ValueError(f"unknown policy {name!r}; available: {sorted(POLICIES)} or ppo:PATH")
     return POLICIES[name](env, **kwargs)

@@ -225,3 +225,31 @@ def test_ray_backend_gives_the_records_of_one_worker(suite, tmp_path):
     r2 = [json.loads(line) for line in open(tmp_path / "ray" / "episodes.jsonl")]
     strip = lambda rs: [{k: v for k, v in r.items() if k not in evaluate.TIMING_FIELDS} for r in rs]  # noqa: E731
     assert strip(r1) == strip(r2)
+
+
+def test_detect_fasm_plus_paper_is_the_paper(suite, tmp_path):
+    """detect:fasm+paper (the paper's own trigger through the detector interface) makes the paper's records."""
+    assert evaluate.main(["--policy", "paper,detect:fasm+paper", "--suite", suite, "--workers", "1",
+                          "--out", str(tmp_path)]) == 0
+    recs = [json.loads(line) for line in open(tmp_path / "episodes.jsonl")]
+    skip = set(evaluate.TIMING_FIELDS) | {"policy"}
+    by = {}
+    for r in recs:
+        by.setdefault(r["scenario"], []).append({k: v for k, v in r.items() if k not in skip})
+    for pair in by.values():
+        assert pair[0] == pair[1]
+
+
+def test_unknown_detect_policy_is_refused(suite):
+    with pytest.raises(SystemExit):
+        evaluate.main(["--policy", "detect:nope+paper", "--suite", suite])
+
+
+def test_detection_track_from_the_cli(tmp_path, capsys):
+    assert evaluate.main(["--detectors", "fasm,tilt", "--suite", "detect-small", "--episodes", "2", "--workers", "1",
+                          "--out", str(tmp_path)]) == 0
+    assert "timely_rate" in capsys.readouterr().out
+    rows = list(csv.DictReader(open(tmp_path / "detection.csv")))
+    assert [r["detector"] for r in rows] == ["fasm", "tilt"] and (tmp_path / "roc.png").exists()
+    with pytest.raises(SystemExit):
+        evaluate.main(["--detectors", "nope", "--suite", "detect-small"])
