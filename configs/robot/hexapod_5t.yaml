@@ -35,7 +35,7 @@ contact:   # the physics model: contact and the prescribed-motion plate
   solimp:           {value: [0.95, 0.99, 0.002], source: "assumed"}
   cone:             {value: elliptic, source: "assumed: true Coulomb cone in the physics (the QP uses the inscribed pyramid)"}
   impratio:         {value: 10.0, source: "assumed: stiffer friction than normal, limits creep"}
-  platform_mass:    {value: 1.0e+7, source: "assumed: an 'infinitely' heavy prescribed-motion plate (kg; diagonal inertia 10× this in kg·m²)"}
+  platform_mass:    {value: 1.0e+7, source: "assumed: an 'infinitely' heavy prescribed-motion plate (kg; diagonal inertia 10× this in kg·m²). Its 3e8 kg·m² would dominate tr(M), the scale of MuJoCo's solver tolerance, so sim.model.solver_tolerance_without_plate rescales opt.tolerance by tr(M_robot)/tr(M) after compile (issue #11: free-joint residual 1.7 % → < 0.01 % of m g, benchmarks/check_physics.py)"}
   platform_thickness: {value: 0.3, source: "assumed: plate thickness (m); the radius is the Stewart geometry's (§5.2)"}
 control:
   control_dt:       {value: 0.02, source: "paper §5.1: sample time 0.02 s"}

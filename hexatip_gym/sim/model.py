@@ -115,6 +115,56 @@ def _platform_world(contact: ContactParams, stewart: StewartGeometry) -> str:
     </body>"""
 
 
+def solver_tolerance_without_plate(model, body: str = "platform") -> float:
+    """Rescale ``model.opt.tolerance`` so that the constraint solver stops at the accuracy its tolerance
+    means for the robot alone, not for the robot plus the prescribed-motion plate ``body``; returns the
+    tolerance set (unchanged when the model has no such body, e.g. on fixed terrain).
+
+    MuJoCo's CG/Newton solver (3.17) stops when ``‖M q̈ − τ_smooth − Jᵀf‖ · s`` or the cost improvement
+    ``· s`` falls below ``opt.tolerance``, with ``s = 1 / tr(M)`` of the island, and its line search uses
+    the same scale (measured here: the reported gradient is exactly ‖residual‖ / tr(M);
+    ``stat.meaninertia`` and disabling islands change nothing).  The plate is an "infinitely" heavy
+    body (contact.platform_mass, inertia 10× that) whose attitude and rate are prescribed every tick;
+    its three ball dofs put 3e8 kg·m² into tr(M) beside the robot's ≈ 5.0e4, so with the default
+    tolerance 1e-8 the solver accepted residuals ~6000× larger than it would for the robot alone (up
+    to 1.3 % of the weight on climb-135's free joint, benchmarks/check_physics.py).  The plate's own
+    dynamics are irrelevant by construction, so the tolerance is multiplied by
+    tr(M_robot) / tr(M) (at qpos0, ``dof_M0``): the stopping test then reads as MuJoCo's default
+    tolerance at the robot's own scale.  Nothing physical changes — same model, same contact
+    parameters; only how far the solver iterates (Newton: 1–3 more iterations on a few ticks).
+    """
+    import mujoco
+
+    bid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, body)
+    if bid < 0:
+        return float(model.opt.tolerance)
+    m0 = np.asarray(model.dof_M0, dtype=float)
+    robot = float(m0[model.dof_bodyid != bid].sum())
+    total = float(m0.sum())
+    if 0.0 < robot < total:
+        model.opt.tolerance = float(model.opt.tolerance) * robot / total
+    return float(model.opt.tolerance)
+
+
+def free_joint_residual(model, data, dofadr: int) -> np.ndarray:
+    """(6,) equation-of-motion residual of the free joint whose dofs start at ``dofadr``, from the fields
+    of the last forward pass (after ``mj_step`` those of its last substep):
+    ``M q̈ + c − τ_passive − τ_actuator − τ_applied − τ_xfrc − Jᵀf`` on those dofs -- force (N, world),
+    then moment (N·m).  It is the part of Newton–Euler for the subtree (net contact force = m (a − g))
+    that the constraint solver left unconverged."""
+    import mujoco
+
+    res = np.empty(model.nv)
+    mujoco.mj_mulM(model, data, res, data.qacc)
+    res += data.qfrc_bias
+    res -= data.qfrc_passive + data.qfrc_actuator + data.qfrc_applied + data.qfrc_constraint
+    for b in np.flatnonzero(np.any(data.xfrc_applied != 0.0, axis=1)):   # Cartesian forces, if any
+        ext = np.zeros(model.nv)
+        mujoco.mj_applyFT(model, data, data.xfrc_applied[b, :3], data.xfrc_applied[b, 3:], data.xipos[b], int(b), ext)
+        res -= ext
+    return res[dofadr:dofadr + 6]
+
+
 # on fixed ground the cameras keep the platform scene's names but follow the robot's CoM
 _TRACKING_CAMERAS = """<camera name="iso" pos="8.5 -8.5 3.75" xyaxes="0.707 0.707 0 -0.28 0.28 0.92" mode="trackcom"/>
       <camera name="side" pos="0 -13 0.45" xyaxes="1 0 0 0 0.08 1" mode="trackcom"/>

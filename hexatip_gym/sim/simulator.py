@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from hexatip_gym.sim.model import build_mjcf
+from hexatip_gym.sim.model import build_mjcf, solver_tolerance_without_plate
 from hexatip_gym.params import ContactParams, ControlParams, RobotParams
 from hexatip_gym.sim.stewart import StewartGeometry
 
@@ -53,6 +53,7 @@ class HexapodSim:
             raise ValueError(f"control_dt {control.control_dt} must be a whole multiple of timestep {contact.timestep}")
         self.xml = build_mjcf(robot, contact, stewart, terrain)
         self.model = mujoco.MjModel.from_xml_string(self.xml)
+        solver_tolerance_without_plate(self.model)   # solver tolerance at the robot's scale, not the plate's
         self.data = mujoco.MjData(self.model)
         m = self.model
         name = lambda t, n: mujoco.mj_name2id(m, t, n)  # noqa: E731

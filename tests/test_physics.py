@@ -1,0 +1,86 @@
+"""Physical fidelity (issue #11): the constraint solver converges at the robot's scale, not the plate's.
+
+The robot's free joint must satisfy Newton–Euler for the whole robot on every tick,
+``M q̈ + c − τ_passive − τ_actuator − τ_applied − Jᵀf = 0`` on the 6 root dofs, i.e. the net contact force
+is m (a − g).  With the 1e7 kg prescribed-motion plate in tr(M) MuJoCo's default tolerance let this miss by
+up to 1.7 % of the weight (benchmarks/check_physics.py); the bound here is 0.2 %.
+"""
+from __future__ import annotations
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+import pytest
+
+import hexatip_gym  # noqa: F401
+from hexatip_gym.commands import NOOP
+from hexatip_gym.params import G
+from hexatip_gym.sim.model import free_joint_residual, solver_tolerance_without_plate
+
+# a fast climb on the 1-3-5 tripod: it crosses the static tipping limit (≈ 26–31°) and the feet
+# slide while the robot goes over -- the ticks where the loose tolerance left residuals of 0.28 % m g
+FAST_CLIMB = dict(name="fast-climb", stance="135", tilt_azimuth_deg=90.0, tilt_peak_deg=-35.0,
+                  tilt_rate_deg_s=4.0, tilt_start_s=0.5, hold_s=1.0, friction=0.8)
+BOUND = 0.002
+
+
+def _residuals(env, steps=None):
+    env.reset(seed=0)
+    sim = env.unwrapped.sim
+    mg = sim.total_mass() * G
+    out = []
+    n = 0
+    while steps is None or n < steps:
+        _, _, term, trunc, _ = env.step(NOOP)
+        r = free_joint_residual(sim.model, sim.data, sim.root_vadr)
+        out.append((np.linalg.norm(r[:3]) / mg, np.linalg.norm(r[3:]) / mg))
+        n += 1
+        if term or trunc:
+            break
+    return np.array(out)
+
+
+def test_free_joint_residual_bound():
+    env = gym.make("hexatip_gym/HexapodTip-v0", scenario=FAST_CLIMB, counterfactual=False)
+    res = _residuals(env)
+    assert len(res) > 400
+    assert res[:, 0].max() < BOUND, f"free-joint force residual {100 * res[:, 0].max():.3f} % of m g"
+    assert res[:, 1].max() < BOUND            # moment residual / (m g): centre-of-pressure error < 2 mm
+
+
+def test_residual_is_the_solver_gradient():
+    """The measured residual is what the solver leaves: with the plate-scaled (default) tolerance it is
+    large on the same episode, so the test above tells the two apart."""
+    env = gym.make("hexatip_gym/HexapodTip-v0", scenario=FAST_CLIMB, counterfactual=False)
+    sim = env.unwrapped.sim
+    sim.model.opt.tolerance = mujoco.MjModel.from_xml_string(sim.xml).opt.tolerance   # before issue #11
+    assert _residuals(env)[:, 0].max() > BOUND
+
+
+def test_tolerance_scaled_by_robot_share_of_inertia():
+    env = gym.make("hexatip_gym/HexapodTip-v0", scenario="climb-135", counterfactual=False)
+    sim = env.unwrapped.sim
+    fresh = mujoco.MjModel.from_xml_string(sim.xml)
+    m0 = fresh.dof_M0
+    plate = fresh.dof_bodyid == sim.platform_id
+    assert plate.sum() == 3
+    expected = fresh.opt.tolerance * m0[~plate].sum() / m0.sum()
+    assert sim.model.opt.tolerance == pytest.approx(expected, rel=1e-12)
+    assert sim.model.opt.tolerance < 1e-3 * fresh.opt.tolerance     # the plate dominates tr(M)
+    # idempotent per fresh model, and a model without the plate is left alone
+    ground = mujoco.MjModel.from_xml_string('<mujoco><worldbody><body><freejoint/><geom size="1"/></body>'
+                                            '</worldbody></mujoco>')
+    tol = ground.opt.tolerance
+    assert solver_tolerance_without_plate(ground) == tol and ground.opt.tolerance == tol
+
+
+def test_plate_still_follows_its_prescribed_motion():
+    """Tighter convergence changes no physics of the plate: between ticks it keeps the set rate."""
+    env = gym.make("hexatip_gym/HexapodTip-v0", scenario=FAST_CLIMB, counterfactual=False)
+    env.reset(seed=0)
+    u = env.unwrapped
+    for _ in range(150):
+        env.step(NOOP)
+    sim = u.sim
+    qv = sim.data.qvel[sim.pl_vadr:sim.pl_vadr + 3]
+    assert np.linalg.norm(qv) == pytest.approx(np.deg2rad(FAST_CLIMB["tilt_rate_deg_s"]), rel=1e-3)
