@@ -21,6 +21,7 @@ from hexatip_gym.method.fasm import (
     effective_support_legs,
     fasm,
     net_wrench_from_contacts,
+    static_margin,
     support_polygon,
 )
 
@@ -899,3 +900,79 @@ def test_result_arrays_are_read_only_for_good():
             r.order.flags.writeable = True  # order arrays may be shared between results
     assert r.order.dtype == np.intp
     assert np.array_equal(a.order, b.order)
+
+
+# --------------------------------------------------------------------------------------------------
+# static_margin: eqs. (3)–(9) with f_r = the weight, n_r = 0, at the true CoG (issue #11)
+# --------------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("half, height", [(1.0, 1.0), (1.9, 1.75), (0.5, 2.0)])
+def test_static_margin_square_support_centred_cog(half, height):
+    """Square support ±half, CoG at height h over its centre: the weight reaches an edge after tilting
+    by atan(half / h) -- every edge alike."""
+    sq = np.array([[half, half, 0.0], [-half, half, 0.0], [-half, -half, 0.0], [half, -half, 0.0]])
+    res = static_margin(sq, [0.0, 0.0, height], 5000.0)
+    expected = math.degrees(math.atan(half / height))
+    assert res.margin_deg == pytest.approx(expected, abs=1e-9)
+    assert np.allclose(res.edges_deg, expected, atol=1e-9)
+
+
+def test_static_margin_goes_negative_outside_the_polygon():
+    sq = np.array([[1.0, 1.0, 0.0], [-1.0, 1.0, 0.0], [-1.0, -1.0, 0.0], [1.0, -1.0, 0.0]])
+    on_edge = static_margin(sq, [1.0, 0.0, 1.0], 5000.0)
+    outside = static_margin(sq, [1.5, 0.0, 1.0], 5000.0)
+    assert on_edge.margin_deg == pytest.approx(0.0, abs=1e-9)
+    # 0.5 m beyond the edge x = 1 at 1 m height: −atan(0.5)
+    assert outside.margin_deg == pytest.approx(-math.degrees(math.atan(0.5)), abs=1e-9)
+    assert set(outside.min_edge) == {0, 3}                      # the edge x = +1 (unordered pair, E8)
+
+
+def test_static_margin_on_a_tilted_plate_is_the_level_margin_minus_the_tilt():
+    """A 1-3-5-like rectangle on a plate rolled by α about x, CoG at height h over its centre (plate
+    frame): the downhill edge's margin is atan(half_y / h) − α, the uphill one's atan(half_y / h) + α."""
+    hx, hy, h, alpha = 2.4, 1.9, 1.75, math.radians(20.0)
+    rect = np.array([[hx, hy, 0.0], [-hx, hy, 0.0], [-hx, -hy, 0.0], [hx, -hy, 0.0]])
+    rot = Rotation.from_euler("x", alpha).as_matrix()
+    res = static_margin(rect @ rot.T, rot @ [0.0, 0.0, h], 5600.0, up=rot[:, 2])
+    base = math.atan(hy / h)
+    assert res.margin_deg == pytest.approx(math.degrees(base - alpha), abs=1e-9)
+    assert max(res.edges_deg) == pytest.approx(math.degrees(max(base + alpha, math.atan(hx / h))), abs=1e-9)
+    # past the static limit α > atan(hy / h) ≈ 47.4°: negative
+    rot = Rotation.from_euler("x", math.radians(50.0)).as_matrix()
+    assert static_margin(rect @ rot.T, rot @ [0.0, 0.0, h], 5600.0, up=rot[:, 2]).margin_deg < 0
+
+
+def test_static_margin_equals_contact_fasm_at_rest():
+    """On level ground at rest the net contact wrench is the weight (eq. 3, no inertia): the contact
+    FASM from statically admissible foot forces then equals the static margin, for any support + CoG."""
+    rng = np.random.default_rng(11)
+    for stance in ([0, 2, 4], [1, 3, 5], list(range(6)), [0, 2, 3, 5]):
+        pts = HEX[stance]
+        cog = np.array([rng.uniform(-0.3, 0.3), rng.uniform(-0.2, 0.2), 0.0])
+        # vertical forces with Σ f = m g and zero moment about the CoG (minimum-norm for k > 3)
+        a = np.vstack([np.ones(len(pts)), pts[:, 0] - cog[0], pts[:, 1] - cog[1]])
+        fz = np.linalg.pinv(a) @ np.array([MG, 0.0, 0.0])
+        assert (fz > 0).all()
+        forces = np.zeros((len(pts), 3))
+        forces[:, 2] = fz
+        fr, nr = net_wrench_from_contacts(pts, forces, cog)
+        assert np.allclose(fr, GRAV) and np.allclose(nr, 0.0, atol=1e-6)
+        contact = fasm(pts, cog, fr, nr)
+        static = static_margin(pts, cog, MG / 9.81)
+        assert static.margin_deg == pytest.approx(contact.margin_deg, abs=1e-7)
+        assert np.allclose(static.edges_deg, contact.edges_deg, atol=1e-7)
+        assert static.min_edge == contact.min_edge
+
+
+def test_static_margin_ignores_the_size_of_the_weight_and_checks_its_inputs():
+    sq = np.array([[1.0, 1.0, 0.0], [-1.0, 1.0, 0.0], [-1.0, -1.0, 0.0], [1.0, -1.0, 0.0]])
+    cog = [0.2, -0.1, 1.3]
+    a = static_margin(sq, cog, 5000.0).margin_deg
+    assert static_margin(sq, cog, 1.0, g=1.62).margin_deg == pytest.approx(a, abs=1e-12)
+    # gravity given as an arbitrary-length direction: only its direction counts
+    assert static_margin(sq, cog, 5000.0, down=(0.0, 0.0, -7.0)).margin_deg == pytest.approx(a, abs=1e-12)
+    for bad in (dict(total_mass=0.0), dict(total_mass=float("nan")), dict(total_mass=5000.0, g=-9.81),
+                dict(total_mass=5000.0, down=(0.0, 0.0, 0.0))):
+        with pytest.raises(ValueError):
+            static_margin(sq, cog, **bad)

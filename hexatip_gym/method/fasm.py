@@ -100,12 +100,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hexatip_gym.params import G as _G
+
 __all__ = [
     "FasmResult",
     "edge_angles",
     "effective_support_legs",
     "fasm",
     "net_wrench_from_contacts",
+    "static_margin",
     "support_polygon",
 ]
 
@@ -530,6 +533,35 @@ def fasm(points, cog, net_force, net_moment, up=_Z_UP, hull: bool = True) -> Fas
     d["order"] = order_arr
     d["min_edge"] = (order[e], order[e + 1] if e + 1 < len(order) else order[0])
     return res
+
+
+def static_margin(support_points, cog, total_mass: float, g: float = _G, up=_Z_UP, down=(0.0, 0.0, -1.0),
+                  hull: bool = True) -> FasmResult:
+    """Static margin: eqs. (3)–(9) with the load of a robot at rest, f_r = m g along ``down`` and n_r = 0.
+
+    Beside the contact FASM (:func:`fasm` on the measured contact wrench, which cannot go negative
+    while the feet push on coplanar ground: the contact forces' resultant always passes through their
+    own polygon), this one asks where the true CoG is over the true support: > 0 the weight's line of
+    action lies inside the support polygon (the angle by which gravity could tilt before it reaches
+    each edge), 0 on an edge, < 0 beyond it — past the static tipping limit.  It equals the contact
+    FASM whenever the net contact wrench is the weight alone (at rest).
+
+    support_points (k×3, k ≥ 2): the contact points (their convex hull along ``up`` is the polygon,
+    ERRATA E2; ``hull=False``: every point a vertex); cog (3): the true centre of gravity of the whole
+    robot (legs and payload included); total_mass (kg, payload included) and g (m/s²) set the load's
+    size only — FASM does not depend on it; ``down`` (3): gravity's direction in the frame of the
+    points (world: −z); ``up`` orders the polygon only (the ground normal is the better choice on a
+    steep plate).  Returns the :class:`FasmResult` (``margin_deg``, per-edge angles, tipping axis).
+    """
+    m, gg = float(total_mass), float(g)
+    if not (0.0 < m < _INF and 0.0 < gg < _INF):
+        raise ValueError(f"total_mass and g must be finite and > 0, got {total_mass!r}, {g!r}")
+    dx, dy, dz = _vec3(down)
+    nd = _sqrt(dx * dx + dy * dy + dz * dz)
+    if not 0.0 < nd < _INF:
+        raise ValueError(f"down must be a finite nonzero vector, got {down!r}")
+    w = m * gg / nd
+    return fasm(support_points, cog, (w * dx, w * dy, w * dz), (0.0, 0.0, 0.0), up=up, hull=hull)
 
 
 _ORDERS: dict[tuple, np.ndarray] = {}  # read-only order arrays, shared between results (few distinct)
