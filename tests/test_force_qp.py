@@ -17,13 +17,15 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hexatip_gym.method.force_qp import ForceQP, QPResult, QPWeights, tangent_basis
+from hexatip_gym.method.force_qp import RELAX_MARGIN, ForceQP, QPResult, QPWeights, tangent_basis
 from hexatip_gym.params import G as G0
 
 M = 5000.0
 MG = M * G0
 LEG_ANGLES = np.deg2rad([60.0, 120.0, 180.0, 240.0, 300.0, 0.0])  # an arbitrary hexagonal test layout
 SOLVERS = ["daqp", "osqp"]
+# the exact eq. (18) problem with the pyramid at μ always (no widening toward the true μ, issue #11)
+STRICT = dict(friction_safety=None)
 # Elementwise agreement with an exact answer, N.  DAQP is exact; OSQP's ADMM stops at eps = 1e-9
 # (in m g) on a problem with λ_max/λ_min ~ 1e5, which leaves up to ~0.1 N in the weakly held
 # internal-force directions (module docstring).
@@ -272,7 +274,7 @@ def test_tangent_basis_orthonormal():
 @pytest.mark.parametrize("solver", SOLVERS)
 def test_matches_exact_dense_solve(solver):
     rng = np.random.default_rng(2024)
-    q = ForceQP(M, solver=solver)
+    q = ForceQP(M, solver=solver, **STRICT)
     worst_err = worst_viol = 0.0
     kinds = ["near_gravity", "sliding", "tipping"]
     for i in range(120):
@@ -295,7 +297,7 @@ def test_every_input_matches_independent_reference(cfg):
     """Tangent, μ override, extra rows (incl. a zero row), non-unit and per-foot normals: forces,
     violation_N and objective against the independent reference; a repeated call is bit-identical."""
     rng = np.random.default_rng(21)
-    q = ForceQP(M, **cfg)
+    q = ForceQP(M, **cfg, **STRICT)
     fz_min, fz_max = cfg.get("fz_min_frac", 0.0), cfg.get("fz_max_frac", 1.0)
     for feet, r, b, n, kw in mixed_cases(rng, 120):
         res = q.solve(feet, r, b, n, **kw)
@@ -366,7 +368,7 @@ def test_fixed_normal_loads(solver):
 @pytest.mark.parametrize("solver", SOLVERS)
 def test_friction_pyramid_saturates(solver):
     mu = 0.5
-    q = ForceQP(M, mu=mu, solver=solver)
+    q = ForceQP(M, mu=mu, solver=solver, **STRICT)
     b = np.array([0.6 * MG, 0.0, MG, 0.0, 0.0, 0.0])   # asks for fx = 0.6 mg > (μ/√2)·mg
     res = q.solve(np.arange(6), HEX_R, b, [0.0, 0.0, 1.0])
     assert res.status == "solved"
@@ -384,7 +386,7 @@ def test_friction_pyramid_saturates(solver):
 def test_friction_tilted_ground():
     """On a slope the pyramid is in the ground frame: gravity's downhill part is carried."""
     mu = 0.3
-    q = ForceQP(M, mu=mu)
+    q = ForceQP(M, mu=mu, **STRICT)
     th = np.deg2rad(25.0)                                       # tan 25° > μ/√2: must slide
     n = np.array([np.sin(th), 0.0, np.cos(th)])
     b = np.r_[MG * np.array([0.0, 0.0, 1.0]), np.zeros(3)]     # world-vertical support asked
@@ -582,7 +584,7 @@ def test_fallback_clips_into_the_pyramid():
     """A fallback whose least-squares forces pull and slide: clipped per foot, in the documented
     basis, normal load into [0, fz_max]."""
     mu = 0.3
-    q = ForceQP(M, mu=mu, fz_max_frac=0.5)
+    q = ForceQP(M, mu=mu, fz_max_frac=0.5, **STRICT)
     feet, r = tripod()
     b = np.array([0.5 * MG, 0.2 * MG, MG, 2.0 * MG, 0.0, 0.0])   # sliding and a large roll moment
     g = np.zeros(9)
@@ -726,7 +728,7 @@ def test_osqp_is_quiet(capfd):
 
 # ----------------------------------------------------------------------------- 8. eq. 17 == eq. 18
 def test_objective_17_equals_18():
-    q = ForceQP(M)
+    q = ForceQP(M, **STRICT)
     rng = np.random.default_rng(8)
     w = QPWeights()
     for _ in range(20):
@@ -792,3 +794,71 @@ def test_osqp_matches_exact_solve_on_hard_problems():
     assert worst_viol < 1.0, worst_viol
     assert worst_err < 1e-3, worst_err
     assert n_fallback <= 0.01 * n, n_fallback
+
+
+
+# ----------------------------------------------------------------------------- friction where needed (#11)
+def _plate_problem(tilt_deg, mu_design=0.64):
+    """Tripod 1-3-5-like stance on a plate rolled by tilt about x; the demand is the weight (at rest)."""
+    th = math.radians(tilt_deg)
+    n = np.array([0.0, -math.sin(th), math.cos(th)])            # plate normal, body frame = world here
+    feet = np.array([0, 2, 4])
+    r = np.array([[2.49, 1.91, -1.75], [-2.39, 1.91, -1.75], [0.0, -1.894, -1.75]])
+    rot = np.array([[1, 0, 0], [0, math.cos(th), -math.sin(th)], [0, math.sin(th), math.cos(th)]])
+    r = r @ rot.T
+    b = np.r_[0.0, 0.0, MG, 0.0, 0.0, 0.0]
+    return feet, r, b, n
+
+
+def _ratios(forces, n):
+    fn = forces @ n
+    return np.linalg.norm(forces - fn[:, None] * n, axis=1) / fn
+
+
+def test_default_path_below_the_design_pyramid_is_the_exact_problem():
+    """While the demand's own friction ratio is below μ/(1 + margin) nothing changes: bit-identical to
+    the strict problem, mu_used = μ."""
+    feet, r, b, n = _plate_problem(25.0)                          # tan 25° = 0.47 < 0.64
+    strict = ForceQP(M, mu=0.64, **STRICT).solve(feet, r, b, n, tangent=b[:3])
+    res = ForceQP(M, mu=0.64).solve(feet, r, b, n, tangent=b[:3])
+    np.testing.assert_array_equal(res.forces, strict.forces)
+    assert res.mu_used == 0.64 == strict.mu_used
+
+
+@pytest.mark.parametrize("tilt", [34.5, 36.0, 37.5])
+def test_demand_beyond_the_design_pyramid_widens_it_toward_the_true_mu(tilt):
+    """tan(tilt) > 0.64 = 0.8 × 0.8: the strict QP cannot carry the weight (it cuts the demand and
+    puts the least-loaded foot on its pyramid); the widened one tracks it with every foot's ratio within
+    RELAX_MARGIN of the least possible largest ratio tan(tilt) -- and never above the true μ = 0.8."""
+    feet, r, b, n = _plate_problem(tilt)
+    rho = math.tan(math.radians(tilt))
+    strict = ForceQP(M, mu=0.64, **STRICT).solve(feet, r, b, n, tangent=b[:3])
+    res = ForceQP(M, mu=0.64, friction_safety=0.8).solve(feet, r, b, n, tangent=b[:3])
+    assert res.status == "solved" and res.violation_N < 1.0
+    assert res.mu_used == pytest.approx(min(rho * (1 + RELAX_MARGIN), 0.8), rel=1e-12)
+    assert np.linalg.norm(strict.forces.sum(0) - b[:3]) > 0.02 * MG          # strict: not tracked
+    assert np.linalg.norm(res.forces.sum(0) - b[:3]) < 1e-3 * MG              # widened: tracked
+    ratios = _ratios(res.forces, n)
+    assert ratios.max() <= rho * (1 + RELAX_MARGIN) + 1e-6 and ratios.max() <= 0.8 + 1e-9
+    assert ratios.max() >= rho - 1e-6                                          # no distribution does better
+
+
+def test_widening_is_capped_at_the_true_mu_and_continuous():
+    q = ForceQP(M, mu=0.64, friction_safety=0.8)
+    feet, r, b, n = _plate_problem(45.0)                          # tan 45° = 1 > μ: cannot be held
+    res = q.solve(feet, r, b, n, tangent=b[:3])
+    assert res.mu_used == pytest.approx(0.8) and _ratios(res.forces, n).max() <= 0.8 + 1e-9
+    # c(ρ) is continuous: just below and above the threshold ρ (1 + margin) = μ it is μ
+    edge = math.degrees(math.atan(0.64 / (1 + RELAX_MARGIN)))
+    for t in (edge - 1e-6, edge + 1e-6):
+        assert q.solve(*_plate_problem(t), tangent=b[:3]).mu_used == pytest.approx(0.64, abs=1e-6)
+    # no tangent given: the widened pyramid is turned to the demand itself
+    res = q.solve(*_plate_problem(36.0))
+    assert np.linalg.norm(res.forces.sum(0) - b[:3]) < 1e-3 * MG
+
+
+def test_friction_safety_is_checked():
+    for bad in (0.0, -0.5, 1.5, float("nan")):
+        with pytest.raises(ValueError, match="friction_safety"):
+            ForceQP(M, friction_safety=bad)
+    assert ForceQP(M, friction_safety=1.0).solve(*_plate_problem(45.0)).mu_used == pytest.approx(0.8)

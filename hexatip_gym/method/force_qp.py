@@ -25,6 +25,18 @@ an orthonormal tangent basis, :func:`tangent_basis`):
   (the pyramid's corners touch the cone), so the solution never slips, at the
   price of giving up up to 1 − 1/√2 ≈ 29 % of the friction along the
   diagonals;
+* friction used where the demand needs it (issue #11): ``μ`` is the DESIGN
+  coefficient (the controller passes ``qp_mu_scale`` × the plate's μ).  The
+  demanded net force has its own ratio ``ρ = |F_t| / F_n`` (about the mean
+  ground normal), and no distribution of it can keep every foot below ρ
+  (``Σ|f_t,i| ≥ |F_t|`` while ``Σ f_n,i = F_n``).  When ``ρ (1 + RELAX_MARGIN)``
+  exceeds μ the pyramid widens to ``c = min(ρ (1 + RELAX_MARGIN), μ / friction_safety)``
+  (turned so the demand lies on an edge): every foot then stays within 2 % of the
+  least possible largest ratio, up to the true μ, instead of the demand being
+  cut at μ while the least-loaded feet sit on the pyramid (the robot then
+  slid at ≈ 35° on a μ = 0.8 plate, atan 0.8 = 38.7°).  c is continuous in ρ
+  and equals μ below the threshold, so the default path is the exact eq. (18)
+  problem; ``friction_safety=None`` keeps the strict pyramid at μ always;
 * optional extra rows ``G x ≤ h`` (dense, at most ``n_extra_max`` rows;
   intended for the stability-cone constraint eq. (24), built by
   :func:`hexatip_gym.method.stability_cone.cone_rows`).
@@ -81,13 +93,20 @@ import daqp
 import numpy as np
 
 from hexatip_gym.params import G as _GRAVITY
+from hexatip_gym.params import ControlParams as _ControlParams
+
+_SAFETY = float(_ControlParams.qp_mu_scale)     # the shipped YAML's control.qp_mu_scale
 
 __all__ = ["QPWeights", "QPResult", "ForceQP", "QPBackend", "DaqpBackend", "OsqpBackend",
-           "OSQP_SETTINGS", "DAQP_SETTINGS", "tangent_basis"]
+           "OSQP_SETTINGS", "DAQP_SETTINGS", "RELAX_MARGIN", "tangent_basis"]
 
 N_LEGS = 6
 ROWS_PER_FOOT = 5           # n·f, ±t1·f − c n·f, ±t2·f − c n·f
 _INV_SQRT2 = 1.0 / math.sqrt(2.0)
+
+#: Slack of the widened pyramid over the demand's own friction ratio (assumed: room for the body
+#: moment, which the parallel-force distribution at exactly ρ cannot always carry).
+RELAX_MARGIN = 0.02
 
 #: DAQP settings (exact dense active-set; tolerances in scaled units).
 DAQP_SETTINGS = dict(primal_tol=1e-9, iter_limit=1000)
@@ -123,6 +142,7 @@ class QPResult:
     objective:    value of eq. (17) at ``forces`` in SI units (N², incl. bᵀSb).
     iterations:   solver iterations (0 for the fallback).
     solver_status: solver status string (diagnostics; for the fallback the reason).
+    mu_used:      friction coefficient of the pyramid this solve used (μ, or widened; module doc).
     """
 
     forces: np.ndarray
@@ -132,6 +152,7 @@ class QPResult:
     objective: float = float("nan")
     iterations: int = 0
     solver_status: str = ""
+    mu_used: float = float("nan")
 
 
 # ---------------------------------------------------------------------------------------- geometry
@@ -381,7 +402,10 @@ class ForceQP:
     Parameters
     ----------
     total_mass:   robot mass m, kg (sets the force unit m g of the scaled problem).
-    mu:           friction coefficient μ of the Coulomb cone (the inscribed pyramid uses μ/√2).
+    mu:           design friction coefficient μ of the pyramid (the inscribed pyramid uses μ/√2).
+    friction_safety: μ / (the true friction coefficient), e.g. the controller's ``qp_mu_scale``
+                  (default: the shipped YAML's, 0.8): the pyramid may widen up to μ / friction_safety
+                  when the demand needs it (module doc); None = strict pyramid at μ.
     fz_min_frac:  lower bound on each stance foot's normal force, fraction of m g (≥ 0).
     fz_max_frac:  upper bound on each stance foot's normal force, fraction of m g.
     weights:      :class:`QPWeights` of eq. (17) (SI units).
@@ -392,7 +416,8 @@ class ForceQP:
 
     def __init__(self, total_mass: float, mu: float = 0.8, fz_min_frac: float = 0.0,
                  fz_max_frac: float = 1.0, weights: QPWeights = QPWeights(),
-                 solver: str = "daqp", n_extra_max: int = 24, g: float = _GRAVITY):
+                 solver: str = "daqp", n_extra_max: int = 24, g: float = _GRAVITY,
+                 friction_safety: float | None = _SAFETY):
         self.total_mass = _finite_positive("total_mass", total_mass)
         self.g = _finite_positive("g", g)
         self.mu = _finite_positive("mu", mu)
@@ -420,6 +445,11 @@ class ForceQP:
             raise ValueError(f"solver must be 'osqp' or 'daqp', got {solver!r}")
         if isinstance(n_extra_max, bool) or not isinstance(n_extra_max, (int, np.integer)) or n_extra_max < 0:
             raise ValueError(f"n_extra_max must be a non-negative int, got {n_extra_max!r}")
+        if friction_safety is not None:
+            friction_safety = _finite_positive("friction_safety", friction_safety)
+            if friction_safety > 1.0:
+                raise ValueError(f"friction_safety must be in (0, 1], got {friction_safety}")
+        self.friction_safety = friction_safety
         self.weights = weights
         self.solver = solver
         self.backend: QPBackend = _BACKENDS[solver]()
@@ -540,7 +570,27 @@ class ForceQP:
                   and (G is None or bool(np.isfinite(G).all() and np.isfinite(h).all())))
         if not finite:
             return self._fallback(t0, fe, r, b, ns, mu, d, G, h, "non-finite input", built=False)
+        if self.friction_safety is not None:
+            mu, d = self._widened(bx, ns, mu, d)
         return self._core(t0, fe, r, b, ns, mu, d, G, h)
+
+    def _widened(self, bx, ns, mu, d):
+        """(pyramid μ, orientation) for the demanded force bx[:3]: μ, or widened toward the true μ
+        when the demand's own friction ratio needs it (module doc)."""
+        nx = ny = nz = 0.0
+        for a, b_, c in ns:
+            nx, ny, nz = nx + a, ny + b_, nz + c
+        nn = math.sqrt(nx * nx + ny * ny + nz * nz)
+        fx, fy, fz = bx[0], bx[1], bx[2]
+        fn = (fx * nx + fy * ny + fz * nz) / nn if nn > 0.0 else 0.0
+        if not fn > 0.0:
+            return mu, d                               # the ground is not pressed: nothing to widen
+        s = fn / nn
+        tx, ty, tz = fx - s * nx, fy - s * ny, fz - s * nz
+        want = math.sqrt(tx * tx + ty * ty + tz * tz) / fn * (1.0 + RELAX_MARGIN)
+        if not want > mu:
+            return mu, d
+        return min(want, mu / self.friction_safety), (d if d is not None else [fx, fy, fz])
 
     def _build(self, kd: _KData, r, b, ns, mu, d, G, h) -> int:
         """Fill kd with the scaled problem (eq. 18, rows of the feet and m extra rows); returns m."""
@@ -581,7 +631,7 @@ class ForceQP:
         e = kd.A @ x_s
         e += kd.nsb                                     # √(2S)∘(A x − b_s) and √(2κW)∘x
         return QPResult(x_s.reshape(k, 3) * mg, "solved", time.perf_counter() - t0, viol,
-                        0.5 * float(e @ e) * mg * mg, iters, sstat)
+                        0.5 * float(e @ e) * mg * mg, iters, sstat, mu)
 
     def _fallback(self, t0, fe, r, b, ns, mu, d, G, h, why, built) -> QPResult:
         """Regularised LS of eq. (17) without constraints, then per-foot clipping (see module doc).
@@ -619,4 +669,4 @@ class ForceQP:
             if G is not None:
                 viol = max(viol, float(np.max(-h / _row_norms(G))))
         obj = self.objective17(np.nan_to_num(r), bb, forces)
-        return QPResult(forces, "fallback", time.perf_counter() - t0, viol, obj, 0, str(why))
+        return QPResult(forces, "fallback", time.perf_counter() - t0, viol, obj, 0, str(why), mu)
