@@ -45,7 +45,7 @@ control:
   swing_kv:         {value: [20000.0, 4000.0, 4000.0], source: "assumed: swing-leg servo damping"}
   stance_kv:        {value: [20000.0, 4000.0, 4000.0], source: "assumed: joint damping of the force-controlled stance legs (drive damping), keeps an unloaded stance foot from running away"}
   qp_mu:            {value: null, source: "assumed: null = qp_mu_scale × the scenario's plate friction (the paper assumes no slipping, §2.2); the pyramid is turned so that the demanded tangential force lies on a pyramid edge (full μ there, never outside the cone)"}
-  qp_mu_scale:      {value: 0.8, source: "assumed: safety factor on the plate friction; with the full μ the QP's equal spreading of tangential load drives the unloaded uphill feet onto the cone and they slip"}
+  qp_mu_scale:      {value: 0.8, source: "assumed: safety factor on the plate friction (the QP's design pyramid); with the full μ the QP's equal spreading of tangential load drives the unloaded uphill feet onto the cone and they slip. Issue #11: when the demanded force's own friction ratio exceeds it, ForceQP widens the pyramid to that ratio (+2 %), up to the full μ (ForceQP friction_safety), so the robot holds to ≈ atan μ instead of sliding at ≈ 35°"}
   qp_fz_max_frac:   {value: 1.0, source: "assumed: max normal force per foot = robot weight"}
   qp_solver:        {value: daqp, source: "measured (benchmarks/bench_qp.py): the dense active-set solver daqp is exact and stateless (snapshots replay bit for bit) and ≈ 18× faster than the thin OSQP adapter on this 18-variable QP; 'osqp' (warm-started, unpolished, eps 1e-9) agrees to ≈ 1e-4 relative and is selectable"}
   contact_threshold: {value: 200.0, source: "assumed: N, a foot is in contact above this normal force"}
