@@ -35,7 +35,7 @@ contact:   # the physics model: contact and the prescribed-motion plate
   solimp:           {value: [0.95, 0.99, 0.002], source: "assumed"}
   cone:             {value: elliptic, source: "assumed: true Coulomb cone in the physics (the QP uses the inscribed pyramid)"}
   impratio:         {value: 10.0, source: "assumed: stiffer friction than normal, limits creep"}
-  platform_mass:    {value: 1.0e+7, source: "assumed: an 'infinitely' heavy prescribed-motion plate (kg; diagonal inertia 10× this in kg·m²)"}
+  platform_mass:    {value: 1.0e+7, source: "assumed: an 'infinitely' heavy prescribed-motion plate (kg; diagonal inertia 10× this in kg·m²). Its 3e8 kg·m² would dominate tr(M), the scale of MuJoCo's solver tolerance, so sim.model.solver_tolerance_without_plate rescales opt.tolerance by tr(M_robot)/tr(M) after compile (issue #11: free-joint residual 1.7 % → < 0.01 % of m g, benchmarks/check_physics.py)"}
   platform_thickness: {value: 0.3, source: "assumed: plate thickness (m); the radius is the Stewart geometry's (§5.2)"}
 control:
   control_dt:       {value: 0.02, source: "paper §5.1: sample time 0.02 s"}
@@ -45,7 +45,7 @@ control:
   swing_kv:         {value: [20000.0, 4000.0, 4000.0], source: "assumed: swing-leg servo damping"}
   stance_kv:        {value: [20000.0, 4000.0, 4000.0], source: "assumed: joint damping of the force-controlled stance legs (drive damping), keeps an unloaded stance foot from running away"}
   qp_mu:            {value: null, source: "assumed: null = qp_mu_scale × the scenario's plate friction (the paper assumes no slipping, §2.2); the pyramid is turned so that the demanded tangential force lies on a pyramid edge (full μ there, never outside the cone)"}
-  qp_mu_scale:      {value: 0.8, source: "assumed: safety factor on the plate friction; with the full μ the QP's equal spreading of tangential load drives the unloaded uphill feet onto the cone and they slip"}
+  qp_mu_scale:      {value: 0.8, source: "assumed: safety factor on the plate friction (the QP's design pyramid); with the full μ the QP's equal spreading of tangential load drives the unloaded uphill feet onto the cone and they slip. Issue #11: when the demanded force's own friction ratio exceeds it, ForceQP widens the pyramid to that ratio (+2 %), up to the full μ (ForceQP friction_safety), so the robot holds to ≈ atan μ instead of sliding at ≈ 35°"}
   qp_fz_max_frac:   {value: 1.0, source: "assumed: max normal force per foot = robot weight"}
   qp_solver:        {value: daqp, source: "measured (benchmarks/bench_qp.py): the dense active-set solver daqp is exact and stateless (snapshots replay bit for bit) and ≈ 18× faster than the thin OSQP adapter on this 18-variable QP; 'osqp' (warm-started, unpolished, eps 1e-9) agrees to ≈ 1e-4 relative and is selectable"}
   contact_threshold: {value: 200.0, source: "assumed: N, a foot is in contact above this normal force"}
