@@ -17,6 +17,13 @@ Definitions (times in seconds of simulated time, margins in degrees, ground trut
 * ``success``: not fallen at the end of the episode.
 * ``qp_failures``: ticks whose QP fell back to least squares; ``cone_drops``: ticks whose stability-cone
   QP (§4.3) was infeasible or degenerate and was re-solved without the cone.
+* ``fall_cause`` (fallen episodes; None otherwise), from ground truth, whichever came first before the
+  fall: ``slide`` — a contact point drifted more than ``SLIDE_M`` on the ground; ``tip`` — the static
+  margin (the weight at the true CoG over the true support, :func:`hexatip_gym.method.fasm.static_margin`)
+  reached 0, i.e. the robot rotated about a support edge past its static limit; if neither:
+  ``torso_contact`` (the torso hit the ground while statically stable) or ``collapse`` (the body tilted
+  past ``fall_tilt_deg`` while statically stable and not sliding — the legs gave way); ``sim_error``.
+* ``static_margin_min``: the smallest static margin of the episode.
 """
 from __future__ import annotations
 
@@ -25,6 +32,10 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+
+
+SLIDE_M = 0.10          # assumed: a foot that drifted 10 cm on the ground has slid (not crept)
+FALL_CAUSES = ("tip", "slide", "collapse", "torso_contact", "sim_error")
 
 
 def _nan_if_none(x):
@@ -51,6 +62,10 @@ class EpisodeScorer:
     ticks: int = 0
     max_slip: float = 0.0
     sim_error: str | None = None
+    static_min: float = float("inf")
+    t_static_negative: float | None = None
+    t_slide: float | None = None
+    torso_hit_at_fall: bool = False
     _post: list = field(default_factory=list)
 
     def record(self, t: float, margin_true: float, peak_force: float, qp_failed: bool, qp_time: float,
@@ -71,6 +86,29 @@ class EpisodeScorer:
     def post_margins(self) -> list[float]:
         """True margins recorded over the post-touchdown window so far."""
         return list(self._post)
+
+    def record_ground(self, t: float, static_margin: float, slip: float, torso_hit: bool, fallen: bool) -> None:
+        """Ground truth for the fall cause: the static margin, the foot slip, the torso contact."""
+        self.static_min = min(self.static_min, static_margin)
+        if self.t_static_negative is None and static_margin <= 0.0:
+            self.t_static_negative = t
+        if self.t_slide is None and slip > SLIDE_M:
+            self.t_slide = t
+        if fallen and self.t_fall_actual == t:
+            self.torso_hit_at_fall = torso_hit
+
+    def fall_cause(self, fallen: bool) -> str | None:
+        """Why the episode fell, from ground truth (see FALL_CAUSES)."""
+        if not fallen:
+            return None
+        if self.sim_error is not None:
+            return "sim_error"
+        t_fall = self.t_fall_actual if self.t_fall_actual is not None else math.inf
+        firsts = [(t, c) for t, c in ((self.t_slide, "slide"), (self.t_static_negative, "tip"))
+                  if t is not None and t <= t_fall + 1e-9]
+        if firsts:
+            return min(firsts)[1]
+        return "torso_contact" if self.torso_hit_at_fall else "collapse"
 
     def post_window_done(self, t: float) -> bool:
         """The post-touchdown window (the one ``post_recovery_margin_*`` use) is complete at ``t``."""
@@ -138,5 +176,7 @@ class EpisodeScorer:
             "qp_time_mean_us": 1e6 * self.qp_time_total / max(self.ticks, 1),
             "max_foot_slip": float(self.max_slip),
             "sim_error": self.sim_error,
+            "fall_cause": self.fall_cause(fallen_at_end),
+            "static_margin_min": float(self.static_min) if math.isfinite(self.static_min) else float("nan"),
         }
         return {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in out.items()}

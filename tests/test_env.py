@@ -8,7 +8,7 @@ import hexatip_gym  # noqa: F401
 from hexatip_gym.sim.stewart import PlatformPoseError
 from hexatip_gym.commands import NOOP
 
-FAST_CLIMB = dict(name="fast-climb", stance="135", tilt_azimuth_deg=90.0, tilt_peak_deg=-35.0,
+FAST_CLIMB = dict(name="fast-climb", stance="135", tilt_azimuth_deg=90.0, tilt_peak_deg=-40.0,
                   tilt_rate_deg_s=4.0, tilt_start_s=1.0, hold_s=2.0)
 SAFE = dict(name="safe", stance="135", tilt_azimuth_deg=90.0, tilt_peak_deg=-8.0,
             tilt_rate_deg_s=4.0, tilt_start_s=1.0, hold_s=4.0)

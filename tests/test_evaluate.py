@@ -9,7 +9,7 @@ import evaluate
 SUITE = """
 defaults: {tilt_rate_deg_s: 6.0, tilt_ramp_s: 0.3, hold_s: 1.5, tilt_start_s: 1.0}
 scenarios:
-  - {name: quick-climb, stance: "135", tilt_azimuth_deg: 90.0, tilt_peak_deg: -35.0}
+  - {name: quick-climb, stance: "135", tilt_azimuth_deg: 90.0, tilt_peak_deg: -40.0}
   - {name: quick-safe,  stance: "246", tilt_azimuth_deg: 0.0,  tilt_peak_deg: 6.0}
 """
 REQUIRED = ["policy", "suite", "scenario", "seed", "stance_legs", "chosen_leg", "target_foothold_body", "success",

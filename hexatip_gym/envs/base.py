@@ -303,6 +303,7 @@ class HexapodEnv(gym.Env):
         self.scorer.record(self.sim.time, truth["margin"], truth["peak_force"],
                            c.last_qp is not None and c.last_qp.status != "solved", c.qp_time, truth["fallen"],
                            truth["slip"])
+        self.scorer.record_ground(self.sim.time, truth["static"], truth["slip"], truth["torso_hit"], truth["fallen"])
         rewards["margin"] = self.w_margin * float(np.clip(truth["margin"] / 45.0, -1.0, 1.0))
         if fallen_now:
             rewards["fall"] = -self.w_fall
@@ -476,6 +477,7 @@ class HexapodEnv(gym.Env):
             "time": self.sim.time,
             "fasm_true_deg": truth["margin"],
             "fasm_est_deg": est["margin"],
+            "fasm_static_deg": truth["static"],
             "fasm_true_edges_deg": np.asarray(truth["edges"]).copy(),
             "support_points": np.asarray(truth["support"]).copy(),
             "support_legs": [int(x) for x in truth["support_legs"]],

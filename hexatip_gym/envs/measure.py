@@ -63,10 +63,15 @@ def ground_truth(sim: HexapodSim, control: ControlParams, slip: SlipTracker) -> 
         order, margin, edges, axis = idx, NO_SUPPORT_DEG, np.zeros(0), None
     prot = sim.platform_rot()
     pz = prot[:, 2]
+    # the static margin (weight at the true CoG over the true support): < 0 past the static tipping limit,
+    # where the contact margin above cannot go (its resultant passes through its own polygon)
+    static = (fasm_mod.static_margin(pos[idx], cog, sim.total_mass(), up=pz).margin_deg if len(idx) >= 2
+              else NO_SUPPORT_DEG)
     rel = _acos_deg(float(up @ pz))
-    fallen = rel > control.fall_tilt_deg or sim.body_platform_contact()
+    torso_hit = bool(sim.body_platform_contact())
+    fallen = rel > control.fall_tilt_deg or torso_hit
     local = (pos - sim.data.xpos[sim.platform_id]) @ prot
-    return {"margin": float(margin), "edges": edges, "support": pos[order], "support_legs": order + 1,
+    return {"margin": float(margin), "static": float(static), "torso_hit": torso_hit, "edges": edges, "support": pos[order], "support_legs": order + 1,
             "cog": cog, "net_force": fr, "net_moment": nr, "axis": axis, "fallen": bool(fallen),
             "tilt": _acos_deg(float(pz[2])), "body_rel_tilt": rel, "forces": f.copy(), "contact": on,
             "peak_force": math.sqrt(float(fn2.max())), "slip": slip.update(local, on, idx)}
