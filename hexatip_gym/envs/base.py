@@ -32,6 +32,10 @@ from hexatip_gym.sim.sensors import Reading, SensorSnapshot, SensorSuite
 from hexatip_gym.sim.simulator import HexapodSim, SimState, SimulationDiverged
 
 REWARD_TERMS = ("margin", "fall", "command")
+INFO_LEVELS = ("full", "lean")
+#: the keys of a ``info_level="lean"`` info (besides ``reward_<term>``, the step's events such as
+#: ``command`` / ``touchdown``, ``sim_error`` and, on the last step, ``scores``): same meaning as in full
+LEAN_INFO_KEYS = ("time", "fasm_true_deg", "fasm_est_deg", "fallen", "foot_forces")
 
 
 class GroundDriver(Protocol):
@@ -103,6 +107,7 @@ class EnvState:
     sim_error: str | None
     slip: measure.SlipTracker
     last: tuple[dict, dict]
+    cf_pending: tuple | None = None     # (EnvState at the trigger, noise seed) of a rollout not yet run
 
 
 class HexapodEnv(gym.Env):
@@ -113,13 +118,17 @@ class HexapodEnv(gym.Env):
                  reset_noise_scale: float = 0.0, rho: float = 0.9, post_window_s: float = 2.0,
                  counterfactual: bool = True, robot_config: str | None = None, stability_cone: bool = True,
                  cone_lambda: float = 0.5, cone_per_edge: bool = False, w_margin: float = 0.02,
-                 w_fall: float = 10.0, w_command: float = 1.0, max_duration_s: float = 120.0, **kwargs: Any):
+                 w_fall: float = 10.0, w_command: float = 1.0, max_duration_s: float = 120.0,
+                 info_level: str = "full", **kwargs: Any):
         param_kw = {k: v for k, v in kwargs.items() if k in FIELD_SECTION}
         scen_kw = {k: v for k, v in kwargs.items() if k in driver.scenario_fields}
         unknown = set(kwargs) - set(param_kw) - set(scen_kw)
         if unknown:
             raise TypeError(f"{driver.env_name} got unknown kwarg(s) {sorted(unknown)}; physical constants: "
                             f"{sorted(FIELD_SECTION)}; scenario fields: {sorted(driver.scenario_fields)}")
+        if info_level not in INFO_LEVELS:
+            raise ValueError(f"info_level must be one of {INFO_LEVELS}, got {info_level!r}")
+        self.info_level = info_level
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         if not 0.0 < rho < 1.0:
@@ -166,6 +175,7 @@ class HexapodEnv(gym.Env):
         self.servo = q0.copy()
         self.swing: SwingState | None = None         # the active recovery swing
         self.commanded = False
+        self._cf_pending: tuple | None = None     # see _resolve_counterfactual
         self.scorer = EpisodeScorer(self.control.xi_f_deg, self.post_window_s)
         self.slip = measure.SlipTracker.new()
         self.fallen = False
@@ -233,7 +243,7 @@ class HexapodEnv(gym.Env):
         truth, est = self._last
         info = self._info(truth, est, rewards, None)
         info["sim_error"] = self.sim_error
-        info["scores"] = self.scorer.summary(fallen_at_end=self.fallen)
+        info["scores"] = self.episode_scores()
         return self._obs(truth, est), float(sum(rewards.values())), False, True, info
 
     def _finish_step(self, rewards: dict, events: dict) -> tuple:
@@ -254,7 +264,7 @@ class HexapodEnv(gym.Env):
         info = self._info(truth, est, rewards, events)
         if terminated or truncated:
             self.scorer.on_cone_drops(c.cone_drops)
-            info["scores"] = self.scorer.summary(fallen_at_end=self.fallen)
+            info["scores"] = self.episode_scores()
         return self._obs(truth, est), reward, terminated, truncated, info
 
     # ============================================================================== one tick
@@ -293,7 +303,9 @@ class HexapodEnv(gym.Env):
         t = self.sim.time
         self.scorer.on_trigger(t, leg + 1, target, cmd.swing_time)
         if self.counterfactual:
-            self._run_counterfactual()
+            # the rollout itself runs lazily (episode_scores); its noise seed is drawn here, at the
+            # trigger, from the episode's generator: a function of the reset seed and the episode so far
+            self._cf_pending = (self.save_state(), int(self.np_random.integers(2**31 - 1)))
         self.swing = start_swing(leg, t, cmd.swing_time, feet[leg].copy(), target, normal)
         self.driver.on_recovery(leg, t, self.controller)
         return {"command": "accepted", "target_foothold_body": target.tolist()}
@@ -319,10 +331,36 @@ class HexapodEnv(gym.Env):
         elif sw.search_failed(t, self.control):
             events["touchdown_failed"] = sw.leg + 1
 
-    def _run_counterfactual(self) -> None:
-        """Exact no-intervention rollout from the current state (for t_fall, lead time, false alarm)."""
-        st = self.save_state()
-        rng = np.random.default_rng(int(self.np_random.integers(2**31 - 1)))
+    def episode_scores(self) -> dict:
+        """The episode's scores so far (:mod:`hexatip_gym.scoring`), as ``info["scores"]`` gives them on the
+        last step; runs the pending counterfactual rollout first (see :meth:`_resolve_counterfactual`)."""
+        self._resolve_counterfactual()
+        return self.scorer.summary(fallen_at_end=self.fallen)
+
+    def _resolve_counterfactual(self) -> None:
+        """Run the no-intervention rollout of the accepted recovery command, if it has not run yet.
+
+        Lazy: the step that commands the recovery only saves the state at the trigger and draws the
+        rollout's noise seed from the episode's generator (so the episode's own noise stream is the
+        same as with an inline rollout); the rollout runs here, when the episode ends (before the last
+        step's ``info["scores"]``) or when :meth:`episode_scores` is called, from that saved state with
+        ``default_rng(seed)``, and the env then continues from where it was.  The scores are those of
+        a rollout run at the trigger, bit for bit.
+        """
+        if self._cf_pending is None:
+            return
+        trigger, seed = self._cf_pending
+        now, data_now = self.save_state(), self.sim.copy_data()
+        self.load_state(trigger)
+        self._run_counterfactual(np.random.default_rng(seed))
+        self.load_state(now)
+        self.sim.paste_data(data_now)     # every MjData field as the last tick left it, not re-forwarded
+        self._cf_pending = None
+        self.scorer.on_counterfactual(*self._cf_result)
+
+    def _run_counterfactual(self, rng: np.random.Generator) -> None:
+        """Exact no-intervention rollout from the current state (for t_fall, lead time, false alarm);
+        the result (t_onset, t_fall) is left in ``_cf_result``, the state is not restored."""
         t_onset = t_fall = None
         try:
             while self.sim.time < self.t_end - 1e-9:
@@ -335,8 +373,7 @@ class HexapodEnv(gym.Env):
                     break
         except SimulationDiverged:
             t_fall = self.sim.time      # a blown-up no-intervention rollout counts as a fall (documented)
-        self.load_state(st)
-        self.scorer.on_counterfactual(t_onset, t_fall)
+        self._cf_result = (t_onset, t_fall)
 
     # ============================================================================== state snapshots
     def save_state(self) -> EnvState:
@@ -350,7 +387,7 @@ class HexapodEnv(gym.Env):
                         scorer=self.scorer.snapshot(), driver=self.driver.snapshot(), stance=self.stance.copy(),
                         servo=self.servo.copy(), swing=None if self.swing is None else self.swing.copy(),
                         commanded=self.commanded, fallen=self.fallen, sim_error=self.sim_error,
-                        slip=self.slip.copy(), last=self._last)
+                        slip=self.slip.copy(), last=self._last, cf_pending=self._cf_pending)
 
     def load_state(self, st: EnvState) -> None:
         self.sim.restore(st.sim)
@@ -362,6 +399,7 @@ class HexapodEnv(gym.Env):
         self.swing = None if st.swing is None else st.swing.copy()
         self.commanded, self.fallen, self.sim_error = st.commanded, st.fallen, st.sim_error
         self.slip, self._last = st.slip.copy(), st.last
+        self._cf_pending = st.cf_pending
 
     # ============================================================================== observation, info
     def _obs(self, truth: dict, est: dict) -> np.ndarray:
@@ -391,8 +429,21 @@ class HexapodEnv(gym.Env):
         return o.astype(np.float32)
 
     def _info(self, truth: dict, est: dict, rewards: dict, events: dict | None) -> dict:
+        if self.info_level == "lean":
+            info = {"time": self.sim.time, "fasm_true_deg": truth["margin"], "fasm_est_deg": est["margin"],
+                    "fallen": truth["fallen"], "foot_forces": truth["forces"]}
+        else:
+            info = self._full_info(truth, est)
+        for k, v in rewards.items():
+            info["reward_" + k] = v
+        if events:
+            info.update(events)
+        self.driver.add_info(info, self.sim)
+        return info
+
+    def _full_info(self, truth: dict, est: dict) -> dict:
         c = self.controller
-        info = {
+        return {
             "time": self.sim.time,
             "fasm_true_deg": truth["margin"],
             "fasm_est_deg": est["margin"],
@@ -414,11 +465,6 @@ class HexapodEnv(gym.Env):
             "cone_status": c.cone_status,
             "scenario": self.active.name,
         }
-        info.update({f"reward_{k}": v for k, v in rewards.items()})
-        if events:
-            info.update(events)
-        self.driver.add_info(info, self.sim)
-        return info
 
     # ============================================================================== rendering, copies
     def render(self):

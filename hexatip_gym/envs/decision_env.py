@@ -357,7 +357,7 @@ class HexapodTipDecisionEnv(gym.Env):
             obs, _, term, trunc, info = inner.step(NOOP)
             ticks += 1
         peak = max(peak, float(np.linalg.norm(info["foot_forces"], axis=1).max()))
-        scores = dict(info.get("scores") or inner.scorer.summary(fallen_at_end=inner.fallen))
+        scores = dict(info.get("scores") or inner.episode_scores())
         scores.pop("qp_time_mean_us", None)      # wall-clock: would make info differ between identical runs
         fallen = bool(scores["fallen"] or scores["sim_error"] is not None)
         pmin = scores["post_recovery_margin_min"]

@@ -202,6 +202,16 @@ class HexapodSim:
         self.data = data
 
     # ------------------------------------------------------------------ snapshots
+    def copy_data(self) -> mujoco.MjData:
+        """A copy of every MjData field (derived quantities and sensors too, unlike :meth:`snapshot`)."""
+        data = mujoco.MjData(self.model)
+        mujoco.mj_copyData(data, self.model, self.data)
+        return data
+
+    def paste_data(self, data: mujoco.MjData) -> None:
+        """Put back a :meth:`copy_data` copy (same model)."""
+        mujoco.mj_copyData(self.data, self.model, data)
+
     def snapshot(self) -> SimState:
         spec = mujoco.mjtState.mjSTATE_INTEGRATION
         buf = np.empty(mujoco.mj_stateSize(self.model, spec))
