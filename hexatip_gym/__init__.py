@@ -13,6 +13,8 @@ from gymnasium.envs.registration import register  # noqa: E402
 
 __version__ = "0.1.0"
 
-register(id="hexatip_gym/HexapodTip-v0", entry_point="hexatip_gym.envs:HexapodTipEnv")
-register(id="hexatip_gym/HexapodWalk-v0", entry_point="hexatip_gym.envs.walk_env:HexapodWalkEnv")
+register(id="hexatip_gym/HexapodTip-v0", entry_point="hexatip_gym.envs:HexapodTipEnv",
+         vector_entry_point="hexatip_gym.envs.vector:make_tip_vec")
+register(id="hexatip_gym/HexapodWalk-v0", entry_point="hexatip_gym.envs.walk_env:HexapodWalkEnv",
+         vector_entry_point="hexatip_gym.envs.vector:make_walk_vec")
 register(id="hexatip_gym/HexapodTipDecision-v0", entry_point="hexatip_gym.envs.decision_env:HexapodTipDecisionEnv")

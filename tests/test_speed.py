@@ -106,3 +106,100 @@ def test_lean_info_keeps_the_full_info_values():
             assert np.array_equal(v, i1[k]), k
     with pytest.raises(ValueError, match="info_level"):
         gym.make("hexatip_gym/HexapodTip-v0", info_level="some")
+
+
+# ============================================================================== the native vector env
+from gymnasium.vector import AutoresetMode, VectorEnv  # noqa: E402
+
+SHORT = dict(name="short", stance="135", tilt_azimuth_deg=90.0, tilt_peak_deg=-6.0, tilt_rate_deg_s=6.0,
+             tilt_start_s=0.2, hold_s=0.2, noise_gyro=0.01, noise_force_frac=0.01)
+
+
+def _vec(n, **kw):
+    return gym.make_vec("hexatip_gym/HexapodTip-v0", num_envs=n, vectorization_mode="vector_entry_point", **kw)
+
+
+def _batched(actions):
+    return {k: np.stack([np.asarray(a[k]) for a in actions]) for k in actions[0]}
+
+
+def test_vector_env_spaces_and_contract():
+    v = _vec(3, scenario=SHORT)
+    assert isinstance(v, VectorEnv) and v.num_envs == 3
+    assert v.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
+    single = gym.make("hexatip_gym/HexapodTip-v0", scenario=SHORT)
+    assert v.single_observation_space == single.observation_space
+    assert v.single_action_space == single.action_space
+    obs, info = v.reset(seed=0)
+    assert obs.shape == (3, len(single.unwrapped.obs_names)) and obs.dtype == np.float32
+    assert obs in v.observation_space and info["_time"].all()
+    v.action_space.seed(0)
+    obs, r, term, trunc, info = v.step(v.action_space.sample())
+    assert obs in v.observation_space and r.shape == term.shape == trunc.shape == (3,)
+    v.close()
+
+
+def test_vector_env_robot_k_is_the_single_env_seeded_s_plus_k_with_autoreset():
+    """N = 3 over a whole episode and into the next (NEXT_STEP autoreset), commands included."""
+    n, seed = 3, 7
+    v = _vec(n, scenario=SHORT, counterfactual=True)
+    singles = [gym.make("hexatip_gym/HexapodTip-v0", scenario=SHORT, info_level="lean") for _ in range(n)]
+    obs, _ = v.reset(seed=seed)
+    ref = [e.reset(seed=seed + k)[0] for k, e in enumerate(singles)]
+    assert np.abs(obs - np.array(ref)).max() <= 1e-9
+    rng = np.random.default_rng(0)
+    ended = np.zeros(n, dtype=bool)
+    reset_seen = np.zeros(n, dtype=bool)
+    steps = 0
+    while not reset_seen.all():
+        acts = [dict(NOOP) for _ in range(n)]
+        for k in range(n):
+            if steps == 10 + 5 * k:      # one recovery command each, at different ticks
+                acts[k] = {"recover": 1, "leg": 1, "foothold": rng.uniform(-1, 1, 2).astype(np.float32),
+                           "swing_time": np.array([0.5], np.float32)}
+        obs, r, term, trunc, info = v.step(_batched(acts))
+        steps += 1
+        for k, e in enumerate(singles):
+            if ended[k]:                 # the vector reset this robot on this step: the single env does too
+                o, i = e.reset()
+                assert not (term[k] or trunc[k]) and r[k] == 0.0
+                reset_seen[k] = True
+                ended[k] = False
+            else:
+                o, rr, t1, t2, i = e.step(acts[k])
+                assert (rr, t1, t2) == (r[k], term[k], trunc[k])
+                if t1 or t2:
+                    ended[k] = True
+                    sc = info["scores"]
+                    assert sc["_t_fall"][k]
+                    for key, val in i["scores"].items():
+                        if key != "qp_time_mean_us":
+                            assert sc[key][k] == val, key
+            assert np.abs(obs[k] - o).max() <= 1e-9
+        assert steps < 2000
+    v.close()
+
+
+def test_vector_env_threads_do_not_change_results():
+    kw = dict(scenario=SHORT)
+    a, b = _vec(4, num_threads=1, **kw), _vec(4, num_threads=3, **kw)
+    oa, _ = a.reset(seed=1)
+    ob, _ = b.reset(seed=1)
+    act = _batched([NOOP] * 4)
+    for _ in range(40):
+        oa, ra, *_ = a.step(act)
+        ob, rb, *_ = b.step(act)
+        assert np.array_equal(oa, ob) and np.array_equal(ra, rb)
+
+
+def test_walk_vector_env_matches_single():
+    kw = dict(scenario="walk-straight")
+    v = gym.make_vec("hexatip_gym/HexapodWalk-v0", num_envs=2, vectorization_mode="vector_entry_point", **kw)
+    singles = [gym.make("hexatip_gym/HexapodWalk-v0", info_level="lean", **kw) for _ in range(2)]
+    obs, _ = v.reset(seed=4)
+    ref = [e.reset(seed=4 + k)[0] for k, e in enumerate(singles)]
+    act = _batched([NOOP] * 2)
+    for _ in range(60):
+        obs, r, *_ = v.step(act)
+        ref = [e.step(NOOP)[0] for e in singles]
+        assert np.array_equal(obs, np.array(ref))

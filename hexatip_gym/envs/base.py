@@ -216,6 +216,16 @@ class HexapodEnv(gym.Env):
         return q0
 
     def step(self, action):
+        rewards, events = self._begin_step(action)
+        try:
+            self._advance(self.np_random, swing_active=True)
+        except SimulationDiverged as e:
+            self.sim_error = str(e)
+        return self._end_step(rewards, events)
+
+    # the phases of step(), also driven one by one by the vector env (hexatip_gym/envs/vector.py)
+    def _begin_step(self, action) -> tuple[dict, dict]:
+        """Parse the action and apply the recovery command: (reward terms, events) of the step so far."""
         if self.sensors.last is None:
             raise RuntimeError("call reset() before step()")
         self.driver.begin_step()
@@ -226,10 +236,10 @@ class HexapodEnv(gym.Env):
             events.update(self._command(cmd))
             if events.get("command") == "accepted":
                 rewards["command"] = -self.w_command
-        try:
-            self._advance(self.np_random, swing_active=True)
-        except SimulationDiverged as e:
-            self.sim_error = str(e)
+        return rewards, events
+
+    def _end_step(self, rewards: dict, events: dict) -> tuple:
+        """After the tick: measure, score, reward, termination and info → step()'s 5-tuple."""
         if self.sim_error is not None:
             out = self._failed_step(rewards)
         else:
@@ -270,6 +280,12 @@ class HexapodEnv(gym.Env):
     # ============================================================================== one tick
     def _advance(self, rng: np.random.Generator, swing_active: bool) -> None:
         """Ground and gait → stance control → swing targets → one control tick → new sensor reading."""
+        self.sim.tick(self._control(swing_active), self.servo)
+        self.sensors.read(rng)
+
+    def _control(self, swing_active: bool) -> np.ndarray:
+        """The tick's control before the physics: the ground moves, stance forces, servo targets
+        (``self.servo``); returns the stance legs' joint forces (6,3)."""
         sim, rd, driver = self.sim, self.sensors.last, self.driver
         t = sim.time
         driver.before_control(t, sim, rd, self.stance, self.controller)
@@ -278,8 +294,7 @@ class HexapodEnv(gym.Env):
         sw = self.swing
         if swing_active and sw is not None and sw.in_air:
             self.servo[sw.leg] = sw.joint_target(t + self.dt, self.control, self.legs, self.servo[sw.leg])
-        sim.tick(motor, self.servo)
-        self.sensors.read(rng)
+        return motor
 
     def _measure(self) -> tuple[dict, dict]:
         """Ground truth and the robot's estimate now; kept for a step whose simulation then fails."""

@@ -150,12 +150,26 @@ class HexapodSim:
 
     def tick(self, motor: np.ndarray, servo_target: np.ndarray) -> None:
         """Run one control period. ``motor`` (6,3) joint forces, ``servo_target`` (6,3) joint targets."""
+        self.apply(motor, servo_target)
+        mujoco.mj_step(self.model, self.data, nstep=self.frame_skip)
+        self.check()
+
+    # tick() in three parts, for the vector env that runs the physics of many robots in threads
+    def apply(self, motor: np.ndarray, servo_target: np.ndarray) -> None:
+        """Set the controls of the next tick (the part of :meth:`tick` before ``mj_step``)."""
         d = self.data
         self.motor[:] = motor
         self.servo_target[:] = servo_target
         d.ctrl[self.motor_ids] = motor
         d.ctrl[self.servo_ids] = servo_target
-        mujoco.mj_step(self.model, d, nstep=self.frame_skip)
+
+    def physics(self) -> None:
+        """The tick's ``frame_skip`` physics steps (``mj_step`` releases the GIL)."""
+        mujoco.mj_step(self.model, self.data, nstep=self.frame_skip)
+
+    def check(self) -> None:
+        """Raise :class:`SimulationDiverged` if the tick blew up (the part of :meth:`tick` after ``mj_step``)."""
+        d = self.data
         qv = d.qvel
         if not (np.isfinite(qv).all() and np.abs(qv).max() < self.MAX_QVEL):
             raise SimulationDiverged(f"physics diverged at t={d.time:.3f}s (max |qvel|={np.nanmax(np.abs(qv)):.3g})")

@@ -1,0 +1,160 @@
+"""A native vector env: N HexapodTip-v0 (or HexapodWalk-v0) robots stepped in one process.
+
+    envs = gymnasium.make_vec("hexatip_gym/HexapodTip-v0", num_envs=16, vectorization_mode="vector_entry_point",
+                              scenario="random", info_level="lean")
+
+Every robot is a full :class:`~hexatip_gym.envs.base.HexapodEnv` (same kwargs as ``gymnasium.make``);
+one vector ``step`` runs, for all robots, the Python part of the tick before the physics (ground,
+posture PD, QP per robot, swing targets), then **the physics of all N robots in C threads** (a pool of
+``num_threads`` threads, each calling ``mujoco.mj_step`` — which releases the GIL — over its share of
+the robots), then the sensor readings, measurement, scores and observations.  Robot ``k`` computes
+exactly what a single env computes, in the same order, so its episode is bit for bit the single env's.
+
+Seeding: ``reset(seed=s)`` seeds robot ``k`` with ``s + k`` (a list seeds each robot itself); robot k's
+episode is then the episode of ``gymnasium.make(...).reset(seed=s + k)``.
+
+Autoreset: Gymnasium's ``AutoresetMode.NEXT_STEP`` (gymnasium/vector/vector_env.py): the step after a
+robot's episode ends resets that robot (its action is ignored; reward 0, not terminated/truncated, the
+info is the reset's); the final step's info holds the episode's ``scores`` (``info["scores"][key]``
+with the mask ``info["scores"]["_" + key]``, Gymnasium's vector info convention).  The lazy
+counterfactual rollout of a robot runs on its final step, in the main thread.
+
+``info_level`` defaults to ``"lean"`` here (the per-robot info dicts are batched into arrays every step;
+the full info costs more than the physics); pass ``info_level="full"`` for every key.
+"""
+from __future__ import annotations
+
+import os
+from concurrent.futures import ThreadPoolExecutor
+from typing import Any
+
+import numpy as np
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from hexatip_gym.sim.simulator import SimulationDiverged
+
+
+def _physics(sims: list) -> None:
+    for sim in sims:
+        sim.physics()
+
+
+class HexapodVectorEnv(VectorEnv):
+    metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
+
+    def __init__(self, env_cls: type, num_envs: int, num_threads: int | None = None, **kwargs: Any):
+        if int(num_envs) != num_envs or num_envs < 1:
+            raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
+        kwargs.pop("max_episode_steps", None)          # the episode length is the scenario's (truncated)
+        kwargs.setdefault("info_level", "lean")
+        if kwargs.get("render_mode") is not None:
+            raise ValueError("the vector env does not render; make single envs to render")
+        self.num_envs = int(num_envs)
+        self.envs = [env_cls(**kwargs) for _ in range(self.num_envs)]
+        e0 = self.envs[0]
+        self.single_observation_space = e0.observation_space
+        self.single_action_space = e0.action_space
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self.obs_names = e0.obs_names
+        n = min(self.num_envs, os.cpu_count() or 1) if num_threads is None else int(num_threads)
+        if n < 1:
+            raise ValueError(f"num_threads must be >= 1, got {num_threads!r}")
+        self.num_threads = n
+        self._pool = ThreadPoolExecutor(n, thread_name_prefix="hexatip-physics") if n > 1 else None
+        self._autoreset = np.zeros(self.num_envs, dtype=bool)
+        self._obs = np.zeros((self.num_envs, *self.single_observation_space.shape), dtype=np.float32)
+
+    # ------------------------------------------------------------------ gym.vector API
+    def reset(self, *, seed: int | list | None = None, options: dict | None = None):
+        if seed is None or isinstance(seed, (int, np.integer)):
+            seeds = [None if seed is None else int(seed) + k for k in range(self.num_envs)]
+        else:
+            seeds = list(seed)
+            if len(seeds) != self.num_envs:
+                raise ValueError(f"got {len(seeds)} seeds for {self.num_envs} envs")
+        infos: dict = {}
+        for k, (env, s) in enumerate(zip(self.envs, seeds)):
+            self._obs[k], info = env.reset(seed=s, options=options)
+            infos = self._add_info(infos, info, k)
+        self._autoreset[:] = False
+        return self._obs.copy(), infos
+
+    def step(self, actions):
+        actions = self._split(actions)
+        n = self.num_envs
+        rewards = np.zeros(n)
+        terminated = np.zeros(n, dtype=bool)
+        truncated = np.zeros(n, dtype=bool)
+        infos: dict = {}
+        live, pending = [], []
+        for k, env in enumerate(self.envs):
+            if self._autoreset[k]:
+                self._obs[k], info = env.reset()
+                infos = self._add_info(infos, info, k)
+                continue
+            rw, ev = env._begin_step(actions[k])
+            try:
+                env.sim.apply(env._control(swing_active=True), env.servo)
+            except SimulationDiverged as e:
+                env.sim_error = str(e)
+            else:
+                live.append(env)
+            pending.append((k, env, rw, ev))
+        self._run_physics([env.sim for env in live])
+        for k, env, rw, ev in pending:
+            if env.sim_error is None:
+                try:
+                    env.sim.check()
+                    env.sensors.read(env.np_random)
+                except SimulationDiverged as e:
+                    env.sim_error = str(e)
+            self._obs[k], rewards[k], terminated[k], truncated[k], info = env._end_step(rw, ev)
+            infos = self._add_info(infos, info, k)
+        self._autoreset = terminated | truncated
+        return self._obs.copy(), rewards, terminated, truncated, infos
+
+    def close_extras(self, **kwargs: Any) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=True)
+            self._pool = None
+        for env in self.envs:
+            env.close()
+
+    # ------------------------------------------------------------------ internals
+    def _run_physics(self, sims: list) -> None:
+        if self._pool is None or len(sims) < 2:
+            _physics(sims)
+            return
+        m = min(self.num_threads, len(sims))
+        chunks = [sims[i::m] for i in range(m)]
+        futures = [self._pool.submit(_physics, c) for c in chunks[1:]]
+        _physics(chunks[0])                         # the main thread takes a share too
+        for f in futures:
+            f.result()
+
+    def _split(self, actions) -> list:
+        """Per-robot actions from a batched Dict action (dict of arrays), or a sequence of single actions."""
+        if isinstance(actions, dict):
+            keys = list(actions)
+            return [{key: actions[key][k] for key in keys} for k in range(self.num_envs)]
+        actions = list(actions)
+        if len(actions) != self.num_envs:
+            raise ValueError(f"got {len(actions)} actions for {self.num_envs} envs")
+        return actions
+
+
+def make_tip_vec(num_envs: int = 1, **kwargs: Any) -> HexapodVectorEnv:
+    """``vector_entry_point`` of hexatip_gym/HexapodTip-v0."""
+    from hexatip_gym.envs.tip_env import HexapodTipEnv
+    return HexapodVectorEnv(HexapodTipEnv, num_envs, **kwargs)
+
+
+def make_walk_vec(num_envs: int = 1, **kwargs: Any) -> HexapodVectorEnv:
+    """``vector_entry_point`` of hexatip_gym/HexapodWalk-v0."""
+    from hexatip_gym.envs.walk_env import HexapodWalkEnv
+    return HexapodVectorEnv(HexapodWalkEnv, num_envs, **kwargs)
+
+
+__all__ = ["HexapodVectorEnv", "make_tip_vec", "make_walk_vec"]
