@@ -22,7 +22,8 @@ from gymnasium import spaces
 
 from hexatip_gym.commands import RecoveryCommand, action_space, parse_action
 from hexatip_gym.control.stance import StanceController, StanceSnapshot
-from hexatip_gym.envs import measure
+from hexatip_gym.envs import counterfactual, measure
+from hexatip_gym.envs.info import full_info
 from hexatip_gym.envs.legs import LegGeometry
 from hexatip_gym.envs.obs import observation_layout
 from hexatip_gym.envs.recovery import SwingState, plan_foothold, start_swing
@@ -110,6 +111,34 @@ class EnvState:
     cf_pending: tuple | None = None     # (EnvState at the trigger, noise seed) of a rollout not yet run
 
 
+def _check_env_kwargs(*, rho, post_window_s, reset_noise_scale, cone_lambda, w_margin, w_fall, w_command,
+                      max_duration_s, width, height, flags) -> None:
+    """The env-level kwargs: real, finite and in range, or a ValueError naming the kwarg."""
+    def real(name, v):
+        if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, float, np.integer, np.floating)) \
+                or not np.isfinite(v):
+            raise ValueError(f"{name} must be a finite number, got {v!r}")
+        return float(v)
+    if not 0.0 < real("rho", rho) < 1.0:
+        raise ValueError(f"rho (safety factor ϱ, §4.2) must lie in (0, 1), got {rho}")
+    for name, v in (("post_window_s", post_window_s), ("cone_lambda", cone_lambda), ("max_duration_s", max_duration_s)):
+        if not real(name, v) > 0:
+            raise ValueError(f"{name} must be > 0, got {v!r}")
+    for name, v in (("reset_noise_scale", reset_noise_scale), ("w_margin", w_margin), ("w_fall", w_fall),
+                    ("w_command", w_command)):
+        if real(name, v) < 0:
+            raise ValueError(f"{name} must be >= 0, got {v!r}")
+    for name, v in (("width", width), ("height", height)):
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
+            raise ValueError(f"{name} must be a positive integer, got {v!r}")
+    for name, v in flags.items():
+        if not isinstance(v, (bool, np.bool_)):
+            raise ValueError(f"{name} must be True or False, got {v!r}")
+
+
+RESET_OPTIONS = ("scenario",)
+
+
 class HexapodEnv(gym.Env):
     metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
 
@@ -131,8 +160,11 @@ class HexapodEnv(gym.Env):
         self.info_level = info_level
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
-        if not 0.0 < rho < 1.0:
-            raise ValueError(f"rho (safety factor ϱ, §4.2) must lie in (0, 1), got {rho}")
+        _check_env_kwargs(rho=rho, post_window_s=post_window_s, reset_noise_scale=reset_noise_scale,
+                          cone_lambda=cone_lambda, w_margin=w_margin, w_fall=w_fall, w_command=w_command,
+                          max_duration_s=max_duration_s, width=width, height=height,
+                          flags=dict(privileged=privileged, counterfactual=counterfactual,
+                                     stability_cone=stability_cone, cone_per_edge=cone_per_edge))
         self.robot, self.contact, self.control = build_params(param_kw, yaml_path=robot_config)
         self.legs = LegGeometry.of(self.robot)
         self.driver: GroundDriver = driver(scenario, scen_kw, robot=self.robot, contact=self.contact,
@@ -142,8 +174,6 @@ class HexapodEnv(gym.Env):
         self.width, self.height, self.camera = width, height, camera
         self.reset_noise_scale, self.rho, self.post_window_s = reset_noise_scale, rho, post_window_s
         self.counterfactual = counterfactual
-        if not cone_lambda > 0:
-            raise ValueError(f"cone_lambda (λ, §4.3) must be > 0, got {cone_lambda}")
         self.stability_cone, self.cone_lambda, self.cone_per_edge = stability_cone, cone_lambda, cone_per_edge
         self.w_margin, self.w_fall, self.w_command = w_margin, w_fall, w_command
         self.max_duration_s = max_duration_s
@@ -166,6 +196,13 @@ class HexapodEnv(gym.Env):
 
     # ============================================================================== gym API
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        if options is not None and not isinstance(options, dict):
+            raise ValueError(f"reset(options=...) must be a dict (keys {list(RESET_OPTIONS)}) or None, got {options!r}")
+        unknown = sorted(set(options or {}) - set(RESET_OPTIONS))
+        if unknown:
+            raise ValueError(f"unknown reset option(s) {unknown}; valid: {list(RESET_OPTIONS)}")
+        if options is not None and "scenario" in options and options["scenario"] is None:
+            raise ValueError("reset(options={'scenario': ...}) needs a scenario name, dict or object, got None")
         super().reset(seed=seed)
         sc = self._episode_scenario(options or {})
         q0 = self._begin_episode(sc)
@@ -180,13 +217,26 @@ class HexapodEnv(gym.Env):
         self.slip = measure.SlipTracker.new()
         self.fallen = False
         self.sim_error: str | None = None
+        self._steps, self._over = 0, False
+        self._limit = self._step_limit()     # looked up once per episode, not on every tick
         self.sensors.read(self.np_random)
         # settle: the feet start just above the ground; let the stance legs take the load before the
         # first observation (the paper's "robot status adjustment stage", §5.2, shortened)
-        for _ in range(int(round(self.control.settle_s / self.dt))):
-            self._advance(self.np_random, swing_active=False)
+        try:
+            for _ in range(int(round(self.control.settle_s / self.dt))):
+                self._advance(self.np_random, swing_active=False)
+        except SimulationDiverged as e:
+            # an impossible configuration: a flagged episode whose first step truncates, not a crash
+            # that would take a whole vector of envs down
+            self.sim_error = f"during reset (settling): {e}"
         truth, est = self._measure()
-        return self._obs(truth, est), self._info(truth, est, dict.fromkeys(REWARD_TERMS, 0.0), None)
+        info = self._info(truth, est, dict.fromkeys(REWARD_TERMS, 0.0), None)
+        info["scenario"] = sc.as_dict()           # what this episode runs
+        obs = self._obs(truth, est)
+        if self.sim_error:
+            info["sim_error"] = self.sim_error
+            obs = np.nan_to_num(obs, nan=0.0, posinf=0.0, neginf=0.0)   # the state is garbage: no NaN leaks
+        return obs, info
 
     def _episode_scenario(self, options: dict):
         if "scenario" in options:
@@ -217,10 +267,11 @@ class HexapodEnv(gym.Env):
 
     def step(self, action):
         rewards, events = self._begin_step(action)
-        try:
-            self._advance(self.np_random, swing_active=True)
-        except SimulationDiverged as e:
-            self.sim_error = str(e)
+        if self.sim_error is None:
+            try:
+                self._advance(self.np_random, swing_active=True)
+            except SimulationDiverged as e:
+                self.sim_error = str(e)
         return self._end_step(rewards, events)
 
     # the phases of step(), also driven one by one by the vector env (hexatip_gym/envs/vector.py)
@@ -228,11 +279,16 @@ class HexapodEnv(gym.Env):
         """Parse the action and apply the recovery command: (reward terms, events) of the step so far."""
         if self.sensors.last is None:
             raise RuntimeError("call reset() before step()")
-        self.driver.begin_step()
+        if self._over:
+            raise RuntimeError("the episode has ended (terminated or truncated): call reset() before step()")
         cmd = parse_action(action)
+        self.driver.begin_step()
+        self._steps += 1
         rewards = dict.fromkeys(REWARD_TERMS, 0.0)
         events: dict[str, Any] = {}
         if cmd is not None:
+            if cmd.clipped:
+                events["action_clipped"] = list(cmd.clipped)      # Gymnasium's Box convention: clipped, flagged
             events.update(self._command(cmd))
             if events.get("command") == "accepted":
                 rewards["command"] = -self.w_command
@@ -245,6 +301,7 @@ class HexapodEnv(gym.Env):
         else:
             out = self._finish_step(rewards, events)
         self.driver.end_step(out[-1], self.sim)
+        self._over = bool(out[2] or out[3])
         return out
 
     def _failed_step(self, rewards: dict) -> tuple:
@@ -254,7 +311,8 @@ class HexapodEnv(gym.Env):
         info = self._info(truth, est, rewards, None)
         info["sim_error"] = self.sim_error
         info["scores"] = self.episode_scores()
-        return self._obs(truth, est), float(sum(rewards.values())), False, True, info
+        obs = np.nan_to_num(self._obs(truth, est), nan=0.0, posinf=0.0, neginf=0.0)
+        return obs, float(sum(rewards.values())), False, True, info
 
     def _finish_step(self, rewards: dict, events: dict) -> tuple:
         truth, est = self._measure()
@@ -270,12 +328,26 @@ class HexapodEnv(gym.Env):
             rewards["fall"] = -self.w_fall
         reward = float(sum(rewards.values()))
         terminated = bool(self.fallen)
-        truncated = bool(not terminated and self.sim.time >= self.t_end - 1e-9)
+        # the scenario's end, or the registered step limit (so an outer TimeLimit never ends an episode
+        # without its scores)
+        limit = self._limit
+        truncated = bool(not terminated and (self.sim.time >= self.t_end - 1e-9
+                                             or (limit is not None and self._steps >= limit)))
         info = self._info(truth, est, rewards, events)
         if terminated or truncated:
             self.scorer.on_cone_drops(c.cone_drops)
             info["scores"] = self.episode_scores()
         return self._obs(truth, est), reward, terminated, truncated, info
+
+    def _step_limit(self) -> int | None:
+        """The registered step limit of this id (gym.make's TimeLimit default)."""
+        if self.spec is None:
+            return None
+        try:
+            return gym.spec(self.spec.id).max_episode_steps
+        except gym.error.Error:
+            return None
+
 
     # ============================================================================== one tick
     def _advance(self, rng: np.random.Generator, swing_active: bool) -> None:
@@ -347,48 +419,19 @@ class HexapodEnv(gym.Env):
             events["touchdown_failed"] = sw.leg + 1
 
     def episode_scores(self) -> dict:
-        """The episode's scores so far (:mod:`hexatip_gym.scoring`), as ``info["scores"]`` gives them on the
-        last step; runs the pending counterfactual rollout first (see :meth:`_resolve_counterfactual`)."""
+        """The episode's scores so far (:mod:`hexatip_gym.scoring`; ``info["scores"]`` at the end), e.g. for
+        an episode cut short by an outer limit shorter than the registered one
+        (``gym.make(..., max_episode_steps=N)``); runs the pending counterfactual rollout first (see
+        :meth:`_resolve_counterfactual`)."""
+        if self.sensors.last is None:
+            raise RuntimeError("call reset() first")
         self._resolve_counterfactual()
+        self.scorer.on_cone_drops(self.controller.cone_drops)
         return self.scorer.summary(fallen_at_end=self.fallen)
 
     def _resolve_counterfactual(self) -> None:
-        """Run the no-intervention rollout of the accepted recovery command, if it has not run yet.
-
-        Lazy: the step that commands the recovery only saves the state at the trigger and draws the
-        rollout's noise seed from the episode's generator (so the episode's own noise stream is the
-        same as with an inline rollout); the rollout runs here, when the episode ends (before the last
-        step's ``info["scores"]``) or when :meth:`episode_scores` is called, from that saved state with
-        ``default_rng(seed)``, and the env then continues from where it was.  The scores are those of
-        a rollout run at the trigger, bit for bit.
-        """
-        if self._cf_pending is None:
-            return
-        trigger, seed = self._cf_pending
-        now, data_now = self.save_state(), self.sim.copy_data()
-        self.load_state(trigger)
-        self._run_counterfactual(np.random.default_rng(seed))
-        self.load_state(now)
-        self.sim.paste_data(data_now)     # every MjData field as the last tick left it, not re-forwarded
-        self._cf_pending = None
-        self.scorer.on_counterfactual(*self._cf_result)
-
-    def _run_counterfactual(self, rng: np.random.Generator) -> None:
-        """Exact no-intervention rollout from the current state (for t_fall, lead time, false alarm);
-        the result (t_onset, t_fall) is left in ``_cf_result``, the state is not restored."""
-        t_onset = t_fall = None
-        try:
-            while self.sim.time < self.t_end - 1e-9:
-                self._advance(rng, swing_active=False)
-                tr = measure.ground_truth(self.sim, self.control, self.slip)
-                if t_onset is None and tr["margin"] < self.control.xi_f_deg:
-                    t_onset = self.sim.time
-                if tr["fallen"]:
-                    t_fall = self.sim.time
-                    break
-        except SimulationDiverged:
-            t_fall = self.sim.time      # a blown-up no-intervention rollout counts as a fall (documented)
-        self._cf_result = (t_onset, t_fall)
+        """Run the pending no-intervention rollout, if any (lazy: see :mod:`hexatip_gym.envs.counterfactual`)."""
+        counterfactual.resolve(self)
 
     # ============================================================================== state snapshots
     def save_state(self) -> EnvState:
@@ -448,38 +491,13 @@ class HexapodEnv(gym.Env):
             info = {"time": self.sim.time, "fasm_true_deg": truth["margin"], "fasm_est_deg": est["margin"],
                     "fallen": truth["fallen"], "foot_forces": truth["forces"]}
         else:
-            info = self._full_info(truth, est)
+            info = full_info(self, truth, est)
         for k, v in rewards.items():
             info["reward_" + k] = v
         if events:
             info.update(events)
         self.driver.add_info(info, self.sim)
         return info
-
-    def _full_info(self, truth: dict, est: dict) -> dict:
-        c = self.controller
-        return {
-            "time": self.sim.time,
-            "fasm_true_deg": truth["margin"],
-            "fasm_est_deg": est["margin"],
-            "fasm_true_edges_deg": np.asarray(truth["edges"]).copy(),
-            "support_points": np.asarray(truth["support"]).copy(),
-            "support_legs": [int(x) for x in truth["support_legs"]],
-            "cog": truth["cog"].copy(),
-            "net_force": truth["net_force"].copy(),
-            "net_moment": truth["net_moment"].copy(),
-            "stance_legs": [int(i) + 1 for i in np.flatnonzero(self.stance)],
-            "tipping_axis": truth["axis"],
-            "tipping_axis_est": est["axis"],
-            "effective_support_legs_est": est["effective_support_legs"],
-            "platform_tilt_deg": truth["tilt"],
-            "body_tilt_rel_platform_deg": truth["body_rel_tilt"],
-            "foot_forces": truth["forces"].copy(),
-            "fallen": truth["fallen"],
-            "qp_status": c.last_qp.status if c.last_qp else "none",
-            "cone_status": c.cone_status,
-            "scenario": self.active.name,
-        }
 
     # ============================================================================== rendering, copies
     def render(self):

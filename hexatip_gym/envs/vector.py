@@ -89,22 +89,25 @@ class HexapodVectorEnv(VectorEnv):
         truncated = np.zeros(n, dtype=bool)
         infos: dict = {}
         live, pending = [], []
+        ran = [False] * n
         for k, env in enumerate(self.envs):
             if self._autoreset[k]:
                 self._obs[k], info = env.reset()
                 infos = self._add_info(infos, info, k)
                 continue
             rw, ev = env._begin_step(actions[k])
-            try:
-                env.sim.apply(env._control(swing_active=True), env.servo)
-            except SimulationDiverged as e:
-                env.sim_error = str(e)
-            else:
-                live.append(env)
+            if env.sim_error is None:           # (a divergence in reset is flagged: no physics then)
+                try:
+                    env.sim.apply(env._control(swing_active=True), env.servo)
+                except SimulationDiverged as e:
+                    env.sim_error = str(e)
+                else:
+                    live.append(env)
+                    ran[k] = True
             pending.append((k, env, rw, ev))
         self._run_physics([env.sim for env in live])
         for k, env, rw, ev in pending:
-            if env.sim_error is None:
+            if ran[k]:
                 try:
                     env.sim.check()
                     env.sensors.read(env.np_random)
