@@ -27,15 +27,28 @@ SCEN = dict(name="bench", stance="135", tilt_azimuth_deg=90.0, tilt_peak_deg=-12
 
 
 def bench_ant(steps: int) -> float:
+    """Seconds per Ant-v5 ``step`` (gym.make's wrappers, as for the hexapod): warmed up, float32
+    actions from its own space, and resets (every 1000 steps by its TimeLimit) not counted."""
     env = gym.make("Ant-v5")
     env.reset(seed=0)
-    a = np.zeros(env.action_space.shape)
-    t0 = time.perf_counter()
-    for _ in range(steps):
-        _, _, term, trunc, _ = env.step(a)
+    a = np.zeros(env.action_space.shape, dtype=env.action_space.dtype)
+    for _ in range(50):
+        env.step(a)
+    total, done = 0.0, 0
+    while done < steps:
+        t0 = time.perf_counter()
+        n = 0
+        while done + n < steps:
+            _, _, term, trunc, _ = env.step(a)
+            n += 1
+            if term or trunc:
+                break
+        total += time.perf_counter() - t0
+        done += n
         if term or trunc:
             env.reset(seed=0)
-    return (time.perf_counter() - t0) / steps
+    env.close()
+    return total / steps
 
 
 def bench_hexapod(steps: int, solver: str) -> dict:
@@ -54,7 +67,7 @@ def bench_hexapod(steps: int, solver: str) -> dict:
             return out
         return wrapper
     orig_step = mujoco.mj_step
-    import hexatip_gym.sim as simmod
+    import hexatip_gym.sim.simulator as simmod     # (the simulator's module global; the mujoco module is shared)
     simmod.mujoco.mj_step = timed("physics", orig_step)
     qp = u.controller.qp
     qp.solve = timed("qp", qp.solve)

@@ -36,7 +36,7 @@ REWARD_TERMS = ("margin", "fall", "command")
 INFO_LEVELS = ("full", "lean")
 #: the keys of a ``info_level="lean"`` info (besides ``reward_<term>``, the step's events such as
 #: ``command`` / ``touchdown``, ``sim_error`` and, on the last step, ``scores``): same meaning as in full
-LEAN_INFO_KEYS = ("time", "fasm_true_deg", "fasm_est_deg", "fallen", "foot_forces")
+LEAN_INFO_KEYS = ("time", "fasm_true_deg", "fasm_est_deg", "fallen", "foot_forces", "scenario_name")
 
 
 class GroundDriver(Protocol):
@@ -109,6 +109,8 @@ class EnvState:
     slip: measure.SlipTracker
     last: tuple[dict, dict]
     cf_pending: tuple | None = None     # (EnvState at the trigger, noise seed) of a rollout not yet run
+    steps: int = 0                      # steps taken this episode (the registered step limit)
+    over: bool = False                  # the episode has ended (a further step() raises)
 
 
 def _check_env_kwargs(*, rho, post_window_s, reset_noise_scale, cone_lambda, w_margin, w_fall, w_command,
@@ -445,7 +447,8 @@ class HexapodEnv(gym.Env):
                         scorer=self.scorer.snapshot(), driver=self.driver.snapshot(), stance=self.stance.copy(),
                         servo=self.servo.copy(), swing=None if self.swing is None else self.swing.copy(),
                         commanded=self.commanded, fallen=self.fallen, sim_error=self.sim_error,
-                        slip=self.slip.copy(), last=self._last, cf_pending=self._cf_pending)
+                        slip=self.slip.copy(), last=self._last, cf_pending=self._cf_pending,
+                        steps=self._steps, over=self._over)
 
     def load_state(self, st: EnvState) -> None:
         self.sim.restore(st.sim)
@@ -458,6 +461,7 @@ class HexapodEnv(gym.Env):
         self.commanded, self.fallen, self.sim_error = st.commanded, st.fallen, st.sim_error
         self.slip, self._last = st.slip.copy(), st.last
         self._cf_pending = st.cf_pending
+        self._steps, self._over = st.steps, st.over
 
     # ============================================================================== observation, info
     def _obs(self, truth: dict, est: dict) -> np.ndarray:
@@ -489,7 +493,7 @@ class HexapodEnv(gym.Env):
     def _info(self, truth: dict, est: dict, rewards: dict, events: dict | None) -> dict:
         if self.info_level == "lean":
             info = {"time": self.sim.time, "fasm_true_deg": truth["margin"], "fasm_est_deg": est["margin"],
-                    "fallen": truth["fallen"], "foot_forces": truth["forces"]}
+                    "fallen": truth["fallen"], "foot_forces": truth["forces"], "scenario_name": self.active.name}
         else:
             info = full_info(self, truth, est)
         for k, v in rewards.items():

@@ -114,6 +114,7 @@ class HexapodTipDecisionEnv(gym.Env):
             raise ValueError("max_tries and rate_ticks must be >= 1")
         if pool_size is not None and (int(pool_size) != pool_size or pool_size < 1):
             raise ValueError(f"pool_size must be a positive integer or None, got {pool_size!r}")
+        inner_kwargs.setdefault("info_level", "lean")   # the rollouts read only lean keys (issue #14)
         self.n_u, self.n_v, self.horizon, self.max_tries = n_u, n_v, horizon, max_tries
         self.w = {"margin": w_margin, "fall": w_fall, "force": w_force, "time": w_time}
         for name, v in self.w.items():
