@@ -22,11 +22,10 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import gymnasium as gym  # noqa: E402
-import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
 import hexatip_gym  # noqa: E402,F401
-from bench_env import SCEN, bench_ant  # noqa: E402
+from bench_env import SCEN, bench_ant, bench_physics_only as physics_only  # noqa: E402
 from hexatip_gym.commands import NOOP  # noqa: E402
 
 VEC_SCEN = dict(SCEN, hold_s=600.0)       # never ends within a benchmark (no resets timed)
@@ -40,16 +39,6 @@ def single_tick(steps: int, info_level: str) -> float:
     t0 = time.perf_counter()
     for _ in range(steps):
         env.step(NOOP)
-    return (time.perf_counter() - t0) / steps
-
-
-def physics_only(steps: int) -> float:
-    env = gym.make("hexatip_gym/HexapodTip-v0", scenario=VEC_SCEN, counterfactual=False)
-    env.reset(seed=0)
-    sim = env.unwrapped.sim
-    t0 = time.perf_counter()
-    for _ in range(steps):
-        mujoco.mj_step(sim.model, sim.data, nstep=sim.frame_skip)
     return (time.perf_counter() - t0) / steps
 
 
