@@ -22,7 +22,8 @@ from gymnasium import spaces
 
 from hexatip_gym.commands import RecoveryCommand, action_space, parse_action
 from hexatip_gym.control.stance import StanceController, StanceSnapshot
-from hexatip_gym.envs import measure
+from hexatip_gym.envs import counterfactual, measure
+from hexatip_gym.envs.info import full_info
 from hexatip_gym.envs.legs import LegGeometry
 from hexatip_gym.envs.obs import observation_layout
 from hexatip_gym.envs.recovery import SwingState, plan_foothold, start_swing
@@ -32,6 +33,10 @@ from hexatip_gym.sim.sensors import Reading, SensorSnapshot, SensorSuite
 from hexatip_gym.sim.simulator import HexapodSim, SimState, SimulationDiverged
 
 REWARD_TERMS = ("margin", "fall", "command")
+INFO_LEVELS = ("full", "lean")
+#: the keys of a ``info_level="lean"`` info (besides ``reward_<term>``, the step's events such as
+#: ``command`` / ``touchdown``, ``sim_error`` and, on the last step, ``scores``): same meaning as in full
+LEAN_INFO_KEYS = ("time", "fasm_true_deg", "fasm_est_deg", "fallen", "foot_forces", "scenario_name")
 
 
 class GroundDriver(Protocol):
@@ -103,8 +108,9 @@ class EnvState:
     sim_error: str | None
     slip: measure.SlipTracker
     last: tuple[dict, dict]
-    steps: int = 0               # steps taken (the step limit)
-    over: bool = False           # the episode had ended (a planner may restore a state from before)
+    cf_pending: tuple | None = None     # (EnvState at the trigger, noise seed) of a rollout not yet run
+    steps: int = 0                      # steps taken this episode (the registered step limit)
+    over: bool = False                  # the episode has ended (a further step() raises)
 
 
 def _check_env_kwargs(*, rho, post_window_s, reset_noise_scale, cone_lambda, w_margin, w_fall, w_command,
@@ -143,13 +149,17 @@ class HexapodEnv(gym.Env):
                  reset_noise_scale: float = 0.0, rho: float = 0.9, post_window_s: float = 2.0,
                  counterfactual: bool = True, robot_config: str | None = None, stability_cone: bool = True,
                  cone_lambda: float = 0.5, cone_per_edge: bool = False, w_margin: float = 0.02,
-                 w_fall: float = 10.0, w_command: float = 1.0, max_duration_s: float = 120.0, **kwargs: Any):
+                 w_fall: float = 10.0, w_command: float = 1.0, max_duration_s: float = 120.0,
+                 info_level: str = "full", **kwargs: Any):
         param_kw = {k: v for k, v in kwargs.items() if k in FIELD_SECTION}
         scen_kw = {k: v for k, v in kwargs.items() if k in driver.scenario_fields}
         unknown = set(kwargs) - set(param_kw) - set(scen_kw)
         if unknown:
             raise TypeError(f"{driver.env_name} got unknown kwarg(s) {sorted(unknown)}; physical constants: "
                             f"{sorted(FIELD_SECTION)}; scenario fields: {sorted(driver.scenario_fields)}")
+        if info_level not in INFO_LEVELS:
+            raise ValueError(f"info_level must be one of {INFO_LEVELS}, got {info_level!r}")
+        self.info_level = info_level
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         _check_env_kwargs(rho=rho, post_window_s=post_window_s, reset_noise_scale=reset_noise_scale,
@@ -204,11 +214,13 @@ class HexapodEnv(gym.Env):
         self.servo = q0.copy()
         self.swing: SwingState | None = None         # the active recovery swing
         self.commanded = False
+        self._cf_pending: tuple | None = None     # see _resolve_counterfactual
         self.scorer = EpisodeScorer(self.control.xi_f_deg, self.post_window_s)
         self.slip = measure.SlipTracker.new()
         self.fallen = False
         self.sim_error: str | None = None
         self._steps, self._over = 0, False
+        self._limit = self._step_limit()     # looked up once per episode, not on every tick
         self.sensors.read(self.np_random)
         # settle: the feet start just above the ground; let the stance legs take the load before the
         # first observation (the paper's "robot status adjustment stage", §5.2, shortened)
@@ -256,6 +268,17 @@ class HexapodEnv(gym.Env):
         return q0
 
     def step(self, action):
+        rewards, events = self._begin_step(action)
+        if self.sim_error is None:
+            try:
+                self._advance(self.np_random, swing_active=True)
+            except SimulationDiverged as e:
+                self.sim_error = str(e)
+        return self._end_step(rewards, events)
+
+    # the phases of step(), also driven one by one by the vector env (hexatip_gym/envs/vector.py)
+    def _begin_step(self, action) -> tuple[dict, dict]:
+        """Parse the action and apply the recovery command: (reward terms, events) of the step so far."""
         if self.sensors.last is None:
             raise RuntimeError("call reset() before step()")
         if self._over:
@@ -271,11 +294,10 @@ class HexapodEnv(gym.Env):
             events.update(self._command(cmd))
             if events.get("command") == "accepted":
                 rewards["command"] = -self.w_command
-        if self.sim_error is None:
-            try:
-                self._advance(self.np_random, swing_active=True)
-            except SimulationDiverged as e:
-                self.sim_error = str(e)
+        return rewards, events
+
+    def _end_step(self, rewards: dict, events: dict) -> tuple:
+        """After the tick: measure, score, reward, termination and info → step()'s 5-tuple."""
         if self.sim_error is not None:
             out = self._failed_step(rewards)
         else:
@@ -290,7 +312,7 @@ class HexapodEnv(gym.Env):
         truth, est = self._last
         info = self._info(truth, est, rewards, None)
         info["sim_error"] = self.sim_error
-        info["scores"] = self.scorer.summary(fallen_at_end=self.fallen)
+        info["scores"] = self.episode_scores()
         obs = np.nan_to_num(self._obs(truth, est), nan=0.0, posinf=0.0, neginf=0.0)
         return obs, float(sum(rewards.values())), False, True, info
 
@@ -311,13 +333,13 @@ class HexapodEnv(gym.Env):
         terminated = bool(self.fallen)
         # the scenario's end, or the registered step limit (so an outer TimeLimit never ends an episode
         # without its scores)
-        limit = self._step_limit()
+        limit = self._limit
         truncated = bool(not terminated and (self.sim.time >= self.t_end - 1e-9
                                              or (limit is not None and self._steps >= limit)))
         info = self._info(truth, est, rewards, events)
         if terminated or truncated:
             self.scorer.on_cone_drops(c.cone_drops)
-            info["scores"] = self.scorer.summary(fallen_at_end=self.fallen)
+            info["scores"] = self.episode_scores()
         return self._obs(truth, est), reward, terminated, truncated, info
 
     def _step_limit(self) -> int | None:
@@ -329,17 +351,16 @@ class HexapodEnv(gym.Env):
         except gym.error.Error:
             return None
 
-    def episode_scores(self) -> dict:
-        """The episode's scores so far (``info["scores"]`` at the end): for an episode cut short by an
-        outer limit shorter than the registered one (``gym.make(..., max_episode_steps=N)``)."""
-        if self.sensors.last is None:
-            raise RuntimeError("call reset() first")
-        self.scorer.on_cone_drops(self.controller.cone_drops)
-        return self.scorer.summary(fallen_at_end=self.fallen)
 
     # ============================================================================== one tick
     def _advance(self, rng: np.random.Generator, swing_active: bool) -> None:
         """Ground and gait → stance control → swing targets → one control tick → new sensor reading."""
+        self.sim.tick(self._control(swing_active), self.servo)
+        self.sensors.read(rng)
+
+    def _control(self, swing_active: bool) -> np.ndarray:
+        """The tick's control before the physics: the ground moves, stance forces, servo targets
+        (``self.servo``); returns the stance legs' joint forces (6,3)."""
         sim, rd, driver = self.sim, self.sensors.last, self.driver
         t = sim.time
         driver.before_control(t, sim, rd, self.stance, self.controller)
@@ -348,8 +369,7 @@ class HexapodEnv(gym.Env):
         sw = self.swing
         if swing_active and sw is not None and sw.in_air:
             self.servo[sw.leg] = sw.joint_target(t + self.dt, self.control, self.legs, self.servo[sw.leg])
-        sim.tick(motor, self.servo)
-        self.sensors.read(rng)
+        return motor
 
     def _measure(self) -> tuple[dict, dict]:
         """Ground truth and the robot's estimate now; kept for a step whose simulation then fails."""
@@ -373,7 +393,11 @@ class HexapodEnv(gym.Env):
         t = self.sim.time
         self.scorer.on_trigger(t, leg + 1, target, cmd.swing_time)
         if self.counterfactual:
-            self._run_counterfactual()
+            # the rollout itself runs lazily (episode_scores); its noise seed is drawn here, at the
+            # trigger, from the episode's generator: a function of the reset seed and the episode so far
+            # the rollout continues the episode's own noise stream from here (a copy of the generator's
+            # state, no draw): its t_fall is the one a real no-intervention rerun would give (#11)
+            self._cf_pending = (self.save_state(), self.np_random.bit_generator.state)
         self.swing = start_swing(leg, t, cmd.swing_time, feet[leg].copy(), target, normal)
         self.driver.on_recovery(leg, t, self.controller)
         return {"command": "accepted", "target_foothold_body": target.tolist()}
@@ -399,24 +423,20 @@ class HexapodEnv(gym.Env):
         elif sw.search_failed(t, self.control):
             events["touchdown_failed"] = sw.leg + 1
 
-    def _run_counterfactual(self) -> None:
-        """Exact no-intervention rollout from the current state (for t_fall, lead time, false alarm)."""
-        st = self.save_state()
-        rng = np.random.default_rng(int(self.np_random.integers(2**31 - 1)))
-        t_onset = t_fall = None
-        try:
-            while self.sim.time < self.t_end - 1e-9:
-                self._advance(rng, swing_active=False)
-                tr = measure.ground_truth(self.sim, self.control, self.slip)
-                if t_onset is None and tr["margin"] < self.control.xi_f_deg:
-                    t_onset = self.sim.time
-                if tr["fallen"]:
-                    t_fall = self.sim.time
-                    break
-        except SimulationDiverged:
-            t_fall = self.sim.time      # a blown-up no-intervention rollout counts as a fall (documented)
-        self.load_state(st)
-        self.scorer.on_counterfactual(t_onset, t_fall)
+    def episode_scores(self) -> dict:
+        """The episode's scores so far (:mod:`hexatip_gym.scoring`; ``info["scores"]`` at the end), e.g. for
+        an episode cut short by an outer limit shorter than the registered one
+        (``gym.make(..., max_episode_steps=N)``); runs the pending counterfactual rollout first (see
+        :meth:`_resolve_counterfactual`)."""
+        if self.sensors.last is None:
+            raise RuntimeError("call reset() first")
+        self._resolve_counterfactual()
+        self.scorer.on_cone_drops(self.controller.cone_drops)
+        return self.scorer.summary(fallen_at_end=self.fallen)
+
+    def _resolve_counterfactual(self) -> None:
+        """Run the pending no-intervention rollout, if any (lazy: see :mod:`hexatip_gym.envs.counterfactual`)."""
+        counterfactual.resolve(self)
 
     # ============================================================================== state snapshots
     def save_state(self) -> EnvState:
@@ -430,7 +450,8 @@ class HexapodEnv(gym.Env):
                         scorer=self.scorer.snapshot(), driver=self.driver.snapshot(), stance=self.stance.copy(),
                         servo=self.servo.copy(), swing=None if self.swing is None else self.swing.copy(),
                         commanded=self.commanded, fallen=self.fallen, sim_error=self.sim_error,
-                        slip=self.slip.copy(), last=self._last, steps=self._steps, over=self._over)
+                        slip=self.slip.copy(), last=self._last, cf_pending=self._cf_pending,
+                        steps=self._steps, over=self._over)
 
     def load_state(self, st: EnvState) -> None:
         self.sim.restore(st.sim)
@@ -442,6 +463,7 @@ class HexapodEnv(gym.Env):
         self.swing = None if st.swing is None else st.swing.copy()
         self.commanded, self.fallen, self.sim_error = st.commanded, st.fallen, st.sim_error
         self.slip, self._last = st.slip.copy(), st.last
+        self._cf_pending = st.cf_pending
         self._steps, self._over = st.steps, st.over
 
     # ============================================================================== observation, info
@@ -472,31 +494,13 @@ class HexapodEnv(gym.Env):
         return o.astype(np.float32)
 
     def _info(self, truth: dict, est: dict, rewards: dict, events: dict | None) -> dict:
-        c = self.controller
-        info = {
-            "time": self.sim.time,
-            "fasm_true_deg": truth["margin"],
-            "fasm_est_deg": est["margin"],
-            "fasm_static_deg": truth["static"],
-            "fasm_true_edges_deg": np.asarray(truth["edges"]).copy(),
-            "support_points": np.asarray(truth["support"]).copy(),
-            "support_legs": [int(x) for x in truth["support_legs"]],
-            "cog": truth["cog"].copy(),
-            "net_force": truth["net_force"].copy(),
-            "net_moment": truth["net_moment"].copy(),
-            "stance_legs": [int(i) + 1 for i in np.flatnonzero(self.stance)],
-            "tipping_axis": truth["axis"],
-            "tipping_axis_est": est["axis"],
-            "effective_support_legs_est": est["effective_support_legs"],
-            "platform_tilt_deg": truth["tilt"],
-            "body_tilt_rel_platform_deg": truth["body_rel_tilt"],
-            "foot_forces": truth["forces"].copy(),
-            "fallen": truth["fallen"],
-            "qp_status": c.last_qp.status if c.last_qp else "none",
-            "cone_status": c.cone_status,
-            "scenario_name": self.active.name,
-        }
-        info.update({f"reward_{k}": v for k, v in rewards.items()})
+        if self.info_level == "lean":
+            info = {"time": self.sim.time, "fasm_true_deg": truth["margin"], "fasm_est_deg": est["margin"],
+                    "fasm_static_deg": truth["static"], "fallen": truth["fallen"], "foot_forces": truth["forces"], "scenario_name": self.active.name}
+        else:
+            info = full_info(self, truth, est)
+        for k, v in rewards.items():
+            info["reward_" + k] = v
         if events:
             info.update(events)
         self.driver.add_info(info, self.sim)

@@ -114,6 +114,7 @@ class HexapodTipDecisionEnv(gym.Env):
             raise ValueError("max_tries and rate_ticks must be >= 1")
         if pool_size is not None and (int(pool_size) != pool_size or pool_size < 1):
             raise ValueError(f"pool_size must be a positive integer or None, got {pool_size!r}")
+        inner_kwargs.setdefault("info_level", "lean")   # the rollouts read only lean keys (issue #14)
         self.n_u, self.n_v, self.horizon, self.max_tries = n_u, n_v, horizon, max_tries
         self.w = {"margin": w_margin, "fall": w_fall, "force": w_force, "time": w_time}
         for name, v in self.w.items():
@@ -357,7 +358,7 @@ class HexapodTipDecisionEnv(gym.Env):
             obs, _, term, trunc, info = inner.step(NOOP)
             ticks += 1
         peak = max(peak, float(np.linalg.norm(info["foot_forces"], axis=1).max()))
-        scores = dict(info.get("scores") or inner.scorer.summary(fallen_at_end=inner.fallen))
+        scores = dict(info.get("scores") or inner.episode_scores())
         scores.pop("qp_time_mean_us", None)      # wall-clock: would make info differ between identical runs
         fallen = bool(scores["fallen"] or scores["sim_error"] is not None)
         pmin = scores["post_recovery_margin_min"]

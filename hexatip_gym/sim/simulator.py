@@ -155,6 +155,13 @@ class HexapodSim:
 
     def tick(self, motor: np.ndarray, servo_target: np.ndarray) -> None:
         """Run one control period. ``motor`` (6,3) joint forces, ``servo_target`` (6,3) joint targets."""
+        self.apply(motor, servo_target)
+        mujoco.mj_step(self.model, self.data, nstep=self.frame_skip)
+        self.check()
+
+    # tick() in three parts, for the vector env that runs the physics of many robots in threads
+    def apply(self, motor: np.ndarray, servo_target: np.ndarray) -> None:
+        """Set the controls of the next tick (the part of :meth:`tick` before ``mj_step``)."""
         d = self.data
         if not (np.isfinite(motor).all() and np.isfinite(servo_target).all()):
             # MuJoCo would zero a NaN control silently (mjWARN_BADCTRL) and go on with a wrong force
@@ -163,7 +170,14 @@ class HexapodSim:
         self.servo_target[:] = servo_target
         d.ctrl[self.motor_ids] = motor
         d.ctrl[self.servo_ids] = servo_target
-        mujoco.mj_step(self.model, d, nstep=self.frame_skip)
+
+    def physics(self) -> None:
+        """The tick's ``frame_skip`` physics steps (``mj_step`` releases the GIL)."""
+        mujoco.mj_step(self.model, self.data, nstep=self.frame_skip)
+
+    def check(self) -> None:
+        """Raise :class:`SimulationDiverged` if the tick blew up (the part of :meth:`tick` after ``mj_step``)."""
+        d = self.data
         for w in self._RESET_WARNINGS:
             if d.warning[w].number > 0:
                 # MuJoCo resets the state itself (time jumps back) after these: the episode cannot go on
@@ -212,6 +226,16 @@ class HexapodSim:
         self.data = data
 
     # ------------------------------------------------------------------ snapshots
+    def copy_data(self) -> mujoco.MjData:
+        """A copy of every MjData field (derived quantities and sensors too, unlike :meth:`snapshot`)."""
+        data = mujoco.MjData(self.model)
+        mujoco.mj_copyData(data, self.model, self.data)
+        return data
+
+    def paste_data(self, data: mujoco.MjData) -> None:
+        """Put back a :meth:`copy_data` copy (same model)."""
+        mujoco.mj_copyData(self.data, self.model, data)
+
     def snapshot(self) -> SimState:
         spec = mujoco.mjtState.mjSTATE_INTEGRATION
         buf = np.empty(mujoco.mj_stateSize(self.model, spec))

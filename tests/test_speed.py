@@ -1,0 +1,216 @@
+"""Issue #14: the lazy counterfactual, the lean info and the native vector env."""
+from __future__ import annotations
+
+import copy
+import json
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import hexatip_gym  # noqa: F401
+from hexatip_gym.baselines import make_policy
+from hexatip_gym.commands import NOOP
+from hexatip_gym.scenarios import suite_scenarios, suite_seed
+
+DATA = Path(__file__).parent / "data"
+
+
+def _paper_episode(idx: int, **kw):
+    sc, seed = suite_scenarios("paper6")[idx], suite_seed("paper6", idx)
+    env = gym.make("hexatip_gym/HexapodTip-v0", scenario=sc, **kw)
+    obs, _ = env.reset(seed=seed)
+    pol = make_policy("paper", env)
+    pol.reset(seed)
+    u = env.unwrapped
+    while True:
+        a = pol.act(obs)
+        obs, _, term, trunc, info = env.step(a)
+        if a["recover"] == 1 and info.get("command") == "accepted":
+            # lazy: the step that commands the recovery has not run the rollout
+            assert u._cf_pending is not None and u.scorer.t_fall is None
+        if term or trunc:
+            return env, obs, info
+
+
+@pytest.mark.parametrize("noise", [False, True])
+def test_counterfactual_equals_a_real_rerun_without_intervention(noise):
+    """The lazy rollout (state and noise stream saved at the trigger) gives the t_fall of the same
+    episode rerun with the same seed and no intervention — sensor noise included (#11)."""
+    sc = dict(stance="135", tilt_azimuth_deg=90.0, tilt_peak_deg=-40.0, tilt_rate_deg_s=4.0, tilt_start_s=1.0,
+              hold_s=4.0, **({"noise_attitude_deg": 0.2, "noise_force_frac": 0.02, "noise_joint": 1e-3} if noise else {}))
+    scores = {}
+    for policy in ("paper", "none"):
+        env = gym.make("hexatip_gym/HexapodTip-v0", scenario=sc)
+        obs, _ = env.reset(seed=11)
+        pol = make_policy(policy, env)
+        pol.reset(11)
+        while True:
+            obs, _, term, trunc, info = env.step(pol.act(obs))
+            if term or trunc:
+                break
+        scores[policy] = info["scores"]
+    assert scores["paper"]["triggered"] and scores["none"]["would_fall"]
+    assert scores["paper"]["t_fall"] == scores["none"]["t_fall"]
+    assert scores["paper"]["t_onset"] == scores["none"]["t_onset"]
+
+
+def test_episode_scores_mid_episode_resolve_and_continue_exactly():
+    sc, seed = suite_scenarios("paper6")[0], suite_seed("paper6", 0)
+
+    def run(peek: bool):
+        env = gym.make("hexatip_gym/HexapodTip-v0", scenario=sc)
+        obs, _ = env.reset(seed=seed)
+        pol = make_policy("paper", env)
+        pol.reset(seed)
+        obs_log, peeked = [], None
+        while True:
+            a = pol.act(obs)
+            obs, _, term, trunc, info = env.step(a)
+            obs_log.append(obs)
+            if peek and a["recover"] == 1:
+                peeked = env.unwrapped.episode_scores()     # runs the rollout now
+                assert env.unwrapped._cf_pending is None
+            if term or trunc:
+                return np.array(obs_log), info["scores"], peeked
+
+    o1, s1, _ = run(False)
+    o2, s2, peeked = run(True)
+    assert np.array_equal(o1, o2)
+    for k in ("t_fall", "false_alarm", "lead_time", "would_fall", "t_onset"):
+        assert s1[k] == s2[k] == peeked[k]
+
+
+def test_pending_counterfactual_survives_save_load_and_deepcopy():
+    sc, seed = suite_scenarios("paper6")[0], suite_seed("paper6", 0)
+    env = gym.make("hexatip_gym/HexapodTip-v0", scenario=sc)
+    obs, _ = env.reset(seed=seed)
+    pol = make_policy("paper", env)
+    pol.reset(seed)
+    while True:
+        a = pol.act(obs)
+        obs, *_ = env.step(a)
+        if a["recover"] == 1:
+            break
+    u = env.unwrapped
+    st = u.save_state()
+    twin = copy.deepcopy(u)
+    a = u.episode_scores()
+    u.load_state(st)
+    assert u._cf_pending is not None
+    assert u.episode_scores() == a == twin.episode_scores() | {"qp_time_mean_us": a["qp_time_mean_us"]}
+
+
+def test_lean_info_keeps_the_full_info_values():
+    kw = dict(scenario="climb-135", counterfactual=False)
+    full = gym.make("hexatip_gym/HexapodTip-v0", **kw)
+    lean = gym.make("hexatip_gym/HexapodTip-v0", info_level="lean", **kw)
+    o1, _ = full.reset(seed=3)
+    o2, i2 = lean.reset(seed=3)
+    for _ in range(30):
+        o1, r1, t1, u1, i1 = full.step(NOOP)
+        o2, r2, t2, u2, i2 = lean.step(NOOP)
+        assert np.array_equal(o1, o2) and r1 == r2
+        assert set(i2) < set(i1)
+        for k, v in i2.items():
+            assert np.array_equal(v, i1[k]), k
+    with pytest.raises(ValueError, match="info_level"):
+        gym.make("hexatip_gym/HexapodTip-v0", info_level="some")
+
+
+# ============================================================================== the native vector env
+from gymnasium.vector import AutoresetMode, VectorEnv  # noqa: E402
+
+SHORT = dict(name="short", stance="135", tilt_azimuth_deg=90.0, tilt_peak_deg=-6.0, tilt_rate_deg_s=6.0,
+             tilt_start_s=0.2, hold_s=0.2, noise_gyro=0.01, noise_force_frac=0.01)
+
+
+def _vec(n, **kw):
+    return gym.make_vec("hexatip_gym/HexapodTip-v0", num_envs=n, vectorization_mode="vector_entry_point", **kw)
+
+
+def _batched(actions):
+    return {k: np.stack([np.asarray(a[k]) for a in actions]) for k in actions[0]}
+
+
+def test_vector_env_spaces_and_contract():
+    v = _vec(3, scenario=SHORT)
+    assert isinstance(v, VectorEnv) and v.num_envs == 3
+    assert v.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
+    single = gym.make("hexatip_gym/HexapodTip-v0", scenario=SHORT)
+    assert v.single_observation_space == single.observation_space
+    assert v.single_action_space == single.action_space
+    obs, info = v.reset(seed=0)
+    assert obs.shape == (3, len(single.unwrapped.obs_names)) and obs.dtype == np.float32
+    assert obs in v.observation_space and info["_time"].all()
+    v.action_space.seed(0)
+    obs, r, term, trunc, info = v.step(v.action_space.sample())
+    assert obs in v.observation_space and r.shape == term.shape == trunc.shape == (3,)
+    v.close()
+
+
+def test_vector_env_robot_k_is_the_single_env_seeded_s_plus_k_with_autoreset():
+    """N = 3 over a whole episode and into the next (NEXT_STEP autoreset), commands included."""
+    n, seed = 3, 7
+    v = _vec(n, scenario=SHORT, counterfactual=True)
+    singles = [gym.make("hexatip_gym/HexapodTip-v0", scenario=SHORT, info_level="lean") for _ in range(n)]
+    obs, _ = v.reset(seed=seed)
+    ref = [e.reset(seed=seed + k)[0] for k, e in enumerate(singles)]
+    assert np.abs(obs - np.array(ref)).max() <= 1e-9
+    rng = np.random.default_rng(0)
+    ended = np.zeros(n, dtype=bool)
+    reset_seen = np.zeros(n, dtype=bool)
+    steps = 0
+    while not reset_seen.all():
+        acts = [dict(NOOP) for _ in range(n)]
+        for k in range(n):
+            if steps == 10 + 5 * k:      # one recovery command each, at different ticks
+                acts[k] = {"recover": 1, "leg": 1, "foothold": rng.uniform(-1, 1, 2).astype(np.float32),
+                           "swing_time": np.array([0.5], np.float32)}
+        obs, r, term, trunc, info = v.step(_batched(acts))
+        steps += 1
+        for k, e in enumerate(singles):
+            if ended[k]:                 # the vector reset this robot on this step: the single env does too
+                o, i = e.reset()
+                assert not (term[k] or trunc[k]) and r[k] == 0.0
+                reset_seen[k] = True
+                ended[k] = False
+            else:
+                o, rr, t1, t2, i = e.step(acts[k])
+                assert (rr, t1, t2) == (r[k], term[k], trunc[k])
+                if t1 or t2:
+                    ended[k] = True
+                    sc = info["scores"]
+                    assert sc["_t_fall"][k]
+                    for key, val in i["scores"].items():
+                        if key != "qp_time_mean_us":
+                            assert sc[key][k] == val, key
+            assert np.abs(obs[k] - o).max() <= 1e-9
+        assert steps < 2000
+    v.close()
+
+
+def test_vector_env_threads_do_not_change_results():
+    kw = dict(scenario=SHORT)
+    a, b = _vec(4, num_threads=1, **kw), _vec(4, num_threads=3, **kw)
+    oa, _ = a.reset(seed=1)
+    ob, _ = b.reset(seed=1)
+    act = _batched([NOOP] * 4)
+    for _ in range(40):
+        oa, ra, *_ = a.step(act)
+        ob, rb, *_ = b.step(act)
+        assert np.array_equal(oa, ob) and np.array_equal(ra, rb)
+
+
+def test_walk_vector_env_matches_single():
+    kw = dict(scenario="walk-straight")
+    v = gym.make_vec("hexatip_gym/HexapodWalk-v0", num_envs=2, vectorization_mode="vector_entry_point", **kw)
+    singles = [gym.make("hexatip_gym/HexapodWalk-v0", info_level="lean", **kw) for _ in range(2)]
+    obs, _ = v.reset(seed=4)
+    ref = [e.reset(seed=4 + k)[0] for k, e in enumerate(singles)]
+    act = _batched([NOOP] * 2)
+    for _ in range(60):
+        obs, r, *_ = v.step(act)
+        ref = [e.step(NOOP)[0] for e in singles]
+        assert np.array_equal(obs, np.array(ref))
