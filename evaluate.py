@@ -5,7 +5,8 @@
 
 Walking suites (``env: walk`` in their YAML: walk-flat, cliff, cliff-paper) run on HexapodWalk-v0.
 Every episode is seeded from (suite, scenario index), so results do not depend on ``--workers``;
-``--seed N`` re-draws a randomized suite from another base seed (held-out draws).
+``--seed N`` re-draws a randomized suite from another base seed (held-out draws).  A suite's
+``env_kwargs:`` (e.g. the hard suite's ``max_recoveries: 3``) are passed to the env of its episodes.
 
 ``--out DIR`` appends one JSON record per episode to DIR/episodes.jsonl as episodes finish (so an
 interrupted run keeps what it finished; ``--resume`` continues it), then rewrites it in suite order and
@@ -417,9 +418,10 @@ def parse_args(argv=None) -> argparse.Namespace:
 
 
 def make_jobs(args) -> list[dict]:
-    env_kwargs = {"counterfactual": not args.no_counterfactual}
     jobs = []
     for suite in args.suites:
+        # a suite's own env kwargs (issue #13's hard suite: max_recoveries, posture_action)
+        env_kwargs = {**load_suite_file(suite).get("env_kwargs", {}), "counterfactual": not args.no_counterfactual}
         label = suite_label(suite) if args.seed is None else f"{suite_label(suite)}@{args.seed}"
         scenarios = suite_scenarios(suite, seed=args.seed)
         if args.episodes:

@@ -4,12 +4,21 @@ A thin adapter over :class:`hexatip_gym.method.paper_method.PaperMethod`: it rea
 sensors from the observation (:mod:`hexatip_gym.observation`), runs the method, and turns its decision
 into HexapodTip-v0's recovery command (leg, (u, v) of the env's reachable region, eq. 15 swing time).
 ``nearest=True`` is the ``table-nearest`` baseline (Table II leg, the reachable point nearest the foot).
+
+Issue #13 (multi-step recovery, env kwarg ``max_recoveries > 1``):
+
+* ``paper-repeat`` (:class:`PaperRepeatPolicy`): the paper's judgment and method applied again after each
+  touchdown of its adjustment leg, while the estimated margin stays below ξ_f (and a swing leg is left).
+* ``paper-posture`` (:class:`PaperPosturePolicy`, a rule of this benchmark, not the paper's): each time
+  ``paper-repeat`` fires it also commands the posture — the body shifted ``SHIFT_MAX`` away from the
+  estimated tipping edge (towards the stance feet's centroid, in the body x–y plane) and lowered by
+  ``LOWER_MAX``; with no swing leg left (a six-leg stance) it commands that posture alone, once.
 """
 from __future__ import annotations
 
 import numpy as np
 
-from hexatip_gym.commands import NOOP
+from hexatip_gym.commands import LOWER_MAX, NOOP, SHIFT_MAX
 from hexatip_gym.method.paper_method import PaperMethod, RecoveryDecision
 from hexatip_gym.observation import ObservationReader
 
@@ -36,6 +45,67 @@ class PaperPolicy:
         self.method.reset()
 
     def act(self, obs) -> dict:
-        if not self.method.observe(self.reader.read(obs)) or self.method.decision is None:
+        return self._act_view(self.reader.read(obs))
+
+    def _act_view(self, view) -> dict:
+        if not self.method.observe(view) or self.method.decision is None:
             return NOOP
         return decision_command(self.method.decision)
+
+
+class PaperRepeatPolicy(PaperPolicy):
+    name = "paper-repeat"
+
+    def reset(self, seed: int | None = None) -> None:
+        super().reset(seed)
+        self._fired_with: int | None = None      # stance legs when the method last fired
+
+    def _act_view(self, view) -> dict:
+        m = self.method
+        if m.done and self._fired_with is not None and len(view.stance_legs) > self._fired_with:
+            m.done = False                       # the adjustment leg landed: judge again (history kept)
+        fired = m.observe(view)
+        if fired:
+            self._fired_with = len(view.stance_legs) if m.decision is not None else None
+        if not fired or m.decision is None:
+            return NOOP
+        return decision_command(m.decision)
+
+
+def away_from_edge(feet_body: np.ndarray, stance_legs: list[int], edge: tuple[int, int] | None) -> np.ndarray:
+    """(dx, dy) of length SHIFT_MAX from the tipping edge towards the stance feet's centroid (body x–y);
+    zeros when the edge is unknown or the centroid lies on it."""
+    if edge is None:
+        return np.zeros(2)
+    a, b = feet_body[edge[0] - 1, :2], feet_body[edge[1] - 1, :2]
+    c = feet_body[[i - 1 for i in stance_legs], :2].mean(axis=0)
+    e = b - a
+    n = np.array([-e[1], e[0]]) / max(np.linalg.norm(e), 1e-9)
+    side = float((c - a) @ n)
+    if abs(side) < 1e-6:
+        return np.zeros(2)
+    return SHIFT_MAX * np.sign(side) * n
+
+
+def posture_keys(shift: np.ndarray, lower: float = LOWER_MAX, posture_time: float = 1.0) -> dict:
+    return {"posture": 1, "shift": np.asarray(shift, np.float32), "lower": np.array([lower], np.float32),
+            "posture_time": np.array([posture_time], np.float32)}
+
+
+class PaperPosturePolicy(PaperRepeatPolicy):
+    name = "paper-posture"
+
+    def reset(self, seed: int | None = None) -> None:
+        super().reset(seed)
+        self._posture_only = False
+
+    def _act_view(self, view) -> dict:
+        cmd = super()._act_view(view)
+        if cmd is not NOOP:
+            d = self.method.decision
+            return {**cmd, **posture_keys(away_from_edge(view.feet_body, view.stance_legs, d.axis))}
+        if not view.swing_legs and not self._posture_only and view.margin_deg < self.method.cfg.xi_f_deg:
+            self._posture_only = True            # no leg to move: the posture is all there is
+            edge = view.tipping_axis            # the estimated minimum-margin edge
+            return {**NOOP, **posture_keys(away_from_edge(view.feet_body, view.stance_legs, edge))}
+        return NOOP

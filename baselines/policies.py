@@ -1,5 +1,6 @@
 """The policy registry: ``make_policy(name, env)`` for every baseline (``none``, ``random``,
-``threshold``, ``table-nearest``, ``paper``, ``oracle``) and ``ppo:PATH`` (a model saved by train.py)."""
+``threshold``, ``table-nearest``, ``paper``, ``oracle``, and issue #13's ``paper-repeat``, ``paper-posture``,
+``oracle-seq``) and ``ppo:PATH`` (a model saved by train.py)."""
 from __future__ import annotations
 
 from .simple import NonePolicy, RandomPolicy, ThresholdPolicy
@@ -10,10 +11,15 @@ def _oracle(env, **kw):
     return OraclePolicy(env.unwrapped.obs_names, env, **kw)
 
 
-def _paper(env, nearest: bool = False, **kw):
-    from .paper import PaperPolicy
+def _paper(env, nearest: bool = False, cls: str = "PaperPolicy", **kw):
+    from . import paper
     u = env.unwrapped
-    return PaperPolicy(u.obs_names, u.robot, env_rho=u.rho, dt=u.dt, nearest=nearest, **kw)
+    return getattr(paper, cls)(u.obs_names, u.robot, env_rho=u.rho, dt=u.dt, nearest=nearest, **kw)
+
+
+def _oracle_seq(env, **kw):
+    from .oracle_seq import OracleSeqPolicy
+    return OracleSeqPolicy(env.unwrapped.obs_names, env, **kw)
 
 
 POLICIES = {
@@ -23,6 +29,9 @@ POLICIES = {
     "paper": _paper,
     "table-nearest": lambda env, **kw: _paper(env, nearest=True, **kw),
     "oracle": _oracle,
+    "paper-repeat": lambda env, **kw: _paper(env, cls="PaperRepeatPolicy", **kw),
+    "paper-posture": lambda env, **kw: _paper(env, cls="PaperPosturePolicy", **kw),
+    "oracle-seq": _oracle_seq,
 }
 
 

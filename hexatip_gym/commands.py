@@ -4,6 +4,19 @@ one no-op command.
 ``Dict(recover=Discrete(2), leg=Discrete(6), foothold=Box(-1, 1, (2,)), swing_time=Box(0.2, 4.0, (1,)))``:
 ``recover = 1`` swings leg ``leg + 1`` to the foothold ``(u, v)`` of its reachable region on the fitted
 ground (§4.2) along a quintic in ``swing_time`` seconds; ``recover = 0`` does nothing.
+
+Posture extension (optional keys, issue #13; ``action_space(posture=True)`` advertises them, and
+:func:`parse_action` accepts them in either space; absent keys take the defaults of :data:`POSTURE_DEFAULTS`):
+
+* ``posture = Discrete(2)``: 1 changes the stance controller's posture reference (eq. 16) to the body
+  offset given by the two keys below, ramped smoothly (quintic) over ``posture_time`` seconds;
+* ``shift = Box(-SHIFT_MAX, SHIFT_MAX, (2,))``: the body (and with it the CoG) moved over the stance
+  feet by (dx, dy) metres in the body frame (absolute, relative to the episode's start posture);
+* ``lower = Box(0, LOWER_MAX, (1,))``: the body lowered by this many metres (absolute);
+* ``posture_time = Box(0.2, 4.0, (1,))``: the ramp's duration (s).
+
+A posture command may come alone (``recover = 0, posture = 1``) or with a leg move (both); the env
+scales the offset down to the largest fraction that keeps every stance foot reachable.
 """
 from __future__ import annotations
 
@@ -14,15 +27,33 @@ from gymnasium import spaces
 
 SWING_TIME_RANGE = (0.2, 4.0)
 ACTION_KEYS = frozenset({"recover", "leg", "foothold", "swing_time"})
+SHIFT_MAX = 0.5        # m; assumed: within the feet's ±0.6 m x travel (qx_range) and the θ range sideways
+LOWER_MAX = 0.3        # m; assumed: held swing feet (0.5 m above the ground) keep 0.2 m of clearance
+POSTURE_TIME_RANGE = (0.2, 4.0)
+POSTURE_KEYS = frozenset({"posture", "shift", "lower", "posture_time"})
 
 
-def action_space() -> spaces.Dict:
-    return spaces.Dict({
+def posture_defaults() -> dict:
+    return {"posture": 0, "shift": np.zeros(2, dtype=np.float32), "lower": np.zeros(1, dtype=np.float32),
+            "posture_time": np.array([1.0], dtype=np.float32)}
+
+
+POSTURE_DEFAULTS = posture_defaults()
+
+
+def action_space(posture: bool = False) -> spaces.Dict:
+    d = {
         "recover": spaces.Discrete(2),
         "leg": spaces.Discrete(6),
         "foothold": spaces.Box(-1.0, 1.0, (2,), dtype=np.float32),
         "swing_time": spaces.Box(*SWING_TIME_RANGE, (1,), dtype=np.float32),
-    })
+    }
+    if posture:
+        d.update({"posture": spaces.Discrete(2),
+                  "shift": spaces.Box(-SHIFT_MAX, SHIFT_MAX, (2,), dtype=np.float32),
+                  "lower": spaces.Box(0.0, LOWER_MAX, (1,), dtype=np.float32),
+                  "posture_time": spaces.Box(*POSTURE_TIME_RANGE, (1,), dtype=np.float32)})
+    return spaces.Dict(d)
 
 
 def noop() -> dict:
@@ -36,10 +67,12 @@ NOOP = noop()   # shared read-only instance for policies that return it as is
 
 @dataclass(frozen=True)
 class RecoveryCommand:
-    leg: int                      # 0..5 (leg leg + 1)
+    leg: int | None               # 0..5 (leg leg + 1); None: a posture-only command
     foothold: np.ndarray          # (u, v) ∈ [-1, 1]²
     swing_time: float             # s
     clipped: tuple[str, ...] = ()  # Box fields that were out of range and clipped (Gymnasium's Box convention)
+    posture: np.ndarray | None = None   # (3,) body offset over the feet (dx, dy, dz = −lower), m; None: unchanged
+    posture_time: float = 1.0     # s
 
 
 def _index(name: str, x, n: int) -> int:
@@ -76,14 +109,26 @@ def parse_action(action) -> RecoveryCommand | None:
     """The command in ``action``, or ``None`` for ``recover = 0``.
 
     Wrong keys, types, shapes or NaN raise ``ValueError``; finite values outside a Box are clipped to it
-    (Gymnasium's convention for Box actions) and named in :attr:`RecoveryCommand.clipped`."""
-    if not isinstance(action, dict) or set(action) != ACTION_KEYS:
-        raise ValueError(f"action must be a dict with keys {sorted(ACTION_KEYS)}, got {action!r}")
+    (Gymnasium's convention for Box actions) and named in :attr:`RecoveryCommand.clipped`.  The posture
+    keys (:data:`POSTURE_KEYS`) are optional."""
+    if not isinstance(action, dict) or not ACTION_KEYS <= set(action) <= ACTION_KEYS | POSTURE_KEYS:
+        raise ValueError(f"action must be a dict with keys {sorted(ACTION_KEYS)} (and optionally "
+                         f"{sorted(POSTURE_KEYS)}), got {action!r}")
     rec = _index("recover", action["recover"], 2)
     leg = _index("leg", action["leg"], 6)
     uv, c1 = _box("foothold", action["foothold"], (2,), -1.0, 1.0)
     ts, c2 = _box("swing_time", action["swing_time"], (1,), *SWING_TIME_RANGE)
-    if rec == 0:
+    flags = [("foothold", c1), ("swing_time", c2)]
+    posture, pt = None, 1.0
+    if POSTURE_KEYS & set(action):
+        a = {**POSTURE_DEFAULTS, **action}
+        if _index("posture", a["posture"], 2):
+            sh, c3 = _box("shift", a["shift"], (2,), -SHIFT_MAX, SHIFT_MAX)
+            lo, c4 = _box("lower", a["lower"], (1,), 0.0, LOWER_MAX)
+            tp, c5 = _box("posture_time", a["posture_time"], (1,), *POSTURE_TIME_RANGE)
+            posture, pt = np.array([sh[0], sh[1], -lo[0]]), float(tp[0])
+            flags += [("shift", c3), ("lower", c4), ("posture_time", c5)]
+    if rec == 0 and posture is None:
         return None
-    clipped = tuple(n for n, c in (("foothold", c1), ("swing_time", c2)) if c)
-    return RecoveryCommand(leg, uv, float(ts[0]), clipped)
+    clipped = tuple(n for n, c in flags if c)
+    return RecoveryCommand(leg if rec else None, uv, float(ts[0]), clipped, posture, pt)

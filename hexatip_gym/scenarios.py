@@ -15,7 +15,12 @@ Suites live in ``configs/scenarios/*.yaml`` (package data): ``env: walk`` marks 
 is a list of named scenarios (``scenarios:``, with shared ``defaults:``) or a randomized
 ``distribution:`` with a fixed base ``seed`` and an ``episodes`` count.  In a distribution a ``[lo, hi]``
 pair is uniform, a list of strings is a uniform choice, a scalar is fixed; ``payload_offset_{x,y,z}``
-build ``payload_offset``.  :func:`suite_seed` is the one per-episode seed of a suite's episode.
+build ``payload_offset``; a list of ``[lo, hi]`` pairs is a union of ranges (one picked uniformly, then
+uniform in it).  A suite may instead list ``families:`` (issue #13's hard suite), each with its own
+``name``, ``episodes`` and ``distribution`` (over the suite's ``distribution`` as shared defaults): the
+scenarios are the families' draws in order, named ``<suite>-<family>-<i>``.  A suite's ``env_kwargs:``
+are HexapodTip-v0 kwargs evaluate.py passes for that suite (e.g. ``max_recoveries``).
+:func:`suite_seed` is the one per-episode seed of a suite's episode.
 """
 from __future__ import annotations
 
@@ -204,6 +209,10 @@ def sample_scenario(dist: dict, rng: np.random.Generator, name: str, cls: type[S
         spec = dist[key]
         if isinstance(spec, (list, tuple)) and spec and all(isinstance(x, str) for x in spec):
             val = str(rng.choice(spec))
+        elif isinstance(spec, (list, tuple)) and spec and all(isinstance(x, (list, tuple)) for x in spec):
+            if any(len(r) != 2 for r in spec):
+                raise ValueError(f"distribution {key}: a union is a list of [lo, hi] ranges, got {spec}")
+            val = float(rng.uniform(*spec[int(rng.integers(len(spec)))]))
         elif isinstance(spec, (list, tuple)):
             if len(spec) != 2:
                 raise ValueError(f"distribution {key}: a range is [lo, hi], got {spec}")
@@ -279,11 +288,14 @@ def suite_scenarios(name: str, seed: int | None = None) -> list[ScenarioBase]:
         return [make_scenario({**defaults, **s}, cls) for s in spec["scenarios"]]
     rng = np.random.default_rng(int(spec["seed"] if seed is None else seed))
     prefix = suite_label(name) if seed is None else f"{suite_label(name)}@{seed}"
+    groups = [(f"{prefix}-{fam['name']}", {**spec.get("distribution", {}), **fam["distribution"]}, int(fam["episodes"]))
+              for fam in spec["families"]] if "families" in spec else [(prefix, spec["distribution"], int(spec["episodes"]))]
     out = []
-    for i in range(int(spec["episodes"])):
-        ep_seed = int(rng.integers(2**31 - 1))
-        sc = sample_scenario(spec["distribution"], np.random.default_rng(ep_seed), f"{prefix}-{i:03d}", cls, defaults)
-        out.append(dataclasses.replace(sc, seed=ep_seed))
+    for label, dist, n in groups:
+        for i in range(n):
+            ep_seed = int(rng.integers(2**31 - 1))
+            sc = sample_scenario(dist, np.random.default_rng(ep_seed), f"{label}-{i:03d}", cls, defaults)
+            out.append(dataclasses.replace(sc, seed=ep_seed))
     return out
 
 

@@ -15,6 +15,10 @@ Definitions (times in seconds of simulated time, margins in degrees, ground trut
   and the true margin stayed positive over the post-recovery window.
 * ``post_recovery_margin_mean/min``: the true margin over ``window_s`` after touchdown.
 * ``success``: not fallen at the end of the episode.
+* Issue #13 (only with ``extended``: ``max_recoveries > 1`` or the posture action): ``n_commands``,
+  ``commands`` (time, leg, target, swing time, applied posture offset of each accepted command),
+  ``final_margin`` (the true margin on the last tick) and ``min_margin_after_trigger``.  With a
+  posture-only first command ``t_touchdown`` is the end of its posture ramp (the window starts there).
 * ``qp_failures``: ticks whose QP fell back to least squares; ``cone_drops``: ticks whose stability-cone
   QP (§4.3) was infeasible or degenerate and was re-solved without the cone.
 """
@@ -51,6 +55,10 @@ class EpisodeScorer:
     ticks: int = 0
     max_slip: float = 0.0
     sim_error: str | None = None
+    extended: bool = False
+    final_margin: float | None = None
+    min_after_trigger: float | None = None
+    commands: list = field(default_factory=list)
     _post: list = field(default_factory=list)
 
     def record(self, t: float, margin_true: float, peak_force: float, qp_failed: bool, qp_time: float,
@@ -66,6 +74,9 @@ class EpisodeScorer:
             self.t_fall_actual = t
         if self.t_touchdown is not None and t - self.t_touchdown <= self.window_s + 1e-9:
             self._post.append(margin_true)
+        self.final_margin = margin_true
+        if self.t_detect is not None:
+            self.min_after_trigger = margin_true if self.min_after_trigger is None else min(self.min_after_trigger, margin_true)
 
     @property
     def post_margins(self) -> list[float]:
@@ -79,8 +90,12 @@ class EpisodeScorer:
     def on_trigger(self, t: float, leg: int, target_body, adjust_time: float) -> None:
         self.t_detect = t
         self.chosen_leg = leg
-        self.target_foothold_body = tuple(float(v) for v in target_body)
+        self.target_foothold_body = None if target_body is None else tuple(float(v) for v in target_body)
         self.adjust_time = adjust_time
+
+    def on_command(self, entry: dict) -> None:
+        """An accepted command (issue #13's record of every command)."""
+        self.commands.append(entry)
 
     def on_counterfactual(self, t_onset_cf: float | None, t_fall_cf: float | None) -> None:
         if self.t_onset is None:
@@ -101,12 +116,13 @@ class EpisodeScorer:
 
     def snapshot(self) -> EpisodeScorer:
         """An independent copy of every score so far (for :meth:`restore`)."""
-        return dataclasses.replace(self, _post=list(self._post))
+        return dataclasses.replace(self, _post=list(self._post), commands=list(self.commands))
 
     def restore(self, snap: EpisodeScorer) -> None:
         for f in dataclasses.fields(self):
             setattr(self, f.name, getattr(snap, f.name))
         self._post = list(snap._post)
+        self.commands = list(snap.commands)
 
     def summary(self, fallen_at_end: bool) -> dict:
         triggered = self.t_detect is not None
@@ -139,4 +155,8 @@ class EpisodeScorer:
             "max_foot_slip": float(self.max_slip),
             "sim_error": self.sim_error,
         }
+        if self.extended:
+            out.update(n_commands=len(self.commands), commands=[dict(c) for c in self.commands],
+                       final_margin=_nan_if_none(self.final_margin),
+                       min_margin_after_trigger=_nan_if_none(self.min_after_trigger))
         return {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in out.items()}

@@ -25,7 +25,7 @@ from hexatip_gym.control.stance import StanceController, StanceSnapshot
 from hexatip_gym.envs import measure
 from hexatip_gym.envs.legs import LegGeometry
 from hexatip_gym.envs.obs import observation_layout
-from hexatip_gym.envs.recovery import SwingState, plan_foothold, start_swing
+from hexatip_gym.envs.recovery import CommandBook, SwingState, plan_foothold, posture_scale, start_swing
 from hexatip_gym.params import FIELD_SECTION, G, NoiseParams, build_params
 from hexatip_gym.scoring import EpisodeScorer
 from hexatip_gym.sim.sensors import Reading, SensorSnapshot, SensorSuite
@@ -103,6 +103,7 @@ class EnvState:
     sim_error: str | None
     slip: measure.SlipTracker
     last: tuple[dict, dict]
+    book: CommandBook | None = None     # issue #13: commands so far, posture, cone window
 
 
 class HexapodEnv(gym.Env):
@@ -113,7 +114,8 @@ class HexapodEnv(gym.Env):
                  reset_noise_scale: float = 0.0, rho: float = 0.9, post_window_s: float = 2.0,
                  counterfactual: bool = True, robot_config: str | None = None, stability_cone: bool = True,
                  cone_lambda: float = 0.5, cone_per_edge: bool = False, w_margin: float = 0.02,
-                 w_fall: float = 10.0, w_command: float = 1.0, max_duration_s: float = 120.0, **kwargs: Any):
+                 w_fall: float = 10.0, w_command: float = 1.0, max_duration_s: float = 120.0,
+                 max_recoveries: int = 1, posture_action: bool = False, **kwargs: Any):
         param_kw = {k: v for k, v in kwargs.items() if k in FIELD_SECTION}
         scen_kw = {k: v for k, v in kwargs.items() if k in driver.scenario_fields}
         unknown = set(kwargs) - set(param_kw) - set(scen_kw)
@@ -133,18 +135,27 @@ class HexapodEnv(gym.Env):
         self.width, self.height, self.camera = width, height, camera
         self.reset_noise_scale, self.rho, self.post_window_s = reset_noise_scale, rho, post_window_s
         self.counterfactual = counterfactual
+        # planners that roll out with counterfactual=False set this so that the noise stream after the
+        # first command is the one the real episode (which runs the counterfactual) sees
+        self.counterfactual_draw_only = False
         if not cone_lambda > 0:
             raise ValueError(f"cone_lambda (λ, §4.3) must be > 0, got {cone_lambda}")
         self.stability_cone, self.cone_lambda, self.cone_per_edge = stability_cone, cone_lambda, cone_per_edge
         self.w_margin, self.w_fall, self.w_command = w_margin, w_fall, w_command
         self.max_duration_s = max_duration_s
+        if isinstance(max_recoveries, bool) or not isinstance(max_recoveries, (int, np.integer)) or max_recoveries < 1:
+            raise ValueError(f"max_recoveries must be an integer >= 1, got {max_recoveries!r}")
+        self.max_recoveries, self.posture_action = int(max_recoveries), bool(posture_action)
+        # issue #13's extra record fields (commands, final margin) only where the extension is on, so the
+        # paper's single adjustment keeps its records field for field
+        self.extended = self.max_recoveries > 1 or self.posture_action
 
         self.sim = self.driver.make_sim()
         self.sensors = SensorSuite(self.sim, self.robot, NoiseParams())
         self.frame_skip = self.sim.frame_skip
         self.dt = self.control.control_dt
         self.weight = self.robot.total_mass * G
-        self.action_space = action_space()
+        self.action_space = action_space(posture=self.posture_action)
         self.layout = observation_layout(privileged)
         self.obs_names = self.layout.names
         self.observation_space = spaces.Box(-np.inf, np.inf, (len(self.layout),), dtype=np.float32)
@@ -166,10 +177,12 @@ class HexapodEnv(gym.Env):
         self.servo = q0.copy()
         self.swing: SwingState | None = None         # the active recovery swing
         self.commanded = False
-        self.scorer = EpisodeScorer(self.control.xi_f_deg, self.post_window_s)
+        self.book = CommandBook()
+        self.scorer = EpisodeScorer(self.control.xi_f_deg, self.post_window_s, extended=self.extended)
         self.slip = measure.SlipTracker.new()
         self.fallen = False
         self.sim_error: str | None = None
+        self._posture_done = False
         self.sensors.read(self.np_random)
         # settle: the feet start just above the ground; let the stance legs take the load before the
         # first observation (the paper's "robot status adjustment stage", §5.2, shortened)
@@ -265,6 +278,8 @@ class HexapodEnv(gym.Env):
         driver.before_control(t, sim, rd, self.stance, self.controller)
         motor, _ = self.controller.compute(rd, self.stance)
         driver.after_control(t, rd, self.stance, self.controller, motor, self.servo)
+        if swing_active and self.book.posture.moving:
+            self._advance_posture(t + self.dt)
         sw = self.swing
         if swing_active and sw is not None and sw.in_air:
             self.servo[sw.leg] = sw.joint_target(t + self.dt, self.control, self.legs, self.servo[sw.leg])
@@ -279,33 +294,79 @@ class HexapodEnv(gym.Env):
 
     # ============================================================================== the recovery command
     def _command(self, cmd: RecoveryCommand) -> dict:
-        leg = cmd.leg
-        if self.commanded:
-            return {"command": "ignored: a recovery was already commanded this episode"}
-        if self.stance[leg]:
+        """Accept, reject or ignore a command (issue #13's rules, documented in tip_env.py)."""
+        leg, book = cmd.leg, self.book
+        if book.n_commands >= self.max_recoveries:
+            if self.max_recoveries == 1:
+                return {"command": "ignored: a recovery was already commanded this episode"}
+            return {"command": f"ignored: all {self.max_recoveries} commands of this episode were used"}
+        sw = self.swing
+        if sw is not None and sw.in_air and not sw.search_failed(self.sim.time, self.control):
+            return {"command": f"ignored: leg {sw.leg + 1} has not touched down yet"}
+        if book.posture.moving:
+            return {"command": "ignored: the posture change is still under way"}
+        if leg is not None and self.stance[leg]:
             return {"command": "rejected", "action_rejected": f"leg {leg + 1} is a stance leg"}
         feet = self.sensors.last.feet
-        plan = plan_foothold(self.robot, feet, self.stance, leg, cmd.foothold, self.rho)
-        if isinstance(plan, str):
-            return {"command": "rejected", "action_rejected": plan}
-        target, normal = plan
-        self.commanded = True
+        events: dict[str, Any] = {}
+        delta = np.zeros(3)
+        if cmd.posture is not None:
+            want = cmd.posture - book.posture.offset
+            scale = posture_scale(self.legs, self.controller.p_ref, np.flatnonzero(self.stance), want)
+            delta = scale * want
+            events.update(posture_requested=cmd.posture.tolist(), posture_scale=scale,
+                          posture_applied=(book.posture.offset + delta).tolist())
+        target = None
+        if leg is not None:
+            # the foothold on the ground as it will lie under the body after the posture change
+            plan = plan_foothold(self.robot, feet - delta, self.stance, leg, cmd.foothold, self.rho)
+            if isinstance(plan, str):
+                return {"command": "rejected", "action_rejected": plan}
+            target, normal = plan
         t = self.sim.time
-        self.scorer.on_trigger(t, leg + 1, target, cmd.swing_time)
-        if self.counterfactual:
-            self._run_counterfactual()
-        self.swing = start_swing(leg, t, cmd.swing_time, feet[leg].copy(), target, normal)
-        self.driver.on_recovery(leg, t, self.controller)
-        return {"command": "accepted", "target_foothold_body": target.tolist()}
+        if not self.commanded:
+            self.scorer.on_trigger(t, None if leg is None else leg + 1, target, cmd.swing_time if leg is not None else None)
+            if self.counterfactual:
+                self._run_counterfactual()
+            elif self.counterfactual_draw_only:
+                self.np_random.integers(2**31 - 1)   # a planner's rollout: the counterfactual's draw only
+        self.commanded = True
+        book.n_commands += 1
+        self.scorer.on_command({"t": t, "leg": None if leg is None else leg + 1,
+                         "target": None if target is None else target.tolist(),
+                         "swing_time": cmd.swing_time if leg is not None else None,
+                         "posture": events.get("posture_applied")})
+        if cmd.posture is not None:
+            book.posture.command(book.posture.offset + delta, t, cmd.posture_time)
+        if leg is not None:
+            self.swing = start_swing(leg, t, cmd.swing_time, feet[leg].copy(), target, normal)
+            self.driver.on_recovery(leg, t, self.controller)
+            events["target_foothold_body"] = target.tolist()
+        events["command"] = "accepted"
+        if self.extended:
+            events["commands_left"] = self.max_recoveries - book.n_commands
+        return events
+
+    def _advance_posture(self, t: float) -> None:
+        """The posture ramp (eq. 16's reference): every foot reference moves by −Δoffset."""
+        delta, done = self.book.posture.advance(t)
+        c = self.controller
+        c.set_references(c.p_ref - delta, c.p_ref_vel)
+        if done:
+            c.set_reference(0, c.p_ref[0])    # refreshes the posture fit for the final references
+            self._posture_done = True
 
     def _update_swing(self, events: dict) -> None:
         sw, c, t = self.swing, self.controller, self.sim.time
-        if sw is None:
-            return
-        if sw.touchdown:
-            # §4.3: the cone shapes the force distribution right after the adjustment leg lands
-            if c.cone_active and t - self.scorer.t_touchdown > self.post_window_s:
-                c.set_cone(False)
+        if self._posture_done:
+            self._posture_done = False
+            events["posture_done"] = self.book.posture.offset.tolist()
+            if sw is None and self.scorer.t_touchdown is None:
+                self.scorer.on_touchdown(t)     # a posture-only first command: its window starts here
+        # §4.3: the cone shapes the force distribution right after an adjustment leg lands
+        if c.cone_active and self.book.t_cone is not None and t - self.book.t_cone > self.post_window_s:
+            c.set_cone(False)
+        if sw is None or sw.touchdown:
             return
         rd = self.sensors.last
         if sw.touches(rd.force[sw.leg], self.control):
@@ -314,7 +375,9 @@ class HexapodEnv(gym.Env):
             self.sim.set_stance(self.stance)
             c.set_reference(sw.leg, rd.feet[sw.leg])
             c.set_cone(self.stability_cone)      # §4.3: QP with the stability cone
-            self.scorer.on_touchdown(t)
+            self.book.t_cone = t
+            if self.scorer.t_touchdown is None:
+                self.scorer.on_touchdown(t)
             events["touchdown"] = sw.leg + 1
         elif sw.search_failed(t, self.control):
             events["touchdown_failed"] = sw.leg + 1
@@ -350,7 +413,7 @@ class HexapodEnv(gym.Env):
                         scorer=self.scorer.snapshot(), driver=self.driver.snapshot(), stance=self.stance.copy(),
                         servo=self.servo.copy(), swing=None if self.swing is None else self.swing.copy(),
                         commanded=self.commanded, fallen=self.fallen, sim_error=self.sim_error,
-                        slip=self.slip.copy(), last=self._last)
+                        slip=self.slip.copy(), last=self._last, book=self.book.copy())
 
     def load_state(self, st: EnvState) -> None:
         self.sim.restore(st.sim)
@@ -362,6 +425,8 @@ class HexapodEnv(gym.Env):
         self.swing = None if st.swing is None else st.swing.copy()
         self.commanded, self.fallen, self.sim_error = st.commanded, st.fallen, st.sim_error
         self.slip, self._last = st.slip.copy(), st.last
+        self.book = st.book.copy()
+        self._posture_done = False
 
     # ============================================================================== observation, info
     def _obs(self, truth: dict, est: dict) -> np.ndarray:

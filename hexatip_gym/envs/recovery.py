@@ -75,3 +75,78 @@ def start_swing(leg: int, t: float, swing_time: float, start: np.ndarray, target
     z = np.zeros(3)
     return SwingState(leg=leg, t0=t, T=swing_time, target=target, normal=normal,
                       trajectory=Quintic(start, z, z, target, z, z, swing_time))
+
+
+def _smooth(s: float) -> float:
+    """Quintic smoothstep on [0, 1] (zero velocity and acceleration at both ends)."""
+    s = min(max(s, 0.0), 1.0)
+    return s * s * s * (10.0 + s * (-15.0 + 6.0 * s))
+
+
+@dataclass
+class PostureState:
+    """The stance controller's posture offset (eq. 16's reference, issue #13): the body displaced by
+    ``offset`` (body frame, m) over the stance feet, so every stance foot's reference is ``p_nominal −
+    offset``; a command ramps it from ``start`` to ``goal`` over ``T`` seconds from ``t0``."""
+
+    offset: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(3))
+    start: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(3))
+    goal: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(3))
+    t0: float = 0.0
+    T: float = 0.0
+    moving: bool = False
+
+    def copy(self) -> PostureState:
+        return PostureState(self.offset.copy(), self.start.copy(), self.goal.copy(), self.t0, self.T, self.moving)
+
+    def command(self, goal: np.ndarray, t: float, T: float) -> None:
+        self.start, self.goal, self.t0, self.T, self.moving = self.offset.copy(), np.asarray(goal, float).copy(), t, T, True
+
+    def advance(self, t: float) -> tuple[np.ndarray, bool]:
+        """The offset's change to time ``t`` (applied to the references by the caller) and whether the
+        ramp ended on this call."""
+        s = _smooth((t - self.t0) / self.T) if self.T > 0 else 1.0
+        new = self.start + s * (self.goal - self.start)
+        delta = new - self.offset
+        self.offset = new
+        done = s >= 1.0
+        if done:
+            self.moving = False
+        return delta, done
+
+
+@dataclass
+class CommandBook:
+    """Issue #13's per-episode command bookkeeping: commands accepted so far, the posture, and the
+    start of the latest §4.3 cone window (the commands themselves are in the scorer's record)."""
+
+    n_commands: int = 0
+    posture: PostureState = dataclasses.field(default_factory=PostureState)
+    t_cone: float | None = None
+
+    def copy(self) -> CommandBook:
+        return CommandBook(self.n_commands, self.posture.copy(), self.t_cone)
+
+
+def posture_scale(legs: LegGeometry, feet_ref: np.ndarray, idx: np.ndarray, delta: np.ndarray,
+                  iters: int = 12) -> float:
+    """Largest s ∈ [0, 1] such that every stance foot ``idx`` at ``feet_ref − s·delta`` (body frame) is
+    reachable within the joint limits (a bisection; reachability is taken as monotone along the ray)."""
+    def ok(s: float) -> bool:
+        for i in idx:
+            try:
+                q = legs.joints_for(int(i), feet_ref[i] - s * delta)
+            except ValueError:
+                return False
+            if not (np.all(q >= legs.q_lo - 1e-9) and np.all(q <= legs.q_hi + 1e-9)):
+                return False
+        return True
+    if ok(1.0):
+        return 1.0
+    if not ok(0.0):
+        return 0.0
+    lo, hi = 0.0, 1.0
+    for _ in range(iters):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if ok(mid) else (lo, mid)
+    return lo

@@ -1,0 +1,181 @@
+"""``oracle-seq``: an upper-bound estimate for multi-step recovery (issue #13), by beam search over
+command *sequences* with exact state snapshots.
+
+At the FASM trigger (estimated margin < ξ_f, as every baseline) it saves the env's exact state and its
+noise generator's bit-generator state, and searches:
+
+* a *decision point* is the trigger tick, or the tick after a commanded leg touched down (or after a
+  posture-only command's ramp ended) while commands are left (the env's ``max_recoveries``);
+* at each decision point the candidates are every swing leg × ``footholds`` × ``swing_times``, each
+  with and without the posture ``away`` (the body shifted ``SHIFT_MAX`` away from the current true
+  tipping edge and lowered ``LOWER_MAX``), and the posture alone (only with the env's posture action);
+* a candidate is rolled out with no further command to the scenario's end (a fall ends it early); its
+  score is (survived to the end, final true margin), compared lexicographically — not the 2 s window;
+* the ``beam`` best candidates that reach a next decision point are expanded there (up to ``depth``
+  commands in all), each from the snapshot taken at that point;
+* the scripted multi-step rules (``paper-repeat`` and ``paper-posture``, continued from their own state
+  at the trigger) are rolled out too, as whole sequences, so the search never ends below them.
+
+The best sequence found is then replayed command by command at the same ticks; the replay is exact
+(rollouts skip the counterfactual but make its one draw from the generator,
+``env.counterfactual_draw_only``), so the
+episode's outcome is the searched score.  Privileged: it needs the unwrapped env.
+
+Cost: rollouts ≈ C₀ + beam · (C₁ + … + C_{depth−1}) + 2, with C_k ≈ (swing legs at step k) ·
+|footholds| · |swing_times| · 2 + 1; with the defaults on a tripod (5 footholds, one time, beam 2,
+depth 3) 31 + 2·21 + 2·11 + 2 = 97 at most, each at most the scenario's remaining time; a wall-clock
+budget (``budget_s``, default 10 s; issue #13 allows ≤ 60 s) stops the search early, keeping the best found so far.
+``rollouts`` counts them over the episode; ``search_s`` is the search's wall time.
+"""
+from __future__ import annotations
+
+import copy
+import time
+
+import numpy as np
+
+from hexatip_gym.commands import LOWER_MAX, NOOP
+
+from .paper import PaperPosturePolicy, PaperRepeatPolicy, away_from_edge, posture_keys
+from .simple import _Base
+
+FOOTHOLDS = ((0.0, 0.0), (1.0, 0.0), (-1.0, 0.0), (0.0, 1.0), (0.0, -1.0))
+_LOSS = (False, -np.inf)
+
+
+class OracleSeqPolicy(_Base):
+    name = "oracle-seq"
+
+    def __init__(self, obs_names, env, xi_f_deg: float = 20.0, beam: int = 2, depth: int | None = None,
+                 footholds=FOOTHOLDS, swing_times=(0.8,), budget_s: float = 10.0, scripted: bool = True):
+        super().__init__(obs_names, xi_f_deg)
+        if beam < 1 or not footholds or not swing_times:
+            raise ValueError("oracle-seq needs beam >= 1 and non-empty footholds and swing times")
+        self.env = env.unwrapped
+        u = self.env
+        self.beam, self.budget_s = int(beam), float(budget_s)
+        self.depth = int(depth) if depth is not None else u.max_recoveries
+        self.footholds, self.swing_times = tuple(footholds), tuple(swing_times)
+        self.posture = bool(u.posture_action)
+        self.subs = [cls(obs_names, u.robot, env_rho=u.rho, dt=u.dt) for cls in
+                     ((PaperRepeatPolicy, PaperPosturePolicy) if self.posture else (PaperRepeatPolicy,))] if scripted else []
+        self.rollouts, self.search_s = 0, 0.0
+        self.plan: list[tuple[float, dict]] = []
+        self.best_score = _LOSS
+
+    def reset(self, seed: int | None = None) -> None:
+        super().reset(seed)
+        for p in self.subs:
+            p.reset(seed)
+        self.plan, self.best_score = [], _LOSS
+
+    # ------------------------------------------------------------------ acting
+    def act(self, obs):
+        env = self.env
+        if self.done:
+            if self.plan and abs(self.plan[0][0] - env.sim.time) < 0.5 * env.dt:
+                return self.plan.pop(0)[1]
+            return NOOP
+        if not self.triggered(obs):
+            for p in self.subs:
+                p.act(obs)                  # the scripted rules keep their own history (eq. 15's fit)
+            return NOOP
+        self.done = True
+        t0 = time.perf_counter()
+        self.plan = self._search(obs)
+        self.search_s += time.perf_counter() - t0
+        return self.act(obs)
+
+    # ------------------------------------------------------------------ candidates
+    def _candidates(self) -> list[dict]:
+        env = self.env
+        legs = [int(i) for i in np.flatnonzero(~env.stance)
+                if not (env.swing is not None and env.swing.leg == i and env.swing.in_air)]
+        post = None
+        if self.posture:
+            tr, _ = env._last
+            feet = env.sensors.last.feet
+            stance_legs = [int(i) + 1 for i in np.flatnonzero(env.stance)]
+            post = posture_keys(away_from_edge(feet, stance_legs, tr["axis"]), LOWER_MAX)
+        out = []
+        for leg in legs:
+            for u, v in self.footholds:
+                for ts in self.swing_times:
+                    a = {"recover": 1, "leg": leg, "foothold": np.array([u, v], np.float32),
+                         "swing_time": np.array([ts], np.float32)}
+                    out.append(a)
+                    if post is not None:
+                        out.append({**a, **post})
+        if post is not None:
+            out.append({**NOOP, **post})
+        return out
+
+    # ------------------------------------------------------------------ rollouts
+    def _rollout(self, first: dict | None, policy=None, obs=None):
+        """Apply ``first`` (or follow ``policy`` from ``obs``), then no command, to the end.
+
+        Returns (score, commands [(t, action)], next decision point (state, rng state) or None)."""
+        env = self.env
+        self.rollouts += 1
+        cmds, nxt = [], None
+        action = first if policy is None else policy.act(obs)
+        while True:
+            t = env.sim.time
+            obs, _, term, trunc, info = env.step(action)
+            if info.get("command") == "accepted":
+                cmds.append((t, action))
+            elif action is first and policy is None:
+                return _LOSS, cmds, None                 # rejected: not a candidate
+            if term or trunc:
+                ok = not info["scores"]["fallen"] and info["scores"]["sim_error"] is None
+                return (ok, float(info["fasm_true_deg"]) if ok else -np.inf), cmds, nxt
+            if (policy is None and nxt is None and env.book.n_commands < min(self.depth, env.max_recoveries)
+                    and ("touchdown" in info or "posture_done" in info) and not env.book.posture.moving
+                    and (env.swing is None or not env.swing.in_air)):
+                nxt = (env.save_state(), env.np_random.bit_generator.state)
+            action = NOOP if policy is None else policy.act(obs)
+
+    def _search(self, obs) -> list[tuple[float, dict]]:
+        env = self.env
+        t_start = time.perf_counter()
+        root = (env.save_state(), env.np_random.bit_generator.state)
+        cf, draw = env.counterfactual, env.counterfactual_draw_only
+        env.counterfactual, env.counterfactual_draw_only = False, cf   # the real episode's draw, no rollout
+        best_score, best_plan = _LOSS, []
+
+        def restore(pt):
+            env.load_state(pt[0])
+            env.np_random.bit_generator.state = pt[1]
+
+        try:
+            for sub in self.subs:                   # the scripted sequences first: the floor
+                restore(root)
+                score, cmds, _ = self._rollout(None, copy.deepcopy(sub), obs)
+                if score > best_score:
+                    best_score, best_plan = score, cmds
+            frontier = [(root, [])]
+            for _ in range(self.depth):
+                children = []
+                for point, prefix in frontier:
+                    restore(point)
+                    for a in self._candidates():
+                        if time.perf_counter() - t_start > self.budget_s:
+                            break
+                        restore(point)
+                        score, cmds, nxt = self._rollout(a)
+                        if not cmds:
+                            continue
+                        plan = prefix + cmds
+                        if score > best_score:
+                            best_score, best_plan = score, plan
+                        if nxt is not None:
+                            children.append((score, nxt, plan))
+                children.sort(key=lambda c: c[0], reverse=True)
+                frontier = [(nxt, plan) for _, nxt, plan in children[:self.beam]]
+                if not frontier or time.perf_counter() - t_start > self.budget_s:
+                    break
+        finally:
+            restore(root)
+            env.counterfactual, env.counterfactual_draw_only = cf, draw
+        self.best_score = best_score
+        return list(best_plan)

@@ -1,0 +1,77 @@
+# hard-small: 12 episodes of the hard suite's families (tests, quick checks); see hard.yaml.
+# Issue #13: the hard recovery suite — scenario families where the recovery DECISIONS matter (a second
+# adjustment, the posture, the leg and foothold), not only whether one adjustment is made.  Families
+# are chosen for physical reasons (below); nothing in the physics is tuned.  Every range is assumed
+# (the paper gives none of these); "assumed: why" says what each is meant to exercise.
+# The episodes run with up to 3 commands each (env_kwargs); the paper's own policy still issues one.
+seed: 13
+env_kwargs: {max_recoveries: 3, posture_action: true}
+defaults: {tilt_ramp_s: 0.5, hold_s: 3.0, payload_offset: [0.0, 0.0, 0.3]}
+distribution:                              # shared by every family unless a family overrides it
+  tilt_start_s: [1.0, 2.0]                 # assumed: short run-up (the settle is done by then)
+  noise_attitude_deg: [0.0, 0.2]           # assumed: as the random suite (IMU-grade noise)
+  noise_gyro: [0.0, 0.005]                 # assumed: as the random suite
+  noise_accel: [0.0, 0.05]                 # assumed: as the random suite
+  noise_joint: [0.0, 0.0005]               # assumed: as the random suite (encoder noise, rad / m)
+  noise_force_frac: [0.0, 0.02]            # assumed: as the random suite (2 % force-sensor noise)
+families:
+  - name: oblique
+    episodes: 3
+    distribution:
+      stance: ["135", "246"]
+      # assumed: tilt axes 25–65° off the body axes, so the tipping edge is a diagonal of the tripod and
+      # moves after the first adjustment (a second leg or a posture change matters)
+      tilt_azimuth_deg: [[25.0, 65.0], [115.0, 155.0], [205.0, 245.0], [295.0, 335.0]]
+      tilt_peak_deg: [28.0, 42.0]          # assumed: beyond the tripod's static limits (≈ 26–31°)
+      tilt_rate_deg_s: [2.0, 4.0]          # assumed: faster than the paper's 2°/s calibration
+      friction: [0.7, 1.0]                 # assumed: dry steel/rubber range
+      payload_mass: [0.0, 600.0]           # assumed: up to 12 % of the robot's mass
+      payload_offset_x: [-0.4, 0.4]        # assumed: as the random suite
+      payload_offset_y: [-0.3, 0.3]        # assumed: as the random suite
+  - name: payload
+    episodes: 2
+    distribution:
+      stance: ["135", "246"]
+      tilt_azimuth_deg: [0.0, 360.0]       # assumed: any axis
+      tilt_peak_deg: [24.0, 36.0]          # assumed: near the tripod's limits, which the payload lowers
+      tilt_rate_deg_s: [1.5, 3.0]          # assumed: moderate
+      friction: [0.7, 1.0]                 # assumed: dry steel/rubber range
+      payload_mass: [800.0, 1500.0]        # assumed: a heavy tool or load, 16–30 % of the robot's mass
+      payload_offset_x: [-0.9, 0.9]        # assumed: off-centre load, within the 4.7 m deck
+      payload_offset_y: [-0.6, 0.6]        # assumed: within the 2.5 m deck
+      payload_offset_z: [0.3, 0.8]         # assumed: stacked on the deck (raises the CoG)
+  - name: fast
+    episodes: 2
+    distribution:
+      stance: ["135", "246"]
+      tilt_azimuth_deg: [0.0, 360.0]       # assumed: any axis
+      tilt_peak_deg: [30.0, 45.0]          # assumed: well past the tripod's limits
+      tilt_rate_deg_s: [4.0, 6.0]          # assumed: a fast platform (2–3× the paper's): little time to act
+      friction: [0.7, 1.0]                 # assumed: dry steel/rubber range
+      payload_mass: [0.0, 500.0]           # assumed: as the random suite
+      payload_offset_x: [-0.4, 0.4]        # assumed: as the random suite
+      payload_offset_y: [-0.3, 0.3]        # assumed: as the random suite
+  - name: sixleg
+    episodes: 3
+    distribution:
+      stance: ["all"]
+      # assumed: sideways tilts (the six-leg polygon's side edge is its weakest, ≈ 47° on level ground)
+      tilt_azimuth_deg: [[0.0, 20.0], [160.0, 200.0], [340.0, 360.0]]
+      tilt_peak_deg: [44.0, 50.0]          # assumed: up to the platform's 50° actuator limit
+      tilt_rate_deg_s: [1.5, 3.0]          # assumed: moderate
+      friction: [1.0, 1.25]                # assumed: high-grip feet, so the robot tips before it slides (tan 48° ≈ 1.11)
+      payload_mass: [500.0, 1500.0]        # assumed: a heavy load, 10–30 % of the robot's mass
+      payload_offset_x: [-0.4, 0.4]        # assumed: as the random suite
+      payload_offset_y: [-0.6, 0.6]        # assumed: off-centre sideways, within the 2.5 m deck
+      payload_offset_z: [0.3, 0.8]         # assumed: stacked on the deck (raises the CoG)
+  - name: lowfriction
+    episodes: 2
+    distribution:
+      stance: ["135", "246"]
+      tilt_azimuth_deg: [0.0, 360.0]       # assumed: any axis
+      tilt_peak_deg: [24.0, 34.0]          # assumed: at the tripod's tipping limits and near the slide limit
+      tilt_rate_deg_s: [1.5, 3.0]          # assumed: moderate
+      friction: [0.5, 0.65]                # assumed: wet/oily plate; slides past atan μ ≈ 27–33°
+      payload_mass: [0.0, 500.0]           # assumed: as the random suite
+      payload_offset_x: [-0.4, 0.4]        # assumed: as the random suite
+      payload_offset_y: [-0.3, 0.3]        # assumed: as the random suite
