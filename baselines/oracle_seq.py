@@ -13,7 +13,7 @@ noise generator's bit-generator state, and searches:
   score is (survived to the end, final true margin), compared lexicographically — not the 2 s window;
 * the ``beam`` best candidates that reach a next decision point are expanded there (up to ``depth``
   commands in all), each from the snapshot taken at that point;
-* the scripted multi-step rules (``paper-repeat`` and ``paper-posture``, continued from their own state
+* the scripted rules (``paper``, ``paper-repeat`` and, with the posture action, ``paper-posture``, continued from their own state
   at the trigger) are rolled out too, as whole sequences, so the search never ends below them.
 
 The best sequence found is then replayed command by command at the same ticks; the replay is exact
@@ -36,7 +36,7 @@ import numpy as np
 
 from hexatip_gym.commands import LOWER_MAX, NOOP
 
-from .paper import PaperPosturePolicy, PaperRepeatPolicy, away_from_edge, posture_keys
+from .paper import PaperPolicy, PaperPosturePolicy, PaperRepeatPolicy, away_from_edge, posture_keys
 from .simple import _Base
 
 FOOTHOLDS = ((0.0, 0.0), (1.0, 0.0), (-1.0, 0.0), (0.0, 1.0), (0.0, -1.0))
@@ -58,7 +58,7 @@ class OracleSeqPolicy(_Base):
         self.footholds, self.swing_times = tuple(footholds), tuple(swing_times)
         self.posture = bool(u.posture_action)
         self.subs = [cls(obs_names, u.robot, env_rho=u.rho, dt=u.dt) for cls in
-                     ((PaperRepeatPolicy, PaperPosturePolicy) if self.posture else (PaperRepeatPolicy,))] if scripted else []
+                     ((PaperPolicy, PaperRepeatPolicy, PaperPosturePolicy) if self.posture else (PaperPolicy, PaperRepeatPolicy))] if scripted else []
         self.rollouts, self.search_s = 0, 0.0
         self.plan: list[tuple[float, dict]] = []
         self.best_score = _LOSS

@@ -1,0 +1,137 @@
+"""Issue #13: several leg adjustments per episode, posture commands, paper-repeat, oracle-seq, and the
+paper's single adjustment unchanged (max_recoveries=1)."""
+import json
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import hexatip_gym  # noqa: F401
+from hexatip_gym.baselines import make_policy
+from hexatip_gym.commands import NOOP, parse_action
+from hexatip_gym.scenarios import load_suite_file, suite_scenarios, suite_seed
+
+DATA = Path(__file__).parent / "data"
+
+
+def make(scenario="climb-135", **kw):
+    return gym.make("hexatip_gym/HexapodTip-v0", scenario=scenario, counterfactual=False, **kw)
+
+
+def leg_cmd(leg, **extra):
+    return {**NOOP, "recover": 1, "leg": leg, **extra}
+
+
+def run_until(env, key, n=200):
+    for _ in range(n):
+        _, _, term, trunc, info = env.step(NOOP)
+        if key in info or term or trunc:
+            return info
+    raise AssertionError(f"no {key!r} within {n} steps")
+
+
+def test_multi_recovery_acceptance_rules():
+    env = make(max_recoveries=2)
+    env.reset(seed=0)
+    assert env.step(leg_cmd(0))[-1]["action_rejected"] == "leg 1 is a stance leg"
+    info = env.step(leg_cmd(1, swing_time=np.array([0.6], np.float32)))[-1]
+    assert info["command"] == "accepted" and info["commands_left"] == 1
+    assert "not touched down" in env.step(leg_cmd(3))[-1]["command"]
+    info = run_until(env, "touchdown")
+    assert info["touchdown"] == 2 and info["stance_legs"] == [1, 2, 3, 5]
+    assert env.step(leg_cmd(1))[-1]["action_rejected"] == "leg 2 is a stance leg"
+    assert env.step(leg_cmd(3, swing_time=np.array([0.6], np.float32)))[-1]["command"] == "accepted"
+    run_until(env, "touchdown")
+    assert "all 2 commands" in env.step(leg_cmd(5))[-1]["command"]
+    assert [c["leg"] for c in env.unwrapped.scorer.commands] == [2, 4]
+    # the default keeps today's rule and message
+    env = make()
+    env.reset(seed=0)
+    env.step(leg_cmd(1, swing_time=np.array([0.6], np.float32)))
+    run_until(env, "touchdown")
+    assert env.step(leg_cmd(3))[-1]["command"] == "ignored: a recovery was already commanded this episode"
+
+
+def test_posture_command_moves_the_cog_and_stays_reachable():
+    env = make(max_recoveries=2, posture_action=True)
+    assert "shift" in env.action_space.spaces
+    _, info0 = env.reset(seed=0)
+    want = np.array([0.3, -0.2], np.float32)
+    info = env.step({**NOOP, "posture": 1, "shift": want, "lower": np.array([0.2], np.float32),
+                     "posture_time": np.array([0.6], np.float32)})[-1]
+    assert info["command"] == "accepted" and info["posture_scale"] == 1.0
+    info = run_until(env, "posture_done")
+    for _ in range(25):
+        _, _, _, _, info = env.step(NOOP)
+    d = info["cog"] - info0["cog"]
+    assert d[0] > 0.2 and d[1] < -0.12 and d[2] < -0.12      # moved as commanded (world ≈ body on a level plate)
+    # an out-of-reach request is scaled down to what the stance legs reach (and reported)
+    u = env.unwrapped
+    info = env.step({**NOOP, "posture": 1, "shift": np.array([0.5, 0.5], np.float32),
+                     "lower": np.array([0.3], np.float32)})[-1]
+    assert 0.0 <= info["posture_scale"] <= 1.0
+    run_until(env, "posture_done")
+    legs = u.legs
+    for i in np.flatnonzero(u.stance):
+        q = legs.joints_for(int(i), u.controller.p_ref[i])
+        assert np.all(q >= legs.q_lo - 1e-6) and np.all(q <= legs.q_hi + 1e-6)
+    # the optional keys parse, default, and are checked like the others
+    c = parse_action({**NOOP, "posture": 1, "shift": [0.1, 0.0]})
+    assert c.leg is None and c.posture.tolist() == [0.1, 0.0, -0.0]
+    assert parse_action({**NOOP, "posture": 0, "shift": [0.1, 0.0]}) is None
+    with pytest.raises(ValueError, match="shift"):
+        parse_action({**NOOP, "posture": 1, "shift": [np.nan, 0.0]})
+
+
+def _hard_small(i):
+    scs = suite_scenarios("hard-small")
+    return scs[i], suite_seed("hard-small", i), load_suite_file("hard-small")["env_kwargs"]
+
+
+def test_paper_repeat_fires_again_after_a_touchdown():
+    sc, seed, kw = _hard_small(0)
+    env = gym.make(sc.env_id, scenario=sc, counterfactual=False, **kw)
+    obs, _ = env.reset(seed=seed)
+    pol = make_policy("paper-repeat", env)
+    pol.reset(seed)
+    accepted, touched = [], False
+    for _ in range(2000):
+        obs, _, term, trunc, info = env.step(pol.act(obs))
+        touched = touched or "touchdown" in info
+        if info.get("command") == "accepted":
+            accepted.append((info["time"], touched))
+        if len(accepted) == 2 or term or trunc:
+            break
+    assert len(accepted) == 2 and accepted[1][1], accepted      # the second came after a touchdown
+
+
+def _episode(name, sc, seed, kw, **pkw):
+    env = gym.make(sc.env_id, scenario=sc, counterfactual=True, **kw)
+    obs, _ = env.reset(seed=seed)
+    pol = make_policy(name, env, **pkw)
+    pol.reset(seed)
+    while True:
+        obs, _, term, trunc, info = env.step(pol.act(obs))
+        if term or trunc:
+            return info["scores"], pol
+
+
+def test_oracle_seq_beats_or_equals_paper_on_a_mini_suite():
+    sc, seed, kw = _hard_small(1)
+    paper, _ = _episode("paper", sc, seed, kw)
+    seq, pol = _episode("oracle-seq", sc, seed, kw, footholds=((0.0, 0.0),), depth=1, beam=1)
+    assert pol.rollouts >= 4 and seq["n_commands"] >= 1
+    assert (seq["success"], seq["final_margin"]) >= (paper["success"], paper["final_margin"] - 0.5)
+    assert pol.best_score[0] == seq["success"]                   # the replay reaches what the search found
+
+
+def test_max_recoveries_1_reproduces_the_records_from_before_issue_13():
+    ref = json.loads((DATA / "random_small_paper_pre13.json").read_text())
+    scs = suite_scenarios("random-small")
+    for i, r in enumerate(ref):
+        scores, _ = _episode("paper", scs[i], suite_seed("random-small", i), {"max_recoveries": 1})
+        for k, v in r.items():
+            if k in scores:
+                assert scores[k] == v, (r["scenario"], k, v, scores[k])
+        assert "n_commands" not in scores and r["success"] == scores["success"]
