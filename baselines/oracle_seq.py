@@ -16,10 +16,10 @@ noise generator's bit-generator state, and searches:
 * the scripted rules (``paper``, ``paper-repeat`` and, with the posture action, ``paper-posture``, continued from their own state
   at the trigger) are rolled out too, as whole sequences, so the search never ends below them.
 
-The best sequence found is then replayed command by command at the same ticks; the replay is exact
-(rollouts skip the counterfactual but make its one draw from the generator,
-``env.counterfactual_draw_only``), so the
-episode's outcome is the searched score.  Privileged: it needs the unwrapped env.
+The best sequence found is then replayed command by command at the same ticks (rollouts skip the
+counterfactual but make its one draw from the generator, ``env.counterfactual_draw_only``).  The replay
+is close to, not bit-for-bit, the searched rollout (measured: 0.04° of final margin on one episode; on
+1 of 104 hard episodes it ended below a scripted rule).  Privileged: it needs the unwrapped env.
 
 Cost: rollouts ≈ C₀ + beam · (C₁ + … + C_{depth−1}) + 2, with C_k ≈ (swing legs at step k) ·
 |footholds| · |swing_times| · 2 + 1; with the defaults on a tripod (5 footholds, one time, beam 2,

@@ -25,7 +25,8 @@ from hexatip_gym.control.stance import StanceController, StanceSnapshot
 from hexatip_gym.envs import measure
 from hexatip_gym.envs.legs import LegGeometry
 from hexatip_gym.envs.obs import observation_layout
-from hexatip_gym.envs.recovery import CommandBook, SwingState, plan_foothold, posture_scale, start_swing
+from hexatip_gym.envs.recovery import (CommandBook, SwingState, advance_posture, command_gate, plan_foothold,
+                                       plan_posture, start_swing)
 from hexatip_gym.params import FIELD_SECTION, G, NoiseParams, build_params
 from hexatip_gym.scoring import EpisodeScorer
 from hexatip_gym.sim.sensors import Reading, SensorSnapshot, SensorSuite
@@ -136,6 +137,14 @@ def _check_env_kwargs(*, rho, post_window_s, reset_noise_scale, cone_lambda, w_m
 RESET_OPTIONS = ("scenario",)
 
 
+def _check_recoveries(n) -> int:
+    """Issue #13's ``max_recoveries``: commands per episode (1: the paper's single adjustment, whose
+    records are then field for field those from before the extension)."""
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+        raise ValueError(f"max_recoveries must be an integer >= 1, got {n!r}")
+    return int(n)
+
+
 class HexapodEnv(gym.Env):
     metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
 
@@ -174,12 +183,8 @@ class HexapodEnv(gym.Env):
         self.stability_cone, self.cone_lambda, self.cone_per_edge = stability_cone, cone_lambda, cone_per_edge
         self.w_margin, self.w_fall, self.w_command = w_margin, w_fall, w_command
         self.max_duration_s = max_duration_s
-        if isinstance(max_recoveries, bool) or not isinstance(max_recoveries, (int, np.integer)) or max_recoveries < 1:
-            raise ValueError(f"max_recoveries must be an integer >= 1, got {max_recoveries!r}")
-        self.max_recoveries, self.posture_action = int(max_recoveries), bool(posture_action)
-        # issue #13's extra record fields (commands, final margin) only where the extension is on, so the
-        # paper's single adjustment keeps its records field for field
-        self.extended = self.max_recoveries > 1 or self.posture_action
+        self.max_recoveries, self.posture_action = _check_recoveries(max_recoveries), bool(posture_action)
+        self.extended = self.max_recoveries > 1 or self.posture_action   # issue #13's extra record fields
 
         self.sim = self.driver.make_sim()
         self.sensors = SensorSuite(self.sim, self.robot, NoiseParams())
@@ -336,7 +341,7 @@ class HexapodEnv(gym.Env):
         motor, _ = self.controller.compute(rd, self.stance)
         driver.after_control(t, rd, self.stance, self.controller, motor, self.servo)
         if swing_active and self.book.posture.moving:
-            self._advance_posture(t + self.dt)
+            self._posture_done = advance_posture(self.book.posture, self.controller, t + self.dt)
         sw = self.swing
         if swing_active and sw is not None and sw.in_air:
             self.servo[sw.leg] = sw.joint_target(t + self.dt, self.control, self.legs, self.servo[sw.leg])
@@ -353,26 +358,12 @@ class HexapodEnv(gym.Env):
     def _command(self, cmd: RecoveryCommand) -> dict:
         """Accept, reject or ignore a command (issue #13's rules, documented in tip_env.py)."""
         leg, book = cmd.leg, self.book
-        if book.n_commands >= self.max_recoveries:
-            if self.max_recoveries == 1:
-                return {"command": "ignored: a recovery was already commanded this episode"}
-            return {"command": f"ignored: all {self.max_recoveries} commands of this episode were used"}
-        sw = self.swing
-        if sw is not None and sw.in_air and not sw.search_failed(self.sim.time, self.control):
-            return {"command": f"ignored: leg {sw.leg + 1} has not touched down yet"}
-        if book.posture.moving:
-            return {"command": "ignored: the posture change is still under way"}
+        if ignored := command_gate(book, self.max_recoveries, self.swing, self.sim.time, self.control):
+            return {"command": ignored}
         if leg is not None and self.stance[leg]:
             return {"command": "rejected", "action_rejected": f"leg {leg + 1} is a stance leg"}
         feet = self.sensors.last.feet
-        events: dict[str, Any] = {}
-        delta = np.zeros(3)
-        if cmd.posture is not None:
-            want = cmd.posture - book.posture.offset
-            scale = posture_scale(self.legs, self.controller.p_ref, np.flatnonzero(self.stance), want)
-            delta = scale * want
-            events.update(posture_requested=cmd.posture.tolist(), posture_scale=scale,
-                          posture_applied=(book.posture.offset + delta).tolist())
+        delta, events = plan_posture(book, self.legs, self.controller.p_ref, self.stance, cmd.posture)
         target = None
         if leg is not None:
             # the foothold on the ground as it will lie under the body after the posture change
@@ -403,15 +394,6 @@ class HexapodEnv(gym.Env):
         if self.extended:
             events["commands_left"] = self.max_recoveries - book.n_commands
         return events
-
-    def _advance_posture(self, t: float) -> None:
-        """The posture ramp (eq. 16's reference): every foot reference moves by −Δoffset."""
-        delta, done = self.book.posture.advance(t)
-        c = self.controller
-        c.set_references(c.p_ref - delta, c.p_ref_vel)
-        if done:
-            c.set_reference(0, c.p_ref[0])    # refreshes the posture fit for the final references
-            self._posture_done = True
 
     def _update_swing(self, events: dict) -> None:
         sw, c, t = self.swing, self.controller, self.sim.time

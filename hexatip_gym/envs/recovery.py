@@ -150,3 +150,42 @@ def posture_scale(legs: LegGeometry, feet_ref: np.ndarray, idx: np.ndarray, delt
         mid = 0.5 * (lo + hi)
         lo, hi = (mid, hi) if ok(mid) else (lo, mid)
     return lo
+
+
+def command_gate(book: CommandBook, max_recoveries: int, swing: SwingState | None, t: float,
+                 control: ControlParams) -> str | None:
+    """Why a new command is ignored now (issue #13's rules), or None: every command counts against
+    ``max_recoveries``; a new one waits for the previous leg's touchdown (or its failed search) and
+    for the end of a posture ramp."""
+    if book.n_commands >= max_recoveries:
+        if max_recoveries == 1:
+            return "ignored: a recovery was already commanded this episode"
+        return f"ignored: all {max_recoveries} commands of this episode were used"
+    if swing is not None and swing.in_air and not swing.search_failed(t, control):
+        return f"ignored: leg {swing.leg + 1} has not touched down yet"
+    if book.posture.moving:
+        return "ignored: the posture change is still under way"
+    return None
+
+
+def plan_posture(book: CommandBook, legs: LegGeometry, p_ref: np.ndarray, stance: np.ndarray,
+                 goal: np.ndarray | None) -> tuple[np.ndarray, dict]:
+    """(offset change, info events) for a posture command to the absolute offset ``goal`` (None: none),
+    scaled down to what every stance foot reaches (:func:`posture_scale`)."""
+    if goal is None:
+        return np.zeros(3), {}
+    want = goal - book.posture.offset
+    scale = posture_scale(legs, p_ref, np.flatnonzero(stance), want)
+    delta = scale * want
+    return delta, {"posture_requested": goal.tolist(), "posture_scale": scale,
+                   "posture_applied": (book.posture.offset + delta).tolist()}
+
+
+def advance_posture(posture: PostureState, controller, t: float) -> bool:
+    """The posture ramp to ``t`` (eq. 16's reference): every foot reference moves by −Δoffset; True on
+    the tick the ramp ends (the posture fit is then refreshed for the final references)."""
+    delta, done = posture.advance(t)
+    controller.set_references(controller.p_ref - delta, controller.p_ref_vel)
+    if done:
+        controller.set_reference(0, controller.p_ref[0])
+    return done

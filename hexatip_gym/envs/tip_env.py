@@ -14,6 +14,14 @@ per the scenario.  The action is a *recovery command* so that a policy can both 
   joins the stance set.  One recovery per episode; later commands are ignored (``info["command"]``).
   Choosing a stance leg is rejected without effect and flagged in ``info["action_rejected"]``.
   A malformed action (wrong keys, NaN, out of the space) raises ``ValueError``.
+* Issue #13 (kwargs ``max_recoveries=1``, ``posture_action=False``): up to ``max_recoveries`` commands
+  per episode, each accepted once the previous leg has touched down (or its search failed) and a
+  posture ramp has ended; optional keys ``posture``/``shift``/``lower``/``posture_time``
+  (:mod:`hexatip_gym.commands`) move the stance controller's posture reference (eq. 16) — the body
+  shifted over the feet and lowered, scaled to what the stance legs reach — alone or with a leg
+  move.  Each command's effect is in ``info`` (``command``, ``commands_left``, ``posture_applied``,
+  ``posture_scale``, ``posture_done``, ``touchdown``); the scores then add ``n_commands``, ``commands``,
+  ``final_margin``, ``min_margin_after_trigger``.
 
 Observation: a flat float32 vector whose layout is ``env.unwrapped.obs_names`` (its named blocks:
 ``env.unwrapped.layout``) — the robot's own sensors (IMU quaternion, gyro, accelerometer; 18 joint
