@@ -104,9 +104,9 @@ class EnvState:
     sim_error: str | None
     slip: measure.SlipTracker
     last: tuple[dict, dict]
+    steps: int = 0               # steps taken (the step limit)
+    over: bool = False           # the episode had ended (a planner may restore a state from before)
     book: CommandBook | None = None     # issue #13: commands so far, posture, cone window
-    steps: int = 0                      # steps taken (the registered step limit) and whether the episode ended
-    over: bool = False
 
 
 def _check_env_kwargs(*, rho, post_window_s, reset_noise_scale, cone_lambda, w_margin, w_fall, w_command,
@@ -408,8 +408,8 @@ class HexapodEnv(RecoveryCommandMixin, gym.Env):
                         scorer=self.scorer.snapshot(), driver=self.driver.snapshot(), stance=self.stance.copy(),
                         servo=self.servo.copy(), swing=None if self.swing is None else self.swing.copy(),
                         commanded=self.commanded, fallen=self.fallen, sim_error=self.sim_error,
-                        slip=self.slip.copy(), last=self._last, book=self.book.copy(),
-                        steps=self._steps, over=self._over)
+                        slip=self.slip.copy(), last=self._last, steps=self._steps, over=self._over,
+                        book=self.book.copy())
 
     def load_state(self, st: EnvState) -> None:
         self.sim.restore(st.sim)
