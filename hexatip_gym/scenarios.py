@@ -15,7 +15,12 @@ Suites live in ``configs/scenarios/*.yaml`` (package data): ``env: walk`` marks 
 is a list of named scenarios (``scenarios:``, with shared ``defaults:``) or a randomized
 ``distribution:`` with a fixed base ``seed`` and an ``episodes`` count.  In a distribution a ``[lo, hi]``
 pair is uniform, a list of strings is a uniform choice, a scalar is fixed; ``payload_offset_{x,y,z}``
-build ``payload_offset``.  :func:`suite_seed` is the one per-episode seed of a suite's episode.
+build ``payload_offset``; a list of ``[lo, hi]`` pairs is a union of ranges (one picked uniformly, then
+uniform in it).  A suite may instead list ``families:`` (issue #13's hard suite), each with its own
+``name``, ``episodes`` and ``distribution`` (over the suite's ``distribution`` as shared defaults): the
+scenarios are the families' draws in order, named ``<suite>-<family>-<i>``.  A suite's ``env_kwargs:``
+are HexapodTip-v0 kwargs evaluate.py passes for that suite (e.g. ``max_recoveries``).
+:func:`suite_seed` is the one per-episode seed of a suite's episode.
 """
 from __future__ import annotations
 
@@ -235,6 +240,10 @@ def _draw(key: str, spec, rng: np.random.Generator):
         return val if on else spec.get("else", 0.0)
     if isinstance(spec, (list, tuple)) and spec and all(isinstance(x, str) for x in spec):
         return str(rng.choice(spec))
+    if isinstance(spec, (list, tuple)) and spec and all(isinstance(x, (list, tuple)) for x in spec):
+        if any(len(r) != 2 for r in spec):
+            raise ValueError(f"distribution {key}: a union is a list of [lo, hi] ranges, got {spec}")
+        return float(rng.uniform(*spec[int(rng.integers(len(spec)))]))
     if isinstance(spec, (list, tuple)):
         if len(spec) != 2:
             raise ValueError(f"distribution {key}: a range is [lo, hi], got {spec}")
@@ -326,20 +335,26 @@ def suite_scenarios(name: str, seed: int | None = None, episodes: int | None = N
     rng = np.random.default_rng(int(spec["seed"]) if seed is None else int(seed))
     label = suite_label(name) if seed is None else f"{suite_label(name)}@{int(seed)}"
     stewart = StewartGeometry() if spec.get("unreachable") == "redraw" else None
+    # issue #13: ``families:`` — each family's draws in turn, over the suite's shared distribution
+    groups = ([(f"{label}-{fam['name']}", {**spec.get("distribution", {}), **fam["distribution"]}, int(fam["episodes"]))
+               for fam in spec["families"]] if "families" in spec
+              else [(label, spec["distribution"], int(spec["episodes"]) if episodes is None else int(episodes))])
     out = []
-    for i in range(int(spec["episodes"]) if episodes is None else int(episodes)):
-        seed_i = int(rng.integers(2**31 - 1))
-        for k in range(100 if stewart is not None else 1):
-            s_k = seed_i if k == 0 else int(np.random.default_rng([seed_i, k]).integers(2**31 - 1))
-            try:
-                sc = sample_scenario(spec["distribution"], np.random.default_rng(s_k), f"{label}-{i:03d}",
-                                     cls, defaults, stewart)
-                break
-            except PlatformPoseError:
-                continue
-        else:
-            raise ValueError(f"{label}-{i:03d}: no reachable draw in 100 tries")
-        out.append(dataclasses.replace(sc, seed=s_k))
+    for glabel, dist, n in groups:
+        for i in range(n):
+            seed_i = int(rng.integers(2**31 - 1))
+            for k in range(100 if stewart is not None else 1):
+                s_k = seed_i if k == 0 else int(np.random.default_rng([seed_i, k]).integers(2**31 - 1))
+                try:
+                    sc = sample_scenario(dist, np.random.default_rng(s_k), f"{glabel}-{i:03d}", cls, defaults, stewart)
+                    break
+                except PlatformPoseError:
+                    continue
+            else:
+                raise ValueError(f"{glabel}-{i:03d}: no reachable draw in 100 tries")
+            out.append(dataclasses.replace(sc, seed=s_k))
+    if "families" in spec and episodes is not None:
+        out = out[:int(episodes)]
     return out
 
 

@@ -20,13 +20,14 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from hexatip_gym.commands import RecoveryCommand, action_space, parse_action
+from hexatip_gym.commands import action_space, parse_action
 from hexatip_gym.control.stance import StanceController, StanceSnapshot
 from hexatip_gym.envs import counterfactual, measure
+from hexatip_gym.envs.commanding import RecoveryCommandMixin
 from hexatip_gym.envs.info import full_info
 from hexatip_gym.envs.legs import LegGeometry
 from hexatip_gym.envs.obs import observation_layout
-from hexatip_gym.envs.recovery import SwingState, plan_foothold, start_swing
+from hexatip_gym.envs.recovery import CommandBook, SwingState, advance_posture
 from hexatip_gym.params import FIELD_SECTION, G, NoiseParams, build_params
 from hexatip_gym.scoring import EpisodeScorer
 from hexatip_gym.sim.sensors import Reading, SensorSnapshot, SensorSuite
@@ -108,9 +109,10 @@ class EnvState:
     sim_error: str | None
     slip: measure.SlipTracker
     last: tuple[dict, dict]
-    cf_pending: tuple | None = None     # (EnvState at the trigger, noise seed) of a rollout not yet run
+    cf_pending: tuple | None = None     # (EnvState at the trigger, noise state) of a rollout not yet run
     steps: int = 0                      # steps taken this episode (the registered step limit)
     over: bool = False                  # the episode has ended (a further step() raises)
+    book: CommandBook | None = None     # issue #13: commands so far, posture, cone window
 
 
 def _check_env_kwargs(*, rho, post_window_s, reset_noise_scale, cone_lambda, w_margin, w_fall, w_command,
@@ -141,7 +143,15 @@ def _check_env_kwargs(*, rho, post_window_s, reset_noise_scale, cone_lambda, w_m
 RESET_OPTIONS = ("scenario",)
 
 
-class HexapodEnv(gym.Env):
+def _check_recoveries(n) -> int:
+    """Issue #13's ``max_recoveries``: commands per episode (1: the paper's single adjustment, whose
+    records are then field for field those from before the extension)."""
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+        raise ValueError(f"max_recoveries must be an integer >= 1, got {n!r}")
+    return int(n)
+
+
+class HexapodEnv(RecoveryCommandMixin, gym.Env):
     metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
 
     def __init__(self, driver: type, scenario: Any, privileged: bool = False,
@@ -150,7 +160,7 @@ class HexapodEnv(gym.Env):
                  counterfactual: bool = True, robot_config: str | None = None, stability_cone: bool = True,
                  cone_lambda: float = 0.5, cone_per_edge: bool = False, w_margin: float = 0.02,
                  w_fall: float = 10.0, w_command: float = 1.0, max_duration_s: float = 120.0,
-                 info_level: str = "full", **kwargs: Any):
+                 info_level: str = "full", max_recoveries: int = 1, posture_action: bool = False, **kwargs: Any):
         param_kw = {k: v for k, v in kwargs.items() if k in FIELD_SECTION}
         scen_kw = {k: v for k, v in kwargs.items() if k in driver.scenario_fields}
         unknown = set(kwargs) - set(param_kw) - set(scen_kw)
@@ -176,16 +186,20 @@ class HexapodEnv(gym.Env):
         self.width, self.height, self.camera = width, height, camera
         self.reset_noise_scale, self.rho, self.post_window_s = reset_noise_scale, rho, post_window_s
         self.counterfactual = counterfactual
+        # planners that roll out with counterfactual=False set this so that the noise stream after the
+        # first command is the one the real episode (which runs the counterfactual) sees
         self.stability_cone, self.cone_lambda, self.cone_per_edge = stability_cone, cone_lambda, cone_per_edge
         self.w_margin, self.w_fall, self.w_command = w_margin, w_fall, w_command
         self.max_duration_s = max_duration_s
+        self.max_recoveries, self.posture_action = _check_recoveries(max_recoveries), bool(posture_action)
+        self.extended = self.max_recoveries > 1 or self.posture_action   # issue #13's extra record fields
 
         self.sim = self.driver.make_sim()
         self.sensors = SensorSuite(self.sim, self.robot, NoiseParams())
         self.frame_skip = self.sim.frame_skip
         self.dt = self.control.control_dt
         self.weight = self.robot.total_mass * G
-        self.action_space = action_space()
+        self.action_space = action_space(posture=self.posture_action)
         self.layout = observation_layout(privileged)
         self.obs_names = self.layout.names
         self.observation_space = spaces.Box(-np.inf, np.inf, (len(self.layout),), dtype=np.float32)
@@ -215,10 +229,12 @@ class HexapodEnv(gym.Env):
         self.swing: SwingState | None = None         # the active recovery swing
         self.commanded = False
         self._cf_pending: tuple | None = None     # see _resolve_counterfactual
-        self.scorer = EpisodeScorer(self.control.xi_f_deg, self.post_window_s)
+        self.book = CommandBook()
+        self.scorer = EpisodeScorer(self.control.xi_f_deg, self.post_window_s, extended=self.extended)
         self.slip = measure.SlipTracker.new()
         self.fallen = False
         self.sim_error: str | None = None
+        self._posture_done = False
         self._steps, self._over = 0, False
         self._limit = self._step_limit()     # looked up once per episode, not on every tick
         self.sensors.read(self.np_random)
@@ -366,6 +382,8 @@ class HexapodEnv(gym.Env):
         driver.before_control(t, sim, rd, self.stance, self.controller)
         motor, _ = self.controller.compute(rd, self.stance)
         driver.after_control(t, rd, self.stance, self.controller, motor, self.servo)
+        if swing_active and self.book.posture.moving:
+            self._posture_done = advance_posture(self.book.posture, self.controller, t + self.dt)
         sw = self.swing
         if swing_active and sw is not None and sw.in_air:
             self.servo[sw.leg] = sw.joint_target(t + self.dt, self.control, self.legs, self.servo[sw.leg])
@@ -378,51 +396,6 @@ class HexapodEnv(gym.Env):
         return self._last
 
     # ============================================================================== the recovery command
-    def _command(self, cmd: RecoveryCommand) -> dict:
-        leg = cmd.leg
-        if self.commanded:
-            return {"command": "ignored: a recovery was already commanded this episode"}
-        if self.stance[leg]:
-            return {"command": "rejected", "action_rejected": f"leg {leg + 1} is a stance leg"}
-        feet = self.sensors.last.feet
-        plan = plan_foothold(self.robot, feet, self.stance, leg, cmd.foothold, self.rho)
-        if isinstance(plan, str):
-            return {"command": "rejected", "action_rejected": plan}
-        target, normal = plan
-        self.commanded = True
-        t = self.sim.time
-        self.scorer.on_trigger(t, leg + 1, target, cmd.swing_time)
-        if self.counterfactual:
-            # the rollout itself runs lazily (episode_scores); its noise seed is drawn here, at the
-            # trigger, from the episode's generator: a function of the reset seed and the episode so far
-            # the rollout continues the episode's own noise stream from here (a copy of the generator's
-            # state, no draw): its t_fall is the one a real no-intervention rerun would give (#11)
-            self._cf_pending = (self.save_state(), self.np_random.bit_generator.state)
-        self.swing = start_swing(leg, t, cmd.swing_time, feet[leg].copy(), target, normal)
-        self.driver.on_recovery(leg, t, self.controller)
-        return {"command": "accepted", "target_foothold_body": target.tolist()}
-
-    def _update_swing(self, events: dict) -> None:
-        sw, c, t = self.swing, self.controller, self.sim.time
-        if sw is None:
-            return
-        if sw.touchdown:
-            # §4.3: the cone shapes the force distribution right after the adjustment leg lands
-            if c.cone_active and t - self.scorer.t_touchdown > self.post_window_s:
-                c.set_cone(False)
-            return
-        rd = self.sensors.last
-        if sw.touches(rd.force[sw.leg], self.control):
-            sw.touchdown = True
-            self.stance[sw.leg] = True
-            self.sim.set_stance(self.stance)
-            c.set_reference(sw.leg, rd.feet[sw.leg])
-            c.set_cone(self.stability_cone)      # §4.3: QP with the stability cone
-            self.scorer.on_touchdown(t)
-            events["touchdown"] = sw.leg + 1
-        elif sw.search_failed(t, self.control):
-            events["touchdown_failed"] = sw.leg + 1
-
     def episode_scores(self) -> dict:
         """The episode's scores so far (:mod:`hexatip_gym.scoring`; ``info["scores"]`` at the end), e.g. for
         an episode cut short by an outer limit shorter than the registered one
@@ -451,7 +424,7 @@ class HexapodEnv(gym.Env):
                         servo=self.servo.copy(), swing=None if self.swing is None else self.swing.copy(),
                         commanded=self.commanded, fallen=self.fallen, sim_error=self.sim_error,
                         slip=self.slip.copy(), last=self._last, cf_pending=self._cf_pending,
-                        steps=self._steps, over=self._over)
+                        steps=self._steps, over=self._over, book=self.book.copy())
 
     def load_state(self, st: EnvState) -> None:
         self.sim.restore(st.sim)
@@ -464,6 +437,8 @@ class HexapodEnv(gym.Env):
         self.commanded, self.fallen, self.sim_error = st.commanded, st.fallen, st.sim_error
         self.slip, self._last = st.slip.copy(), st.last
         self._cf_pending = st.cf_pending
+        self.book = st.book.copy()
+        self._posture_done = False
         self._steps, self._over = st.steps, st.over
 
     # ============================================================================== observation, info
