@@ -23,8 +23,10 @@ is close to, not bit-for-bit, the searched rollout (measured: 0.04° of final ma
 
 Cost: rollouts ≈ C₀ + beam · (C₁ + … + C_{depth−1}) + 2, with C_k ≈ (swing legs at step k) ·
 |footholds| · |swing_times| · 2 + 1; with the defaults on a tripod (5 footholds, one time, beam 2,
-depth 3) 31 + 2·21 + 2·11 + 2 = 97 at most, each at most the scenario's remaining time; a wall-clock
-budget (``budget_s``, default 10 s; issue #13 allows ≤ 60 s) stops the search early, keeping the best found so far.
+depth 3) 31 + 2·21 + 2·11 + 2 = 97 at most, each at most the scenario's remaining time.  The search budget
+is counted in rollouts (``max_rollouts``, default 120: above the 97, so the default search is complete),
+never in wall time, so the result is the same on any machine and under any load (a wall-clock budget
+made the episode's outcome depend on how busy the CPU was).
 ``rollouts`` counts them over the episode; ``search_s`` is the search's wall time.
 """
 from __future__ import annotations
@@ -47,13 +49,15 @@ class OracleSeqPolicy(_Base):
     name = "oracle-seq"
 
     def __init__(self, obs_names, env, xi_f_deg: float = 20.0, beam: int = 2, depth: int | None = None,
-                 footholds=FOOTHOLDS, swing_times=(0.8,), budget_s: float = 10.0, scripted: bool = True):
+                 footholds=FOOTHOLDS, swing_times=(0.8,), max_rollouts: int = 120, scripted: bool = True):
         super().__init__(obs_names, xi_f_deg)
         if beam < 1 or not footholds or not swing_times:
             raise ValueError("oracle-seq needs beam >= 1 and non-empty footholds and swing times")
         self.env = env.unwrapped
         u = self.env
-        self.beam, self.budget_s = int(beam), float(budget_s)
+        if max_rollouts < 1:
+            raise ValueError("oracle-seq needs max_rollouts >= 1")
+        self.beam, self.max_rollouts = int(beam), int(max_rollouts)
         self.depth = int(depth) if depth is not None else u.max_recoveries
         self.footholds, self.swing_times = tuple(footholds), tuple(swing_times)
         self.posture = bool(u.posture_action)
@@ -137,7 +141,7 @@ class OracleSeqPolicy(_Base):
 
     def _search(self, obs) -> list[tuple[float, dict]]:
         env = self.env
-        t_start = time.perf_counter()
+        n0 = self.rollouts
         root = (env.save_state(), env.np_random.bit_generator.state)
         cf = env.counterfactual
         env.counterfactual = False            # the rollouts score survival themselves
@@ -159,7 +163,7 @@ class OracleSeqPolicy(_Base):
                 for point, prefix in frontier:
                     restore(point)
                     for a in self._candidates():
-                        if time.perf_counter() - t_start > self.budget_s:
+                        if self.rollouts - n0 >= self.max_rollouts:
                             break
                         restore(point)
                         score, cmds, nxt = self._rollout(a)
@@ -172,7 +176,7 @@ class OracleSeqPolicy(_Base):
                             children.append((score, nxt, plan))
                 children.sort(key=lambda c: c[0], reverse=True)
                 frontier = [(nxt, plan) for _, nxt, plan in children[:self.beam]]
-                if not frontier or time.perf_counter() - t_start > self.budget_s:
+                if not frontier or self.rollouts - n0 >= self.max_rollouts:
                     break
         finally:
             restore(root)

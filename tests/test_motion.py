@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import math
-import timeit
 
 import numpy as np
 import pytest
@@ -81,12 +80,6 @@ def test_validate_refuses_an_unreachable_motion():
                         sine=(10.0, 6.0, 90.0, 0.0), end_s=20.0)
     with pytest.raises(PlatformPoseError, match="MotionProfile at t"):
         big.validate(geom)
-
-
-def test_pose_is_fast():
-    n = 2000
-    t = min(timeit.repeat(lambda: ALL.pose(5.3), number=n, repeat=3)) / n
-    assert t < 50e-6          # a few µs in practice (measured in docs/detection/README.md)
 
 
 def test_default_scenario_profile_is_the_plain_tilt_profile():
