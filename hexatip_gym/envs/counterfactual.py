@@ -39,7 +39,7 @@ def rollout(env, rng: np.random.Generator) -> tuple[float | None, float | None]:
     try:
         while env.sim.time < env.t_end - 1e-9:
             env._advance(rng, swing_active=False)
-            tr = measure.ground_truth(env.sim, env.control, env.slip)
+            tr = measure.ground_truth(env.sim, env.control, env.slip, static=False)
             if t_onset is None and tr["margin"] < env.control.xi_f_deg:
                 t_onset = env.sim.time
             if tr["fallen"]:

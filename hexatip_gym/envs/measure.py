@@ -45,7 +45,7 @@ def _acos_deg(c: float) -> float:
     return math.degrees(math.acos(max(-1.0, min(1.0, c))))
 
 
-def ground_truth(sim: HexapodSim, control: ControlParams, slip: SlipTracker) -> dict:
+def ground_truth(sim: HexapodSim, control: ControlParams, slip: SlipTracker, static: bool = True) -> dict:
     """True FASM, support polygon, CoG, net contact wrench, fall check, tilt and slip (world, SI, deg)."""
     found, f, pos = sim.grf()
     fn2 = np.einsum("ij,ij->i", f, f)
@@ -65,13 +65,14 @@ def ground_truth(sim: HexapodSim, control: ControlParams, slip: SlipTracker) -> 
     pz = prot[:, 2]
     # the static margin (weight at the true CoG over the true support): < 0 past the static tipping limit,
     # where the contact margin above cannot go (its resultant passes through its own polygon)
-    static = (fasm_mod.static_margin(pos[idx], cog, sim.total_mass(), up=pz).margin_deg if len(idx) >= 2
-              else NO_SUPPORT_DEG)
+    # (``static=False``: a counterfactual rollout, which reads only the margin and the fall, skips it)
+    static_deg = (fasm_mod.static_margin(pos[idx], cog, sim.total_mass(), up=pz).margin_deg
+                  if static and len(idx) >= 2 else NO_SUPPORT_DEG)
     rel = _acos_deg(float(up @ pz))
     torso_hit = bool(sim.body_platform_contact())
     fallen = rel > control.fall_tilt_deg or torso_hit
     local = (pos - sim.data.xpos[sim.platform_id]) @ prot
-    return {"margin": float(margin), "static": float(static), "torso_hit": torso_hit, "edges": edges, "support": pos[order], "support_legs": order + 1,
+    return {"margin": float(margin), "static": float(static_deg), "torso_hit": torso_hit, "edges": edges, "support": pos[order], "support_legs": order + 1,
             "cog": cog, "net_force": fr, "net_moment": nr, "axis": axis, "fallen": bool(fallen),
             "tilt": _acos_deg(float(pz[2])), "body_rel_tilt": rel, "forces": f.copy(), "contact": on,
             "peak_force": math.sqrt(float(fn2.max())), "slip": slip.update(local, on, idx)}
