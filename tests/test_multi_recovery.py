@@ -128,11 +128,13 @@ def test_oracle_seq_beats_or_equals_paper_on_a_mini_suite():
 
 def test_max_recoveries_1_reproduces_the_records_from_before_issue_13():
     """tests/data/random_small_paper_pre13.json: evaluate.py records of `paper` on random-small made by the
-    code just before the multi-recovery merge (same physics)."""
+    code just before the multi-recovery merge (same physics; the controller was then told the true mass,
+    hence known_payload=True)."""
     ref = json.loads((DATA / "random_small_paper_pre13.json").read_text())
     scs = suite_scenarios("random-small")
     for i, r in enumerate(ref):
-        scores, _ = _episode("paper", scs[i], suite_seed("random-small", i), {"max_recoveries": 1})
+        scores, _ = _episode("paper", scs[i], suite_seed("random-small", i), {"max_recoveries": 1,
+                                                                                "known_payload": True})
         for k, v in r.items():
             if k in scores:
                 assert scores[k] == v, (r["scenario"], k, v, scores[k])

@@ -22,6 +22,9 @@ from hexatip_gym.sim.model import free_joint_residual, solver_tolerance_without_
 FAST_CLIMB = dict(name="fast-climb", stance="135", tilt_azimuth_deg=90.0, tilt_peak_deg=-35.0,
                   tilt_rate_deg_s=4.0, tilt_start_s=0.5, hold_s=1.0, friction=0.8)
 BOUND = 0.002
+# the controller is told the true mass here (not weighed while settling): the trajectory on which the
+# loose tolerance's residuals were measured, so the negative control below stays that same episode
+EXACT_MASS = dict(counterfactual=False, known_payload=True)
 
 
 def _residuals(env, steps=None):
@@ -41,7 +44,7 @@ def _residuals(env, steps=None):
 
 
 def test_free_joint_residual_bound():
-    env = gym.make("hexatip_gym/HexapodTip-v0", scenario=FAST_CLIMB, counterfactual=False)
+    env = gym.make("hexatip_gym/HexapodTip-v0", scenario=FAST_CLIMB, **EXACT_MASS)
     res = _residuals(env)
     assert len(res) > 400
     assert res[:, 0].max() < BOUND, f"free-joint force residual {100 * res[:, 0].max():.3f} % of m g"
@@ -51,7 +54,7 @@ def test_free_joint_residual_bound():
 def test_residual_is_the_solver_gradient():
     """The measured residual is what the solver leaves: with the plate-scaled (default) tolerance it is
     large on the same episode, so the test above tells the two apart."""
-    env = gym.make("hexatip_gym/HexapodTip-v0", scenario=FAST_CLIMB, counterfactual=False)
+    env = gym.make("hexatip_gym/HexapodTip-v0", scenario=FAST_CLIMB, **EXACT_MASS)
     sim = env.unwrapped.sim
     sim.model.opt.tolerance = mujoco.MjModel.from_xml_string(sim.xml).opt.tolerance   # before issue #11
     assert _residuals(env)[:, 0].max() > BOUND
@@ -84,3 +87,19 @@ def test_plate_still_follows_its_prescribed_motion():
     sim = u.sim
     qv = sim.data.qvel[sim.pl_vadr:sim.pl_vadr + 3]
     assert np.linalg.norm(qv) == pytest.approx(np.deg2rad(FAST_CLIMB["tilt_rate_deg_s"]), rel=1e-3)
+
+
+@pytest.mark.parametrize("payload", [0.0, 450.0])
+def test_the_robot_weighs_its_payload_with_its_foot_sensors(payload):
+    """Issue #11: the controller is not told the payload; it uses |Σ measured foot forces| / g after
+    settling, which is the true mass at rest on any tilt (here a 12° plate, sensor noise on)."""
+    sc = dict(name="weigh", stance="all", tilt_azimuth_deg=30.0, tilt_peak_deg=0.0, tilt_rate_deg_s=1.0,
+              tilt_start_s=0.1, hold_s=0.5, friction=0.8, payload_mass=payload, payload_offset=(0.3, 0.0, 0.3),
+              noise_force_frac=0.01)
+    env = gym.make("hexatip_gym/HexapodTip-v0", scenario=sc, counterfactual=False)
+    _, info = env.reset(seed=3)
+    true_mass = env.unwrapped.sim.total_mass()
+    assert info["mass_est_kg"] == pytest.approx(true_mass, rel=0.01)
+    told = gym.make("hexatip_gym/HexapodTip-v0", scenario=sc, counterfactual=False, known_payload=True)
+    _, info = told.reset(seed=3)
+    assert info["mass_est_kg"] == pytest.approx(true_mass, rel=1e-9)   # the privileged option: told exactly

@@ -86,6 +86,13 @@ class StanceController:
         self.qp_failures = 0
         self.qp_time = 0.0
 
+    def set_mass(self, total_mass: float) -> None:
+        """Use ``total_mass`` (kg) for the body wrench and the QP's force unit from now on — e.g. the mass
+        the robot weighed with its own foot sensors after settling (the payload is not told to it)."""
+        self.m = float(total_mass)
+        self._qp_args["total_mass"] = self.m
+        self.qp = ForceQP(**self._qp_args)
+
     # ------------------------------------------------------------------ state
     def snapshot(self) -> StanceSnapshot:
         return StanceSnapshot(self.p_ref.copy(), None if self.p_ref_vel is None else self.p_ref_vel.copy(),

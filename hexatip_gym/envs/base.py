@@ -160,7 +160,8 @@ class HexapodEnv(RecoveryCommandMixin, gym.Env):
                  counterfactual: bool = True, robot_config: str | None = None, stability_cone: bool = True,
                  cone_lambda: float = 0.5, cone_per_edge: bool = False, w_margin: float = 0.02,
                  w_fall: float = 10.0, w_command: float = 1.0, max_duration_s: float = 120.0,
-                 info_level: str = "full", max_recoveries: int = 1, posture_action: bool = False, **kwargs: Any):
+                 info_level: str = "full", max_recoveries: int = 1, posture_action: bool = False,
+                 known_payload: bool = False, **kwargs: Any):
         param_kw = {k: v for k, v in kwargs.items() if k in FIELD_SECTION}
         scen_kw = {k: v for k, v in kwargs.items() if k in driver.scenario_fields}
         unknown = set(kwargs) - set(param_kw) - set(scen_kw)
@@ -175,7 +176,7 @@ class HexapodEnv(RecoveryCommandMixin, gym.Env):
         _check_env_kwargs(rho=rho, post_window_s=post_window_s, reset_noise_scale=reset_noise_scale,
                           cone_lambda=cone_lambda, w_margin=w_margin, w_fall=w_fall, w_command=w_command,
                           max_duration_s=max_duration_s, width=width, height=height,
-                          flags=dict(privileged=privileged, counterfactual=counterfactual,
+                          flags=dict(privileged=privileged, counterfactual=counterfactual, known_payload=known_payload,
                                      stability_cone=stability_cone, cone_per_edge=cone_per_edge))
         self.robot, self.contact, self.control = build_params(param_kw, yaml_path=robot_config)
         self.legs = LegGeometry.of(self.robot)
@@ -186,6 +187,9 @@ class HexapodEnv(RecoveryCommandMixin, gym.Env):
         self.width, self.height, self.camera = width, height, camera
         self.reset_noise_scale, self.rho, self.post_window_s = reset_noise_scale, rho, post_window_s
         self.counterfactual = counterfactual
+        # the robot is not told its payload: it weighs itself with its foot sensors while settling
+        # (issue #11); known_payload=True gives the controller the true mass (a privileged option)
+        self.known_payload = bool(known_payload)
         # planners that roll out with counterfactual=False set this so that the noise stream after the
         # first command is the one the real episode (which runs the counterfactual) sees
         self.stability_cone, self.cone_lambda, self.cone_per_edge = stability_cone, cone_lambda, cone_per_edge
@@ -222,7 +226,8 @@ class HexapodEnv(RecoveryCommandMixin, gym.Env):
         super().reset(seed=seed)
         sc = self._episode_scenario(options or {})
         q0 = self._begin_episode(sc)
-        self.controller = StanceController(self.robot, self.control, self.robot.total_mass + sc.payload_mass,
+        m_ctrl = self.robot.total_mass + (sc.payload_mass if self.known_payload else 0.0)
+        self.controller = StanceController(self.robot, self.control, m_ctrl,
                                            mu=sc.friction, cone_lambda=self.cone_lambda,
                                            cone_per_edge=self.cone_per_edge)
         self.servo = q0.copy()
@@ -240,16 +245,28 @@ class HexapodEnv(RecoveryCommandMixin, gym.Env):
         self.sensors.read(self.np_random)
         # settle: the feet start just above the ground; let the stance legs take the load before the
         # first observation (the paper's "robot status adjustment stage", §5.2, shortened)
+        n_settle = int(round(self.control.settle_s / self.dt))
+        weighed = []
         try:
-            for _ in range(int(round(self.control.settle_s / self.dt))):
+            for k in range(n_settle):
                 self._advance(self.np_random, swing_active=False)
+                if 2 * k >= n_settle:    # the second half, once the stance legs carry the load
+                    weighed.append(np.linalg.norm(self.sensors.last.force.sum(axis=0)) / G)
         except SimulationDiverged as e:
             # an impossible configuration: a flagged episode whose first step truncates, not a crash
             # that would take a whole vector of envs down
             self.sim_error = f"during reset (settling): {e}"
+        # |Σ foot forces| / g is the robot's mass at rest on any tilt (payload included); the stance
+        # controller uses it from the first step on (the settle itself ran on the nominal mass)
+        self.mass_est = m_ctrl
+        if not self.known_payload and self.sim_error is None and weighed:
+            self.mass_est = float(np.mean(weighed))
+            if np.isfinite(self.mass_est) and self.mass_est > 0:
+                self.controller.set_mass(self.mass_est)
         truth, est = self._measure()
         info = self._info(truth, est, dict.fromkeys(REWARD_TERMS, 0.0), None)
         info["scenario"] = sc.as_dict()           # what this episode runs
+        info["mass_est_kg"] = self.mass_est       # the mass the controller uses (weighed while settling)
         obs = self._obs(truth, est)
         if self.sim_error:
             info["sim_error"] = self.sim_error
