@@ -28,6 +28,13 @@ is counted in rollouts (``max_rollouts``, default 120: above the 97, so the defa
 never in wall time, so the result is the same on any machine and under any load (a wall-clock budget
 made the episode's outcome depend on how busy the CPU was).
 ``rollouts`` counts them over the episode; ``search_s`` is the search's wall time.
+
+``oracle-seq-first`` (``first_success=True``) runs the same search in the same order but stops at the
+first sequence that survives to the scenario's end (the scripted rules come first).  A full search
+finds a surviving sequence iff this one does (both explore the same rollouts up to that point), so its
+*success* estimates the same upper bound at a fraction of the cost (most episodes are saved by the
+first scripted rollout); its final and post-recovery margins are those of the first surviving sequence,
+not the best, so they are no upper bound.
 """
 from __future__ import annotations
 
@@ -49,7 +56,8 @@ class OracleSeqPolicy(_Base):
     name = "oracle-seq"
 
     def __init__(self, obs_names, env, xi_f_deg: float = 20.0, beam: int = 2, depth: int | None = None,
-                 footholds=FOOTHOLDS, swing_times=(0.8,), max_rollouts: int = 120, scripted: bool = True):
+                 footholds=FOOTHOLDS, swing_times=(0.8,), max_rollouts: int = 120, scripted: bool = True,
+                 first_success: bool = False):
         super().__init__(obs_names, xi_f_deg)
         if beam < 1 or not footholds or not swing_times:
             raise ValueError("oracle-seq needs beam >= 1 and non-empty footholds and swing times")
@@ -58,6 +66,9 @@ class OracleSeqPolicy(_Base):
         if max_rollouts < 1:
             raise ValueError("oracle-seq needs max_rollouts >= 1")
         self.beam, self.max_rollouts = int(beam), int(max_rollouts)
+        self.first_success = bool(first_success)
+        if self.first_success:
+            self.name = "oracle-seq-first"
         self.depth = int(depth) if depth is not None else u.max_recoveries
         self.footholds, self.swing_times = tuple(footholds), tuple(swing_times)
         self.posture = bool(u.posture_action)
@@ -157,7 +168,9 @@ class OracleSeqPolicy(_Base):
                 score, cmds, _ = self._rollout(None, copy.deepcopy(sub), obs)
                 if score > best_score:
                     best_score, best_plan = score, cmds
-            frontier = [(root, [])]
+                if self.first_success and best_score[0]:
+                    break
+            frontier = [] if self.first_success and best_score[0] else [(root, [])]
             for _ in range(self.depth):
                 children = []
                 for point, prefix in frontier:
@@ -172,8 +185,14 @@ class OracleSeqPolicy(_Base):
                         plan = prefix + cmds
                         if score > best_score:
                             best_score, best_plan = score, plan
+                        if self.first_success and best_score[0]:
+                            break
                         if nxt is not None:
                             children.append((score, nxt, plan))
+                    if self.first_success and best_score[0]:
+                        break
+                if self.first_success and best_score[0]:
+                    break
                 children.sort(key=lambda c: c[0], reverse=True)
                 frontier = [(nxt, plan) for _, nxt, plan in children[:self.beam]]
                 if not frontier or self.rollouts - n0 >= self.max_rollouts:

@@ -1,6 +1,6 @@
 """The policy registry: ``make_policy(name, env)`` for every baseline (``none``, ``random``,
 ``threshold``, ``table-nearest``, ``paper``, ``oracle``, and issue #13's ``paper-repeat``, ``paper-posture``,
-``oracle-seq``) and ``ppo:PATH`` (a model saved by train.py)."""
+``oracle-seq``, ``oracle-seq-first``) and ``ppo:PATH`` (a model saved by train.py)."""
 from __future__ import annotations
 
 from .simple import NonePolicy, RandomPolicy, ThresholdPolicy
@@ -32,6 +32,7 @@ POLICIES = {
     "paper-repeat": lambda env, **kw: _paper(env, cls="PaperRepeatPolicy", **kw),
     "paper-posture": lambda env, **kw: _paper(env, cls="PaperPosturePolicy", **kw),
     "oracle-seq": _oracle_seq,
+    "oracle-seq-first": lambda env, **kw: _oracle_seq(env, first_success=True, **kw),
 }
 
 

@@ -139,3 +139,15 @@ def test_max_recoveries_1_reproduces_the_records_from_before_issue_13():
             if k in scores:
                 assert scores[k] == v, (r["scenario"], k, v, scores[k])
         assert "n_commands" not in scores and r["success"] == scores["success"]
+
+
+def test_oracle_seq_first_success_equals_the_full_search_success_with_fewer_rollouts():
+    sc, seed, kw = _hard_small(1)
+    small = dict(footholds=((0.0, 0.0), (1.0, 0.0)), depth=2, beam=1)
+    full, pf = _episode("oracle-seq", sc, seed, kw, **small)
+    first, p1 = _episode("oracle-seq-first", sc, seed, kw, **small)
+    assert p1.best_score[0] == pf.best_score[0]          # a surviving sequence exists for both or neither
+    assert first["success"] == full["success"]
+    assert p1.rollouts <= pf.rollouts
+    if pf.best_score[0]:
+        assert p1.best_score[1] <= pf.best_score[1]      # the first survivor, not the best margin
