@@ -20,6 +20,7 @@ scales the offset down to the largest fraction that keeps every stance foot reac
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -31,6 +32,7 @@ SHIFT_MAX = 0.5        # m; assumed: within the feet's ±0.6 m x travel (qx_rang
 LOWER_MAX = 0.3        # m; assumed: held swing feet (0.5 m above the ground) keep 0.2 m of clearance
 POSTURE_TIME_RANGE = (0.2, 4.0)
 POSTURE_KEYS = frozenset({"posture", "shift", "lower", "posture_time"})
+_ALL_KEYS = ACTION_KEYS | POSTURE_KEYS
 
 
 def posture_defaults() -> dict:
@@ -90,19 +92,30 @@ def _index(name: str, x, n: int) -> int:
 
 def _box(name: str, x, shape: tuple[int, ...], lo: float, hi: float) -> tuple[np.ndarray, bool]:
     """A Box value of exactly ``shape``, real and finite; out-of-range values are clipped (and flagged)."""
+    vals, clipped = _box_values(name, x, shape, lo, hi)
+    return np.array(vals, dtype=float).reshape(shape), clipped
+
+
+def _box_values(name: str, x, shape: tuple[int, ...], lo: float, hi: float) -> tuple[list, bool]:
+    """:func:`_box`'s checks and clipping on Python floats (a Box here has 1 or 2 entries: numpy's
+    per-call overhead would be most of a no-op tick's parsing): (the clipped values, clipped?)."""
     try:
-        a = np.asarray(x)
+        a = x if type(x) is np.ndarray else np.asarray(x)
     except Exception as e:                  # noqa: BLE001 — ragged sequences and the like
         raise ValueError(f"action[{name!r}] is not an array: {e}") from None
     if a.dtype.kind not in "iuf":
         raise ValueError(f"action[{name!r}] must be real numbers, got dtype {a.dtype} ({x!r})")
     if a.shape != shape:
         raise ValueError(f"action[{name!r}] must have shape {shape}, got {a.shape}")
-    a = a.astype(float)
-    if not np.isfinite(a).all():
-        raise ValueError(f"action[{name!r}] contains NaN/inf: {x!r}")
-    c = np.clip(a, lo, hi)
-    return c, bool((c != a).any())
+    vals = [float(v) for v in a.ravel().tolist()]      # exactly a.astype(float)
+    out, clipped = [], False
+    for v in vals:
+        if not math.isfinite(v):
+            raise ValueError(f"action[{name!r}] contains NaN/inf: {x!r}")
+        c = min(max(v, lo), hi)             # np.clip on a finite value
+        clipped = clipped or c != v
+        out.append(c)
+    return out, clipped
 
 
 def parse_action(action) -> RecoveryCommand | None:
@@ -111,16 +124,22 @@ def parse_action(action) -> RecoveryCommand | None:
     Wrong keys, types, shapes or NaN raise ``ValueError``; finite values outside a Box are clipped to it
     (Gymnasium's convention for Box actions) and named in :attr:`RecoveryCommand.clipped`.  The posture
     keys (:data:`POSTURE_KEYS`) are optional."""
-    if not isinstance(action, dict) or not ACTION_KEYS <= set(action) <= ACTION_KEYS | POSTURE_KEYS:
+    keys = set(action) if isinstance(action, dict) else None
+    if keys is None or not ACTION_KEYS <= keys <= _ALL_KEYS:
         raise ValueError(f"action must be a dict with keys {sorted(ACTION_KEYS)} (and optionally "
                          f"{sorted(POSTURE_KEYS)}), got {action!r}")
     rec = _index("recover", action["recover"], 2)
     leg = _index("leg", action["leg"], 6)
+    if rec == 0 and len(keys) == 4:
+        # the no-op of (nearly) every tick: the same checks, without building the unused arrays
+        _box_values("foothold", action["foothold"], (2,), -1.0, 1.0)
+        _box_values("swing_time", action["swing_time"], (1,), *SWING_TIME_RANGE)
+        return None
     uv, c1 = _box("foothold", action["foothold"], (2,), -1.0, 1.0)
     ts, c2 = _box("swing_time", action["swing_time"], (1,), *SWING_TIME_RANGE)
     flags = [("foothold", c1), ("swing_time", c2)]
     posture, pt = None, 1.0
-    if POSTURE_KEYS & set(action):
+    if POSTURE_KEYS & keys:
         a = {**POSTURE_DEFAULTS, **action}
         if _index("posture", a["posture"], 2):
             sh, c3 = _box("shift", a["shift"], (2,), -SHIFT_MAX, SHIFT_MAX)

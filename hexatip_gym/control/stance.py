@@ -142,7 +142,7 @@ class StanceController:
 
     def compute(self, rd: Reading, stance: np.ndarray) -> tuple[np.ndarray, dict]:
         """Joint forces (6,3) for the stance legs (zeros for swing legs) and diagnostics."""
-        idx = np.flatnonzero(stance)
+        idx = stance.nonzero()[0]
         motor = np.zeros((6, 3))
         if len(idx) < 2:
             return motor, {"qp_status": "no-stance"}

@@ -50,12 +50,13 @@ def ground_truth(sim: HexapodSim, control: ControlParams, slip: SlipTracker, sta
     found, f, pos = sim.grf()
     fn2 = np.einsum("ij,ij->i", f, f)
     on = found & (fn2 > control.contact_threshold ** 2)
-    idx = np.flatnonzero(on)
+    idx = on.nonzero()[0]
     cog = sim.cog().copy()
     up = sim.torso_rot()[:, 2].copy()
-    fr, nr = fasm_mod.net_wrench_from_contacts(pos[idx], f[idx], cog)
+    pts = pos[idx]          # the contact points, shared by eq. (4), the FASM and the static margin
+    fr, nr = fasm_mod.net_wrench_from_contacts(pts, f[idx], cog)
     if len(idx) >= 2:
-        res = fasm_mod.fasm(pos[idx], cog, fr, nr, up=up)
+        res = fasm_mod.fasm(pts, cog, fr, nr, up=up)
         order = idx[res.order]
         margin, edges = res.margin_deg, res.edges_deg
         axis = (int(idx[res.min_edge[0]]) + 1, int(idx[res.min_edge[1]]) + 1)
@@ -66,7 +67,7 @@ def ground_truth(sim: HexapodSim, control: ControlParams, slip: SlipTracker, sta
     # the static margin (weight at the true CoG over the true support): < 0 past the static tipping limit,
     # where the contact margin above cannot go (its resultant passes through its own polygon)
     # (``static=False``: a counterfactual rollout, which reads only the margin and the fall, skips it)
-    static_deg = (fasm_mod.static_margin(pos[idx], cog, sim.total_mass(), up=pz).margin_deg
+    static_deg = (fasm_mod.static_margin(pts, cog, sim.total_mass(), up=pz).margin_deg
                   if static and len(idx) >= 2 else NO_SUPPORT_DEG)
     rel = _acos_deg(float(up @ pz))
     torso_hit = bool(sim.body_platform_contact())
@@ -81,7 +82,7 @@ def ground_truth(sim: HexapodSim, control: ControlParams, slip: SlipTracker, sta
 def estimate(rd: Reading, control: ControlParams) -> dict:
     """The robot's own FASM, tipping axis and effective support legs (§2.2) from one sensor reading."""
     on = rd.force[:, 2] > control.contact_threshold
-    idx = np.flatnonzero(on)
+    idx = on.nonzero()[0]
     if len(idx) >= 2:
         feet, fb = rd.feet[idx], rd.force[idx]
         fr, nr = fasm_mod.net_wrench_from_contacts(feet, fb, rd.cog)

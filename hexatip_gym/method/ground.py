@@ -39,14 +39,17 @@ def fit_plane(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     on the plane, so this is the centroid itself up to rounding).  See the module docstring for the
     two-point / collinear fallback.
     """
-    p = np.asarray(points, dtype=float)
+    p = points if type(points) is np.ndarray and points.dtype == np.float64 else np.asarray(points, dtype=float)
     if p.ndim != 2 or p.shape[1] != 3:
         raise ValueError(f"points must be (k, 3), got shape {p.shape}")
-    if p.shape[0] < 2:
+    k = p.shape[0]
+    if k < 2:
         raise ValueError("fit_plane needs at least 2 points")
-    if not np.all(np.isfinite(p)):
+    if not np.isfinite(p).all():
         raise ValueError("points must be finite")
-    centroid = p.mean(axis=0)
+    # p.mean(axis=0) without its Python wrapper (every control tick): numpy's mean is this sum / k
+    centroid = np.add.reduce(p, axis=0)
+    centroid /= k
     d = p - centroid
     if p.shape[0] >= 3:
         # Fast path (every control tick): the centred 2×2 normal equations in closed form, when the

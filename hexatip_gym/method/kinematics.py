@@ -62,7 +62,11 @@ def foot_from_q(q: np.ndarray, l1: np.ndarray, l2: float, c: np.ndarray | None =
     if c is None:
         c, s = np.cos(q[:, 0]), np.sin(q[:, 0])
     r = qz + l2
-    return np.stack([qx, l1 * c + r * s, l1 * s - r * c], axis=1)
+    out = np.empty((q.shape[0], 3))        # the columns written in place: np.stack costs more than the maths
+    out[:, 0] = qx
+    out[:, 1] = l1 * c + r * s
+    out[:, 2] = l1 * s - r * c
+    return out
 
 
 def jacobian_from_q(q: np.ndarray, l1: np.ndarray, l2: float, c: np.ndarray | None = None,

@@ -91,12 +91,14 @@ class SensorSuite:
 
     def read(self, rng: np.random.Generator) -> Reading:
         sim = self.sim
-        sd = sim.data.sensordata
-        quat = sd[sim.s_quat].copy()
-        gyro = sd[sim.s_gyro].copy()
-        acc = sd[sim.s_acc].copy()
-        q = sd[sim.s_q].reshape(6, 3).copy()
-        qd = sd[sim.s_qd].reshape(6, 3).copy()
+        # one copy of the sensor block, the reading's arrays are views of it (one allocation, not five;
+        # the copy belongs to this reading alone, so the in-place noise below touches nothing else)
+        sd = sim.data.sensordata.copy()
+        quat = sd[sim.s_quat]
+        gyro = sd[sim.s_gyro]
+        acc = sd[sim.s_acc]
+        q = sd[sim.s_q].reshape(6, 3)
+        qd = sd[sim.s_qd].reshape(6, 3)
         _, f_world, _ = sim.grf()
         rot = sim.torso_rot()
         force = f_world @ rot            # rows: Rᵀ f  (world → body)
@@ -104,10 +106,17 @@ class SensorSuite:
             nz = self.noise
             if nz.attitude_deg > 0:
                 dv = rng.normal(0.0, np.radians(nz.attitude_deg), 3)
-                dq = np.concatenate([[1.0], 0.5 * dv])
+                # quat ⊗ (1, dv/2): the quaternion product written out on floats (np.cross and
+                # np.concatenate cost more than the arithmetic; np.cross's own formula, term for term)
                 w1, v1 = quat[0], quat[1:]
-                w2, v2 = dq[0], dq[1:]
-                quat = np.concatenate([[w1 * w2 - v1 @ v2], w1 * v2 + w2 * v1 + np.cross(v1, v2)])
+                v2 = 0.5 * dv
+                a0, a1, a2 = v1.tolist()
+                b0, b1, b2 = v2.tolist()
+                w = float(w1)
+                quat = np.array([w * 1.0 - v1 @ v2,
+                                 w * b0 + 1.0 * a0 + (a1 * b2 - a2 * b1),
+                                 w * b1 + 1.0 * a1 + (a2 * b0 - a0 * b2),
+                                 w * b2 + 1.0 * a2 + (a0 * b1 - a1 * b0)])
                 quat /= np.linalg.norm(quat)
             if nz.gyro > 0:
                 gyro += rng.normal(0.0, nz.gyro, 3)

@@ -178,13 +178,15 @@ class HexapodSim:
     def check(self) -> None:
         """Raise :class:`SimulationDiverged` if the tick blew up (the part of :meth:`tick` after ``mj_step``)."""
         d = self.data
+        counts = d.warning.number.tolist()     # one read of the counters, not one struct per warning
         for w in self._RESET_WARNINGS:
-            if d.warning[w].number > 0:
+            if counts[int(w)] > 0:
                 # MuJoCo resets the state itself (time jumps back) after these: the episode cannot go on
                 raise SimulationDiverged(f"physics diverged: MuJoCo warning {mujoco.mjtWarning(w).name} "
                                          f"(it resets the state itself) near t={d.time:.3f}s")
         qv = d.qvel
-        if not (np.isfinite(d.qpos).all() and np.isfinite(qv).all() and np.abs(qv).max() < self.MAX_QVEL):
+        # max |qvel| < MAX_QVEL is False for a NaN or inf as well: no separate finiteness test of qvel
+        if not (np.isfinite(d.qpos).all() and np.abs(qv).max() < self.MAX_QVEL):
             raise SimulationDiverged(f"physics diverged at t={d.time:.3f}s (max |qvel|={np.nanmax(np.abs(qv)):.3g})")
 
     # ------------------------------------------------------------------ raw truth (world frame)
