@@ -409,7 +409,7 @@ class HexapodEnv(RecoveryCommandMixin, gym.Env):
     def _measure(self) -> tuple[dict, dict]:
         """Ground truth and the robot's estimate now; kept for a step whose simulation then fails."""
         self._last = (measure.ground_truth(self.sim, self.control, self.slip),
-                      measure.estimate(self.sensors.last, self.control))
+                      measure.estimate(self.sensors.last, self.control, effective=self.info_level == "full"))
         return self._last
 
     # ============================================================================== the recovery command

@@ -33,7 +33,8 @@ class SlipTracker:
     def update(self, local: np.ndarray, on: np.ndarray, idx: np.ndarray) -> float:
         """Largest drift (m) of the feet ``idx`` now in contact; ``local`` their points, ground frame."""
         new = on & ~self.on
-        self.ref[new] = local[new]
+        if new.any():                    # (a touchdown: rare, so skip the masked copy otherwise)
+            self.ref[new] = local[new]
         self.on = on
         if not len(idx):
             return 0.0
@@ -79,8 +80,10 @@ def ground_truth(sim: HexapodSim, control: ControlParams, slip: SlipTracker, sta
             "peak_force": math.sqrt(float(fn2.max())), "slip": slip.update(local, on, idx)}
 
 
-def estimate(rd: Reading, control: ControlParams) -> dict:
-    """The robot's own FASM, tipping axis and effective support legs (§2.2) from one sensor reading."""
+def estimate(rd: Reading, control: ControlParams, effective: bool = True) -> dict:
+    """The robot's own FASM, tipping axis and effective support legs (§2.2) from one sensor reading.
+
+    ``effective=False`` (a lean info, where nothing reads them): the effective support legs are None."""
     on = rd.force[:, 2] > control.contact_threshold
     idx = on.nonzero()[0]
     if len(idx) >= 2:
@@ -89,7 +92,8 @@ def estimate(rd: Reading, control: ControlParams) -> dict:
         res = fasm_mod.fasm(feet, rd.cog, fr, nr)
         axis = (int(idx[res.min_edge[0]]) + 1, int(idx[res.min_edge[1]]) + 1)
         margin = res.margin_deg
-        eff = fasm_mod.effective_support_legs(fb, _Z_UP, tuple(int(i) + 1 for i in idx))   # §2.2
+        eff = (fasm_mod.effective_support_legs(fb, _Z_UP, tuple(int(i) + 1 for i in idx))   # §2.2
+               if effective else None)
     else:
         margin, axis, eff = NO_SUPPORT_DEG, None, None
     return {"margin": float(margin), "axis": axis, "contact": on, "effective_support_legs": eff}
