@@ -65,6 +65,7 @@ class StanceController:
                                               (mid[:, 0]**2 + mid[:, 2]**2).sum(),
                                               (mid[:, 0]**2 + mid[:, 1]**2).sum()])
         self.inertia_diag = inertia
+        self._inertia = tuple(inertia.tolist())   # the same, as floats for compute()
         self.force_limit = np.array(robot.force_limit)
         qp_mu = control.qp_mu if control.qp_mu is not None else control.qp_mu_scale * mu
         self._qp_args = dict(total_mass=total_mass, mu=qp_mu, fz_min_frac=0.0, fz_max_frac=control.qp_fz_max_frac,
@@ -154,16 +155,18 @@ class StanceController:
             fvel -= self.p_ref_vel[idx]
         rate = pinv @ fvel.ravel()
         acc = -self.kp * disp - self.kd * rate           # desired (linear, angular) body acceleration
-        qw, qx, qy, qz = rd.quat
+        # the 3-vector algebra on Python floats (numpy scalars cost ~5× more per operation; same IEEE ops)
+        qw, qx, qy, qz = rd.quat.tolist()
         # third row of R (world←body) = body-frame components of world z; g_b = −g · that row
-        g_body = -G * np.array([2 * (qx * qz - qy * qw), 2 * (qy * qz + qx * qw), 1 - 2 * (qx * qx + qy * qy)])
-        w = rd.gyro
-        iw = self.inertia_diag * w
+        g_body = np.array([-G * (2 * (qx * qz - qy * qw)), -G * (2 * (qy * qz + qx * qw)),
+                           -G * (1 - 2 * (qx * qx + qy * qy))])
+        w0, w1, w2 = rd.gyro.tolist()
+        i0, i1, i2 = self._inertia
+        iw0, iw1, iw2 = i0 * w0, i1 * w1, i2 * w2
         wrench = np.empty(6)
         wrench[:3] = self.m * (acc[:3] - g_body)
         # eq. (16) with ERRATA E6: T = I ω̇ + ω × I ω
-        wrench[3:] = self.inertia_diag * acc[3:] + (w[1] * iw[2] - w[2] * iw[1], w[2] * iw[0] - w[0] * iw[2],
-                                                    w[0] * iw[1] - w[1] * iw[0])
+        wrench[3:] = self.inertia_diag * acc[3:] + (w1 * iw2 - w2 * iw1, w2 * iw0 - w0 * iw2, w0 * iw1 - w1 * iw0)
         normal = fit_plane(feet)[0] if len(idx) >= 3 else _Z_UP   # §4.2 least-squares ground
         if self.cone_active and len(idx) >= 3:
             res, self.cone_status = solve_with_cone(self.qp, idx, feet - rd.cog, wrench, normal, feet, rd.cog,

@@ -17,6 +17,8 @@ any plane with ``normal·z > 0`` and raise ``ValueError``.
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 Z_AXIS = np.array([0.0, 0.0, 1.0])
@@ -28,7 +30,7 @@ _COLLINEAR_RTOL = 1e-9
 
 def _normal_from_gradient(a: float, b: float) -> np.ndarray:
     n = np.array([-a, -b, 1.0])
-    return n / np.linalg.norm(n)
+    return n / math.sqrt(n.dot(n))      # = np.linalg.norm(n) (its own formula), without its wrapper
 
 
 def fit_plane(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

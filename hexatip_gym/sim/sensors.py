@@ -11,6 +11,7 @@ kinematic positions, and the contact wrench from the measured foot forces.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -117,7 +118,7 @@ class SensorSuite:
                                  w * b0 + 1.0 * a0 + (a1 * b2 - a2 * b1),
                                  w * b1 + 1.0 * a1 + (a2 * b0 - a0 * b2),
                                  w * b2 + 1.0 * a2 + (a0 * b1 - a1 * b0)])
-                quat /= np.linalg.norm(quat)
+                quat /= math.sqrt(quat.dot(quat))          # = np.linalg.norm(quat), its own formula
             if nz.gyro > 0:
                 gyro += rng.normal(0.0, nz.gyro, 3)
             if nz.accel > 0:
