@@ -175,7 +175,8 @@ class StanceController:
             if self.cone_status == "active":
                 # the cone only redistributes forces; if it keeps the QP from balancing the body (e.g. a
                 # steep plate tilts gravity out of the cone) it would topple the robot: drop it this tick
-                ftrack = float(np.linalg.norm(res.forces.sum(axis=0) - wrench[:3])) / self.qp.mg
+                err = np.add.reduce(res.forces, axis=0) - wrench[:3]     # (= forces.sum(axis=0) − F)
+                ftrack = math.sqrt(err.dot(err)) / self.qp.mg            # (= np.linalg.norm, its own formula)
                 if ftrack > self.control.cone_max_force_error:
                     res = self.qp.solve(idx, feet - rd.cog, wrench, normal, tangent=wrench[:3])
                     self.cone_status = "untrackable-dropped"

@@ -206,6 +206,7 @@ class HexapodEnv(RecoveryCommandMixin, gym.Env):
         self.action_space = action_space(posture=self.posture_action)
         self.layout = observation_layout(privileged)
         self.obs_names = self.layout.names
+        self._obs_slices = self.layout.slices()     # _obs looks its blocks up in a plain dict (every tick)
         self.observation_space = spaces.Box(-np.inf, np.inf, (len(self.layout),), dtype=np.float32)
         self._renderer = None
 
@@ -460,8 +461,8 @@ class HexapodEnv(RecoveryCommandMixin, gym.Env):
 
     # ============================================================================== observation, info
     def _obs(self, truth: dict, est: dict) -> np.ndarray:
-        rd, L = self.sensors.last, self.layout
-        o = np.empty(len(L))
+        rd, L = self.sensors.last, self._obs_slices
+        o = np.empty(len(self.obs_names))
         o[L["imu_quat"]], o[L["gyro"]], o[L["acc"]] = rd.quat, rd.gyro, rd.acc
         o[L["q"]] = rd.q.ravel()
         o[L["qd"]] = rd.qd.ravel()

@@ -36,6 +36,10 @@ class ObsLayout:
     def blocks(self) -> list[str]:
         return list(self._slices)
 
+    def slices(self) -> dict[str, slice]:
+        """{block: slice}: a plain dict, for code that writes every block on every tick."""
+        return dict(self._slices)
+
 
 def _per_leg(prefix: str) -> list[str]:
     return [f"{prefix}{n}" for n in LEGS]

@@ -620,12 +620,13 @@ def solve_with_cone(qp, feet, r, b, normal, points, cog, lam, tangent=None, per_
     if res.status != "solved":
         return qp.solve(feet, r, b, normal, mu=mu, tangent=tangent), "infeasible-dropped"
     if mlf > 0.0:
-        nb = np.asarray(normal, dtype=float)
-        nb = nb.reshape(-1, 3).mean(axis=0)
+        nb = np.asarray(normal, dtype=float).reshape(-1, 3)
+        # .mean(axis=0) and .sum(axis=0) are add.reduce (÷ count): called directly, without their wrappers
+        nb = np.add.reduce(nb, axis=0) / nb.shape[0]
         nn = math.sqrt(float(nb @ nb))
         if nn > 0.0:
             nb = nb / nn
             demand = float(np.asarray(b, dtype=float)[:3] @ nb)
-            if demand > 0.0 and float(res.forces.sum(axis=0) @ nb) < mlf * demand:
+            if demand > 0.0 and float(np.add.reduce(res.forces, axis=0) @ nb) < mlf * demand:
                 return qp.solve(feet, r, b, normal, mu=mu, tangent=tangent), "collapsed-dropped"
     return res, "active"
