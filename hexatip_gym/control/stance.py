@@ -150,7 +150,8 @@ class StanceController:
         feet = rd.feet[idx]
         pinv = self._posture_pinv(idx)
         disp = pinv @ (feet - self.p_ref[idx]).ravel()
-        fvel = np.einsum("nij,nj->ni", rd.jac[idx], rd.qd[idx])
+        jac = rd.jac[idx]
+        fvel = np.einsum("nij,nj->ni", jac, rd.qd[idx])
         if self.p_ref_vel is not None:
             fvel -= self.p_ref_vel[idx]
         rate = pinv @ fvel.ravel()
@@ -188,7 +189,7 @@ class StanceController:
         self.qp_time = res.solve_time_s
         if res.status != "solved":
             self.qp_failures += 1
-        motor[idx] = -np.einsum("nji,nj->ni", rd.jac[idx], res.forces)   # τ = −Jᵀ f
+        motor[idx] = -np.einsum("nji,nj->ni", jac, res.forces)   # τ = −Jᵀ f
         np.minimum(motor, self.force_limit, out=motor)
         np.maximum(motor, -self.force_limit, out=motor)
         return motor, {"qp_status": res.status, "qp_forces": res.forces, "wrench_des": wrench, "posture_disp": disp}

@@ -37,6 +37,15 @@ def quat_from_rotmat(r: np.ndarray) -> np.ndarray:
     return q
 
 
+def _as_slice(ids: np.ndarray):
+    """``ids`` (any shape, C order) as a slice of a flat array when they are consecutive, else flattened:
+    ``a[_as_slice(ids)] = v.reshape(-1)`` then writes what ``a[ids] = v`` writes."""
+    flat = ids.reshape(-1)
+    if flat.size and np.array_equal(flat, np.arange(flat[0], flat[0] + flat.size)):
+        return slice(int(flat[0]), int(flat[0]) + flat.size)
+    return flat
+
+
 class HexapodSim:
     # MuJoCo warnings after which it has reset the state itself (or zeroed a control): never a normal score
     _RESET_WARNINGS = (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
@@ -83,6 +92,10 @@ class HexapodSim:
         self.leg_vadr = np.array([[m.joint(f"{j}{n}").dofadr[0] for j in jn] for n in range(1, 7)])
         self.motor_ids = np.array([[name(OBJ.mjOBJ_ACTUATOR, f"m_{j}{n}") for j in jn] for n in range(1, 7)])
         self.servo_ids = np.array([[name(OBJ.mjOBJ_ACTUATOR, f"s_{j}{n}") for j in jn] for n in range(1, 7)])
+        # the controls as slices of ctrl when the actuators are contiguous (they are, in leg-joint order):
+        # a slice assignment every tick instead of a fancy-index one
+        self._motor_ctrl = _as_slice(self.motor_ids)
+        self._servo_ctrl = _as_slice(self.servo_ids)
 
         def sadr(n):
             s = m.sensor(n)
@@ -168,8 +181,8 @@ class HexapodSim:
             raise SimulationDiverged(f"non-finite joint command at t={d.time:.3f}s")
         self.motor[:] = motor
         self.servo_target[:] = servo_target
-        d.ctrl[self.motor_ids] = motor
-        d.ctrl[self.servo_ids] = servo_target
+        d.ctrl[self._motor_ctrl] = self.motor.reshape(-1)
+        d.ctrl[self._servo_ctrl] = self.servo_target.reshape(-1)
 
     def physics(self) -> None:
         """The tick's ``frame_skip`` physics steps (``mj_step`` releases the GIL)."""
