@@ -123,3 +123,13 @@ def test_unreachable_draws_are_redrawn(tmp_path):
             bad += 1
     assert bad > 0                         # without re-drawing some draws are unreachable
     assert [s.seed for s in raw] != [s.seed for s in scs]
+
+
+def test_every_randomized_suite_redraws_unreachable_platform_poses():
+    """A held-out draw (`--seed`) must never hand an episode a pose the Stewart platform cannot reach
+    (hard@1-sixleg-007 did: 49.7° at azimuth 195° puts actuator 6 at 14.0004 m > l_max 14 m)."""
+    from hexatip_gym.scenarios import available_suites, load_suite_file
+    for name in available_suites():
+        spec = load_suite_file(name)
+        if ("distribution" in spec or "families" in spec) and spec.get("env") != "walk":   # walking: no plate
+            assert spec.get("unreachable") == "redraw", name

@@ -2,6 +2,9 @@
 # horizontal axis: tripods tip beyond ≈ 26–31° fore/aft and ≈ 47° sideways, six-leg stances rarely
 # do, so the suite mixes safe episodes (false alarms countable) and falls (recovery matters).
 seed: 20241403
+# a draw the Stewart platform cannot reach (an actuator beyond its stroke, §5.2) is re-drawn
+# deterministically from the episode seed (see suite_scenarios); reachable draws are unchanged
+unreachable: redraw
 episodes: 40
 distribution:
   stance: ["135", "246", "135", "246", "all"]
