@@ -90,6 +90,8 @@ def _episode(job: dict) -> tuple[dict, dict | None]:
     rec = {"policy": job["policy"], "rollouts": getattr(policy, "rollouts", 0), "suite": job["label"],
            "scenario": scenario.name, "seed": seed, "stance_legs": list(scenario.stance_legs), **info["scores"],
            "steps": steps, "wall_s": wall, "counterfactual": job["env_kwargs"]["counterfactual"], "error": None}
+    if isinstance(getattr(policy, "log", None), list):      # a policy's own decision record (ppo v2)
+        rec["policy_log"] = [{k: v for k, v in e.items() if k != "candidates"} for e in policy.log]
     return rec, trace
 
 

@@ -40,7 +40,8 @@ class ConfigError(ValueError):
 MIN_POOL_SIZE = 8    # scenario seeds per env: ≈ 60 % of random-suite episodes reach a decision, so a pool
                      # of 8 has no decision episode with probability 0.4⁸ < 1e-3 (smaller pools stall)
 _TOP_KEYS = {"algo", "seed", "train_seed_base", "total_steps", "max_minutes", "n_envs", "env", "eval",
-             "checkpoint_freq", "ppo"}
+             "checkpoint_freq", "ppo", "mdp", "action_bias"}
+MDPS = ("single", "multi")   # mdp: single = HexapodTipDecisionEnv (v1), multi = HexapodTipMultiDecisionEnv (v2, issue #13)
 
 
 def _need(cfg: dict, key: str, kind, check=None, what: str = "", optional: bool = False):
@@ -75,20 +76,26 @@ def validate_config(cfg) -> None:
     _need(cfg, "max_minutes", (int, float), lambda v: v > 0 and v == v, "a number > 0 or null", optional=True)
     _need(cfg, "n_envs", int, lambda v: v >= 1, "an integer >= 1")
     _need(cfg, "checkpoint_freq", int, lambda v: v >= 1, "an integer >= 1")
+    _need(cfg, "mdp", str, lambda v: v in MDPS, f"one of {MDPS}", optional=True)
+    _need(cfg, "action_bias", list, lambda v: all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v),
+          "a list of numbers (one per action logit) or null", optional=True)
+    multi = cfg.get("mdp") == "multi"
     _need(cfg, "env", dict, what="a mapping of HexapodTipDecisionEnv kwargs")
     _need(cfg, "env.suite", str, what="a randomized suite name")
     _need(cfg, "env.pool_size", int, lambda v: v >= MIN_POOL_SIZE, f"an integer >= {MIN_POOL_SIZE} or null",
           optional=True)
-    _need(cfg, "eval", dict, what="a mapping")
-    _need(cfg, "eval.scenarios", str, what="a suite name")
-    _need(cfg, "eval.episodes", int, lambda v: v >= 1, "an integer >= 1 or null", optional=True)
-    _need(cfg, "eval.freq", int, lambda v: v >= 1, "an integer >= 1")
+    has_eval = not (multi and cfg.get("eval") is None)     # v2: eval: null = no held-out eval while training
+    if has_eval:
+        _need(cfg, "eval", dict, what="a mapping")
+        _need(cfg, "eval.scenarios", str, what="a suite name")
+        _need(cfg, "eval.episodes", int, lambda v: v >= 1, "an integer >= 1 or null", optional=True)
+        _need(cfg, "eval.freq", int, lambda v: v >= 1, "an integer >= 1")
     _need(cfg, "ppo", dict, what="a mapping of SB3 PPO kwargs")
     _need(cfg, "ppo.learning_rate", (int, float), lambda v: v > 0, "a number > 0")
     for k in ("n_steps", "batch_size", "n_epochs"):
         _need(cfg, f"ppo.{k}", int, lambda v: v >= 1, "an integer >= 1")
     from hexatip_gym.scenarios import load_suite_file
-    for key in ("env.suite", "eval.scenarios"):
+    for key in ("env.suite", "eval.scenarios") if has_eval else ("env.suite",):
         node, leaf = key.split(".")
         try:
             spec = load_suite_file(cfg[node][leaf])
@@ -173,11 +180,18 @@ def pick_algo(name: str):
 
 
 # ---------------------------------------------------------------------------------------------- envs
-def make_env(env_kwargs: dict, monitor_path: str | None = None):
+MULTI_KEYWORDS = ("success", "final_margin", "n_decisions", "n_commands", "n_paper", "n_leg", "n_posture", "stopped",
+                  "family")
+
+
+def make_env(env_kwargs: dict, monitor_path: str | None = None, mdp: str = "single"):
     def _thunk():
         import hexatip_gym  # noqa: F401
         from stable_baselines3.common.monitor import Monitor
 
+        if mdp == "multi":
+            from hexatip_gym.envs.multi_decision_env import HexapodTipMultiDecisionEnv
+            return Monitor(HexapodTipMultiDecisionEnv(**env_kwargs), monitor_path, info_keywords=MULTI_KEYWORDS)
         from hexatip_gym.envs.decision_env import HexapodTipDecisionEnv
         return Monitor(HexapodTipDecisionEnv(**env_kwargs), monitor_path, info_keywords=("success", "leg"))
     return _thunk
@@ -290,6 +304,60 @@ def plot_learning_curve(run: Path, path: Path, window: int = 256) -> None:
     plt.close(fig)
 
 
+def _learn_multi(cfg, args, out, algo_cls, venv, seed, n_envs, t_start) -> int:
+    """Learning v2 (mdp: multi): no held-out callback (evaluate.py on the hard suite is the held-out
+    score); the learning curve is the training episodes' success vs wall time (monitor/, train_curve.csv)."""
+    from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback
+    import torch
+    torch.set_num_threads(1)                # decisions are CPU-bound simulation; the net is tiny
+    model = algo_cls("MlpPolicy", venv, seed=seed, verbose=1, tensorboard_log=str(out / "tb"), **cfg["ppo"])
+    bias = cfg.get("action_bias")
+    if bias is not None:                    # a prior on the initial action logits (see configs/ppo_v2.yaml)
+        b = model.policy.action_net.bias
+        if len(bias) != b.shape[0]:
+            raise ConfigError(f"config key 'action_bias' needs {b.shape[0]} numbers (one per action logit), got {len(bias)}")
+        with torch.no_grad():
+            b.add_(torch.as_tensor(bias, dtype=b.dtype))
+    if args.resume:
+        load_checkpoint(args.resume, model)
+        model.set_random_seed(seed + model.num_timesteps)
+    ckpt_cb = CheckpointCallback(save_freq=max(int(cfg["checkpoint_freq"]) // n_envs, 1),
+                                 save_path=str(out / "checkpoints"), name_prefix="ppo")
+    wall_cb = WallClockLimit(cfg.get("max_minutes"), t_start)
+    t0, n0 = time.perf_counter(), model.num_timesteps
+    model.learn(total_timesteps=int(cfg["total_steps"]), callback=CallbackList([ckpt_cb, wall_cb]),
+                progress_bar=not args.no_progress, reset_num_timesteps=not args.resume, tb_log_name="ppo")
+    wall = time.perf_counter() - t0
+    model.save(out / "final_model.zip")
+    venv.close()
+    done = model.num_timesteps - n0
+    eps = training_episodes(out)
+    summary = {"mdp": "multi", "decisions": int(done), "episodes": len(eps), "learn_wall_s": wall,
+               "total_wall_s": time.perf_counter() - t_start, "decisions_per_s": done / wall,
+               "episodes_per_s": len(eps) / wall, "stopped_by_wall_clock": wall_cb.stopped, "n_envs": n_envs,
+               "num_timesteps": int(model.num_timesteps),
+               "train_success_first_quarter": float(np.mean([e["success"] for e in eps[:max(len(eps) // 4, 1)]])) if eps else None,
+               "train_success_last_quarter": float(np.mean([e["success"] for e in eps[-max(len(eps) // 4, 1):]])) if eps else None}
+    (out / "train_summary.json").write_text(json.dumps(summary, indent=1))
+    print(f"{done} decisions ({len(eps)} episodes) in {wall:.1f} s = {done / wall:.2f} decisions/s; "
+          f"saved {out / 'final_model.zip'}")
+    return 0
+
+
+def training_episodes(run: Path) -> list[dict]:
+    """Every training episode of a v2 run (monitor CSVs) in wall-clock order: t (s), r, success, ..."""
+    import csv
+    rows = []
+    for f in sorted((run / "monitor").glob("train_*.monitor.csv")):
+        lines = f.read_text().splitlines()[1:]             # JSON header
+        for row in csv.DictReader(lines):
+            rows.append({"t": float(row["t"]), "r": float(row["r"]), "l": int(row["l"]),
+                         "success": row.get("success") == "True",
+                         **{k: row.get(k) for k in MULTI_KEYWORDS if k != "success"}})
+    rows.sort(key=lambda x: x["t"])
+    return rows
+
+
 # ---------------------------------------------------------------------------------------------- main
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
@@ -341,10 +409,13 @@ def main(argv: list[str] | None = None) -> int:
     n_envs = int(cfg["n_envs"])
     seed = int(cfg["train_seed_base"]) + 1000 * int(cfg["seed"])
     (out / "monitor").mkdir(exist_ok=True)
-    fns = [make_env(cfg["env"], str(out / "monitor" / f"train_{r}")) for r in range(n_envs)]
+    mdp = cfg.get("mdp") or "single"
+    fns = [make_env(cfg["env"], str(out / "monitor" / f"train_{r}"), mdp) for r in range(n_envs)]
     venv = SubprocVecEnv(fns) if n_envs > 1 else DummyVecEnv(fns)
 
     # 3. held-out evaluation env: the random suite's fixed episodes that reach a decision
+    if mdp == "multi":
+        return _learn_multi(cfg, args, out, algo_cls, venv, seed, n_envs, t_start)
     t0 = time.perf_counter()
     held, indices = heldout_env(cfg, out)
     print(f"held-out {cfg['eval']['scenarios']}: {len(indices)} decision episodes {indices} "

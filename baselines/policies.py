@@ -36,8 +36,8 @@ POLICIES = {
 
 
 def _ppo(env, path: str, **kw):
-    from .ppo import PPOPolicy
-    return PPOPolicy(env, path, **kw)
+    from .ppo import make_ppo_policy
+    return make_ppo_policy(env, path, **kw)
 
 
 def is_known(name: str) -> bool:

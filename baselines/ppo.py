@@ -147,3 +147,60 @@ class PPOPolicy:
         self.decision = {"leg": dec.candidates[k], "uv": (self.u_grid[i], self.v_grid[j]), "adjust_time": dec.adjust_time,
                          "paper_leg": dec.paper_decision.leg if dec.paper_decision else None}
         return dec.command(k, (self.u_grid[i], self.v_grid[j]))
+
+
+# ---------------------------------------------------------------------------------------------- v2
+def is_v2(nvec) -> bool:
+    """A learning-v2 model (issue #13, :mod:`hexatip_gym.envs.multi_decision`): MultiDiscrete([5, 5, 3])."""
+    from hexatip_gym.envs.multi_decision import NVEC
+    return [int(x) for x in nvec] == list(NVEC)
+
+
+class PPOPolicyV2:
+    """A learning-v2 model acting on HexapodTip-v0 exactly like
+    :class:`~hexatip_gym.envs.multi_decision_env.HexapodTipMultiDecisionEnv`: the same
+    :class:`~hexatip_gym.envs.multi_decision.MultiDecider` says when a decision is due (the paper's trigger,
+    then whenever the re-armed judgment fires after a command, up to the env's ``max_recoveries``), builds
+    the features and masks and turns the model's deterministic, masked action into the command.
+    ``log`` lists the decisions of the current episode (kind paper/leg/posture/stop, leg, posture level)."""
+
+    name = "ppo"
+
+    def __init__(self, env, path: str | Path, rate_ticks: int = 5, model=None):
+        from hexatip_gym.envs.multi_decision import MultiDecider
+        self.model, self.maskable = model if model is not None else load_model(path)
+        self.decider = MultiDecider(env.unwrapped, rate_ticks)
+        want = (len(self.decider.obs_names),)
+        got = tuple(self.model.observation_space.shape)
+        if got != want:
+            raise ValueError(f"model {path} expects observations of shape {got}, the v2 decision features have {want}")
+        self.last_features: np.ndarray | None = None
+
+    @property
+    def log(self) -> list[dict]:
+        return self.decider.log
+
+    def reset(self, seed: int | None = None) -> None:
+        self.decider.reset()
+
+    def act(self, obs) -> dict:
+        d = self.decider
+        if not d.observe(obs):
+            return NOOP
+        p = d.pending
+        mask = p.action_masks()
+        kw = {"action_masks": mask} if self.maskable else {}
+        self.last_features = p.features
+        a, _ = self.model.predict(p.features, deterministic=True, **kw)
+        a = np.asarray(a).reshape(-1).astype(int)
+        if not p.valid(a):                   # plain PPO ignores the mask: the invalid parts fall back
+            a = np.array([a[0] if mask[a[0]] else 0, a[1], a[2] if p.posture_on else 0])
+        return d.command(a)
+
+
+def make_ppo_policy(env, path: str | Path, **kw):
+    """``ppo:PATH``: a v1 (one decision) or v2 (multi-step, issue #13) model, told apart by its action space."""
+    meta = read_meta(path)
+    if is_v2(meta["nvec"]):
+        return PPOPolicyV2(env, path, **{k: v for k, v in kw.items() if k == "rate_ticks"})
+    return PPOPolicy(env, path, **kw)

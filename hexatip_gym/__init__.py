@@ -22,3 +22,6 @@ register(id="hexatip_gym/HexapodWalk-v0", entry_point="hexatip_gym.envs.walk_env
          vector_entry_point="hexatip_gym.envs.vector:make_walk_vec", max_episode_steps=MAX_EPISODE_STEPS)
 register(id="hexatip_gym/HexapodTipDecision-v0", entry_point="hexatip_gym.envs.decision_env:HexapodTipDecisionEnv",
          max_episode_steps=1)      # one step = one recovery decision
+register(id="hexatip_gym/HexapodTipMultiDecision-v0",
+         entry_point="hexatip_gym.envs.multi_decision_env:HexapodTipMultiDecisionEnv",
+         max_episode_steps=16)     # learning v2 (issue #13): one step = one decision, <= 2·max_recoveries

@@ -1,0 +1,45 @@
+# Learning v2 (issue #13): MaskablePPO on HexapodTipMultiDecisionEnv — several decisions per episode (the
+# paper's trigger, then each time the re-armed judgment fires after a command, up to max_recoveries = 3),
+# action (move, foothold, posture) with "stop", the paper's own choice as an option and the posture rule's
+# posture at two levels (hexatip_gym/envs/multi_decision.py).  One env step = one decision.
+# Reproduce the committed models:  python train.py --config configs/ppo_v2.yaml --seed S --out runs/ppo2-sS
+mdp: multi
+algo: maskable_ppo
+seed: 0                     # env rank r is reset with train_seed_base + 1000*seed + r, which seeds its pool
+train_seed_base: 300000     # training scenarios: pool_draws draws of the HARD suite's distribution (its
+                            # families in the suite's proportions) from suite_scenarios(hard, seed=pool_seed(
+                            # base, d)) — never the test draws (the suite's own seed 20241413, --seed 1):
+                            # the env refuses pool seeds < 1000 or equal to the suite's seed
+total_steps: 100000         # decisions (the wall-clock limit ends the run first)
+max_minutes: 16             # wall time per seed (2 shared cores; one process, one env)
+n_envs: 1                   # DummyVecEnv (one process: the machine is shared)
+checkpoint_freq: 512        # decisions
+env:                        # HexapodTipMultiDecisionEnv kwargs
+  suite: hard               # its env_kwargs (max_recoveries 3, posture_action) go to the inner env
+  pool_draws: 2             # 2 × 104 scenarios per env; the state at each entry's first decision is cached
+  cache: true
+  max_tries: 50
+  w_success: 1.0            # reward (last step) = 1 if no fall to the scenario's end (evaluate.py's success)
+  w_margin: 0.25            #   + 0.25 · clip(final true margin / 45°, 0, 1) on a success
+  w_fall: 0.0               #   − w_fall on a fall (0: success already says it)
+  w_command: 0.0            #   − w_command per command (off)
+action_bias:                # a prior on the initial logits (added to the action head's bias; the weights keep
+                            # SB3's init): move [no leg, PAPER'S CHOICE, leg k0, k1, k2], foothold ×5, posture
+                            # [none, half, full].  +2 on the paper's choice: the untrained policy picks it with
+                            # p ≈ 0.65, so ~900 episodes per seed are spent refining the scripted method (posture,
+                            # leg, stop) rather than rediscovering Table II; every other logit starts level
+  [0.0, 2.0, 0.0, 0.0, 0.0,  0.0, 0.0, 0.0, 0.0, 0.0,  0.0, 0.0, 0.0]
+eval: null                  # no held-out callback (CPU): evaluate.py on hard and hard --seed 1 afterwards
+ppo:
+  learning_rate: 1.0e-3
+  n_steps: 64               # decisions per update (one env): ≈ 30 updates in 16 min at ≈ 2 decisions/s
+  batch_size: 32
+  n_epochs: 8
+  gamma: 1.0                # ≤ 6 decisions per episode, sparse terminal reward
+  gae_lambda: 0.95
+  clip_range: 0.2
+  ent_coef: 0.005
+  vf_coef: 0.5
+  max_grad_norm: 0.5
+  policy_kwargs:
+    net_arch: [128, 128]

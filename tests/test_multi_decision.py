@@ -1,0 +1,146 @@
+"""Learning v2 (issue #13): the multi-step decision MDP (HexapodTipMultiDecisionEnv), its known answers
+against the scripted baselines on HexapodTip-v0, determinism, and a v2 model through ``ppo:PATH``."""
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import hexatip_gym  # noqa: F401
+from evaluate import _episode
+from hexatip_gym.envs.multi_decision import NVEC
+from hexatip_gym.envs.multi_decision_env import HexapodTipMultiDecisionEnv
+from hexatip_gym.scenarios import load_suite_file, suite_scenarios, suite_seed
+
+SUITE = "hard-small"
+OBLIQUE, SIXLEG = 0, 7          # hard-small-oblique-000 (paper-repeat commands 3 legs), hard-small-sixleg-000
+
+
+@pytest.fixture(scope="module")
+def env():
+    return HexapodTipMultiDecisionEnv(scenarios=SUITE)
+
+
+def baseline(policy, index):
+    """The policy on HexapodTip-v0 exactly as evaluate.py runs it (its record)."""
+    sc = suite_scenarios(SUITE)[index]
+    kw = {**load_suite_file(SUITE).get("env_kwargs", {}), "counterfactual": False}
+    rec, _ = _episode({"policy": policy, "label": SUITE, "scenario": sc, "seed": suite_seed(SUITE, index),
+                       "trace": False, "env_kwargs": kw})
+    return rec
+
+
+def run(env, index, choose):
+    obs, info = env.reset(options={"index": index})
+    assert info["key"] == index
+    while True:
+        obs, r, term, trunc, info = env.step(choose(obs))
+        if term:
+            return r, info
+
+
+def test_spaces_masks_and_masked_actions(env):
+    assert list(env.action_space.nvec) == NVEC
+    obs, info = env.reset(options={"index": OBLIQUE})
+    assert env.observation_space.contains(obs) and obs.shape == (len(env.obs_names),)
+    mask = env.action_masks()
+    assert mask.dtype == bool and mask.shape == (sum(NVEC),) and np.array_equal(mask, info["action_mask"])
+    assert mask[0] and mask[1] and mask[2:5].all()          # stop/no leg, the paper's choice, 3 tripod swing legs
+    assert mask[NVEC[0] + NVEC[1]:].all()                   # posture (the hard suite has the posture action)
+    with pytest.raises(ValueError):
+        env.step([9, 0, 0])
+    with pytest.raises(ValueError):
+        env.step([1.5, 0, 0])
+    obs, r, term, trunc, info = env.step([0, 0, 0])         # stop: no command, to the scenario's end
+    assert term and not trunc and info["n_commands"] == 0 and info["stopped"]
+    assert r == pytest.approx(sum(v for k, v in info.items() if k.startswith("reward_")))
+    with pytest.raises(RuntimeError):
+        env.step([0, 0, 0])
+
+
+def test_six_leg_stance_gets_a_posture_decision(env):
+    env.reset(options={"index": SIXLEG})
+    m = env.action_masks()
+    assert m[0] and not m[1:NVEC[0]].any()                  # no swing leg: no leg option
+    assert m[NVEC[0] + NVEC[1] + 1:].all()                  # the posture is all there is
+    _, info = run_from_here(env, lambda _: [0, 0, 2])
+    assert info["n_commands"] >= 1 and info["n_posture"] == info["n_decisions"] >= 1
+    assert all(c["leg"] is None and c["posture"] is not None for c in info["scores"]["commands"])
+
+
+def run_from_here(env, choose, obs=None):
+    while True:
+        obs, r, term, trunc, info = env.step(choose(obs))
+        if term:
+            return r, info
+
+
+def test_paper_choice_at_every_decision_is_paper_repeat(env):
+    """The scripted sequence (the paper's choice, no posture, stop when it has none) reproduces
+    ``paper-repeat`` on HexapodTip-v0 exactly: success, commanded legs and their times, final margin."""
+    r, info = run(env, OBLIQUE, lambda _: env.paper_action())
+    ref = baseline("paper-repeat", OBLIQUE)
+    assert info["success"] == ref["success"]
+    assert [c["leg"] for c in info["scores"]["commands"]] == [c["leg"] for c in ref["commands"]]
+    assert len(ref["commands"]) >= 2                        # a multi-step episode
+    assert [c["t"] for c in info["scores"]["commands"]] == pytest.approx([c["t"] for c in ref["commands"]])
+    assert info["final_margin"] == pytest.approx(ref["final_margin"], abs=1e-6)
+    assert info["n_decisions"] == len(ref["commands"]) == info["n_paper"]
+
+
+def test_same_seed_same_trajectory():
+    def episode_stream(seed):
+        e = HexapodTipMultiDecisionEnv(suite=SUITE, pool_draws=1)
+        rng = np.random.default_rng(4)
+        out = []
+        obs, info = e.reset(seed=seed)
+        for _ in range(6):
+            m = e.action_masks()
+            a = [int(rng.choice(np.flatnonzero(m[o:o + n]))) for o, n in zip(np.cumsum([0] + NVEC[:-1]), NVEC)]
+            obs, r, term, _, info = e.step(a)
+            out.append((obs.copy(), r, term, info.get("final_margin")))
+            if term:
+                break
+        return info["scenario_name"], out
+    (na, a), (nb, b) = episode_stream(123), episode_stream(123)
+    assert na == nb and len(a) == len(b)
+    for x, y in zip(a, b):
+        assert np.array_equal(x[0], y[0]) and x[1:] == y[1:]
+
+
+def test_pool_never_draws_the_test_seeds():
+    e = HexapodTipMultiDecisionEnv(suite=SUITE, pool_draws=2)
+    e.reset(seed=300000)
+    names = {s.name for s in e.pool}
+    test = {s.name for s in suite_scenarios(SUITE)} | {s.name for s in suite_scenarios(SUITE, seed=1)}
+    assert not names & test and all("@" in n for n in names)
+
+
+def test_v2_model_round_trip_through_ppo_path(tmp_path, env):
+    """An (untrained) v2 model saved as train.py saves it acts through ``ppo:PATH`` on HexapodTip-v0 at the
+    same ticks with the same actions as in the decision env."""
+    import torch
+    torch.set_num_threads(1)
+    from sb3_contrib import MaskablePPO
+    model = MaskablePPO("MlpPolicy", env, seed=0, n_steps=8, batch_size=8, policy_kwargs={"net_arch": [16]})
+    path = tmp_path / "v2.zip"
+    model.save(path)
+
+    def choose(obs):
+        a, _ = model.policy.predict(obs, deterministic=True, action_masks=env.action_masks())
+        return a
+    _, info = run(env, OBLIQUE, choose)
+    rec = baseline(f"ppo:{path}", OBLIQUE)
+    assert rec["error"] is None and rec["success"] == info["success"]
+    assert rec["final_margin"] == pytest.approx(info["final_margin"], abs=1e-6)
+    assert [c["t"] for c in rec["commands"]] == pytest.approx([c["t"] for c in info["scores"]["commands"]])
+    got = [(e["move"], e["foothold"], e["posture"]) for e in rec["policy_log"]]
+    assert got == [(e["move"], e["foothold"], e["posture"]) for e in info["decisions"]]
+    json.dumps(rec)                                          # the record stays JSON
+
+
+def test_the_v2_config_is_valid():
+    from train import load_config, validate_config
+    cfg = load_config(Path(__file__).resolve().parents[1] / "configs" / "ppo_v2.yaml")
+    validate_config(cfg)
+    assert cfg["mdp"] == "multi" and cfg["env"]["suite"] == "hard"
