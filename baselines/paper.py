@@ -18,16 +18,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from hexatip_gym.commands import LOWER_MAX, NOOP, SHIFT_MAX
+from hexatip_gym.commands import NOOP
+from hexatip_gym.envs.multi_decision import away_from_edge, paper_command, posture_keys  # noqa: F401 (re-exported)
 from hexatip_gym.method.paper_method import PaperMethod, RecoveryDecision
 from hexatip_gym.observation import ObservationReader
 
 
-def decision_command(d: RecoveryDecision) -> dict:
-    """HexapodTip-v0's recovery command for a method decision."""
-    u, v = (float(np.clip(x, -1.0, 1.0)) for x in d.uv)
-    return {"recover": 1, "leg": d.leg - 1, "foothold": np.array([u, v], np.float32),
-            "swing_time": np.array([d.adjust_time], np.float32)}
+decision_command = paper_command     # HexapodTip-v0's recovery command for a method decision
 
 
 class PaperPolicy:
@@ -70,26 +67,6 @@ class PaperRepeatPolicy(PaperPolicy):
         if not fired or m.decision is None:
             return NOOP
         return decision_command(m.decision)
-
-
-def away_from_edge(feet_body: np.ndarray, stance_legs: list[int], edge: tuple[int, int] | None) -> np.ndarray:
-    """(dx, dy) of length SHIFT_MAX from the tipping edge towards the stance feet's centroid (body x–y);
-    zeros when the edge is unknown or the centroid lies on it."""
-    if edge is None:
-        return np.zeros(2)
-    a, b = feet_body[edge[0] - 1, :2], feet_body[edge[1] - 1, :2]
-    c = feet_body[[i - 1 for i in stance_legs], :2].mean(axis=0)
-    e = b - a
-    n = np.array([-e[1], e[0]]) / max(np.linalg.norm(e), 1e-9)
-    side = float((c - a) @ n)
-    if abs(side) < 1e-6:
-        return np.zeros(2)
-    return SHIFT_MAX * np.sign(side) * n
-
-
-def posture_keys(shift: np.ndarray, lower: float = LOWER_MAX, posture_time: float = 1.0) -> dict:
-    return {"posture": 1, "shift": np.asarray(shift, np.float32), "lower": np.array([lower], np.float32),
-            "posture_time": np.array([posture_time], np.float32)}
 
 
 class PaperPosturePolicy(PaperRepeatPolicy):

@@ -58,12 +58,12 @@ def curve(runs: list[str], out: str, bin_s: float = 120.0) -> None:
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
         fig, ax = plt.subplots(1, 2, figsize=(11, 3.6))
-        for name in summaries:
+        for i, name in enumerate(summaries):
             rr = [r for r in rows if r["run"] == name]
             t = [r["t_end_s"] / 60 for r in rr]
-            ax[0].plot(t, [r["success"] for r in rr], "o-", label=name)
-            ax[1].plot(t, [r["posture_share"] for r in rr], "o-", label=f"{name} posture")
-            ax[1].plot(t, [r["paper_share"] for r in rr], "x--", label=f"{name} paper's choice")
+            ax[0].plot(t, [r["success"] for r in rr], "o-", color=f"C{i}", label=name)
+            ax[1].plot(t, [r["posture_share"] for r in rr], "o-", color=f"C{i}", label=f"{name} posture")
+            ax[1].plot(t, [r["paper_share"] for r in rr], "x--", color=f"C{i}", label=f"{name} paper's choice")
         ax[0].set_title("training episodes' success (2-min bins; decision episodes only)", fontsize=9)
         ax[1].set_title("share of decisions: with posture (o) / the paper's choice (x)", fontsize=9)
         for a in ax:

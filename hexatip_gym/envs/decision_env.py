@@ -86,11 +86,23 @@ import numpy as np
 from gymnasium import spaces
 
 from hexatip_gym.scenarios import Scenario, load_suite_file, suite_label, suite_scenarios, suite_seed  # noqa: F401
-from hexatip_gym.envs.decision_features import N_CAND, PAIRS, Decision, DecisionFeaturizer  # noqa: F401
+from hexatip_gym.envs.decision_features import (N_CAND, PAIRS, Decision, DecisionFeaturizer,  # noqa: F401
+                                                check_weights, integer_triple)
 from hexatip_gym.envs.tip_env import HexapodTipEnv
 from hexatip_gym.commands import NOOP
 
 HORIZONS = ("episode", "window")
+
+
+def fixed_scenarios(scenarios: str | list) -> tuple[str, list]:
+    """(label, scenarios) of a fixed list: a suite name (seeded as evaluate.py seeds it) or Scenario/dicts."""
+    if isinstance(scenarios, str):
+        label, scs = suite_label(scenarios), suite_scenarios(scenarios)
+    else:
+        label, scs = "custom", [s if isinstance(s, Scenario) else Scenario(**s) for s in scenarios]
+    if not scs:
+        raise ValueError("scenarios is empty")
+    return label, scs
 
 
 def pool_seed(base: int, entry: int) -> int:
@@ -117,19 +129,12 @@ class HexapodTipDecisionEnv(gym.Env):
         inner_kwargs.setdefault("info_level", "lean")   # the rollouts read only lean keys (issue #14)
         self.n_u, self.n_v, self.horizon, self.max_tries = n_u, n_v, horizon, max_tries
         self.w = {"margin": w_margin, "fall": w_fall, "force": w_force, "time": w_time}
-        for name, v in self.w.items():
-            if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)) or not np.isfinite(v):
-                raise ValueError(f"w_{name} must be a finite number, got {v!r}")
+        check_weights(self.w)
         self.u_grid, self.v_grid = np.linspace(-1.0, 1.0, n_u), np.linspace(-1.0, 1.0, n_v)
         if scenarios is not None:            # fixed list (held-out evaluation)
             if pool_size is not None:
                 raise ValueError("pool_size is for distribution mode (suite=...); with scenarios= use cache=True")
-            if isinstance(scenarios, str):
-                self.label, scs = suite_label(scenarios), suite_scenarios(scenarios)
-            else:
-                self.label, scs = "custom", [s if isinstance(s, Scenario) else Scenario(**s) for s in scenarios]
-            if not scs:
-                raise ValueError("scenarios is empty")
+            self.label, scs = fixed_scenarios(scenarios)
             self.fixed: list[Scenario] | None = scs
             self.indices = list(range(len(scs))) if indices is None else [int(i) for i in indices]
             if not self.indices or not all(0 <= i < len(scs) for i in self.indices):
@@ -323,18 +328,9 @@ class HexapodTipDecisionEnv(gym.Env):
         return self._dec.features
 
     def _parse(self, action) -> tuple[int, int, int]:
-        try:
-            a = np.asarray(action)
-        except Exception:                   # noqa: BLE001 — ragged input
-            a = np.asarray(None)
-        # exactly three integers (floats only when integral: SB3 may hand over float arrays)
-        ok = a.shape == (3,) and (a.dtype.kind in "iu" or (a.dtype.kind == "f" and bool(np.all(np.isfinite(a)))
-                                                             and bool(np.all(a == np.round(a)))))
-        if not ok:
-            raise ValueError(f"action must be 3 integers (leg candidate, u index, v index), got {action!r}")
-        k, i, j = (int(x) for x in a)
+        k, i, j = integer_triple(action, "leg candidate, u index, v index")
         if not (0 <= k < N_CAND and 0 <= i < self.n_u and 0 <= j < self.n_v):
-            raise ValueError(f"action {a.tolist()} out of MultiDiscrete([{N_CAND}, {self.n_u}, {self.n_v}])")
+            raise ValueError(f"action {[k, i, j]} out of MultiDiscrete([{N_CAND}, {self.n_u}, {self.n_v}])")
         if not self._mask[k]:
             why = "no such swing leg" if k >= len(self.candidates) else "no reachable ground"
             raise ValueError(f"leg candidate {k} is masked ({why}); swing legs {self.candidates}, "

@@ -30,6 +30,37 @@ PAIRS = list(itertools.combinations(range(1, 7), 2))     # the 15 leg pairs (i <
 _PAIR_IX = {p: k for k, p in enumerate(PAIRS)}
 
 
+def candidate_mask(inner, candidates: list[int], normal, point) -> np.ndarray:
+    """(N_CAND,) bool: the k-th swing leg exists and has reachable ground on the fitted plane."""
+    mask = np.zeros(N_CAND, dtype=bool)
+    for k, leg in enumerate(candidates[:N_CAND]):
+        try:
+            mask[k] = reachable_region_for_leg(inner.robot, leg, normal, point, inner.rho) is not None
+        except ValueError:
+            pass
+    return mask
+
+
+def integer_triple(action, what: str) -> tuple[int, int, int]:
+    """Exactly three integers (floats only when integral: SB3 may hand over float arrays), else ValueError."""
+    try:
+        a = np.asarray(action)
+    except Exception:                   # noqa: BLE001 — ragged input
+        a = np.asarray(None)
+    ok = a.shape == (3,) and (a.dtype.kind in "iu" or (a.dtype.kind == "f" and bool(np.all(np.isfinite(a)))
+                                                         and bool(np.all(a == np.round(a)))))
+    if not ok:
+        raise ValueError(f"action must be 3 integers ({what}), got {action!r}")
+    return tuple(int(x) for x in a)
+
+
+def check_weights(w: dict) -> None:
+    """Reward weights: finite numbers (not bools)."""
+    for name, v in w.items():
+        if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)) or not np.isfinite(v):
+            raise ValueError(f"w_{name} must be a finite number, got {v!r}")
+
+
 @dataclass
 class Decision:
     candidates: list[int]               # swing legs (1..6), ascending; action k picks candidates[k]
@@ -88,12 +119,7 @@ class DecisionFeaturizer:
         if not candidates:
             return "no swing leg"
         normal, point = fit_plane(view.feet_body[[s - 1 for s in view.stance_legs]])
-        mask = np.zeros(N_CAND, dtype=bool)
-        for k, leg in enumerate(candidates[:N_CAND]):
-            try:
-                mask[k] = reachable_region_for_leg(inner.robot, leg, normal, point, inner.rho) is not None
-            except ValueError:
-                pass
+        mask = candidate_mask(inner, candidates, normal, point)
         if not mask.any():
             return "no reachable ground"
         rate, acc = method.margin_rate()

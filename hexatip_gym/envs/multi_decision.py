@@ -49,9 +49,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from hexatip_gym.commands import LOWER_MAX, NOOP, SHIFT_MAX
-from hexatip_gym.envs.decision_features import N_CAND, DecisionFeaturizer
+from hexatip_gym.envs.decision_features import N_CAND, DecisionFeaturizer, candidate_mask, integer_triple
 from hexatip_gym.envs.recovery import command_gate
-from hexatip_gym.method import adjustment_time, fit_plane, reachable_region_for_leg
+from hexatip_gym.method import adjustment_time, fit_plane
 from hexatip_gym.method.paper_method import RecoveryDecision
 
 FOOTHOLDS = ((0.0, 0.0), (1.0, 0.0), (-1.0, 0.0), (0.0, 1.0), (0.0, -1.0))
@@ -117,15 +117,7 @@ class Pending:
 
 
 def parse_action(action) -> tuple[int, int, int]:
-    try:
-        a = np.asarray(action)
-    except Exception:                       # noqa: BLE001 — ragged input
-        a = np.asarray(None)
-    ok = a.shape == (3,) and (a.dtype.kind in "iu" or (a.dtype.kind == "f" and bool(np.all(np.isfinite(a)))
-                                                         and bool(np.all(a == np.round(a)))))
-    if not ok:
-        raise ValueError(f"action must be 3 integers (move, foothold, posture), got {action!r}")
-    m, f, p = (int(x) for x in a)
+    m, f, p = integer_triple(action, "move, foothold, posture")
     if not all(0 <= x < n for x, n in zip((m, f, p), NVEC)):
         raise ValueError(f"action {[m, f, p]} out of MultiDiscrete({NVEC})")
     return m, f, p
@@ -214,12 +206,7 @@ class MultiDecider:
         cand = view.swing_legs
         stance_feet = view.feet_body[[s - 1 for s in view.stance_legs]]
         normal, point = fit_plane(stance_feet)
-        mask = np.zeros(N_CAND, dtype=bool)
-        for k, leg in enumerate(cand[:N_CAND]):
-            try:
-                mask[k] = reachable_region_for_leg(u.robot, leg, normal, point, u.rho) is not None
-            except ValueError:
-                pass
+        mask = candidate_mask(u, cand, normal, point)
         rate, acc = m.margin_rate()
         d = m.decision if self.fired else None
         paper_k = None

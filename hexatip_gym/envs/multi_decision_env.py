@@ -39,10 +39,11 @@ import numpy as np
 from gymnasium import spaces
 
 from hexatip_gym.commands import NOOP
-from hexatip_gym.envs.decision_env import pool_seed
+from hexatip_gym.envs.decision_env import fixed_scenarios, pool_seed
+from hexatip_gym.envs.decision_features import check_weights
 from hexatip_gym.envs.multi_decision import MOVE_NONE, MOVE_PAPER, NVEC, MultiDecider
 from hexatip_gym.envs.tip_env import HexapodTipEnv
-from hexatip_gym.scenarios import Scenario, load_suite_file, suite_label, suite_scenarios, suite_seed
+from hexatip_gym.scenarios import load_suite_file, suite_label, suite_scenarios, suite_seed
 
 _ENTRY_SEED_OFFSET = 10**6
 
@@ -57,21 +58,14 @@ class HexapodTipMultiDecisionEnv(gym.Env):
         if max_tries < 1 or pool_draws < 1:
             raise ValueError("max_tries and pool_draws must be >= 1")
         self.w = {"success": w_success, "margin": w_margin, "fall": w_fall, "command": w_command}
-        for name, v in self.w.items():
-            if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)) or not np.isfinite(v):
-                raise ValueError(f"w_{name} must be a finite number, got {v!r}")
+        check_weights(self.w)
         src = scenarios if isinstance(scenarios, str) else suite
         spec = load_suite_file(src)
         inner_kwargs = {**spec.get("env_kwargs", {}), **inner_kwargs}
         inner_kwargs.setdefault("info_level", "lean")
         self.max_tries, self.cache, self.pool_draws = max_tries, bool(cache), int(pool_draws)
         if scenarios is not None:
-            if isinstance(scenarios, str):
-                self.label, scs = suite_label(scenarios), suite_scenarios(scenarios)
-            else:
-                self.label, scs = "custom", [s if isinstance(s, Scenario) else Scenario(**s) for s in scenarios]
-            if not scs:
-                raise ValueError("scenarios is empty")
+            self.label, scs = fixed_scenarios(scenarios)
             self.fixed: list | None = scs
             self.pool: list = list(scs)
         else:
