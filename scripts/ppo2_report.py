@@ -107,14 +107,56 @@ def actions(path: str, out: str) -> None:
     print(json.dumps(res, indent=1))
 
 
+def table(paths: list[str], out: str) -> None:
+    """Markdown table from evaluate.py records (its own ``summarize``: success [bootstrap 95 %], recovered
+    rate, post-recovery margin mean), PPO v2 as mean ± std over the seeds, and paired wins/losses of each
+    ppo model against paper-repeat / paper-posture / oracle-seq where those records are given."""
+    from evaluate import summarize
+    recs = [json.loads(x) for p in paths for x in open(p) if x.strip()]
+    rows = summarize(recs)
+    lines = ["| policy | episodes | success [95 % CI] | recovered | post-margin mean ° | commands / ep |", "|---|---|---|---|---|---|"]
+    stats = {}
+    for r in rows:
+        pol = r["policy"]
+        cmds = np.mean([x.get("n_commands", 0) for x in recs if x["policy"] == pol and not x.get("error")])
+        stats[pol] = {"success": r["success_rate"], "recovered": r["recovered_rate"], "post_margin": r["post_margin_mean_deg"],
+                      "commands": float(cmds)}
+        lines.append(f"| {pol} | {r['episodes']} (err {r['errors']}) | {r['success_rate']:.3f} [{r['success_ci95_lo']:.2f}, "
+                     f"{r['success_ci95_hi']:.2f}] | {r['recovered_rate']:.3f} | {r['post_margin_mean_deg']:.1f} | {cmds:.2f} |")
+    ppo = [p for p in stats if p.startswith("ppo:")]
+    by = collections.defaultdict(dict)
+    for x in recs:
+        if not x.get("error"):
+            by[x["policy"]][(x["scenario"], x["seed"])] = x
+    if ppo:
+        lines.append("")
+        for key in ("success", "recovered", "post_margin", "commands"):
+            v = [stats[p][key] for p in ppo]
+            lines.append(f"PPO v2 {key}: {np.mean(v):.3f} ± {np.std(v, ddof=1) if len(v) > 1 else 0.0:.3f} (mean ± std over {len(v)} seeds)  ")
+        for ref in ("paper-repeat", "paper-posture", "oracle-seq"):
+            for p in ppo if ref in by else []:
+                keys = set(by[p]) & set(by[ref])
+                w = sum(by[p][k]["success"] and not by[ref][k]["success"] for k in keys)
+                l_ = sum(by[ref][k]["success"] and not by[p][k]["success"] for k in keys)
+                sp = np.mean([by[p][k]["success"] for k in keys]) if keys else float("nan")
+                sr = np.mean([by[ref][k]["success"] for k in keys]) if keys else float("nan")
+                lines.append(f"{p} vs {ref} on {len(keys)} shared episodes: {sp:.3f} vs {sr:.3f}; "
+                             f"saves {w} that {ref} loses, loses {l_} that {ref} saves  ")
+    txt = "\n".join(lines)
+    Path(out).write_text(txt + "\n")
+    print(txt)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("what", choices=["curve", "actions"])
+    ap.add_argument("what", choices=["curve", "actions", "table"])
     ap.add_argument("paths", nargs="+")
     ap.add_argument("--out", required=True)
     a = ap.parse_args()
     if a.what == "curve":
         curve(a.paths, a.out)
+    elif a.what == "table":
+        table(a.paths, a.out)
     else:
         actions(a.paths[0], a.out)
 
