@@ -78,7 +78,7 @@ def curve(runs: list[str], out: str, bin_s: float = 120.0) -> None:
 
 
 def actions(path: str, out: str) -> None:
-    recs = [json.loads(x) for x in open(path) if x.strip()]
+    recs = [r for r in (json.loads(x) for x in open(path) if x.strip()) if not r.get("error")]
     by = collections.defaultdict(list)
     for r in recs:
         by[r["policy"]].append(r)
