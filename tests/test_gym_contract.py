@@ -19,7 +19,8 @@ QUICK = {"stance": "135", "tilt_azimuth_deg": 90.0, "tilt_peak_deg": -35.0, "til
 WALK = {"terrain": "flat", "walk_cycles": 0.2, "stand_s": 0.5}
 DECISION = {"scenarios": [QUICK], "cache": True}
 IDS = {"hexatip_gym/HexapodTip-v0": {"scenario": QUICK}, "hexatip_gym/HexapodWalk-v0": {"scenario": WALK},
-       "hexatip_gym/HexapodTipDecision-v0": DECISION}
+       "hexatip_gym/HexapodTipDecision-v0": DECISION,
+       "hexatip_gym/HexapodTipMultiDecision-v0": {"scenarios": "hard-small"}}
 
 
 def make(env_id, **kw):
