@@ -82,12 +82,16 @@ def recovery_saves(env, snap, obs, margin_hist, method) -> bool:
 
 
 def run_episode(job: tuple) -> dict:
-    """One episode → its record (labels, per-detector first-fire times and ROC summaries)."""
+    """One episode → its record (labels, per-detector first-fire times and ROC summaries).
+
+    ``job`` = (label, index, scenario, [(detector, kwargs)], env seed[, keep_obs]); with ``keep_obs`` the
+    record also holds ``obs`` (ticks × observation, float32) and ``times`` (the learned detector's data)."""
     from hexatip_gym.commands import NOOP
     from hexatip_gym.detectors import make_detector
     from hexatip_gym.method.paper_method import PaperMethod
 
-    label, index, scenario, det_specs, env_seed = job
+    label, index, scenario, det_specs, env_seed = job[:5]
+    keep_obs = len(job) > 5 and bool(job[5])     # the training collection also keeps every observation
     t_wall = time.perf_counter()
     env = _make_env(scenario)
     u = env.unwrapped
@@ -154,6 +158,9 @@ def run_episode(job: tuple) -> dict:
             "max_score": float(sc.max()),
             "max_score_pre_deadline": float(pre.max()) if pre.size else None,
         }
+    if keep_obs:
+        rec["obs"] = np.asarray(observations, np.float32)
+        rec["times"] = times_a
     rec["wall_s"] = time.perf_counter() - t_wall
     return rec
 

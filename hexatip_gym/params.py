@@ -196,19 +196,34 @@ class ControlParams:
 
 @dataclass(frozen=True)
 class NoiseParams:
-    """Sensor noise standard deviations; all zero by default (issue #2: noise off by default)."""
+    """Sensor noise and realism; all zero by default (issue #2: noise off by default), and then the
+    readings are the exact simulator values with no random draw at all.
+
+    White noise (standard deviations, drawn every tick): ``attitude_deg``, ``gyro`` (rad/s), ``accel``
+    (m/s²), ``joint``, ``force_frac`` (fraction of the per-foot share of the nominal weight).
+    Realism (issue #12): ``gyro_bias`` (rad/s) and ``attitude_bias_deg`` — standard deviations per axis of
+    a constant IMU bias drawn once per episode; ``force_delay_ticks`` — the foot-force sensors report the
+    reading of that many control ticks ago; ``force_dropout`` — the probability per foot and tick that a
+    foot-force reading is lost (the foot's last reported value is held).
+    """
 
     attitude_deg: float = 0.0
     gyro: float = 0.0
     accel: float = 0.0
     joint: float = 0.0
     force_frac: float = 0.0
+    gyro_bias: float = 0.0
+    attitude_bias_deg: float = 0.0
+    force_delay_ticks: int = 0
+    force_dropout: float = 0.0
 
     def __post_init__(self) -> None:
         _check_finite(self)
         for f in fields(self):
             if getattr(self, f.name) < 0:
-                raise ValueError(f"NoiseParams.{f.name} must be >= 0")
+                raise ValueError(f"NoiseParams.{f.name} must be >= 0, got {getattr(self, f.name)}")
+        if self.force_dropout > 1:
+            raise ValueError(f"NoiseParams.force_dropout is a probability in [0, 1], got {self.force_dropout}")
 
 
 def _check_finite(obj: Any) -> None:

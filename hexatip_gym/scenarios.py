@@ -25,6 +25,7 @@ are HexapodTip-v0 kwargs evaluate.py passes for that suite (e.g. ``max_recoverie
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any, ClassVar
@@ -60,19 +61,38 @@ class ScenarioBase:
     noise_accel: float = 0.0
     noise_joint: float = 0.0
     noise_force_frac: float = 0.0
+    # sensor realism (issue #12; NoiseParams): per-episode IMU bias levels, foot-force delay and dropout
+    noise_gyro_bias: float = 0.0
+    noise_attitude_bias_deg: float = 0.0
+    noise_force_delay_ticks: int = 0
+    noise_force_dropout: float = 0.0
     seed: int | None = None
 
+    # drawn after every other key of a distribution, so that adding them to a suite leaves the suite's
+    # other draws as they were
+    sample_last: ClassVar[tuple[str, ...]] = (
+        "noise_gyro_bias", "noise_attitude_bias_deg", "noise_force_delay_ticks", "noise_force_dropout")
+
     def __post_init__(self) -> None:
+        d = self.noise_force_delay_ticks
+        if isinstance(d, (int, float)) and not isinstance(d, bool) and d < 0:
+            raise ValueError(f"{type(self).__name__}.noise_force_delay_ticks must be >= 0, got {d}")
+        if isinstance(d, float) and math.isfinite(d):
+            object.__setattr__(self, "noise_force_delay_ticks", int(d))   # a drawn float → its floor
         coerce_fields(self)     # types, finiteness, tuple lengths
         if self.friction <= 0 or self.payload_mass < 0:
             raise ValueError(f"{type(self).__name__}: friction must be > 0 and payload_mass >= 0")
         for f in fields(self):
             if f.name.startswith("noise_") and getattr(self, f.name) < 0:
                 raise ValueError(f"{type(self).__name__}.{f.name} must be >= 0, got {getattr(self, f.name)}")
+        if self.noise_force_dropout > 1:
+            raise ValueError(f"{type(self).__name__}.noise_force_dropout is a probability in [0, 1], got {self.noise_force_dropout}")
 
     def noise_kwargs(self) -> dict[str, float]:
         return dict(attitude_deg=self.noise_attitude_deg, gyro=self.noise_gyro, accel=self.noise_accel,
-                    joint=self.noise_joint, force_frac=self.noise_force_frac)
+                    joint=self.noise_joint, force_frac=self.noise_force_frac, gyro_bias=self.noise_gyro_bias,
+                    attitude_bias_deg=self.noise_attitude_bias_deg, force_delay_ticks=self.noise_force_delay_ticks,
+                    force_dropout=self.noise_force_dropout)
 
     def as_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
@@ -256,7 +276,9 @@ def sample_scenario(dist: dict, rng: np.random.Generator, name: str, cls: type[S
     """Draw one scenario from a distribution (see the module docstring); ``defaults`` fill the rest."""
     kw = dict(defaults or {})
     off = list(kw.pop("payload_offset", cls.payload_offset if hasattr(cls, "payload_offset") else (0.0, 0.0, 0.3)))
-    order = [k for k in cls.sample_order if k in dist] + sorted(k for k in dist if k not in cls.sample_order)
+    last = [k for k in cls.sample_last if k in dist]
+    order = ([k for k in cls.sample_order if k in dist]
+             + sorted(k for k in dist if k not in cls.sample_order and k not in last) + last)
     for key in order:
         val = _draw(key, dist[key], rng)
         if key.startswith("payload_offset_"):

@@ -29,6 +29,11 @@ distribution:
   noise_accel: [0.0, 0.05]                 # assumed: as random.yaml
   noise_joint: [0.0, 0.0005]               # assumed: as random.yaml
   noise_force_frac: [0.0, 0.02]            # assumed: as random.yaml
+  # sensor realism levels (issue #12; drawn after every other key, so the motions above are unchanged):
+  noise_gyro_bias: [0.0, 0.01]             # assumed: per-axis SD of a constant gyro bias, rad/s (uncalibrated MEMS run-to-run bias ~0.1–0.5°/s)
+  noise_attitude_bias_deg: [0.0, 1.0]      # assumed: per-axis SD of a constant attitude error (AHRS static tilt accuracy ~0.5–1°)
+  noise_force_delay_ticks: [0.0, 4.0]      # assumed: foot-force delay 0–3 control ticks (0–60 ms fieldbus/filter latency; a drawn float's floor)
+  noise_force_dropout: [0.0, 0.05]         # assumed: per foot and tick, probability that a force reading is lost (held)
   motion_end_s: [8.0, 16.0]                # assumed: sines/random motion last at least 8–16 s (1–4 periods)
   sine_amplitude_deg: {p: 0.5, draw: [2.0, 10.0]}   # assumed: ship/vehicle-deck roll of a few degrees to 10°
   sine_period_s: [4.0, 15.0]               # assumed: sea-state-like roll/pitch periods 4–15 s

@@ -1,15 +1,22 @@
-"""``learned``: a small 1D CNN over the last 0.5 s (25 ticks) of normalised sensor features.
+"""``learned``: a small 1D CNN over the last second (50 ticks) of normalised sensor features.
 
-Features per tick (observation only, 34): the world vertical in the body frame from the IMU quaternion
+Features per tick (observation only, 37): the world vertical in the body frame from the IMU quaternion
 (3), gyro (3), accelerometer / g (3), the 18 body-frame foot forces (units of m·g), the 6 contact
-flags and the estimated FASM margin / 45° (clipped to [−2, 2]).  Score: the network's logit
+flags, the estimated FASM margin / 45° (clipped to [−2, 2]) and three physics features of the support
+polygon from the same observation: the body tilt (rad), the ``zmp`` detector's centre-of-pressure score
+and the ``nesm`` detector's energy margin (m, both clipped to [−2, 2]).  Score: the network's logit
 (higher = tipping); it fires at ``threshold``.
 
-Training (:func:`train_learned_detector`, CLI :func:`main`) on ``detect-train`` (a different seed from
-``detect``): one no-intervention rollout per episode; a tick is *positive* in an episode that falls,
-from ``horizon_s`` before the fall on, *negative* in an episode that does not fall, and left out
-(ambiguous) earlier in a falling episode.  80 % of the episodes train, 20 % validate: the threshold is
-the lowest logit whose episode-level false-alarm rate on the validation episodes is ≤ ``target_far``.
+Training (:func:`train_learned_detector`; ``python train.py --task detector`` or ``python -m
+hexatip_gym.detectors.learned``) on ``detect-train`` (a different seed from ``detect`` and from any
+``--seed`` draw used for testing): one labelled no-intervention rollout per episode, exactly as
+:func:`hexatip_gym.detection.run_episode` scores (``would_fall``, ``t_fall``, ``t_last``).  A tick is
+*positive* in an episode that falls, from ``horizon_s`` before the fall on, *negative* in an episode that
+does not fall, and left out (ambiguous) earlier in a falling episode.  The episodes are split
+(seeded) into training and validation (``val_frac``).  **Operating threshold** (rule recorded in the
+JSON): on the validation episodes, the highest threshold (= the lowest false-alarm rate) at which the
+timely rate (max score up to ``t_last`` ≥ θ, over the recoverable falls) is ≥ ``min_timely``; the test
+suites are never used.
 
 Files: ``models/detector_cnn.pt`` (a plain ``state_dict``) and ``models/detector_cnn.json`` (architecture,
 feature normalisation, threshold, training record); loaded with ``torch.load(weights_only=True)`` into
@@ -28,17 +35,17 @@ import numpy as np
 import torch
 from torch import nn
 
-from hexatip_gym.detectors.builtin import _Base, up_in_body
-from hexatip_gym.params import G
+from hexatip_gym.detectors.builtin import CopDetector, NesmDetector, _Base, up_in_body
+from hexatip_gym.params import G, RobotParams
 
 MODELS_DIR = Path(__file__).resolve().parents[2] / "models"
-N_FEATURES = 34
+N_FEATURES = 37
 
 
 class FeatureMap:
-    """Observation → the 34 features of one tick."""
+    """Observation → the 37 features of one tick (stateless: the zmp / nesm scores are per tick)."""
 
-    def __init__(self, obs_names: list[str]):
+    def __init__(self, obs_names: list[str], robot: RobotParams | None = None, dt: float = 0.02):
         ix = {n: i for i, n in enumerate(obs_names)}
         self.i_quat = [ix[n] for n in ("imu_qw", "imu_qx", "imu_qy", "imu_qz")]
         self.i_rest = ([ix[f"gyro_{a}"] for a in "xyz"] + [ix[f"acc_{a}"] for a in "xyz"]
@@ -46,17 +53,28 @@ class FeatureMap:
         self.i_margin = ix["fasm_est_deg"]
         self.scale = np.ones(len(self.i_rest))
         self.scale[3:6] = 1.0 / G
+        robot = robot or RobotParams()
+        self.zmp = CopDetector(obs_names, robot, dt)
+        self.nesm = NesmDetector(obs_names, robot, dt)
 
     def __call__(self, obs) -> np.ndarray:
         obs = np.asarray(obs, dtype=float)
-        return np.concatenate([up_in_body(obs[self.i_quat]), obs[self.i_rest] * self.scale,
-                               [float(np.clip(obs[self.i_margin] / 45.0, -2.0, 2.0))]])
+        up = up_in_body(obs[self.i_quat])
+        tilt = math.acos(max(-1.0, min(1.0, up[2] / max(np.linalg.norm(up), 1e-12))))
+        return np.concatenate([up, obs[self.i_rest] * self.scale,
+                               [float(np.clip(obs[self.i_margin] / 45.0, -2.0, 2.0)), tilt,
+                                float(np.clip(self.zmp.update(obs), -2.0, 2.0)),
+                                float(np.clip(self.nesm.update(obs), -2.0, 2.0))]])
 
 
 def build_net(cfg: dict) -> nn.Module:
+    """Conv1d stack (kernel ``kernel``, dilations ``dilations``, ReLU) → mean over time → linear logit."""
     c, k = int(cfg["channels"]), int(cfg["kernel"])
-    return nn.Sequential(nn.Conv1d(N_FEATURES, c, k), nn.ReLU(), nn.Conv1d(c, c, k, dilation=2), nn.ReLU(),
-                         nn.AdaptiveAvgPool1d(1), nn.Flatten(), nn.Linear(c, 1))
+    layers, c_in = [], int(cfg.get("features", N_FEATURES))
+    for d in cfg.get("dilations", [1, 2]):
+        layers += [nn.Conv1d(c_in, c, k, dilation=int(d)), nn.ReLU()]
+        c_in = c
+    return nn.Sequential(*layers, nn.AdaptiveAvgPool1d(1), nn.Flatten(), nn.Linear(c, 1))
 
 
 def load_model(weights: str | Path) -> tuple[nn.Module, dict]:
@@ -65,6 +83,8 @@ def load_model(weights: str | Path) -> tuple[nn.Module, dict]:
     if not p.is_absolute() and not p.exists():
         p = MODELS_DIR / p
     cfg = json.loads(p.with_suffix(".json").read_text())
+    if int(cfg.get("features", N_FEATURES)) != N_FEATURES:
+        raise ValueError(f"{p}: a model over {cfg.get('features')} features; this code makes {N_FEATURES} — retrain it")
     net = build_net(cfg)
     net.load_state_dict(torch.load(p, weights_only=True, map_location="cpu"))
     net.eval()
@@ -77,7 +97,7 @@ class LearnedDetector(_Base):
     def __init__(self, obs_names, robot, dt, weights: str = "detector_cnn.pt", threshold: float | None = None):
         self.net, self.cfg = load_model(weights)
         super().__init__(obs_names, robot, dt, self.cfg["threshold"] if threshold is None else threshold)
-        self.features = FeatureMap(obs_names)
+        self.features = FeatureMap(obs_names, robot, dt)
         self.mean = np.asarray(self.cfg["mean"], dtype=np.float32)
         self.std = np.asarray(self.cfg["std"], dtype=np.float32)
         self.window = int(self.cfg["window"])
@@ -97,115 +117,170 @@ class LearnedDetector(_Base):
 
 
 # ------------------------------------------------------------------------------------------- training
-def _collect_episode(job) -> dict:
-    """One no-intervention rollout → per-tick features, times, would_fall, t_fall."""
-    import gymnasium as gym
-
-    from hexatip_gym.commands import NOOP
-
-    sc, env_seed = job
-    env = gym.make(sc.env_id, scenario=sc, counterfactual=False)
-    obs, info = env.reset(seed=env_seed, options={"scenario": sc})
-    fmap = FeatureMap(env.unwrapped.obs_names)
-    feats, times = [], []
-    while True:
-        feats.append(fmap(obs))
-        times.append(float(info["time"]))
-        obs, _, term, trunc, info = env.step(NOOP)
-        if term or trunc:
-            break
-    env.close()
-    fell = bool(info["fallen"] or info.get("sim_error"))
-    return {"x": np.asarray(feats, np.float32), "t": np.asarray(times), "fell": fell,
-            "t_fall": float(info["time"]) if fell else None}
-
-
 def collect(suite: str, episodes: int | None, workers: int, seed: int | None = None) -> list[dict]:
+    """Labelled no-intervention rollouts (:func:`hexatip_gym.detection.run_episode` with no detector,
+    keeping the observations): per episode ``obs``, ``times``, ``would_fall``, ``t_fall``, ``t_last``."""
     from tqdm import tqdm
 
+    from hexatip_gym.detection import run_episode
     from hexatip_gym.scenarios import suite_label, suite_scenarios, suite_seed
     scs = suite_scenarios(suite, seed=seed, episodes=episodes)
     label = suite_label(suite) if seed is None else f"{suite_label(suite)}@{int(seed)}"
-    jobs = [(sc, suite_seed(label, i)) for i, sc in enumerate(scs)]
+    jobs = [(label, i, sc, (), suite_seed(label, i), True) for i, sc in enumerate(scs)]
     if workers > 1:
         with mp.get_context("spawn").Pool(workers) as pool:
-            return list(tqdm(pool.imap(_collect_episode, jobs), total=len(jobs), desc=f"collect {label}"))
-    return [_collect_episode(j) for j in tqdm(jobs, desc=f"collect {label}")]
+            recs = list(tqdm(pool.imap(run_episode, jobs), total=len(jobs), desc=f"collect {label}"))
+    else:
+        recs = [run_episode(j) for j in tqdm(jobs, desc=f"collect {label}")]
+    return [{"obs": r["obs"], "t": np.asarray(r["times"]), "fell": r["would_fall"], "t_fall": r["t_fall"],
+             "t_last": r["t_last"], "scenario": r["scenario"]} for r in recs]
 
 
-def _windows(ep: dict, w: int) -> np.ndarray:
-    """All windows (n, F, w) of an episode, the first ones padded with its first tick."""
-    x = np.concatenate([np.repeat(ep["x"][:1], w - 1, axis=0), ep["x"]])
-    idx = np.arange(len(ep["x"]))[:, None] + np.arange(w)[None]
-    return x[idx].transpose(0, 2, 1)
+def save_data(eps: list[dict], path: str | Path, obs_names: list[str]) -> None:
+    """The collected episodes as one ``.npz`` (no pickle): concatenated observations + per-episode labels."""
+    nan = math.nan
+    np.savez_compressed(
+        path, obs=np.concatenate([e["obs"] for e in eps]), t=np.concatenate([e["t"] for e in eps]),
+        n=np.array([len(e["t"]) for e in eps]), fell=np.array([e["fell"] for e in eps]),
+        t_fall=np.array([nan if e["t_fall"] is None else e["t_fall"] for e in eps]),
+        t_last=np.array([nan if e["t_last"] is None else e["t_last"] for e in eps]),
+        scenario=np.array([e["scenario"] for e in eps]), obs_names=np.array(obs_names))
 
 
-def _labels(ep: dict, horizon_s: float) -> tuple[np.ndarray, np.ndarray]:
-    """(y, keep) per tick: see the module docstring."""
+def load_data(path: str | Path) -> tuple[list[dict], list[str]]:
+    z = np.load(path, allow_pickle=False)
+    off = np.concatenate([[0], np.cumsum(z["n"])])
+    eps = []
+    for i in range(len(z["n"])):
+        a, b = off[i], off[i + 1]
+        eps.append({"obs": z["obs"][a:b], "t": z["t"][a:b], "fell": bool(z["fell"][i]),
+                    "t_fall": None if np.isnan(z["t_fall"][i]) else float(z["t_fall"][i]),
+                    "t_last": None if np.isnan(z["t_last"][i]) else float(z["t_last"][i]),
+                    "scenario": str(z["scenario"][i])})
+    return eps, [str(x) for x in z["obs_names"]]
+
+
+def _obs_names() -> list[str]:
+    from hexatip_gym.envs.obs import observation_layout
+    return list(observation_layout(False).names)
+
+
+def featurize(eps: list[dict], obs_names: list[str]) -> None:
+    """Adds ``x`` (ticks × features, float32) to every episode."""
+    fmap = FeatureMap(obs_names)
+    for e in eps:
+        e["x"] = np.asarray([fmap(o) for o in e["obs"]], np.float32)
+
+
+def _window_index(n: int, w: int) -> np.ndarray:
+    """(n, w) indices into the episode's ticks padded in front with w − 1 copies of its first tick."""
+    return np.arange(n)[:, None] + np.arange(w)[None]
+
+
+def _padded(ep: dict, w: int) -> np.ndarray:
+    return np.concatenate([np.repeat(ep["x"][:1], w - 1, axis=0), ep["x"]])
+
+
+def _labels(ep: dict, horizon_s: float, neg_stride: int) -> tuple[np.ndarray, np.ndarray]:
+    """(y, keep) per tick: see the module docstring (every ``neg_stride``-th tick of a safe episode)."""
     n = len(ep["t"])
     if not ep["fell"]:
-        return np.zeros(n, np.float32), np.arange(n) % 2 == 0     # every second tick (memory)
+        return np.zeros(n, np.float32), np.arange(n) % neg_stride == 0
     pos = ep["t"] >= ep["t_fall"] - horizon_s
     return pos.astype(np.float32), pos
 
 
 def _episode_scores(net, eps, cfg, mean, std) -> list[np.ndarray]:
-    out = []
+    out, w = [], int(cfg["window"])
     with torch.no_grad():
         for ep in eps:
-            x = (_windows(ep, cfg["window"]) - mean[None, :, None]) / std[None, :, None]
-            out.append(net(torch.from_numpy(x.astype(np.float32)))[:, 0].numpy())
+            xp = (_padded(ep, w) - mean[None]) / std[None]
+            xw = xp[_window_index(len(ep["t"]), w)].transpose(0, 2, 1)
+            out.append(torch.cat([net(torch.from_numpy(xw[b:b + 4096].astype(np.float32)))[:, 0]
+                                  for b in range(0, len(xw), 4096)]).numpy())
     return out
 
 
-def _calibrate(scores, eps, target_far: float, deadline_s: float) -> dict:
-    """Lowest threshold with validation FAR ≤ target; its rate of falls caught ≥ deadline_s before the fall."""
+def calibrate(scores, eps, min_timely: float) -> dict:
+    """The highest threshold (lowest validation FAR) whose validation timely rate is ≥ ``min_timely``.
+
+    Timely: a recoverable fall (``t_last`` known) whose max score up to ``t_last`` reaches θ; false alarm:
+    a safe episode whose max score reaches θ (as :mod:`hexatip_gym.detection` scores them)."""
+    from hexatip_gym.detection import auc_mann_whitney
     safe = np.array([s.max() for s, e in zip(scores, eps) if not e["fell"]])
-    falls = np.array([s[e["t"] <= e["t_fall"] - deadline_s].max() if (e["t"] <= e["t_fall"] - deadline_s).any()
-                      else -np.inf for s, e in zip(scores, eps) if e["fell"]])
-    cands = np.sort(np.concatenate([safe, falls[np.isfinite(falls)], [np.inf]]))
-    th = next(float(c) + 1e-6 for c in cands if (safe >= c + 1e-6).mean() <= target_far) if safe.size else 0.0
-    return {"threshold": th, "val_far": float((safe >= th).mean()) if safe.size else math.nan,
-            "val_caught_1s": float((falls >= th).mean()) if falls.size else math.nan,
-            "val_safe": int(safe.size), "val_falls": int(falls.size)}
+    pre = np.array([s[e["t"] <= e["t_last"]].max() for s, e in zip(scores, eps)
+                    if e["fell"] and e["t_last"] is not None])
+    caught_1s = np.array([s[e["t"] <= e["t_fall"] - 1.0].max() if (e["t"] <= e["t_fall"] - 1.0).any() else -np.inf
+                          for s, e in zip(scores, eps) if e["fell"]])
+    th = -math.inf
+    if pre.size:
+        # θ = a pre-deadline max itself: the largest one with ≥ min_timely of them at or above it
+        ps = np.sort(pre)[::-1]
+        k = int(math.ceil(min_timely * ps.size - 1e-9))
+        th = float(ps[max(k, 1) - 1])
+    return {"threshold": th, "rule": f"highest threshold with validation timely rate >= {min_timely}",
+            "val_far": float((safe >= th).mean()) if safe.size else math.nan,
+            "val_timely": float((pre >= th).mean()) if pre.size else math.nan,
+            "val_auc": auc_mann_whitney(pre, safe),
+            "val_caught_1s": float((caught_1s >= th).mean()) if caught_1s.size else math.nan,
+            "val_safe": int(safe.size), "val_falls": int(caught_1s.size), "val_recoverable": int(pre.size)}
 
 
 def train_learned_detector(out_path: str | Path = MODELS_DIR / "detector_cnn.pt", episodes: int | None = None,
-                           seed: int = 0, minutes: float = 5.0, suite: str = "detect-train", workers: int = 2,
-                           horizon_s: float = 3.0, target_far: float = 0.05, data: list[dict] | None = None) -> dict:
-    """Collect ``suite`` (first ``episodes``), train the CNN for at most ``minutes``, calibrate the threshold
-    on the validation split, write ``out_path`` (+ ``.json``); return the JSON record."""
-    t0 = time.perf_counter()
+                           seed: int = 0, minutes: float = 6.0, suite: str = "detect-train", workers: int = 1,
+                           horizon_s: float = 3.0, min_timely: float = 0.95, val_frac: float = 1 / 3,
+                           window: int = 50, channels: int = 32, kernel: int = 5, dilations=(1, 2, 4),
+                           neg_stride: int = 4, max_epochs: int = 30, data: str | Path | None = None,
+                           save_data_to: str | Path | None = None) -> dict:
+    """Collect ``suite`` (first ``episodes``; or load ``data``, an ``.npz`` of :func:`save_data`), train the
+    CNN for at most ``minutes``, calibrate the threshold on the validation split, write ``out_path``
+    (+ ``.json``); return the JSON record."""
     torch.manual_seed(seed)
     rng = np.random.default_rng(seed)
-    eps = data if data is not None else collect(suite, episodes, workers)
-    t_collect = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    if data is not None and Path(data).exists():
+        eps, names = load_data(data)
+        t_collect = None
+    else:
+        eps, names = collect(suite, episodes, workers), _obs_names()
+        t_collect = time.perf_counter() - t0
+        if save_data_to is not None:
+            save_data(eps, save_data_to, names)
+    t1 = time.perf_counter()
+    featurize(eps, names)
+    t_feat = time.perf_counter() - t1
     order = rng.permutation(len(eps))
-    n_val = max(1, len(eps) // 5)
+    n_val = max(1, int(round(len(eps) * val_frac)))
     val, tr = [eps[i] for i in order[:n_val]], [eps[i] for i in order[n_val:]]
-    cfg = {"window": 25, "channels": 32, "kernel": 5, "horizon_s": horizon_s, "features": N_FEATURES}
-    xs, ys = [], []
-    for ep in tr:
-        y, keep = _labels(ep, horizon_s)
-        xs.append(_windows(ep, cfg["window"])[keep])
-        ys.append(y[keep])
-    X, Y = np.concatenate(xs), np.concatenate(ys)
+    cfg = {"window": int(window), "channels": int(channels), "kernel": int(kernel), "dilations": [int(d) for d in dilations],
+           "horizon_s": horizon_s, "features": N_FEATURES}
+    w = cfg["window"]
     allx = np.concatenate([ep["x"] for ep in tr])
     mean, std = allx.mean(0), allx.std(0) + 1e-3
-    X = ((X - mean[None, :, None]) / std[None, :, None]).astype(np.float32)
+    # windows as indices into one padded, normalised array (memory: ticks × features, not × window)
+    xs, idx, ys, off = [], [], [], 0
+    for ep in tr:
+        y, keep = _labels(ep, horizon_s, neg_stride)
+        xs.append((_padded(ep, w) - mean[None]) / std[None])
+        idx.append(_window_index(len(ep["t"]), w)[keep] + off)
+        ys.append(y[keep])
+        off += len(ep["t"]) + w - 1
+    XA = torch.from_numpy(np.concatenate(xs).astype(np.float32))
+    I, Y = np.concatenate(idx), np.concatenate(ys)
     net = build_net(cfg)
     opt = torch.optim.Adam(net.parameters(), lr=2e-3, weight_decay=1e-4)
     pos_w = torch.tensor(float((1 - Y).sum() / max(Y.sum(), 1.0)))
     loss_fn = nn.BCEWithLogitsLoss(pos_weight=pos_w)
-    Xt, Yt = torch.from_numpy(X), torch.from_numpy(Y)
+    It, Yt = torch.from_numpy(I), torch.from_numpy(Y)
     t_train0, epoch, losses = time.perf_counter(), 0, []
-    while time.perf_counter() - t_train0 < 60.0 * minutes and epoch < 30:
-        perm = torch.from_numpy(rng.permutation(len(Xt)))
+    while time.perf_counter() - t_train0 < 60.0 * minutes and epoch < max_epochs:
+        perm = torch.from_numpy(rng.permutation(len(It)))
         tot = 0.0
         for b in range(0, len(perm), 512):
             i = perm[b:b + 512]
+            xb = XA[It[i]].transpose(1, 2)           # (batch, features, window)
             opt.zero_grad()
-            loss = loss_fn(net(Xt[i])[:, 0], Yt[i])
+            loss = loss_fn(net(xb)[:, 0], Yt[i])
             loss.backward()
             opt.step()
             tot += float(loss.detach()) * len(i)
@@ -213,15 +288,30 @@ def train_learned_detector(out_path: str | Path = MODELS_DIR / "detector_cnn.pt"
         epoch += 1
     net.eval()
     t_train = time.perf_counter() - t_train0
-    cal = _calibrate(_episode_scores(net, val, cfg, mean, std), val, target_far, deadline_s=1.0)
+    cal = calibrate(_episode_scores(net, val, cfg, mean, std), val, min_timely)
     rec = {**cfg, "mean": mean.tolist(), "std": std.tolist(), "threshold": cal["threshold"],
-           "training": {"suite": suite, "episodes": len(eps), "train_episodes": len(tr), "windows": int(len(X)),
-                        "positive_frac": float(Y.mean()), "epochs": epoch, "loss": losses, "seed": seed,
-                        "collect_s": t_collect, "train_s": t_train, **cal}}
+           "threshold_rule": cal["rule"] + " (validation split of the training suite; test suites never used)",
+           "training": {"suite": suite, "episodes": len(eps), "train_episodes": len(tr), "val_episodes": len(val),
+                        "windows": int(len(I)), "positive_frac": float(Y.mean()), "epochs": epoch,
+                        "loss": losses, "seed": seed, "collect_s": t_collect, "featurize_s": t_feat,
+                        "train_s": t_train, "torch_threads": torch.get_num_threads(), **cal}}
     out = Path(out_path)
     out.parent.mkdir(parents=True, exist_ok=True)
     torch.save(net.state_dict(), out)
     out.with_suffix(".json").write_text(json.dumps(rec, indent=1))
+    return rec
+
+
+def run_from_config(cfg: dict) -> dict:
+    """``python train.py --task detector [--config configs/detector.yaml]``: the YAML's keys are
+    :func:`train_learned_detector`'s keyword arguments (plus ``threads``)."""
+    cfg = dict(cfg)
+    torch.set_num_threads(int(cfg.pop("threads", 1)))
+    rec = train_learned_detector(**cfg)
+    t = rec["training"]
+    print(f"trained {t['epochs']} epochs on {t['windows']} windows in {t['train_s']:.0f} s "
+          f"(collect {t['collect_s'] or 0:.0f} s); threshold {rec['threshold']:.3f}: validation FAR {t['val_far']:.3f}, "
+          f"timely {t['val_timely']:.3f} ({t['val_recoverable']} recoverable), AUC {t['val_auc']:.3f}")
     return rec
 
 
@@ -232,15 +322,14 @@ def main(argv=None) -> None:
     p.add_argument("--suite", default="detect-train")
     p.add_argument("--episodes", type=int, default=None)
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--minutes", type=float, default=5.0)
-    p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--minutes", type=float, default=6.0)
+    p.add_argument("--workers", type=int, default=1)
+    p.add_argument("--threads", type=int, default=1)
+    p.add_argument("--data", default=None, help="an .npz of collected episodes to train on (skips the collection)")
+    p.add_argument("--save-data", default=None, help="write the collected episodes to this .npz")
     a = p.parse_args(argv)
-    torch.set_num_threads(max(1, a.workers))
-    rec = train_learned_detector(a.out, a.episodes, a.seed, a.minutes, a.suite, a.workers)
-    t = rec["training"]
-    print(f"trained {t['epochs']} epochs on {t['windows']} windows in {t['train_s']:.0f} s "
-          f"(collect {t['collect_s']:.0f} s); threshold {rec['threshold']:.3f}: validation FAR {t['val_far']:.3f}, "
-          f"falls caught ≥ 1 s ahead {t['val_caught_1s']:.3f}")
+    run_from_config({"out_path": a.out, "episodes": a.episodes, "seed": a.seed, "minutes": a.minutes, "suite": a.suite,
+                     "workers": a.workers, "threads": a.threads, "data": a.data, "save_data_to": a.save_data})
 
 
 if __name__ == "__main__":

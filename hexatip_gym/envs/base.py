@@ -292,6 +292,7 @@ class HexapodEnv(RecoveryCommandMixin, gym.Env):
         sim.set_friction(sc.friction)
         sim.set_payload(sc.payload_mass, sc.payload_offset)
         self.sensors.noise = NoiseParams(**sc.noise_kwargs())
+        self.sensors.begin_episode(self.np_random)     # IMU bias (draws only when its level is > 0)
         self.stance = np.zeros(6, dtype=bool)
         self.stance[[i - 1 for i in sc.stance_legs]] = True
         q0 = np.where(self.stance[:, None], self.legs.q_nominal, self.legs.q_hold)

@@ -5,6 +5,14 @@ position/velocity encoders and a 3-D contact-force sensor at each foot.  The foo
 reported in the body frame (the robot rotates its sensor frame through the leg kinematics; we skip
 that step and add the noise in the body frame).  Noise is zero-mean Gaussian, off by default.
 
+Realism levels (issue #12, :class:`~hexatip_gym.params.NoiseParams`, all off by default — and then no
+extra random draw and the readings are unchanged): a constant IMU bias per episode (gyro rad/s and an
+attitude rotation, each axis N(0, level²), drawn once by :meth:`SensorSuite.begin_episode` from the env's
+generator), a foot-force delay (the force reported at tick n is the one measured at tick n − k; before
+k ticks exist, the first one) and foot-force dropout (per foot and tick, with probability p the reading
+is lost and the foot's last reported value is held; the episode's first reading is always valid).
+Order per tick: delay → white noise → dropout (a held value is a reported one, noise included).
+
 The *estimate* uses only these readings plus the robot's nominal mass model (it does not know the
 payload): foot tips from the encoders through eq. (1), the CoG from the link masses at their
 kinematic positions, and the contact wrench from the measured foot forces.
@@ -37,6 +45,24 @@ class Reading:
 class SensorSnapshot:
     noise: NoiseParams
     last: Reading | None
+    gyro_bias: np.ndarray | None = None      # (3,) rad/s, this episode's
+    att_bias: np.ndarray | None = None       # (4,) bias rotation quaternion, this episode's
+    force_hist: tuple = ()                   # the last ≤ k+1 measured forces (delay buffer)
+    force_held: np.ndarray | None = None     # (6,3) the last reported forces (dropout)
+
+
+def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    w1, v1 = a[0], a[1:]
+    w2, v2 = b[0], b[1:]
+    return np.concatenate([[w1 * w2 - v1 @ v2], w1 * v2 + w2 * v1 + np.cross(v1, v2)])
+
+
+def rotvec_quat(v: np.ndarray) -> np.ndarray:
+    """The unit quaternion of a rotation vector (rad)."""
+    a = float(np.linalg.norm(v))
+    if a == 0.0:
+        return np.array([1.0, 0.0, 0.0, 0.0])
+    return np.concatenate([[np.cos(a / 2)], np.sin(a / 2) * np.asarray(v) / a])
 
 
 def quat_to_rot(q: np.ndarray) -> np.ndarray:
@@ -59,6 +85,7 @@ class SensorSuite:
         self.sim, self.robot = sim, robot
         self.noise = noise
         self.last: Reading | None = None
+        self._clear_realism()
         self.coxa = robot.coxa_positions()
         self.l1 = robot.l1_signed()
         self.l2 = robot.l2
@@ -82,12 +109,32 @@ class SensorSuite:
     def noise(self, noise: NoiseParams) -> None:
         self._noise = noise
         self._any_noise = any(v > 0 for v in vars(noise).values())
+        self._realism = noise.force_delay_ticks > 0 or noise.force_dropout > 0
+
+    def _clear_realism(self) -> None:
+        self.gyro_bias: np.ndarray | None = None
+        self.att_bias: np.ndarray | None = None
+        self.force_hist: tuple = ()
+        self.force_held: np.ndarray | None = None
+
+    def begin_episode(self, rng: np.random.Generator) -> None:
+        """A new episode under the current ``noise``: empty delay buffer and held values, and this
+        episode's IMU bias drawn from ``rng`` (3 draws per bias whose level is > 0; none otherwise)."""
+        self._clear_realism()
+        nz = self.noise
+        if nz.gyro_bias > 0:
+            self.gyro_bias = rng.normal(0.0, nz.gyro_bias, 3)
+        if nz.attitude_bias_deg > 0:
+            self.att_bias = rotvec_quat(rng.normal(0.0, np.radians(nz.attitude_bias_deg), 3))
 
     def snapshot(self) -> SensorSnapshot:
-        return SensorSnapshot(self.noise, self.last)
+        # arrays here are never modified in place after they are made: the snapshot shares them
+        return SensorSnapshot(self.noise, self.last, self.gyro_bias, self.att_bias, self.force_hist, self.force_held)
 
     def restore(self, snap: SensorSnapshot) -> None:
         self.noise, self.last = snap.noise, snap.last
+        self.gyro_bias, self.att_bias = snap.gyro_bias, snap.att_bias
+        self.force_hist, self.force_held = snap.force_hist, snap.force_held
 
     def read(self, rng: np.random.Generator) -> Reading:
         sim = self.sim
@@ -100,6 +147,14 @@ class SensorSuite:
         _, f_world, _ = sim.grf()
         rot = sim.torso_rot()
         force = f_world @ rot            # rows: Rᵀ f  (world → body)
+        if self._realism and self.noise.force_delay_ticks > 0:
+            self.force_hist = (self.force_hist + (force,))[-(self.noise.force_delay_ticks + 1):]
+            force = self.force_hist[0].copy()
+        if self.gyro_bias is not None:
+            gyro += self.gyro_bias
+        if self.att_bias is not None:
+            quat = quat_mul(quat, self.att_bias)
+            quat /= np.linalg.norm(quat)
         if self._any_noise:
             nz = self.noise
             if nz.attitude_deg > 0:
@@ -118,6 +173,12 @@ class SensorSuite:
             if nz.force_frac > 0:
                 scale = nz.force_frac * self.m_total * G / 6.0
                 force = force + rng.normal(0.0, scale, (6, 3))
+        if self._realism and self.noise.force_dropout > 0:
+            if self.force_held is not None:
+                lost = rng.random(6) < self.noise.force_dropout
+                if lost.any():
+                    force = np.where(lost[:, None], self.force_held, force)
+            self.force_held = force
         rd = Reading(quat, gyro, acc, q, qd, force)
         # the kinematic estimate is needed by the controller, the FASM estimate and the policy's
         # observation: compute it once per reading
