@@ -3,6 +3,7 @@
     python train.py --config configs/ppo.yaml --out runs/ppo-s0
     python train.py --seed 1 --total-steps 20000 --out runs/ppo-s1
     python train.py --resume runs/ppo-s0/checkpoints/ppo_4096_steps.zip --out runs/ppo-s0
+    python train.py --task detector [--config configs/detector.yaml]   # the learned tip-over detector (issue #12)
 
 CleanRL-style: everything is in this file, top to bottom — config, envs, baseline reference, model,
 callbacks, learn, save.  One env step is one decision (see hexatip_gym/envs/decision_env.py), so all
@@ -291,7 +292,27 @@ def plot_learning_curve(run: Path, path: Path, window: int = 256) -> None:
 
 
 # ---------------------------------------------------------------------------------------------- main
+def _train_detector(argv: list[str]) -> int:
+    """``python train.py --task detector [--config configs/detector.yaml] [--out PATH] [--data NPZ]``:
+    the learned tip-over detector (issue #12; hexatip_gym/detectors/learned.py)."""
+    from hexatip_gym.detectors.learned import run_from_config
+    ap = argparse.ArgumentParser(description="train the learned tip-over detector (issue #12)")
+    ap.add_argument("--config", default=str(ROOT / "configs" / "detector.yaml"))
+    ap.add_argument("--out", default=None, help="the weights (.pt; the .json is written beside it)")
+    ap.add_argument("--data", default=None, help="train on these collected episodes (.npz) instead of collecting")
+    a = ap.parse_args(argv)
+    cfg = yaml.safe_load(Path(a.config).read_text()) or {}
+    cfg.update({k: v for k, v in (("out_path", a.out), ("data", a.data)) if v is not None})
+    run_from_config(cfg)
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
+    task = argparse.ArgumentParser(add_help=False)
+    task.add_argument("--task", choices=("ppo", "detector"), default="ppo")
+    t, argv = task.parse_known_args(sys.argv[1:] if argv is None else argv)
+    if t.task == "detector":
+        return _train_detector(argv)
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--config", default=str(ROOT / "configs" / "ppo.yaml"))
     ap.add_argument("--seed", type=int, default=None, help="override the config's seed")

@@ -22,6 +22,9 @@ def recovery(leg: int, uv=(0.0, -1.0), swing_time: float = 0.6) -> dict:
 
 CASES = {   # env id, scenario, ticks before the copy, {tick after the copy: action}
     "tip": ("hexatip_gym/HexapodTip-v0", TIP, 20, {10: recovery(5)}),
+    # issue #12's sensor realism: the IMU bias, the force delay buffer and the dropout's held values
+    "tip-realism": ("hexatip_gym/HexapodTip-v0", dict(TIP, name="copy-realism", noise_gyro_bias=0.01,
+                    noise_attitude_bias_deg=0.5, noise_force_delay_ticks=2, noise_force_dropout=0.2), 20, {10: recovery(5)}),
     "walk": ("hexatip_gym/HexapodWalk-v0", WALK, 60, {40: recovery(0, (0.0, 0.0), 0.8)}),
 }
 

@@ -307,6 +307,9 @@ def run_from_config(cfg: dict) -> dict:
     :func:`train_learned_detector`'s keyword arguments (plus ``threads``)."""
     cfg = dict(cfg)
     torch.set_num_threads(int(cfg.pop("threads", 1)))
+    for k in ("out_path", "data", "save_data_to"):       # relative paths: from the repository root
+        if cfg.get(k) is not None and not Path(cfg[k]).is_absolute():
+            cfg[k] = MODELS_DIR.parent / cfg[k]
     rec = train_learned_detector(**cfg)
     t = rec["training"]
     print(f"trained {t['epochs']} epochs on {t['windows']} windows in {t['train_s']:.0f} s "
