@@ -120,3 +120,52 @@ def test_learned_weights_only_round_trip(tmp_path, level):
     assert d.threshold == 0.25
     s = [d.update(lvl) for _ in range(30)]
     assert all(np.isfinite(s)) and s[-1] == pytest.approx(s[-2])   # a steady window: a steady score
+
+
+def test_learned_calibration_rule_known_answer():
+    """The threshold: the highest one with validation timely rate >= min_timely (here all 4 of 4 → the
+    lowest pre-deadline max, 2.0), its FAR over the safe episodes' max scores."""
+    pytest.importorskip("torch")
+    from hexatip_gym.detectors import learned
+    t = np.arange(10) * 1.0
+    eps, scores = [], []
+    for pre_max in (5.0, 3.0, 2.0, 4.0):        # recoverable falls: t_last = 4, fall at 9
+        s = np.zeros(10)
+        s[4], s[8] = pre_max, 99.0               # the 99 comes after t_last: it does not count
+        eps.append({"t": t, "fell": True, "t_fall": 9.0, "t_last": 4.0})
+        scores.append(s)
+    for safe_max in (1.0, 2.5, 6.0):
+        eps.append({"t": t, "fell": False, "t_fall": None, "t_last": None})
+        scores.append(np.full(10, safe_max))
+    cal = learned.calibrate(scores, eps, min_timely=0.95)
+    assert cal["threshold"] == 2.0 and cal["val_timely"] == 1.0 and cal["val_far"] == pytest.approx(2 / 3)
+    cal = learned.calibrate(scores, eps, min_timely=0.75)          # 3 of 4 suffice → 3.0, FAR 1/3
+    assert cal["threshold"] == 3.0 and cal["val_timely"] == 0.75 and cal["val_far"] == pytest.approx(1 / 3)
+
+
+def test_learned_training_runs_and_writes_weights_only_files(tmp_path, level):
+    """A tiny training on synthetic episodes (a fall: a steadily rising tilt) writes a loadable model."""
+    torch = pytest.importorskip("torch")
+    from hexatip_gym.detectors import learned
+    names, robot, lvl, _ = level
+    rng = np.random.default_rng(0)
+    eps = []
+    for k in range(6):
+        fell = k % 2 == 0
+        n = 120
+        obs = np.repeat(lvl[None].astype(np.float32), n, axis=0) + rng.normal(0, 1e-3, (n, len(lvl))).astype(np.float32)
+        if fell:
+            obs[:, names.index("fasm_est_deg")] = np.linspace(30.0, -5.0, n)
+        eps.append({"obs": obs, "t": np.arange(n) * 0.02, "fell": fell, "t_fall": 2.38 if fell else None,
+                    "t_last": 1.5 if fell else None, "scenario": f"s{k}"})
+    data = tmp_path / "d.npz"
+    learned.save_data(eps, data, names)
+    out = tmp_path / "m.pt"
+    rec = learned.train_learned_detector(out, data=data, minutes=0.2, max_epochs=2, window=10, channels=4,
+                                         dilations=(1,), val_frac=0.5, horizon_s=1.0)
+    assert out.is_file() and out.with_suffix(".json").is_file() and np.isfinite(rec["threshold"])
+    assert rec["training"]["val_episodes"] == 3 and "timely" in rec["threshold_rule"]
+    state = torch.load(out, weights_only=True)
+    assert all(isinstance(v, torch.Tensor) for v in state.values())
+    d = make_detector("learned", names, robot, 0.02, weights=str(out))
+    assert np.isfinite(d.update(lvl))
