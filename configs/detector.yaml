@@ -14,5 +14,5 @@ channels: 32
 kernel: 5
 dilations: [1, 2, 4]
 neg_stride: 4              # every 4th tick of a safe episode (memory; they are highly correlated)
-minutes: 6.0               # training wall-time cap
+minutes: 5.0               # training wall-time cap
 max_epochs: 30

@@ -148,7 +148,8 @@ def save_data(eps: list[dict], path: str | Path, obs_names: list[str]) -> None:
 
 
 def load_data(path: str | Path) -> tuple[list[dict], list[str]]:
-    z = np.load(path, allow_pickle=False)
+    with np.load(path, allow_pickle=False) as npz:
+        z = {k: npz[k] for k in npz.files}        # each NpzFile access decompresses anew: read once
     off = np.concatenate([[0], np.cumsum(z["n"])])
     eps = []
     for i in range(len(z["n"])):
