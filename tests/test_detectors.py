@@ -126,7 +126,7 @@ def test_learned_calibration_rule_known_answer():
     """The threshold: the highest one with validation timely rate >= min_timely (here all 4 of 4 → the
     lowest pre-deadline max, 2.0), its FAR over the safe episodes' max scores."""
     pytest.importorskip("torch")
-    from hexatip_gym.detectors import learned
+    from hexatip_gym.detectors import train_learned as learned
     t = np.arange(10) * 1.0
     eps, scores = [], []
     for pre_max in (5.0, 3.0, 2.0, 4.0):        # recoverable falls: t_last = 4, fall at 9
@@ -146,7 +146,7 @@ def test_learned_calibration_rule_known_answer():
 def test_learned_training_runs_and_writes_weights_only_files(tmp_path, level):
     """A tiny training on synthetic episodes (a fall: a steadily rising tilt) writes a loadable model."""
     torch = pytest.importorskip("torch")
-    from hexatip_gym.detectors import learned
+    from hexatip_gym.detectors import train_learned as learned
     names, robot, lvl, _ = level
     rng = np.random.default_rng(0)
     eps = []
