@@ -294,7 +294,7 @@ def plot_learning_curve(run: Path, path: Path, window: int = 256) -> None:
 # ---------------------------------------------------------------------------------------------- main
 def _train_detector(argv: list[str]) -> int:
     """``python train.py --task detector [--config configs/detector.yaml] [--out PATH] [--data NPZ]``:
-    the learned tip-over detector (issue #12; hexatip_gym/detectors/learned.py)."""
+    the learned tip-over detector (issue #12; hexatip_gym/detectors/train_learned.py)."""
     from hexatip_gym.detectors.train_learned import run_from_config
     ap = argparse.ArgumentParser(description="train the learned tip-over detector (issue #12)")
     ap.add_argument("--config", default=str(ROOT / "configs" / "detector.yaml"))

@@ -1,5 +1,5 @@
 # python train.py --task detector [--config configs/detector.yaml] — the learned tip-over detector (issue #12).
-# Keys: hexatip_gym.detectors.learned.train_learned_detector's keyword arguments (+ threads).
+# Keys: hexatip_gym.detectors.train_learned.train_learned_detector's keyword arguments (+ threads).
 out_path: models/detector_cnn.pt
 suite: detect-train        # training draw (seed 99173): never the detect suite nor any --seed test draw
 episodes: null             # all 300
