@@ -4,6 +4,7 @@
     python train.py --seed 1 --total-steps 20000 --out runs/ppo-s1
     python train.py --resume runs/ppo-s0/checkpoints/ppo_4096_steps.zip --out runs/ppo-s0
     python train.py --task detector [--config configs/detector.yaml]   # the learned tip-over detector (issue #12)
+    python train.py --config configs/ppo_v2.yaml --seeds 0,1,2 --out runs/ppo2 [--backend ray [--address ADDR]]
 
 CleanRL-style: everything is in this file, top to bottom — config, envs, baseline reference, model,
 callbacks, learn, save.  One env step is one decision (see hexatip_gym/envs/decision_env.py), so all
@@ -375,12 +376,71 @@ def _train_detector(argv: list[str]) -> int:
     return 0
 
 
+def _seed_runs(argv: list[str], seeds: list[int], out: str) -> list[tuple[int, list[str]]]:
+    """One training run per seed: the same arguments, ``--seed S --out OUT/sS``."""
+    return [(s, [*argv, "--seed", str(s), "--out", str(Path(out) / f"s{s}")]) for s in seeds]
+
+
+def _train_one(seed: int, argv: list[str]) -> tuple[int, int]:
+    return seed, main(argv)
+
+
+def train_seeds(argv: list[str], seeds: list[int], out: str, backend: str = "process",
+                address: str | None = None, cpus_per_run: int = 1) -> int:
+    """``--seeds 0,1,2``: one run per seed (``OUT/sS``); a seed's run is exactly ``--seed S --out OUT/sS``.
+    ``process``: one after another in this process.  ``ray``: Ray tasks (a local Ray starts by itself
+    without ``--address``), ``cpus_per_run`` CPUs each, reported as they finish; a task whose worker dies
+    is re-run by Ray (``max_retries``).  Exit status: the worst run's."""
+    runs = _seed_runs(argv, seeds, out)
+    if backend == "process":
+        return max(main(a) for _, a in runs)
+    try:
+        import ray
+    except ImportError as e:
+        raise SystemExit("--backend ray needs the dist extra: pip install -e '.[dist]'") from e
+    started = not ray.is_initialized()
+    if started:
+        kw = {"address": address} if address else {"num_cpus": max(cpus_per_run, 1) * len(runs),
+                                                   "include_dashboard": False}
+        ray.init(log_to_driver=False, **kw)
+    worst = 0
+    try:
+        task = ray.remote(num_cpus=cpus_per_run, max_retries=2, retry_exceptions=False)(_train_one)
+        pending = [task.remote(s, a) for s, a in runs]
+        while pending:
+            done, pending = ray.wait(pending, num_returns=1)
+            seed, rc = ray.get(done[0])
+            print(f"seed {seed}: exit status {rc}, outputs in {Path(out) / f's{seed}'}", flush=True)
+            worst = max(worst, rc)
+    finally:
+        if started:
+            ray.shutdown()
+    return worst
+
+
 def main(argv: list[str] | None = None) -> int:
-    task = argparse.ArgumentParser(add_help=False)
+    task = argparse.ArgumentParser(add_help=False, allow_abbrev=False)   # "--seed" is not "--seeds"
     task.add_argument("--task", choices=("ppo", "detector"), default="ppo")
-    t, argv = task.parse_known_args(sys.argv[1:] if argv is None else argv)
+    task.add_argument("--seeds", default=None, help="comma-separated seeds: one run each, in OUT/sSEED")
+    task.add_argument("--backend", choices=("process", "ray"), default="process")
+    task.add_argument("--address", default=None, help="Ray cluster address for --backend ray")
+    task.add_argument("--out", default=None)
+    t, rest = task.parse_known_args(sys.argv[1:] if argv is None else argv)
+    argv = [*rest, "--out", t.out] if t.out is not None else rest
     if t.task == "detector":
         return _train_detector(argv)
+    if t.seeds is not None:
+        try:
+            seeds = [int(x) for x in t.seeds.split(",") if x.strip()]
+        except ValueError:
+            raise SystemExit(f"error: --seeds needs comma-separated integers, got {t.seeds!r}") from None
+        if not seeds or len(set(seeds)) != len(seeds) or "--seed" in argv or "--resume" in argv:
+            raise SystemExit("error: --seeds needs distinct integers and excludes --seed / --resume")
+        cfg_path = argv[argv.index("--config") + 1] if "--config" in argv else ROOT / "configs" / "ppo.yaml"
+        n_envs = argv[argv.index("--n-envs") + 1] if "--n-envs" in argv else load_config(cfg_path).get("n_envs", 1)
+        return train_seeds(rest, seeds, t.out or "runs/ppo", t.backend, t.address, cpus_per_run=max(1, int(n_envs)))
+    if t.backend != "process":
+        raise SystemExit("error: --backend ray runs several seeds as Ray tasks: give --seeds")
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--config", default=str(ROOT / "configs" / "ppo.yaml"))
     ap.add_argument("--seed", type=int, default=None, help="override the config's seed")
@@ -452,7 +512,10 @@ def main(argv: list[str] | None = None) -> int:
     from stable_baselines3.common.monitor import Monitor
     eval_venv = DummyVecEnv([lambda: Monitor(held, str(out / "monitor" / "eval"), info_keywords=("success", "leg"))])
 
-    # 4. model (new, or resumed from a checkpoint)
+    # 4. model (new, or resumed from a checkpoint); one torch thread: the net is tiny, the decisions are
+    # CPU-bound simulation, and the weights then do not depend on the backend (Ray workers run 1 thread)
+    import torch
+    torch.set_num_threads(1)
     model = algo_cls("MlpPolicy", venv, seed=seed, verbose=1, tensorboard_log=str(out / "tb"), **cfg["ppo"])
     if args.resume:
         load_checkpoint(args.resume, model)
