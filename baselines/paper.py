@@ -16,7 +16,6 @@ Issue #13 (multi-step recovery, env kwarg ``max_recoveries > 1``):
 """
 from __future__ import annotations
 
-import numpy as np
 
 from hexatip_gym.commands import NOOP
 from hexatip_gym.envs.multi_decision import away_from_edge, paper_command, posture_keys  # noqa: F401 (re-exported)

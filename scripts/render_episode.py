@@ -13,7 +13,6 @@ import sys
 from pathlib import Path
 
 import gymnasium as gym
-import numpy as np
 from PIL import Image, ImageDraw
 
 import hexatip_gym  # noqa: F401  (registers the env, picks a headless GL backend)

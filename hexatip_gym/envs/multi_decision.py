@@ -43,7 +43,6 @@ its (u, v), ``helps``), the stance count, the time since the first decision and 
 """
 from __future__ import annotations
 
-from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
