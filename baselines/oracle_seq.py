@@ -158,6 +158,9 @@ class OracleSeqPolicy(_Base):
         env.counterfactual = False            # the rollouts score survival themselves
         best_score, best_plan = _LOSS, []
 
+        def found():                          # oracle-seq-first: a surviving sequence ends the search
+            return self.first_success and best_score[0]
+
         def restore(pt):
             env.load_state(pt[0])
             env.np_random.bit_generator.state = pt[1]
@@ -168,9 +171,9 @@ class OracleSeqPolicy(_Base):
                 score, cmds, _ = self._rollout(None, copy.deepcopy(sub), obs)
                 if score > best_score:
                     best_score, best_plan = score, cmds
-                if self.first_success and best_score[0]:
+                if found():
                     break
-            frontier = [] if self.first_success and best_score[0] else [(root, [])]
+            frontier = [] if found() else [(root, [])]
             for _ in range(self.depth):
                 children = []
                 for point, prefix in frontier:
@@ -185,13 +188,13 @@ class OracleSeqPolicy(_Base):
                         plan = prefix + cmds
                         if score > best_score:
                             best_score, best_plan = score, plan
-                        if self.first_success and best_score[0]:
+                        if found():
                             break
                         if nxt is not None:
                             children.append((score, nxt, plan))
-                    if self.first_success and best_score[0]:
+                    if found():
                         break
-                if self.first_success and best_score[0]:
+                if found():
                     break
                 children.sort(key=lambda c: c[0], reverse=True)
                 frontier = [(nxt, plan) for _, nxt, plan in children[:self.beam]]
