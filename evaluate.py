@@ -34,12 +34,12 @@ import numpy as np
 from hexatip_gym.scenarios import available_suites, load_suite_file, suite_label, suite_scenarios, suite_seed
 
 SUMMARY_COLS = ["suite", "policy", "episodes", "errors", "success_rate", "success_ci95_lo", "success_ci95_hi",
-                "would_fall_rate", "recovered_rate", "false_alarm_rate", "latency_median_s", "latency_p95_s",
+                "fallen_rate", "slid_rate", "would_fall_rate", "recovered_rate", "false_alarm_rate", "latency_median_s", "latency_p95_s",
                 "lead_time_median_s", "post_margin_mean_deg", "post_margin_min_deg", "adjust_time_mean_s",
                 "peak_foot_force_kN", "qp_failures", "cone_drops", "qp_time_us", "max_slip_m", "counterfactual"]
 # the terminal table (fits 120 columns); summary.csv has every column
 TABLE_COLS = [("policy", "policy"), ("episodes", "eps"), ("errors", "err"), ("success", "success [95% CI]"),
-              ("would_fall_rate", "would_fall"), ("recovered_rate", "recovered"), ("false_alarm_rate", "false_alarm"),
+              ("slid_rate", "slid"), ("would_fall_rate", "would_fall"), ("recovered_rate", "recovered"), ("false_alarm_rate", "false_alarm"),
               ("lead_time_median_s", "lead_s"), ("post_margin_mean_deg", "post_mean°"),
               ("post_margin_min_deg", "post_min°"), ("peak_foot_force_kN", "peak_kN"), ("cone_drops", "cone_drops")]
 TIMING_FIELDS = ("wall_s", "qp_time_mean_us")
@@ -135,6 +135,8 @@ def summarize(records: list[dict]) -> list[dict]:
         rows.append({
             "suite": suite, "policy": pol, "episodes": len(allr), "errors": len(allr) - len(rs),
             "success_rate": _mean(succ), "success_ci95_lo": lo, "success_ci95_hi": hi,
+            "fallen_rate": _mean([float(r["fallen"]) for r in rs]),
+            "slid_rate": _mean([float(r.get("slid", False)) for r in rs]),
             "would_fall_rate": _mean([float(r["would_fall"]) for r in rs]),
             "recovered_rate": _mean([float(r["recovered"]) for r in trig]) if trig else float("nan"),
             "false_alarm_rate": _mean([float(r["false_alarm"]) for r in trig]) if trig else float("nan"),

@@ -142,7 +142,7 @@ class OracleSeqPolicy(_Base):
             elif action is first and policy is None:
                 return _LOSS, cmds, None                 # rejected: not a candidate
             if term or trunc:
-                ok = not info["scores"]["fallen"] and info["scores"]["sim_error"] is None
+                ok = bool(info["scores"]["success"])        # standing, in place, statically stable
                 return (ok, float(info["fasm_true_deg"]) if ok else -np.inf), cmds, nxt
             if (policy is None and nxt is None and env.book.n_commands < min(self.depth, env.max_recoveries)
                     and ("touchdown" in info or "posture_done" in info) and not env.book.posture.moving

@@ -294,12 +294,52 @@ def sample_scenario(dist: dict, rng: np.random.Generator, name: str, cls: type[S
 
 
 # ------------------------------------------------------------------------------------------------ suites
+SUITE_KEYS = frozenset({"seed", "episodes", "env", "env_kwargs", "unreachable", "beyond_friction", "defaults",
+                        "distribution", "families", "scenarios"})
+FAMILY_KEYS = frozenset({"name", "episodes", "distribution"})
+REDRAW_RULES = ("unreachable", "beyond_friction")       # draw rules: absent, or "redraw"
+
+
+class BeyondFrictionError(ValueError):
+    """A drawn plate tilt steeper than the friction angle atan μ (``beyond_friction: redraw``)."""
+
+
+def check_suite_spec(spec: dict, name: str = "suite") -> dict:
+    """Unknown keys (suite or family level) and unknown draw-rule values are errors, not ignored."""
+    if not isinstance(spec, dict):
+        raise ValueError(f"{name}: a suite file must be a mapping, got {type(spec).__name__}")
+    bad = sorted(set(spec) - SUITE_KEYS)
+    if bad:
+        raise ValueError(f"{name}: unknown suite key(s) {bad}; allowed: {sorted(SUITE_KEYS)}")
+    for rule in REDRAW_RULES:
+        if spec.get(rule, "redraw") != "redraw":
+            raise ValueError(f"{name}: {rule} must be 'redraw' (or absent), got {spec[rule]!r}")
+    for fam in spec.get("families", []):
+        bad = sorted(set(fam) - FAMILY_KEYS) if isinstance(fam, dict) else ["<not a mapping>"]
+        if bad:
+            raise ValueError(f"{name}: unknown family key(s) {bad}; allowed: {sorted(FAMILY_KEYS)}")
+    return spec
+
+
 def load_suite_file(name: str) -> dict:
     """A suite by name (``configs/scenarios/<name>.yaml``) or by path to a YAML file."""
     path = Path(name) if name.endswith((".yaml", ".yml")) else SCENARIO_DIR / f"{name}.yaml"
     if not path.exists():
         raise ValueError(f"unknown suite {name!r}; available: {available_suites()}")
-    return yaml.safe_load(path.read_text())
+    return check_suite_spec(yaml.safe_load(path.read_text()), name)
+
+
+def check_friction_feasible(sc: ScenarioBase) -> None:
+    """Raise :class:`BeyondFrictionError` if the plate ever tilts past the friction angle atan μ.
+
+    Why: on a plane tilted by θ the feet must carry a tangential force m g sin θ against a normal
+    m g cos θ, whatever the stance or posture (the tangential/normal ratio of the total is tan θ), so past
+    atan μ every method slides; such a draw measures the friction coefficient, not the recovery."""
+    peak = sc.profile().peak_tilt_deg()
+    limit = math.degrees(math.atan(float(sc.friction)))
+    if peak > limit:
+        raise BeyondFrictionError(f"{sc.name}: plate tilt {peak:.2f} deg > friction angle atan({sc.friction:.3f}) "
+                                  f"= {limit:.2f} deg")
 
 
 def available_suites() -> list[str]:
@@ -347,7 +387,9 @@ def suite_scenarios(name: str, seed: int | None = None, episodes: int | None = N
     ``<label>@<seed>-<i>``), ``episodes`` its episode count (a prefix of the same stream when smaller).
     A suite with ``unreachable: redraw`` checks every draw against the Stewart platform's strokes
     (:meth:`Scenario.profile` ``.validate``) and re-draws an unreachable one from the episode seed
-    ``default_rng([seed_i, k])`` for k = 1, 2, … (deterministic; the episode keeps the seed it drew with).
+    ``default_rng([seed_i, k])`` for k = 1, 2, … (deterministic; the episode keeps the seed it drew with);
+    ``beyond_friction: redraw`` re-draws, the same way, a draw whose plate tilts past atan μ
+    (:func:`check_friction_feasible`).
     """
     spec = load_suite_file(name)
     cls = suite_kind(spec)
@@ -357,6 +399,8 @@ def suite_scenarios(name: str, seed: int | None = None, episodes: int | None = N
     rng = np.random.default_rng(int(spec["seed"]) if seed is None else int(seed))
     label = suite_label(name) if seed is None else f"{suite_label(name)}@{int(seed)}"
     stewart = StewartGeometry() if spec.get("unreachable") == "redraw" else None
+    friction_rule = spec.get("beyond_friction") == "redraw"
+    redraw = stewart is not None or friction_rule
     # issue #13: ``families:`` — each family's draws in turn, over the suite's shared distribution
     groups = ([(f"{label}-{fam['name']}", {**spec.get("distribution", {}), **fam["distribution"]}, int(fam["episodes"]))
                for fam in spec["families"]] if "families" in spec
@@ -365,15 +409,17 @@ def suite_scenarios(name: str, seed: int | None = None, episodes: int | None = N
     for glabel, dist, n in groups:
         for i in range(n):
             seed_i = int(rng.integers(2**31 - 1))
-            for k in range(100 if stewart is not None else 1):
+            for k in range(100 if redraw else 1):
                 s_k = seed_i if k == 0 else int(np.random.default_rng([seed_i, k]).integers(2**31 - 1))
                 try:
                     sc = sample_scenario(dist, np.random.default_rng(s_k), f"{glabel}-{i:03d}", cls, defaults, stewart)
+                    if friction_rule:
+                        check_friction_feasible(sc)
                     break
-                except PlatformPoseError:
+                except (PlatformPoseError, BeyondFrictionError):
                     continue
             else:
-                raise ValueError(f"{glabel}-{i:03d}: no reachable draw in 100 tries")
+                raise ValueError(f"{glabel}-{i:03d}: no draw passing the suite's redraw rules in 100 tries")
             out.append(dataclasses.replace(sc, seed=s_k))
     if "families" in spec and episodes is not None:
         out = out[:int(episodes)]

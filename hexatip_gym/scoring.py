@@ -11,10 +11,14 @@ Definitions (times in seconds of simulated time, margins in degrees, ground trut
   ``lead_time = t_fall − t_detect``.
 * ``false_alarm``: a recovery was commanded and the no-intervention rollout does not fall.
 * ``fallen``: body tilted by more than ``fall_tilt_deg`` relative to the plate, or torso–plate contact.
-* ``recovered``: the commanded leg touched down, the robot had not fallen by the end of the episode
+* ``recovered``: the commanded leg touched down, the robot was standing at the end of the episode (as ``success``)
   and the true margin stayed positive over the post-recovery window.
 * ``post_recovery_margin_mean/min``: the true margin over ``window_s`` after touchdown.
-* ``success``: not fallen at the end of the episode.
+* ``success``: the robot is **standing where it stood** at the end of the episode: not fallen, not
+  ``slid`` (no contact point drifted more than ``SLIDE_M`` on the ground), and statically stable on its
+  last tick (``final_static_margin`` > 0: the weight at the true CoG falls inside the true support, so it
+  would stay up if the platform stopped).  A robot sliding down the plate, or still rotating about an
+  edge when the scenario's time runs out, has not been saved.
 * Issue #13 (only with ``extended``: ``max_recoveries > 1`` or the posture action): ``n_commands``,
   ``commands`` (time, leg, target, swing time, applied posture offset of each accepted command),
   ``final_margin`` (the true margin on the last tick) and ``min_margin_after_trigger``.  With a
@@ -27,7 +31,8 @@ Definitions (times in seconds of simulated time, margins in degrees, ground trut
   reached 0, i.e. the robot rotated about a support edge past its static limit; if neither:
   ``torso_contact`` (the torso hit the ground while statically stable) or ``collapse`` (the body tilted
   past ``fall_tilt_deg`` while statically stable and not sliding — the legs gave way); ``sim_error``.
-* ``static_margin_min``: the smallest static margin of the episode.
+* ``static_margin_min``: the smallest static margin of the episode; ``final_static_margin``: the
+  static margin on the last tick; ``slid``: some contact point drifted more than ``SLIDE_M``.
 """
 from __future__ import annotations
 
@@ -69,6 +74,7 @@ class EpisodeScorer:
     static_min: float = float("inf")
     t_static_negative: float | None = None
     t_slide: float | None = None
+    static_last: float | None = None
     torso_hit_at_fall: bool = False
     extended: bool = False
     final_margin: float | None = None
@@ -101,6 +107,7 @@ class EpisodeScorer:
     def record_ground(self, t: float, static_margin: float, slip: float, torso_hit: bool, fallen: bool) -> None:
         """Ground truth for the fall cause: the static margin, the foot slip, the torso contact."""
         self.static_min = min(self.static_min, static_margin)
+        self.static_last = static_margin
         if self.t_static_negative is None and static_margin <= 0.0:
             self.t_static_negative = t
         if self.t_slide is None and slip > SLIDE_M:
@@ -166,7 +173,11 @@ class EpisodeScorer:
         triggered = self.t_detect is not None
         t_fall = self.t_fall if triggered else self.t_fall_actual
         post = np.array(self._post) if self._post else None
-        recovered = bool(triggered and self.t_touchdown is not None and not fallen_at_end
+        # standing where it stood: not fallen, not slid, statically stable on the last tick (the env records
+        # the ground truth every tick; a scorer fed no ground truth is judged on the fall alone)
+        standing = bool(not fallen_at_end and self.sim_error is None and self.t_slide is None
+                        and (self.static_last is None or self.static_last > 0.0))
+        recovered = bool(triggered and self.t_touchdown is not None and standing
                          and post is not None and post.min() > 0)
         out = {
             "t_onset": _nan_if_none(self.t_onset),
@@ -178,7 +189,7 @@ class EpisodeScorer:
             "false_alarm": bool(triggered and not self.cf_falls),
             "triggered": triggered,
             "fallen": bool(fallen_at_end),
-            "success": bool(not fallen_at_end and self.sim_error is None),
+            "success": standing,
             "recovered": recovered,
             "chosen_leg": self.chosen_leg,
             "target_foothold_body": list(self.target_foothold_body) if self.target_foothold_body else None,
@@ -194,6 +205,8 @@ class EpisodeScorer:
             "sim_error": self.sim_error,
             "fall_cause": self.fall_cause(fallen_at_end),
             "static_margin_min": float(self.static_min) if math.isfinite(self.static_min) else float("nan"),
+            "final_static_margin": _nan_if_none(self.static_last),
+            "slid": bool(self.t_slide is not None),
         }
         if self.extended:
             out.update(n_commands=len(self.commands), commands=[dict(c) for c in self.commands],

@@ -133,3 +133,38 @@ def test_every_randomized_suite_redraws_unreachable_platform_poses():
         spec = load_suite_file(name)
         if ("distribution" in spec or "families" in spec) and spec.get("env") != "walk":   # walking: no plate
             assert spec.get("unreachable") == "redraw", name
+
+
+def test_beyond_friction_draws_are_redrawn(tmp_path):
+    """``beyond_friction: redraw``: no draw tilts the plate past atan μ; the others are the same draws."""
+    import math
+
+    from hexatip_gym.scenarios import BeyondFrictionError, check_friction_feasible
+    dist = {"stance": ["135"], "tilt_peak_deg": [20.0, 45.0], "tilt_azimuth_deg": [0.0, 360.0],
+            "friction": [0.5, 1.0]}
+    spec = {"seed": 5, "episodes": 30, "distribution": dist}
+    path = tmp_path / "fric.yaml"
+    path.write_text(yaml.safe_dump(spec))
+    raw = suite_scenarios(str(path))
+    steep = [s for s in raw if s.tilt_peak_deg > math.degrees(math.atan(s.friction))]
+    assert steep                                                    # the plain draw has steep ones
+    with pytest.raises(BeyondFrictionError):
+        check_friction_feasible(steep[0])
+    path.write_text(yaml.safe_dump({**spec, "beyond_friction": "redraw"}))
+    kept = suite_scenarios(str(path))
+    assert all(s.tilt_peak_deg <= math.degrees(math.atan(s.friction)) for s in kept)
+    assert kept == suite_scenarios(str(path))                       # deterministic
+    same = [a == b for a, b in zip(raw, kept)]
+    assert sum(same) == len(raw) - len(steep)                       # only the steep draws changed
+
+
+def test_unknown_suite_keys_are_errors(tmp_path):
+    good = {"seed": 1, "episodes": 2, "distribution": {"stance": ["135"]}}
+    for bad, msg in (({**good, "beyond_fricton": "redraw"}, "unknown suite key"),
+                     ({**good, "unreachable": "ignore"}, "must be 'redraw'"),
+                     ({"seed": 1, "distribution": {}, "families": [{"name": "a", "episodes": 1, "distribution": {},
+                                                                   "weight": 2}]}, "unknown family key")):
+        path = tmp_path / "bad.yaml"
+        path.write_text(yaml.safe_dump(bad))
+        with pytest.raises(ValueError, match=msg):
+            suite_scenarios(str(path))

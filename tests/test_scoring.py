@@ -51,6 +51,26 @@ def test_early_trigger_counts_onset_from_the_counterfactual_and_false_alarm():
     assert not s["recovered"]                              # no touchdown recorded
 
 
+def test_success_means_standing_where_it_stood():
+    """Not fallen is not enough: a slide past SLIDE_M, or ending past the static limit, is no success."""
+    from hexatip_gym.scoring import SLIDE_M
+
+    def run(static_last, slip):
+        sc = EpisodeScorer(xi_f_deg=20.0)
+        feed(sc, [30, 29])
+        sc.record_ground(0.02, static_margin=25.0, slip=0.0, torso_hit=False, fallen=False)
+        sc.record_ground(0.04, static_margin=static_last, slip=slip, torso_hit=False, fallen=False)
+        return sc.summary(fallen_at_end=False)
+
+    ok = run(12.0, 0.5 * SLIDE_M)
+    assert ok["success"] and not ok["slid"] and ok["final_static_margin"] == pytest.approx(12.0)
+    slid = run(12.0, 1.5 * SLIDE_M)
+    assert slid["slid"] and not slid["success"] and not slid["fallen"]
+    teeter = run(-7.7, 0.0)                 # balancing on an edge past its static limit when time runs out
+    assert not teeter["success"] and not teeter["fallen"] and teeter["static_margin_min"] == pytest.approx(-7.7)
+    assert run(0.0, 0.0)["success"] is False                # exactly on the limit is not stable
+
+
 def test_sim_error_is_not_success():
     sc = EpisodeScorer(xi_f_deg=20.0)
     feed(sc, [30])

@@ -8,6 +8,11 @@ env_kwargs: {max_recoveries: 3, posture_action: true}
 # a draw the Stewart platform cannot reach (an actuator beyond its stroke at the peak, §5.2) is re-drawn
 # deterministically from the episode seed (see suite_scenarios); reachable draws are unchanged
 unreachable: redraw
+# a draw whose plate tilts past the friction angle atan μ is re-drawn the same way: on a plane tilted by
+# θ the total tangential/normal force ratio is tan θ whatever the stance or posture, so past atan μ every
+# method slides (and a slide is not a success); such draws measure μ, not the recovery (v1 of this suite
+# had them: most of its "hopeless" episodes, and the oracle's "wins" that slid 0.1–0.4 m)
+beyond_friction: redraw
 defaults: {tilt_ramp_s: 0.5, hold_s: 3.0, payload_offset: [0.0, 0.0, 0.3]}
 distribution:                              # shared by every family unless a family overrides it
   tilt_start_s: [1.0, 2.0]                 # assumed: short run-up (the settle is done by then)

@@ -172,6 +172,14 @@ class MotionProfile:
         phi = np.array([self.rotvec(float(t))[:2] for t in times])
         return np.arctan2(phi[:, 1], phi[:, 0]), np.hypot(phi[:, 0], phi[:, 1])
 
+    def peak_tilt_deg(self, duration_s: float | None = None, dt: float = 0.02) -> float:
+        """The largest plate tilt |φ| (degrees) on a ``dt`` grid over ``[0, duration_s]`` (default as
+        :meth:`validate`)."""
+        if duration_s is None:
+            duration_s = self.end_time() + 5.0 if self.horizon_s is None else self.horizon_s
+        times = np.arange(0.0, float(duration_s) + 0.5 * dt, dt)
+        return math.degrees(float(self._angles(times)[1].max()))
+
     def validate(self, geom: StewartGeometry, duration_s: float | None = None, dt: float = 0.02) -> None:
         """Raise :class:`~hexatip_gym.sim.stewart.PlatformPoseError` if any pose on a ``dt`` grid over
         ``[0, duration_s]`` (default ``horizon_s``, else ``end_time() + 5 s``) puts an actuator outside its

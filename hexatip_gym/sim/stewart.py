@@ -496,6 +496,10 @@ class TiltProfile:
         """Time (s) at which the peak is reached (``start_s`` if peak is 0)."""
         return self._t3
 
+    def peak_tilt_deg(self, *_, **__) -> float:
+        """The largest tilt of the path (degrees): the ramp rises monotonically to ``|peak_deg|``."""
+        return abs(float(self.peak_deg))
+
     def validate(self, geom: StewartGeometry) -> None:
         """Raise ValueError for bad scalars, and :class:`PlatformPoseError` if
         any pose on the path 0 -> peak is outside the actuator limits.
