@@ -441,7 +441,11 @@ def main(argv: list[str] | None = None) -> int:
         return train_seeds(rest, seeds, t.out or "runs/ppo", t.backend, t.address, cpus_per_run=max(1, int(n_envs)))
     if t.backend != "process":
         raise SystemExit("error: --backend ray runs several seeds as Ray tasks: give --seeds")
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap = argparse.ArgumentParser(
+        description=__doc__.split("\n")[0],
+        epilog="also: --task {ppo,detector} (detector: the learned tip-over detector, its own options with "
+               "--task detector --help); --seeds 0,1,2 (one run per seed in OUT/sSEED); --backend {process,ray} "
+               "and --address ADDR (seeds as Ray tasks)")
     ap.add_argument("--config", default=str(ROOT / "configs" / "ppo.yaml"))
     ap.add_argument("--seed", type=int, default=None, help="override the config's seed")
     ap.add_argument("--total-steps", type=int, default=None, help="override total_steps (decisions; with --resume: decisions MORE, SB3 semantics)")

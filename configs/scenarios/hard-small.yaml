@@ -9,6 +9,7 @@ env_kwargs: {max_recoveries: 3, posture_action: true}
 # a draw the Stewart platform cannot reach (an actuator beyond its stroke at the peak, §5.2) is re-drawn
 # deterministically from the episode seed (see suite_scenarios); reachable draws are unchanged
 unreachable: redraw
+beyond_friction: redraw                    # as hard.yaml: no plate steeper than atan μ (every method slides)
 defaults: {tilt_ramp_s: 0.5, hold_s: 3.0, payload_offset: [0.0, 0.0, 0.3]}
 distribution:                              # shared by every family unless a family overrides it
   tilt_start_s: [1.0, 2.0]                 # assumed: short run-up (the settle is done by then)

@@ -3,7 +3,11 @@
 # are chosen for physical reasons (below); nothing in the physics is tuned.  Every range is assumed
 # (the paper gives none of these); "assumed: why" says what each is meant to exercise.
 # The episodes run with up to 3 commands each (env_kwargs); the paper's own policy still issues one.
-seed: 20241413
+# Version 2 (this file): the v1 families with their ranges unchanged, plus `sea` (dynamic platform motion),
+# draws past the friction angle re-drawn (beyond_friction, below), scored with the standing success
+# (not fallen, not slid, statically stable at the end), and a new base seed (fresh test draws).  v1's
+# records and tables are in git history (docs/hard/ before this version) and docs/hard/v1/.
+seed: 20261216                             # v2's own draw (v1: 20241413)
 env_kwargs: {max_recoveries: 3, posture_action: true}
 # a draw the Stewart platform cannot reach (an actuator beyond its stroke at the peak, §5.2) is re-drawn
 # deterministically from the episode seed (see suite_scenarios); reachable draws are unchanged
@@ -79,6 +83,23 @@ families:
       tilt_peak_deg: [24.0, 34.0]          # assumed: at the tripod's tipping limits and near the slide limit
       tilt_rate_deg_s: [1.5, 3.0]          # assumed: moderate
       friction: [0.5, 0.65]                # assumed: wet/oily plate; slides past atan μ ≈ 27–33°
+      payload_mass: [0.0, 500.0]           # assumed: as the random suite
+      payload_offset_x: [-0.4, 0.4]        # assumed: as the random suite
+      payload_offset_y: [-0.3, 0.3]        # assumed: as the random suite
+  - name: sea
+    episodes: 20
+    distribution:
+      stance: ["135", "246"]
+      tilt_azimuth_deg: [0.0, 360.0]       # assumed: any axis
+      tilt_peak_deg: [15.0, 30.0]          # assumed: a moderate standing tilt (a listing deck) ...
+      tilt_rate_deg_s: [1.5, 3.0]          # assumed: moderate
+      motion_end_s: [15.0, 25.0]           # assumed: ... with a roll lasting 15–25 s (1–5 periods)
+      sine_amplitude_deg: [8.0, 15.0]      # assumed: heavy-sea roll/pitch, 8–15° (so the tipping edge swaps
+                                           #   sides and a second decision can be needed)
+      sine_period_s: [5.0, 12.0]           # assumed: sea-state roll periods
+      sine_azimuth_deg: [0.0, 360.0]       # assumed: any axis, independent of the ramp's
+      sine_phase_deg: [0.0, 360.0]         # assumed: any phase (faded in over 2 s)
+      friction: [0.85, 1.2]                # assumed: dry to high-grip feet (the roll adds up to 15° of tilt)
       payload_mass: [0.0, 500.0]           # assumed: as the random suite
       payload_offset_x: [-0.4, 0.4]        # assumed: as the random suite
       payload_offset_y: [-0.3, 0.3]        # assumed: as the random suite

@@ -19,7 +19,7 @@ Episode = one decision:
   with no-ops until ``horizon``:
 
   - ``"episode"`` (default): to the end of the scenario (fall, or its last tick); success is the
-    benchmark's own ``scores["success"]`` (not fallen at the end) — costs the whole remaining episode;
+    benchmark's own ``scores["success"]`` (standing at the end: not fallen, not slid, statically stable) — costs the whole remaining episode;
   - ``"window"``: until ``post_window_s`` (the inner env's, default 2 s) after touchdown, or a fall, or
     the inner env's missed-touchdown event; "fallen" is then the fall check at that moment (cheaper,
     but a fall after the window is not seen).

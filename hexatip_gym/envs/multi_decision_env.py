@@ -9,8 +9,8 @@ no-op actions.  An episode ends (``terminated=True``) at the scenario's end or a
 ``reset()``.
 
 Reward (sparse, the benchmark's own score; terms in ``info["reward_<name>"]``, summing to the reward):
-on the last step ``success = w_success`` if the robot did not fall to the scenario's end (evaluate.py's
-``success``), ``margin = w_margin · clip(final true FASM margin / 45°, 0, 1)`` for a success (0 on a
+on the last step ``success = w_success`` if the robot stands where it stood at the scenario's end
+(evaluate.py's ``success``: not fallen, not slid, statically stable), ``margin = w_margin · clip(final true FASM margin / 45°, 0, 1)`` for a success (0 on a
 fall), ``fall = −w_fall`` on a fall or a simulation failure; on every step ``command = −w_command`` per
 command sent (default 0).  With few steps per episode (≤ 2·max_recoveries) ``gamma = 1`` is suitable.
 
