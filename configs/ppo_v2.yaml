@@ -8,10 +8,10 @@ algo: maskable_ppo
 seed: 0                     # env rank r is reset with train_seed_base + 1000*seed + r, which seeds its pool
 train_seed_base: 300000     # training scenarios: pool_draws draws of the HARD suite's distribution (its
                             # families in the suite's proportions) from suite_scenarios(hard, seed=pool_seed(
-                            # base, d)) — never the test draws (the suite's own seed 20241413, --seed 1):
+                            # base, d)) — never the test draws (the suite's own seed 20261216, --seed 2):
                             # the env refuses pool seeds < 1000 or equal to the suite's seed
-total_steps: 100000         # decisions (the wall-clock limit ends the run first)
-max_minutes: 16             # wall time per seed (2 shared cores; one process, one env)
+total_steps: 1200           # decisions: the budget ends the run (deterministic, whatever the machine's load)
+max_minutes: 110            # a wall-time cap only (≈ 37 min per seed with 3 seeds on 2 loaded cores)
 n_envs: 1                   # DummyVecEnv (one process: the machine is shared)
 checkpoint_freq: 512        # decisions
 env:                        # HexapodTipMultiDecisionEnv kwargs
@@ -19,7 +19,7 @@ env:                        # HexapodTipMultiDecisionEnv kwargs
   pool_draws: 2             # 2 × 104 scenarios per env; the state at each entry's first decision is cached
   cache: true
   max_tries: 50
-  w_success: 1.0            # reward (last step) = 1 if no fall to the scenario's end (evaluate.py's success)
+  w_success: 1.0            # reward (last step) = 1 if standing at the scenario's end (evaluate.py's success)
   w_margin: 0.25            #   + 0.25 · clip(final true margin / 45°, 0, 1) on a success
   w_fall: 0.0               #   − w_fall on a fall (0: success already says it)
   w_command: 0.0            #   − w_command per command (off)
@@ -29,10 +29,10 @@ action_bias:                # a prior on the initial logits (added to the action
                             # p ≈ 0.65, so ~900 episodes per seed are spent refining the scripted method (posture,
                             # leg, stop) rather than rediscovering Table II; every other logit starts level
   [0.0, 2.0, 0.0, 0.0, 0.0,  0.0, 0.0, 0.0, 0.0, 0.0,  0.0, 0.0, 0.0]
-eval: null                  # no held-out callback (CPU): evaluate.py on hard and hard --seed 1 afterwards
+eval: null                  # no held-out callback (CPU): evaluate.py on hard and hard --seed 2 afterwards
 ppo:
   learning_rate: 1.0e-3
-  n_steps: 64               # decisions per update (one env): ≈ 30 updates in 16 min at ≈ 2 decisions/s
+  n_steps: 64               # decisions per update (one env): ≈ 19 updates in 1,200 decisions
   batch_size: 32
   n_epochs: 8
   gamma: 1.0                # ≤ 6 decisions per episode, sparse terminal reward
