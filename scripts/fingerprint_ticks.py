@@ -6,7 +6,8 @@
 
 Records every step's observation bytes, reward, flags and every info value (arrays as bytes), for full
 and lean info, noisy random-suite scenarios, paper recoveries (stability cone), posture commands
-(hard-small), the privileged observation and 8 decisions of the configs/ppo.yaml decision env (a pool of 4).
+(hard-small), the privileged observation, 8 decisions of the configs/ppo.yaml decision env (a pool of 4)
+and 8 episodes of the v2 multi-decision env on hard-small (4 first visits, 4 cached revisits).
 Wall-clock fields (``qp_time_mean_us``, ``wall_s``) are left out.  ``compare`` exits 1 on any difference
 (exact equality; NaN equals NaN).  Finer than scripts/compare_records.py, which sees episode records only.
 """
@@ -75,6 +76,28 @@ def _decisions(n: int = 8) -> list:
     return out
 
 
+def _multi_decisions(indices=(0, 1, 2, 3, 0, 1, 2, 3)) -> list:
+    """HexapodTipMultiDecision-v0 (v2) on hard-small, cached: every episode of ``indices`` (a second visit
+    restores the cached first decision) with seeded random valid actions, every step's outputs."""
+    from hexatip_gym.envs.multi_decision_env import HexapodTipMultiDecisionEnv
+    env = HexapodTipMultiDecisionEnv(scenarios="hard-small", cache=True)
+    rng = np.random.default_rng(0)
+    out = []
+    for idx in indices:
+        obs, info = env.reset(options={"index": idx})
+        out.append((obs.tobytes(), _norm(info)))
+        while True:
+            m = env.action_masks()
+            n0, n1 = 5, 5
+            a = [rng.choice(np.flatnonzero(m[:n0])), rng.choice(np.flatnonzero(m[n0:n0 + n1])),
+                 rng.choice(np.flatnonzero(m[n0 + n1:]))]
+            obs, r, te, tr, inf = env.step(np.array(a))
+            out.append((obs.tobytes(), r, te, tr, _norm(inf)))
+            if te or tr:
+                break
+    return out
+
+
 def fingerprint() -> dict:
     res = {}
     for lvl in ("full", "lean"):
@@ -84,6 +107,7 @@ def fingerprint() -> dict:
                                                              max_recoveries=3, posture_action=True)
     res[("random-small", "none", "full", "privileged")] = _episodes("random-small", 2, "none", "full", privileged=True)
     res["decision"] = _decisions()
+    res["multi_decision"] = _multi_decisions()
     return res
 
 
@@ -111,7 +135,7 @@ def main() -> int:
     if len(sys.argv) == 3 and sys.argv[1] == "save":
         res = fingerprint()
         Path(sys.argv[2]).write_bytes(pickle.dumps(res))
-        print(f"{sum(len(v) if k == 'decision' else sum(map(len, v)) for k, v in res.items())} entries -> {sys.argv[2]}")
+        print(f"{sum(len(v) if 'decision' in k else sum(map(len, v)) for k, v in res.items())} entries -> {sys.argv[2]}")
         return 0
     if len(sys.argv) == 4 and sys.argv[1] == "compare":
         a, b = (pickle.loads(Path(p).read_bytes()) for p in sys.argv[2:4])

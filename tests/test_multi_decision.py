@@ -108,6 +108,35 @@ def test_same_seed_same_trajectory():
         assert np.array_equal(x[0], y[0]) and x[1:] == y[1:]
 
 
+def test_cached_decision_replays_the_uncached_episode():
+    """cache=True (the default): a revisit restores the first decision's state without re-running the
+    reset's settle or the run-up — the same episode, step for step, as an env without the cache."""
+    rng_a, rng_b = np.random.default_rng(1), np.random.default_rng(1)
+    cached, plain = HexapodTipMultiDecisionEnv(scenarios=SUITE), HexapodTipMultiDecisionEnv(scenarios=SUITE, cache=False)
+
+    def episode(e, rng):
+        obs, info = e.reset(options={"index": OBLIQUE})
+        out = [(obs.tobytes(), info["time"])]
+        while True:
+            m = e.action_masks()
+            a = [int(rng.choice(np.flatnonzero(m[o:o + n]))) for o, n in zip(np.cumsum([0] + NVEC[:-1]), NVEC)]
+            obs, r, term, _, info = e.step(a)
+            out.append((obs.tobytes(), r, term, info.get("scores"), info["time"]))
+            if term:
+                return info["cached"], out
+    for visit in range(2):
+        cflag, a = episode(cached, rng_a)
+        pflag, b = episode(plain, rng_b)
+        assert cflag is (visit > 0) and not pflag
+        for x, y in zip(a, b):
+            x, y = list(x), list(y)
+            for s in (x, y):
+                if len(s) > 3 and s[3]:
+                    s[3] = {k: v for k, v in s[3].items() if k != "qp_time_mean_us"}
+            assert x == y
+        assert len(a) == len(b)
+
+
 def test_pool_never_draws_the_test_seeds():
     e = HexapodTipMultiDecisionEnv(suite=SUITE, pool_draws=2)
     e.reset(seed=300000)

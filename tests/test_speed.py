@@ -118,6 +118,70 @@ def test_lean_info_keeps_the_full_info_values():
         gym.make("hexatip_gym/HexapodTip-v0", info_level="some")
 
 
+# ============================================================================== cached resets, unobserved steps
+NOISY = dict(name="noisy", stance="135", tilt_azimuth_deg=90.0, tilt_peak_deg=-30.0, tilt_rate_deg_s=6.0,
+             tilt_start_s=0.2, hold_s=0.6, noise_gyro=0.01, noise_force_frac=0.02, noise_joint=0.001,
+             payload_mass=300.0)
+CMD = {"recover": 1, "leg": 1, "foothold": np.array([0.2, -0.1], np.float32), "swing_time": np.array([0.6], np.float32)}
+
+
+def _episode_rest(u, first):
+    """The rest of ``u``'s episode: ``first`` then no-ops; every step's outputs (bytes for arrays)."""
+    out, a = [], first
+    while True:
+        o, r, te, tr, info = u.step(a)
+        a = NOOP
+        out.append((o.tobytes(), r, te, tr, {k: (v.tobytes() if isinstance(v, np.ndarray) else v)
+                                             for k, v in info.items() if k != "scores"},
+                    {k: v for k, v in info.get("scores", {}).items() if k != "qp_time_mean_us"}))
+        if te or tr:
+            return out
+
+
+def test_reset_from_snapshot_is_reset_then_load_state():
+    """The decision envs' cached reset skips the reset's settle: the episode that continues is bit for bit
+    the one after reset(seed) + load_state (noise stream, weighed payload mass and a recovery included)."""
+    from hexatip_gym.envs.tip_env import HexapodTipEnv
+    src = HexapodTipEnv(scenario=NOISY, counterfactual=False, info_level="lean")
+    src.reset(seed=5)
+    for _ in range(12):
+        src.step(NOOP)
+    st, rng, extra = src.save_state(), src.np_random.bit_generator.state, src.settled_snapshot()
+    assert extra["weighed"] and extra["mass_est"] > src.robot.total_mass + 200   # the payload was weighed
+    old = HexapodTipEnv(scenario="climb-135", counterfactual=False, info_level="lean")
+    old.reset(seed=5, options={"scenario": NOISY})
+    old.load_state(st)
+    old.np_random.bit_generator.state = rng
+    new = HexapodTipEnv(scenario="climb-135", counterfactual=False, info_level="lean")
+    new.reset(seed=1)                                    # an unrelated episode before
+    new.reset_from_snapshot(st, extra, rng, seed=5, options={"scenario": NOISY})
+    assert new.mass_est == old.mass_est and new.controller.m == old.controller.m
+    assert new.active == old.active and new.t_end == old.t_end
+    assert _episode_rest(new, CMD) == _episode_rest(old, CMD)
+
+
+def test_step_unobserved_is_the_step_without_its_observation():
+    """step_unobserved changes the env exactly as step does (the estimate and observation are only skipped):
+    same lean info (less fasm_est_deg), rewards, flags and scores, and a later step() sees the same state."""
+    from hexatip_gym.envs.tip_env import HexapodTipEnv
+    a, b = (HexapodTipEnv(scenario=NOISY, counterfactual=True, info_level="lean") for _ in range(2))
+    a.reset(seed=2)
+    b.reset(seed=2)
+    for t in range(200):
+        act = CMD if t == 10 else NOOP
+        _, r, te, tr, ia = a.step(act)
+        te2, tr2, ib = b.step_unobserved(None if t != 10 else CMD)
+        assert (te, tr) == (te2, tr2) and r == sum(v for k, v in ib.items() if k.startswith("reward_"))
+        assert set(ib) == set(ia) - {"fasm_est_deg"}
+        for k, v in ib.items():
+            assert (v == ia[k]) if k != "foot_forces" else np.array_equal(v, ia[k]), k
+        if t == 20:                                   # switch back: the observed steps are the same too
+            rest_a, rest_b = _episode_rest(a, NOOP), _episode_rest(b, NOOP)
+            assert rest_a == rest_b and "t_fall" in rest_a[-1][-1]
+            return
+    raise AssertionError("unreachable")
+
+
 # ============================================================================== the native vector env
 from gymnasium.vector import AutoresetMode, VectorEnv  # noqa: E402
 

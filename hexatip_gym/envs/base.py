@@ -224,10 +224,46 @@ class HexapodEnv(RecoveryCommandMixin, gym.Env):
             raise ValueError(f"unknown reset option(s) {unknown}; valid: {list(RESET_OPTIONS)}")
         if options is not None and "scenario" in options and options["scenario"] is None:
             raise ValueError("reset(options={'scenario': ...}) needs a scenario name, dict or object, got None")
+        sc = self._reset_begin(seed, options)
+        # settle: the feet start just above the ground; let the stance legs take the load before the
+        # first observation (the paper's "robot status adjustment stage", §5.2, shortened)
+        n_settle = int(round(self.control.settle_s / self.dt))
+        weighed = []
+        try:
+            for k in range(n_settle):
+                self._advance(self.np_random, swing_active=False)
+                if 2 * k >= n_settle:    # the second half, once the stance legs carry the load
+                    weighed.append(np.linalg.norm(self.sensors.last.force.sum(axis=0)) / G)
+        except SimulationDiverged as e:
+            # an impossible configuration: a flagged episode whose first step truncates, not a crash
+            # that would take a whole vector of envs down
+            self.sim_error = f"during reset (settling): {e}"
+        # |Σ foot forces| / g is the robot's mass at rest on any tilt (payload included); the stance
+        # controller uses it from the first step on (the settle itself ran on the nominal mass)
+        self.mass_est = self._m_ctrl
+        self._mass_weighed = False
+        if not self.known_payload and self.sim_error is None and weighed:
+            self.mass_est = float(np.mean(weighed))
+            if np.isfinite(self.mass_est) and self.mass_est > 0:
+                self.controller.set_mass(self.mass_est)
+                self._mass_weighed = True
+        truth, est = self._measure()
+        info = self._info(truth, est, dict.fromkeys(REWARD_TERMS, 0.0), None)
+        info["scenario"] = sc.as_dict()           # what this episode runs
+        info["mass_est_kg"] = self.mass_est       # the mass the controller uses (weighed while settling)
+        obs = self._obs(truth, est)
+        if self.sim_error:
+            info["sim_error"] = self.sim_error
+            obs = np.nan_to_num(obs, nan=0.0, posinf=0.0, neginf=0.0)   # the state is garbage: no NaN leaks
+        return obs, info
+
+    def _reset_begin(self, seed: int | None, options: dict | None):
+        """The part of :meth:`reset` before the settle: seed, scenario, simulator reset, fresh controller
+        and bookkeeping, the first sensor reading. Returns the episode's scenario."""
         super().reset(seed=seed)
         sc = self._episode_scenario(options or {})
         q0 = self._begin_episode(sc)
-        m_ctrl = self.robot.total_mass + (sc.payload_mass if self.known_payload else 0.0)
+        m_ctrl = self._m_ctrl = self.robot.total_mass + (sc.payload_mass if self.known_payload else 0.0)
         self.controller = StanceController(self.robot, self.control, m_ctrl,
                                            mu=sc.friction, cone_lambda=self.cone_lambda,
                                            cone_per_edge=self.cone_per_edge)
@@ -244,35 +280,28 @@ class HexapodEnv(RecoveryCommandMixin, gym.Env):
         self._steps, self._over = 0, False
         self._limit = self._step_limit()     # looked up once per episode, not on every tick
         self.sensors.read(self.np_random)
-        # settle: the feet start just above the ground; let the stance legs take the load before the
-        # first observation (the paper's "robot status adjustment stage", §5.2, shortened)
-        n_settle = int(round(self.control.settle_s / self.dt))
-        weighed = []
-        try:
-            for k in range(n_settle):
-                self._advance(self.np_random, swing_active=False)
-                if 2 * k >= n_settle:    # the second half, once the stance legs carry the load
-                    weighed.append(np.linalg.norm(self.sensors.last.force.sum(axis=0)) / G)
-        except SimulationDiverged as e:
-            # an impossible configuration: a flagged episode whose first step truncates, not a crash
-            # that would take a whole vector of envs down
-            self.sim_error = f"during reset (settling): {e}"
-        # |Σ foot forces| / g is the robot's mass at rest on any tilt (payload included); the stance
-        # controller uses it from the first step on (the settle itself ran on the nominal mass)
-        self.mass_est = m_ctrl
-        if not self.known_payload and self.sim_error is None and weighed:
-            self.mass_est = float(np.mean(weighed))
-            if np.isfinite(self.mass_est) and self.mass_est > 0:
-                self.controller.set_mass(self.mass_est)
-        truth, est = self._measure()
-        info = self._info(truth, est, dict.fromkeys(REWARD_TERMS, 0.0), None)
-        info["scenario"] = sc.as_dict()           # what this episode runs
-        info["mass_est_kg"] = self.mass_est       # the mass the controller uses (weighed while settling)
-        obs = self._obs(truth, est)
-        if self.sim_error:
-            info["sim_error"] = self.sim_error
-            obs = np.nan_to_num(obs, nan=0.0, posinf=0.0, neginf=0.0)   # the state is garbage: no NaN leaks
-        return obs, info
+        return sc
+
+    def settled_snapshot(self) -> dict:
+        """What :meth:`reset_from_snapshot` needs besides an :class:`EnvState`: the mass the robot weighed
+        while settling (the controller's mass)."""
+        return {"mass_est": self.mass_est, "weighed": self._mass_weighed}
+
+    def reset_from_snapshot(self, state: EnvState, extra: dict, rng_state: dict, *, seed: int | None = None,
+                            options: dict | None = None) -> None:
+        """Continue a saved tick of the episode that ``reset(seed=seed, options=options)`` starts,
+        without re-running that reset's settle: exactly what ``reset(...)`` then :meth:`load_state`
+        (``state``), the noise generator set to ``rng_state`` and the settle's weighed mass
+        (``extra`` = :meth:`settled_snapshot` of that episode) leave — the settle's physics, draws and
+        controller history are all overwritten by the snapshot, so skipping them changes nothing
+        (the trigger-state cache of the decision envs).  Returns nothing: the observation is the
+        snapshot's, which the caller kept."""
+        self._reset_begin(seed, options)
+        self.mass_est, self._mass_weighed = extra["mass_est"], extra["weighed"]
+        if self._mass_weighed:
+            self.controller.set_mass(self.mass_est)
+        self.load_state(state)
+        self.np_random.bit_generator.state = rng_state
 
     def _episode_scenario(self, options: dict):
         if "scenario" in options:
@@ -311,14 +340,36 @@ class HexapodEnv(RecoveryCommandMixin, gym.Env):
                 self.sim_error = str(e)
         return self._end_step(rewards, events)
 
+    def step_unobserved(self, action=None) -> tuple[bool, bool, dict]:
+        """``step(action)`` (``None``: the no-op) for a rollout that reads neither the observation nor the robot's estimate
+        (the decision envs' rollouts after their command): the same tick — physics, noise draws,
+        controller, swing, scorer, events, rewards, termination and the last step's scores, bit for bit
+        — without building the observation, the estimated FASM (a pure function of the reading, made
+        on demand if the simulation then fails) or more than the lean info (``fasm_est_deg`` left out).
+        Returns (terminated, truncated, info)."""
+        rewards, events = self._begin_step(None if action is None else parse_action(action), parsed=True)
+        if self.sim_error is None:
+            try:
+                self._advance(self.np_random, swing_active=True)
+            except SimulationDiverged as e:
+                self.sim_error = str(e)
+        if self.sim_error is not None:
+            out = self._failed_step(rewards)
+        else:
+            out = self._finish_step(rewards, events, observe=False)
+        self.driver.end_step(out[-1], self.sim)
+        self._over = bool(out[2] or out[3])
+        return out[2], out[3], out[4]
+
     # the phases of step(), also driven one by one by the vector env (hexatip_gym/envs/vector.py)
-    def _begin_step(self, action) -> tuple[dict, dict]:
-        """Parse the action and apply the recovery command: (reward terms, events) of the step so far."""
+    def _begin_step(self, action, parsed: bool = False) -> tuple[dict, dict]:
+        """Parse the action and apply the recovery command: (reward terms, events) of the step so far.
+        ``parsed``: ``action`` is already :func:`parse_action`'s result (None: the no-op)."""
         if self.sensors.last is None:
             raise RuntimeError("call reset() before step()")
         if self._over:
             raise RuntimeError("the episode has ended (terminated or truncated): call reset() before step()")
-        cmd = parse_action(action)
+        cmd = action if parsed else parse_action(action)
         self.driver.begin_step()
         self._steps += 1
         rewards = dict.fromkeys(REWARD_TERMS, 0.0)
@@ -345,14 +396,20 @@ class HexapodEnv(RecoveryCommandMixin, gym.Env):
         """The simulation failed: truncate with the last good measurement."""
         self.scorer.on_sim_error(self.sim_error)
         truth, est = self._last
+        if est is None:          # measured by step_unobserved: the estimate of that same reading (still
+            est = self._estimate()   # sensors.last: a failed tick reads no sensors)
         info = self._info(truth, est, rewards, None)
         info["sim_error"] = self.sim_error
         info["scores"] = self.episode_scores()
         obs = np.nan_to_num(self._obs(truth, est), nan=0.0, posinf=0.0, neginf=0.0)
         return obs, float(sum(rewards.values())), False, True, info
 
-    def _finish_step(self, rewards: dict, events: dict) -> tuple:
-        truth, est = self._measure()
+    def _finish_step(self, rewards: dict, events: dict, observe: bool = True) -> tuple:
+        if observe:
+            truth, est = self._measure()
+        else:                    # step_unobserved: no estimate, no observation, the lean info
+            truth, est = measure.ground_truth(self.sim, self.control, self.slip), None
+            self._last = (truth, None)
         self._update_swing(events)
         fallen_now = truth["fallen"] and not self.fallen
         self.fallen = self.fallen or truth["fallen"]
@@ -375,7 +432,7 @@ class HexapodEnv(RecoveryCommandMixin, gym.Env):
         if terminated or truncated:
             self.scorer.on_cone_drops(c.cone_drops)
             info["scores"] = self.episode_scores()
-        return self._obs(truth, est), reward, terminated, truncated, info
+        return (self._obs(truth, est) if observe else None), reward, terminated, truncated, info
 
     def _step_limit(self) -> int | None:
         """The registered step limit of this id (gym.make's TimeLimit default)."""
@@ -410,9 +467,11 @@ class HexapodEnv(RecoveryCommandMixin, gym.Env):
 
     def _measure(self) -> tuple[dict, dict]:
         """Ground truth and the robot's estimate now; kept for a step whose simulation then fails."""
-        self._last = (measure.ground_truth(self.sim, self.control, self.slip),
-                      measure.estimate(self.sensors.last, self.control, effective=self.info_level == "full"))
+        self._last = (measure.ground_truth(self.sim, self.control, self.slip), self._estimate())
         return self._last
+
+    def _estimate(self) -> dict:
+        return measure.estimate(self.sensors.last, self.control, effective=self.info_level == "full")
 
     # ============================================================================== the recovery command
     def episode_scores(self) -> dict:
@@ -487,8 +546,11 @@ class HexapodEnv(RecoveryCommandMixin, gym.Env):
             o[L["true_contact"]] = truth["contact"]
         return o.astype(np.float32)
 
-    def _info(self, truth: dict, est: dict, rewards: dict, events: dict | None) -> dict:
-        if self.info_level == "lean":
+    def _info(self, truth: dict, est: dict | None, rewards: dict, events: dict | None) -> dict:
+        if est is None:          # step_unobserved
+            info = {"time": self.sim.time, "fasm_true_deg": truth["margin"],
+                    "fasm_static_deg": truth["static"], "fallen": truth["fallen"], "foot_forces": truth["forces"], "scenario_name": self.active.name}
+        elif self.info_level == "lean":
             info = {"time": self.sim.time, "fasm_true_deg": truth["margin"], "fasm_est_deg": est["margin"],
                     "fasm_static_deg": truth["static"], "fallen": truth["fallen"], "foot_forces": truth["forces"], "scenario_name": self.active.name}
         else:

@@ -105,6 +105,11 @@ def fixed_scenarios(scenarios: str | list) -> tuple[str, list]:
     return label, scs
 
 
+def _peak(f: np.ndarray) -> float:
+    """``float(np.linalg.norm(f, axis=1).max())``: numpy's own formula for it, without its wrapper."""
+    return float(np.sqrt(np.add.reduce(f * f, axis=1)).max())
+
+
 def pool_seed(base: int, entry: int) -> int:
     """Inner-env seed of pool entry ``entry`` of the pool started by ``reset(seed=base)``."""
     return int(np.random.SeedSequence([int(base), int(entry)]).generate_state(1)[0])
@@ -196,11 +201,11 @@ class HexapodTipDecisionEnv(gym.Env):
             if isinstance(cached, str):                      # known to give no decision
                 skipped.append((idx if idx is not None else key, cached))
                 continue
-            obs, info = self.inner.reset(seed=ep_seed, options=opts)
-            if cached is not None:
-                self._restore(cached)
-                why = None
+            if cached is not None:           # the trigger state, without re-running the reset's settle
+                self._restore(cached, ep_seed, opts)
+                info, why = {"scenario_name": self.inner.active.name}, None
             else:
+                obs, info = self.inner.reset(seed=ep_seed, options=opts)
                 why = self._run_to_trigger(obs)
                 if self.cache and key is not None:
                     self._store[key] = why if why is not None else self._entry()
@@ -302,11 +307,12 @@ class HexapodTipDecisionEnv(gym.Env):
     def _entry(self) -> dict:
         """What a revisit needs to continue from this trigger exactly (see ``cache``)."""
         return {"state": self.inner.save_state(), "rng": self.inner.np_random.bit_generator.state, "decision": self._dec,
-                "paper": self.featurizer.method.snapshot()}
+                "paper": self.featurizer.method.snapshot(), "settled": self.inner.settled_snapshot()}
 
-    def _restore(self, e: dict) -> None:
-        self.inner.load_state(e["state"])
-        self.inner.np_random.bit_generator.state = e["rng"]
+    def _restore(self, e: dict, seed: int, options: dict | None) -> None:
+        """The inner env exactly as ``inner.reset(seed, options)`` + the run-up left it at the trigger
+        (:meth:`HexapodEnv.reset_from_snapshot`: the reset's settle is not re-run)."""
+        self.inner.reset_from_snapshot(e["state"], e["settled"], e["rng"], seed=seed, options=options)
         self.featurizer.method.restore(e["paper"])
         self._dec = e["decision"]
 
@@ -341,19 +347,20 @@ class HexapodTipDecisionEnv(gym.Env):
         inner = self.inner
         leg = self.candidates[k]
         uv = np.array([self.u_grid[i], self.v_grid[j]], dtype=np.float32)
-        obs, _, term, trunc, info = inner.step(self._dec.command(k, uv))   # the same command as baselines/ppo.py
+        # the same command as baselines/ppo.py; the rollout reads no observation (step_unobserved)
+        term, trunc, info = inner.step_unobserved(self._dec.command(k, uv))
         command = info.get("command")
         peak, ticks, missed = 0.0, 1, False
         while not (term or trunc):
-            peak = max(peak, float(np.linalg.norm(info["foot_forces"], axis=1).max()))
+            peak = max(peak, _peak(info["foot_forces"]))
             if self.horizon == "window":
                 td = inner.scorer.t_touchdown
                 if inner.scorer.post_window_done(inner.sim.time) or "touchdown_failed" in info:
                     missed = td is None
                     break
-            obs, _, term, trunc, info = inner.step(NOOP)
+            term, trunc, info = inner.step_unobserved()
             ticks += 1
-        peak = max(peak, float(np.linalg.norm(info["foot_forces"], axis=1).max()))
+        peak = max(peak, _peak(info["foot_forces"]))
         scores = dict(info.get("scores") or inner.episode_scores())
         scores.pop("qp_time_mean_us", None)      # wall-clock: would make info differ between identical runs
         fallen = bool(scores["fallen"] or scores["sim_error"] is not None)

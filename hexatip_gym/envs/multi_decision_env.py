@@ -129,12 +129,13 @@ class HexapodTipMultiDecisionEnv(gym.Env):
                 skipped.append((key, cached))
                 continue
             sc, ep_seed = self.pool[key], self._entry_seed(key)
-            obs, _ = self.inner.reset(seed=ep_seed, options={"scenario": sc})
-            self.decider.reset()
-            if cached is not None:
-                self._restore(cached)
+            if cached is not None:           # the decision state, without re-running the reset's settle
+                self.decider.reset()
+                self._restore(cached, ep_seed, {"scenario": sc})
                 why = None
             else:
+                obs, _ = self.inner.reset(seed=ep_seed, options={"scenario": sc})
+                self.decider.reset()
                 why = self._run_to_decision(obs)
                 if self.cache:
                     self._store[key] = why if why is not None else self._entry()
@@ -155,16 +156,25 @@ class HexapodTipMultiDecisionEnv(gym.Env):
         self._ready = False
         terms = dict.fromkeys(self.w, 0.0)
         inner = self.inner
-        obs, _, term, trunc, info = inner.step(cmd)
+        # once the decider has stopped it reads no more observations: those ticks skip them (step_unobserved)
+        if d.stopped:
+            term, trunc, info = inner.step_unobserved(cmd)
+        else:
+            obs, _, term, trunc, info = inner.step(cmd)
         if info.get("command") == "accepted":
             terms["command"] = -self.w["command"]
         d.log[-1]["accepted"] = info.get("command") if cmd is not NOOP else None
         while not (term or trunc):
+            if d.stopped:
+                term, trunc, info = inner.step_unobserved()
+                continue
             if d.observe(obs):
                 self._ready = True
                 out = {**self._ep, "action_mask": self.action_masks(), "time": inner.sim.time}
                 out.update({f"reward_{n}": v for n, v in terms.items()})
                 return self._obs(), float(sum(terms.values())), False, False, out
+            if d.stopped:
+                continue
             obs, _, term, trunc, info = inner.step(NOOP)
         scores = dict(info.get("scores") or inner.episode_scores())
         scores.pop("qp_time_mean_us", None)
@@ -213,11 +223,12 @@ class HexapodTipMultiDecisionEnv(gym.Env):
 
     def _entry(self) -> dict:
         return {"state": self.inner.save_state(), "rng": self.inner.np_random.bit_generator.state,
-                "decider": self.decider.snapshot()}
+                "decider": self.decider.snapshot(), "settled": self.inner.settled_snapshot()}
 
-    def _restore(self, e: dict) -> None:
-        self.inner.load_state(e["state"])
-        self.inner.np_random.bit_generator.state = e["rng"]
+    def _restore(self, e: dict, seed: int, options: dict) -> None:
+        """The inner env exactly as ``inner.reset(seed, options)`` + the run-up left it at the decision
+        (:meth:`HexapodEnv.reset_from_snapshot`: the reset's settle is not re-run)."""
+        self.inner.reset_from_snapshot(e["state"], e["settled"], e["rng"], seed=seed, options=options)
         self.decider.restore(e["decider"])
 
     def _obs(self) -> np.ndarray:
