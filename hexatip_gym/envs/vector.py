@@ -35,6 +35,10 @@ from gymnasium.vector.utils import batch_space
 from hexatip_gym.sim.simulator import SimulationDiverged
 
 
+_MISSING = object()
+_SCALARS = (int, float, bool)
+
+
 def _physics(sims: list) -> None:
     for sim in sims:
         sim.physics()
@@ -64,6 +68,7 @@ class HexapodVectorEnv(VectorEnv):
         self.num_threads = n
         self._pool = ThreadPoolExecutor(n, thread_name_prefix="hexatip-physics") if n > 1 else None
         self._autoreset = np.zeros(self.num_envs, dtype=bool)
+        self._mask_keys: dict = {}          # info key -> "_key" (see _add_info)
         self._obs = np.zeros((self.num_envs, *self.single_observation_space.shape), dtype=np.float32)
 
     # ------------------------------------------------------------------ gym.vector API
@@ -126,6 +131,40 @@ class HexapodVectorEnv(VectorEnv):
             env.close()
 
     # ------------------------------------------------------------------ internals
+    def _add_info(self, vector_infos: dict, env_info: dict, env_num: int) -> dict:
+        """Gymnasium's ``VectorEnv._add_info`` (same arrays, dtypes, masks and key order), without its
+        per-key allocation of a mask that already exists and its per-key f-string (every robot, every step)."""
+        n = self.num_envs
+        masks = self._mask_keys
+        for key, value in env_info.items():
+            mkey = masks.get(key)
+            if mkey is None:
+                mkey = masks[key] = f"_{key}"
+            if key == "final_obs":
+                array = vector_infos.get(key, _MISSING)
+                if array is _MISSING:
+                    array = np.full(n, fill_value=None, dtype=object)
+                array[env_num] = value
+            elif isinstance(value, dict):
+                array = self._add_info(vector_infos.get(key, {}), value, env_num)
+            else:
+                array = vector_infos.get(key, _MISSING)
+                if array is _MISSING:
+                    t = type(value)
+                    if t in _SCALARS or issubclass(t, np.number):
+                        array = np.zeros(n, dtype=t)
+                    elif isinstance(value, np.ndarray):
+                        array = np.zeros((n, *value.shape), dtype=value.dtype)
+                    else:
+                        array = np.full(n, fill_value=None, dtype=object)
+                array[env_num] = value
+            array_mask = vector_infos.get(mkey, _MISSING)
+            if array_mask is _MISSING:
+                array_mask = np.zeros(n, dtype=np.bool_)
+            array_mask[env_num] = True
+            vector_infos[key], vector_infos[mkey] = array, array_mask
+        return vector_infos
+
     def _run_physics(self, sims: list) -> None:
         if self._pool is None or len(sims) < 2:
             _physics(sims)
