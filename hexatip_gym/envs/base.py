@@ -6,7 +6,7 @@ counterfactual no-intervention rollout, the observation, the reward terms, the i
 episode scores.  The driver (:class:`GroundDriver`) owns the ground: which scenarios exist and how one
 is drawn per reset, the simulator model, and what the ground and the gait do every tick.
 
-Snapshots: :meth:`HexapodEnv.save_state` / :meth:`HexapodEnv.load_state` continue an episode exactly
+Snapshots (:mod:`hexatip_gym.envs.snapshots`): :meth:`HexapodEnv.save_state` / :meth:`HexapodEnv.load_state` continue an episode exactly
 (physics, sensors, controller, scorer, driver and the env's own bookkeeping); ``copy.deepcopy`` and
 ``pickle`` copy the whole env (the renderer is dropped and recreated on the next ``render()``).
 """
@@ -28,6 +28,7 @@ from hexatip_gym.envs.info import full_info
 from hexatip_gym.envs.legs import LegGeometry
 from hexatip_gym.envs.obs import observation_layout
 from hexatip_gym.envs.recovery import CommandBook, SwingState, advance_posture
+from hexatip_gym.envs.snapshots import SnapshotMixin
 from hexatip_gym.params import FIELD_SECTION, G, NoiseParams, build_params
 from hexatip_gym.scoring import EpisodeScorer
 from hexatip_gym.sim.sensors import Reading, SensorSnapshot, SensorSuite
@@ -151,7 +152,7 @@ def _check_recoveries(n) -> int:
     return int(n)
 
 
-class HexapodEnv(RecoveryCommandMixin, gym.Env):
+class HexapodEnv(RecoveryCommandMixin, SnapshotMixin, gym.Env):
     metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
 
     def __init__(self, driver: type, scenario: Any, privileged: bool = False,
@@ -281,27 +282,6 @@ class HexapodEnv(RecoveryCommandMixin, gym.Env):
         self._limit = self._step_limit()     # looked up once per episode, not on every tick
         self.sensors.read(self.np_random)
         return sc
-
-    def settled_snapshot(self) -> dict:
-        """What :meth:`reset_from_snapshot` needs besides an :class:`EnvState`: the mass the robot weighed
-        while settling (the controller's mass)."""
-        return {"mass_est": self.mass_est, "weighed": self._mass_weighed}
-
-    def reset_from_snapshot(self, state: EnvState, extra: dict, rng_state: dict, *, seed: int | None = None,
-                            options: dict | None = None) -> None:
-        """Continue a saved tick of the episode that ``reset(seed=seed, options=options)`` starts,
-        without re-running that reset's settle: exactly what ``reset(...)`` then :meth:`load_state`
-        (``state``), the noise generator set to ``rng_state`` and the settle's weighed mass
-        (``extra`` = :meth:`settled_snapshot` of that episode) leave — the settle's physics, draws and
-        controller history are all overwritten by the snapshot, so skipping them changes nothing
-        (the trigger-state cache of the decision envs).  Returns nothing: the observation is the
-        snapshot's, which the caller kept."""
-        self._reset_begin(seed, options)
-        self.mass_est, self._mass_weighed = extra["mass_est"], extra["weighed"]
-        if self._mass_weighed:
-            self.controller.set_mass(self.mass_est)
-        self.load_state(state)
-        self.np_random.bit_generator.state = rng_state
 
     def _episode_scenario(self, options: dict):
         if "scenario" in options:
@@ -488,36 +468,6 @@ class HexapodEnv(RecoveryCommandMixin, gym.Env):
     def _resolve_counterfactual(self) -> None:
         """Run the pending no-intervention rollout, if any (lazy: see :mod:`hexatip_gym.envs.counterfactual`)."""
         counterfactual.resolve(self)
-
-    # ============================================================================== state snapshots
-    def save_state(self) -> EnvState:
-        """Everything needed to continue this episode exactly: physics, control and bookkeeping.
-
-        Used for the exact counterfactual rollouts and by planners (e.g. the oracle baseline) that try
-        several commands from the same state.  The random generator is not included: callers that
-        roll out use their own generator so that the main episode's noise stream is untouched.
-        """
-        return EnvState(sim=self.sim.snapshot(), sensors=self.sensors.snapshot(), controller=self.controller.snapshot(),
-                        scorer=self.scorer.snapshot(), driver=self.driver.snapshot(), stance=self.stance.copy(),
-                        servo=self.servo.copy(), swing=None if self.swing is None else self.swing.copy(),
-                        commanded=self.commanded, fallen=self.fallen, sim_error=self.sim_error,
-                        slip=self.slip.copy(), last=self._last, cf_pending=self._cf_pending,
-                        steps=self._steps, over=self._over, book=self.book.copy())
-
-    def load_state(self, st: EnvState) -> None:
-        self.sim.restore(st.sim)
-        self.sensors.restore(st.sensors)
-        self.controller.restore(st.controller)
-        self.scorer.restore(st.scorer)
-        self.driver.restore(st.driver)
-        self.stance, self.servo = st.stance.copy(), st.servo.copy()
-        self.swing = None if st.swing is None else st.swing.copy()
-        self.commanded, self.fallen, self.sim_error = st.commanded, st.fallen, st.sim_error
-        self.slip, self._last = st.slip.copy(), st.last
-        self._cf_pending = st.cf_pending
-        self.book = st.book.copy()
-        self._posture_done = False
-        self._steps, self._over = st.steps, st.over
 
     # ============================================================================== observation, info
     def _obs(self, truth: dict, est: dict) -> np.ndarray:
