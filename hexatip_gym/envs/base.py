@@ -154,6 +154,7 @@ def _check_recoveries(n) -> int:
 
 class HexapodEnv(RecoveryCommandMixin, SnapshotMixin, gym.Env):
     metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
+    state_type = EnvState
 
     def __init__(self, driver: type, scenario: Any, privileged: bool = False,
                  render_mode: str | None = None, width: int = 480, height: int = 480, camera: str = "iso",

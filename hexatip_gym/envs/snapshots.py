@@ -5,6 +5,8 @@ from __future__ import annotations
 
 
 class SnapshotMixin:
+    state_type: type          # the snapshot's type (base.EnvState), set by the env class
+
     def save_state(self):
         """Everything needed to continue this episode exactly: physics, control and bookkeeping.
 
@@ -12,8 +14,7 @@ class SnapshotMixin:
         several commands from the same state.  The random generator is not included: callers that
         roll out use their own generator so that the main episode's noise stream is untouched.
         """
-        from hexatip_gym.envs.base import EnvState
-        return EnvState(sim=self.sim.snapshot(), sensors=self.sensors.snapshot(), controller=self.controller.snapshot(),
+        return self.state_type(sim=self.sim.snapshot(), sensors=self.sensors.snapshot(), controller=self.controller.snapshot(),
                         scorer=self.scorer.snapshot(), driver=self.driver.snapshot(), stance=self.stance.copy(),
                         servo=self.servo.copy(), swing=None if self.swing is None else self.swing.copy(),
                         commanded=self.commanded, fallen=self.fallen, sim_error=self.sim_error,
