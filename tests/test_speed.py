@@ -307,3 +307,29 @@ def test_vector_env_add_info_is_gymnasiums():
                     assert x.tobytes() == y.tobytes()
         same(a, b)
     v.close()
+
+
+def test_vector_env_batched_noops_parse_like_single_actions():
+    """The vector env finds the batch's no-ops at once (vector.py _noop_mask): a batch with a no-op whose
+    leg is out of range, a NaN foothold or a bool recover still raises parse_action's ValueError, and a
+    batch of no-ops and commands steps exactly as the same actions given one per robot."""
+    from hexatip_gym.commands import noop
+    a, b = _vec(3, scenario=SHORT), _vec(3, scenario=SHORT)
+    a.reset(seed=4)
+    b.reset(seed=4)
+    cmd = {"recover": 1, "leg": 1, "foothold": np.array([0.1, 0.0], np.float32),
+           "swing_time": np.array([0.5], np.float32)}
+    for t in range(6):
+        acts = [noop(), cmd if t == 2 else noop(), noop()]
+        oa, ra, ta, ua, ia = a.step(_batched(acts))
+        ob, rb, tb, ub, ib = b.step(acts)
+        assert oa.tobytes() == ob.tobytes() and np.array_equal(ra, rb) and np.array_equal(ta, tb)
+        assert (ia.get("command") == ib.get("command")).all() if "command" in ia else "command" not in ib
+    for bad in ({"leg": np.array([0, 6, 0])}, {"foothold": np.array([[0, 0], [np.nan, 0], [0, 0]], np.float32)},
+                {"recover": np.array([False, False, False])}):
+        acts = _batched([noop(), noop(), noop()])
+        acts.update(bad)
+        with pytest.raises(ValueError):
+            a.step(acts)
+    a.close()
+    b.close()

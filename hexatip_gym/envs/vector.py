@@ -32,6 +32,7 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from hexatip_gym.commands import ACTION_KEYS
 from hexatip_gym.sim.simulator import SimulationDiverged
 
 
@@ -87,7 +88,12 @@ class HexapodVectorEnv(VectorEnv):
         return self._obs.copy(), infos
 
     def step(self, actions):
-        actions = self._split(actions)
+        noop = self._noop_mask(actions)
+        if noop is None:
+            actions = self._split(actions)
+        else:                                   # a batched no-op is None (parse_action's result) per robot
+            batch, keys = actions, list(actions)
+            actions = [None if noop[k] else {key: batch[key][k] for key in keys} for k in range(self.num_envs)]
         n = self.num_envs
         rewards = np.zeros(n)
         terminated = np.zeros(n, dtype=bool)
@@ -100,7 +106,7 @@ class HexapodVectorEnv(VectorEnv):
                 self._obs[k], info = env.reset()
                 infos = self._add_info(infos, info, k)
                 continue
-            rw, ev = env._begin_step(actions[k])
+            rw, ev = env._begin_step(actions[k], parsed=actions[k] is None)
             if env.sim_error is None:           # (a divergence in reset is flagged: no physics then)
                 try:
                     env.sim.apply(env._control(swing_active=True), env.servo)
@@ -175,6 +181,31 @@ class HexapodVectorEnv(VectorEnv):
         _physics(chunks[0])                         # the main thread takes a share too
         for f in futures:
             f.result()
+
+    def _noop_mask(self, actions) -> np.ndarray | None:
+        """For a batched Dict action of the four plain keys: the robots whose action is a valid no-op
+        (recover 0, leg in 0..5, finite Box values of the right shape and a real dtype), for which
+        ``parse_action`` returns None — found for the whole batch in a few numpy calls instead of a
+        parse per robot; the other robots are parsed alone (same commands, same errors in the same
+        order).  None for any other form of ``actions`` (every robot is then parsed alone)."""
+        if not isinstance(actions, dict) or actions.keys() != ACTION_KEYS:
+            return None
+        n = self.num_envs
+        rec, leg, fh, st = actions["recover"], actions["leg"], actions["foothold"], actions["swing_time"]
+        if not (type(rec) is np.ndarray and type(leg) is np.ndarray and type(fh) is np.ndarray
+                and type(st) is np.ndarray):
+            return None
+        if rec.shape != (n,) or leg.shape != (n,) or fh.shape != (n, 2) or st.shape != (n, 1):
+            return None
+        if rec.dtype.kind not in "iu" or leg.dtype.kind not in "iu" or fh.dtype.kind not in "iuf" \
+                or st.dtype.kind not in "iuf":
+            return None
+        ok = (rec == 0) & (leg >= 0) & (leg < 6)
+        if fh.dtype.kind == "f":
+            ok &= np.isfinite(fh).all(axis=1)
+        if st.dtype.kind == "f":
+            ok &= np.isfinite(st).all(axis=1)
+        return ok
 
     def _split(self, actions) -> list:
         """Per-robot actions from a batched Dict action (dict of arrays), or a sequence of single actions."""
