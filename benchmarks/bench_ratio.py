@@ -1,0 +1,190 @@
+"""Same-process ratios to a Gymnasium Ant-v5 step, in wall time and in CPU time, for comparing two trees
+on a shared, loaded machine (docs/speed.md, third pass).  Runs the code of the tree first on PYTHONPATH:
+
+    cd TREE && PYTHONPATH=TREE python /path/to/benchmarks/bench_ratio.py MODE [ARG]
+
+MODE: ``tick`` (full / lean single tick), ``vec`` (vector env per robot-tick, N = 1, 4, 16, 64), ``dec``
+(HexapodTipDecision-v0, warm pool, 1 process), ``dec2 W`` (W SubprocVecEnv workers, decisions/s), ``decv2``
+(HexapodTipMultiDecision-v0 on hard-small, cached), ``p99 R`` (paper6 × paper R times: the recovery
+steps' wall and CPU time).  One JSON line.  CPU time is ``time.process_time`` (all threads of the
+process; the recovery steps: ``time.thread_time``): what the work costs without the waits of a core
+shared with other jobs.  Alternate the trees line by line (before, after, before, after).
+"""
+from __future__ import annotations
+
+import json, os, sys, time
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+root = os.environ["PYTHONPATH"].split(":")[0]
+sys.path.insert(0, root + "/benchmarks")
+import numpy as np
+import gymnasium as gym
+
+
+def clocks():
+    return time.perf_counter(), time.process_time()
+
+
+def ant(steps=1600):
+    env = gym.make("Ant-v5")
+    env.reset(seed=0)
+    a = np.zeros(env.action_space.shape, dtype=env.action_space.dtype)
+    for _ in range(50):
+        env.step(a)
+    w = c = 0.0
+    done = 0
+    while done < steps:
+        w0, c0 = clocks()
+        n = 0
+        while done + n < steps:
+            _, _, te, tr, _ = env.step(a)
+            n += 1
+            if te or tr:
+                break
+        w1, c1 = clocks()
+        w, c, done = w + w1 - w0, c + c1 - c0, done + n
+        if te or tr:
+            env.reset(seed=0)
+    return w / steps, c / steps
+
+
+def _extra(mode, res):
+    """dec2 / decv2 / p99 (wall time; p99 also CPU time)."""
+    import time
+    arg = int(sys.argv[2]) if len(sys.argv) > 2 else None
+    if mode == "decv2":
+        from hexatip_gym.envs.multi_decision_env import HexapodTipMultiDecisionEnv
+        from hexatip_gym.envs.multi_decision import NVEC
+        env = HexapodTipMultiDecisionEnv(scenarios="hard-small", cache=True)
+        for i in range(len(env.pool)):               # warm: every entry's first decision cached
+            try:
+                env.reset(options={"index": i})
+            except RuntimeError:
+                pass
+        rng = np.random.default_rng(0)
+        def run(n_eps):
+            steps = 0
+            t = time.perf_counter()
+            for e in range(n_eps):
+                try:
+                    env.reset(options={"index": e % len(env.pool)})
+                except RuntimeError:
+                    continue
+                while True:
+                    m = env.action_masks()
+                    a = [int(rng.choice(np.flatnonzero(m[o:o + k]))) for o, k in zip(np.cumsum([0] + NVEC[:-1]), NVEC)]
+                    steps += 1
+                    if env.step(a)[2]:
+                        break
+            return steps / (time.perf_counter() - t)
+        res["dec_s"] = max(run(12) for _ in range(2))
+    elif mode == "dec2":
+        from bench_train import decisions_vec
+        w = (arg or 2)
+        res["workers"] = w
+        res["dec_s"] = decisions_vec(w, 16 * w, pool=8)
+    elif mode == "p99":
+        import gymnasium as gym
+        from hexatip_gym.baselines import make_policy
+        from hexatip_gym.scenarios import suite_scenarios, suite_seed
+        rec, cpu, other = [], [], []
+        for _ in range((arg or 1)):
+            for idx, sc in enumerate(suite_scenarios("paper6")):
+                env = gym.make("hexatip_gym/HexapodTip-v0", scenario=sc)
+                obs, _ = env.reset(seed=suite_seed("paper6", idx))
+                pol = make_policy("paper", env)
+                pol.reset(suite_seed("paper6", idx))
+                while True:
+                    a = pol.act(obs)
+                    c, t = time.thread_time(), time.perf_counter()
+                    obs, _, term, trunc, _ = env.step(a)
+                    dt, dc = time.perf_counter() - t, time.thread_time() - c
+                    if term or trunc:
+                        break
+                    if a["recover"] == 1:
+                        rec.append(dt); cpu.append(dc)
+                    else:
+                        other.append(dt)
+        rec, cpu, other = map(np.array, (rec, cpu, other))
+        res["n"] = len(rec)
+        res["p50_ms"], res["p99_ms"], res["max_ms"] = np.median(rec) * 1e3, np.quantile(rec, 0.99) * 1e3, rec.max() * 1e3
+        res["cpu_p50_ms"], res["cpu_p99_ms"] = np.median(cpu) * 1e3, np.quantile(cpu, 0.99) * 1e3
+        res["other_p99_ms"] = np.quantile(other, 0.99) * 1e3
+
+
+def main():
+    import hexatip_gym  # noqa: F401
+    from bench_speed import VEC_SCEN
+    from hexatip_gym.commands import NOOP
+    mode = sys.argv[1]
+    res = {"tree": os.path.basename(root), "mode": mode, "load": round(os.getloadavg()[0], 2)}
+    out = {}
+    ants = [ant()]
+
+    def tick(lvl, steps=800):
+        env = gym.make("hexatip_gym/HexapodTip-v0", scenario=VEC_SCEN, counterfactual=False, info_level=lvl)
+        env.reset(seed=0)
+        for _ in range(20):
+            env.step(NOOP)
+        w0, c0 = clocks()
+        for _ in range(steps):
+            env.step(NOOP)
+        w1, c1 = clocks()
+        return (w1 - w0) / steps, (c1 - c0) / steps
+
+    def vec(n, steps=1600):
+        v = gym.make_vec("hexatip_gym/HexapodTip-v0", num_envs=n, vectorization_mode="vector_entry_point",
+                         scenario=VEC_SCEN, counterfactual=False, info_level="lean")
+        v.reset(seed=0)
+        act = {k: np.stack([np.asarray(NOOP[k])] * n) for k in NOOP}
+        for _ in range(5):
+            v.step(act)
+        ticks = max(steps // n, 10)
+        w0, c0 = clocks()
+        for _ in range(ticks):
+            v.step(act)
+        w1, c1 = clocks()
+        v.close()
+        return (w1 - w0) / (ticks * n), (c1 - c0) / (ticks * n)
+
+    def dec(n=16):
+        from bench_train import make_warm, valid_action
+        env = make_warm(0, pool=8)()
+        rng = np.random.default_rng(0)
+        env.reset()
+        w0, c0 = clocks()
+        for _ in range(n):
+            env.step(valid_action(env.action_masks(), rng))
+            env.reset()
+        w1, c1 = clocks()
+        return (w1 - w0) / n, (c1 - c0) / n
+
+    if mode in ("dec2", "decv2", "p99"):
+        _extra(mode, res)
+        res["ant_wall_us"] = round(min(a[0] for a in ants + [ant()]) * 1e6, 1)
+        res["load_end"] = round(os.getloadavg()[0], 2)
+        print(json.dumps(res), flush=True)
+        return
+    jobs = {"tick": [("full", lambda: tick("full")), ("lean", lambda: tick("lean"))],
+            "vec": [(f"N{n}", (lambda n=n: vec(n))) for n in (1, 4, 16, 64)],
+            "dec": [("dec", dec)]}[mode]
+    for name, f in jobs:
+        best = min((f() for _ in range(2)), key=lambda x: x[1])
+        ants.append(ant())
+        out[name] = best
+    aw = min(a[0] for a in ants)
+    ac = min(a[1] for a in ants)
+    res["ant_wall_us"], res["ant_cpu_us"] = round(aw * 1e6, 1), round(ac * 1e6, 1)
+    res["ant_spread"] = round(max(a[0] for a in ants) / aw, 2)
+    for name, (w, c) in out.items():
+        if name == "dec":
+            res["dec_per_s_wall"] = round(1 / w, 2)
+            res["dec_cost_ant_steps_cpu"] = round(c / ac, 1)
+            res["dec_cost_ant_steps_wall"] = round(w / aw, 1)
+        else:
+            res[name + "_wall"], res[name + "_cpu"] = round(w / aw, 3), round(c / ac, 3)
+    res["load_end"] = round(os.getloadavg()[0], 2)
+    print(json.dumps(res), flush=True)
+
+
+if __name__ == "__main__":
+    main()
