@@ -6,9 +6,10 @@ counterfactual no-intervention rollout, the observation, the reward terms, the i
 episode scores.  The driver (:class:`GroundDriver`) owns the ground: which scenarios exist and how one
 is drawn per reset, the simulator model, and what the ground and the gait do every tick.
 
-Snapshots (:mod:`hexatip_gym.envs.snapshots`): :meth:`HexapodEnv.save_state` / :meth:`HexapodEnv.load_state` continue an episode exactly
-(physics, sensors, controller, scorer, driver and the env's own bookkeeping); ``copy.deepcopy`` and
-``pickle`` copy the whole env (the renderer is dropped and recreated on the next ``render()``).
+Snapshots (:mod:`hexatip_gym.envs.snapshots`): :meth:`HexapodEnv.save_state` / :meth:`HexapodEnv.load_state`
+continue an episode exactly (physics, sensors, controller, scorer, driver and the env's own bookkeeping);
+``copy.deepcopy`` and ``pickle`` copy the whole env (the renderer is dropped and recreated on the next
+``render()``).
 """
 from __future__ import annotations
 
@@ -322,13 +323,13 @@ class HexapodEnv(RecoveryCommandMixin, SnapshotMixin, gym.Env):
         return self._end_step(rewards, events)
 
     def step_unobserved(self, action=None) -> tuple[bool, bool, dict]:
-        """``step(action)`` (``None``: the no-op) for a rollout that reads neither the observation nor the robot's estimate
-        (the decision envs' rollouts after their command): the same tick — physics, noise draws,
+        """``step(action)`` (``None``: the no-op) for a rollout that reads neither the observation nor the
+        robot's estimate (the decision envs' rollouts after their command): the same tick — physics, noise draws,
         controller, swing, scorer, events, rewards, termination and the last step's scores, bit for bit
         — without building the observation, the estimated FASM (a pure function of the reading, made
         on demand if the simulation then fails) or more than the lean info (``fasm_est_deg`` left out).
         Returns (terminated, truncated, info)."""
-        rewards, events = self._begin_step(None if action is None else parse_action(action), parsed=True)
+        rewards, events = self._begin_step(action, parsed=action is None)
         if self.sim_error is None:
             try:
                 self._advance(self.np_random, swing_active=True)
