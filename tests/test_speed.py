@@ -333,3 +333,27 @@ def test_vector_env_batched_noops_parse_like_single_actions():
             a.step(acts)
     a.close()
     b.close()
+
+
+def test_step_unobserved_failure_reports_the_estimate_of_the_last_reading():
+    """A simulation failure right after unobserved ticks: the truncating step's info (made from the last
+    good reading, its estimate computed on demand) and scores are those of step()'s."""
+    from hexatip_gym.envs.tip_env import HexapodTipEnv
+    from hexatip_gym.sim.simulator import SimulationDiverged
+    a, b = (HexapodTipEnv(scenario=NOISY, counterfactual=False, info_level="lean") for _ in range(2))
+    for e in (a, b):
+        e.reset(seed=3)
+        for _ in range(15):
+            e.step(NOOP)
+    for _ in range(5):
+        a.step(NOOP)
+        b.step_unobserved()
+
+    def boom():
+        raise SimulationDiverged("forced in the test")
+    a.sim.check = b.sim.check = boom
+    oa, ra, ta, ua, ia = a.step(NOOP)
+    te, tr, ib = b.step_unobserved()
+    assert ua and tr and not (ta or te) and ia["sim_error"] == ib["sim_error"]
+    assert ia["fasm_est_deg"] == ib["fasm_est_deg"] and set(ia) == set(ib)
+    assert ia["scores"] | {"qp_time_mean_us": 0} == ib["scores"] | {"qp_time_mean_us": 0}
