@@ -118,6 +118,70 @@ def test_lean_info_keeps_the_full_info_values():
         gym.make("hexatip_gym/HexapodTip-v0", info_level="some")
 
 
+# ============================================================================== cached resets, unobserved steps
+NOISY = dict(name="noisy", stance="135", tilt_azimuth_deg=90.0, tilt_peak_deg=-30.0, tilt_rate_deg_s=6.0,
+             tilt_start_s=0.2, hold_s=0.6, noise_gyro=0.01, noise_force_frac=0.02, noise_joint=0.001,
+             payload_mass=300.0)
+CMD = {"recover": 1, "leg": 1, "foothold": np.array([0.2, -0.1], np.float32), "swing_time": np.array([0.6], np.float32)}
+
+
+def _episode_rest(u, first):
+    """The rest of ``u``'s episode: ``first`` then no-ops; every step's outputs (bytes for arrays)."""
+    out, a = [], first
+    while True:
+        o, r, te, tr, info = u.step(a)
+        a = NOOP
+        out.append((o.tobytes(), r, te, tr, {k: (v.tobytes() if isinstance(v, np.ndarray) else v)
+                                             for k, v in info.items() if k != "scores"},
+                    {k: v for k, v in info.get("scores", {}).items() if k != "qp_time_mean_us"}))
+        if te or tr:
+            return out
+
+
+def test_reset_from_snapshot_is_reset_then_load_state():
+    """The decision envs' cached reset skips the reset's settle: the episode that continues is bit for bit
+    the one after reset(seed) + load_state (noise stream, weighed payload mass and a recovery included)."""
+    from hexatip_gym.envs.tip_env import HexapodTipEnv
+    src = HexapodTipEnv(scenario=NOISY, counterfactual=False, info_level="lean")
+    src.reset(seed=5)
+    for _ in range(12):
+        src.step(NOOP)
+    st, rng, extra = src.save_state(), src.np_random.bit_generator.state, src.settled_snapshot()
+    assert extra["weighed"] and extra["mass_est"] > src.robot.total_mass + 200   # the payload was weighed
+    old = HexapodTipEnv(scenario="climb-135", counterfactual=False, info_level="lean")
+    old.reset(seed=5, options={"scenario": NOISY})
+    old.load_state(st)
+    old.np_random.bit_generator.state = rng
+    new = HexapodTipEnv(scenario="climb-135", counterfactual=False, info_level="lean")
+    new.reset(seed=1)                                    # an unrelated episode before
+    new.reset_from_snapshot(st, extra, rng, seed=5, options={"scenario": NOISY})
+    assert new.mass_est == old.mass_est and new.controller.m == old.controller.m
+    assert new.active == old.active and new.t_end == old.t_end
+    assert _episode_rest(new, CMD) == _episode_rest(old, CMD)
+
+
+def test_step_unobserved_is_the_step_without_its_observation():
+    """step_unobserved changes the env exactly as step does (the estimate and observation are only skipped):
+    same lean info (less fasm_est_deg), rewards, flags and scores, and a later step() sees the same state."""
+    from hexatip_gym.envs.tip_env import HexapodTipEnv
+    a, b = (HexapodTipEnv(scenario=NOISY, counterfactual=True, info_level="lean") for _ in range(2))
+    a.reset(seed=2)
+    b.reset(seed=2)
+    for t in range(200):
+        act = CMD if t == 10 else NOOP
+        _, r, te, tr, ia = a.step(act)
+        te2, tr2, ib = b.step_unobserved(None if t != 10 else CMD)
+        assert (te, tr) == (te2, tr2) and r == sum(v for k, v in ib.items() if k.startswith("reward_"))
+        assert set(ib) == set(ia) - {"fasm_est_deg"}
+        for k, v in ib.items():
+            assert (v == ia[k]) if k != "foot_forces" else np.array_equal(v, ia[k]), k
+        if t == 20:                                   # switch back: the observed steps are the same too
+            rest_a, rest_b = _episode_rest(a, NOOP), _episode_rest(b, NOOP)
+            assert rest_a == rest_b and "t_fall" in rest_a[-1][-1]
+            return
+    raise AssertionError("unreachable")
+
+
 # ============================================================================== the native vector env
 from gymnasium.vector import AutoresetMode, VectorEnv  # noqa: E402
 
@@ -213,3 +277,83 @@ def test_walk_vector_env_matches_single():
         obs, r, *_ = v.step(act)
         ref = [e.step(NOOP)[0] for e in singles]
         assert np.array_equal(obs, np.array(ref))
+
+
+def test_vector_env_add_info_is_gymnasiums():
+    """HexapodVectorEnv._add_info (the per-step info batching, written without per-key allocations) builds
+    exactly what Gymnasium's VectorEnv._add_info builds: keys, order, dtypes, values and masks."""
+    from gymnasium.vector import VectorEnv as Base
+    v = _vec(3, scenario=SHORT)
+    infos = [{"time": 0.02, "fallen": False, "n": 3, "x": np.float32(1.5), "f": np.ones((6, 3)), "name": "a",
+              "axis": None, "scores": {"t": 1.0, "legs": [1, 2], "sub": {"k": np.int64(2)}}, "final_obs": np.zeros(2)},
+             {"time": 0.04, "command": "accepted", "f": np.zeros((6, 3)), "axis": (1, 3), "scores": {"t": None}},
+             {"fallen": True, "n": 4, "name": "c", "extra": np.bool_(True), "final_obs": None}]
+    for order in ((0, 1, 2), (2, 0, 1), (1, 2, 0)):
+        a, b = {}, {}
+        for k in order:
+            a = v.unwrapped._add_info(a, infos[k], k)
+            b = Base._add_info(v.unwrapped, b, infos[k], k)
+
+        def same(x, y):
+            assert type(x) is type(y) and list(x) == list(y) if isinstance(x, dict) else True
+            if isinstance(x, dict):
+                for key in x:
+                    same(x[key], y[key])
+            else:
+                assert x.dtype == y.dtype and x.shape == y.shape
+                if x.dtype == object:
+                    assert all((p is q) or np.array_equal(p, q) for p, q in zip(x.ravel(), y.ravel()))
+                else:
+                    assert x.tobytes() == y.tobytes()
+        same(a, b)
+    v.close()
+
+
+def test_vector_env_batched_noops_parse_like_single_actions():
+    """The vector env finds the batch's no-ops at once (vector.py _noop_mask): a batch with a no-op whose
+    leg is out of range, a NaN foothold or a bool recover still raises parse_action's ValueError, and a
+    batch of no-ops and commands steps exactly as the same actions given one per robot."""
+    from hexatip_gym.commands import noop
+    a, b = _vec(3, scenario=SHORT), _vec(3, scenario=SHORT)
+    a.reset(seed=4)
+    b.reset(seed=4)
+    cmd = {"recover": 1, "leg": 1, "foothold": np.array([0.1, 0.0], np.float32),
+           "swing_time": np.array([0.5], np.float32)}
+    for t in range(6):
+        acts = [noop(), cmd if t == 2 else noop(), noop()]
+        oa, ra, ta, ua, ia = a.step(_batched(acts))
+        ob, rb, tb, ub, ib = b.step(acts)
+        assert oa.tobytes() == ob.tobytes() and np.array_equal(ra, rb) and np.array_equal(ta, tb)
+        assert (ia.get("command") == ib.get("command")).all() if "command" in ia else "command" not in ib
+    for bad in ({"leg": np.array([0, 6, 0])}, {"foothold": np.array([[0, 0], [np.nan, 0], [0, 0]], np.float32)},
+                {"recover": np.array([False, False, False])}):
+        acts = _batched([noop(), noop(), noop()])
+        acts.update(bad)
+        with pytest.raises(ValueError):
+            a.step(acts)
+    a.close()
+    b.close()
+
+
+def test_step_unobserved_failure_reports_the_estimate_of_the_last_reading():
+    """A simulation failure right after unobserved ticks: the truncating step's info (made from the last
+    good reading, its estimate computed on demand) and scores are those of step()'s."""
+    from hexatip_gym.envs.tip_env import HexapodTipEnv
+    from hexatip_gym.sim.simulator import SimulationDiverged
+    a, b = (HexapodTipEnv(scenario=NOISY, counterfactual=False, info_level="lean") for _ in range(2))
+    for e in (a, b):
+        e.reset(seed=3)
+        for _ in range(15):
+            e.step(NOOP)
+    for _ in range(5):
+        a.step(NOOP)
+        b.step_unobserved()
+
+    def boom():
+        raise SimulationDiverged("forced in the test")
+    a.sim.check = b.sim.check = boom
+    oa, ra, ta, ua, ia = a.step(NOOP)
+    te, tr, ib = b.step_unobserved()
+    assert ua and tr and not (ta or te) and ia["sim_error"] == ib["sim_error"]
+    assert ia["fasm_est_deg"] == ib["fasm_est_deg"] and set(ia) == set(ib)
+    assert ia["scores"] | {"qp_time_mean_us": 0} == ib["scores"] | {"qp_time_mean_us": 0}

@@ -32,7 +32,12 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from hexatip_gym.commands import ACTION_KEYS
 from hexatip_gym.sim.simulator import SimulationDiverged
+
+
+_MISSING = object()
+_SCALARS = (int, float, bool)
 
 
 def _physics(sims: list) -> None:
@@ -64,6 +69,7 @@ class HexapodVectorEnv(VectorEnv):
         self.num_threads = n
         self._pool = ThreadPoolExecutor(n, thread_name_prefix="hexatip-physics") if n > 1 else None
         self._autoreset = np.zeros(self.num_envs, dtype=bool)
+        self._mask_keys: dict = {}          # info key -> "_key" (see _add_info)
         self._obs = np.zeros((self.num_envs, *self.single_observation_space.shape), dtype=np.float32)
 
     # ------------------------------------------------------------------ gym.vector API
@@ -82,7 +88,12 @@ class HexapodVectorEnv(VectorEnv):
         return self._obs.copy(), infos
 
     def step(self, actions):
-        actions = self._split(actions)
+        noop = self._noop_mask(actions)
+        if noop is None:
+            actions = self._split(actions)
+        else:                                   # a batched no-op is None (parse_action's result) per robot
+            batch, keys = actions, list(actions)
+            actions = [None if noop[k] else {key: batch[key][k] for key in keys} for k in range(self.num_envs)]
         n = self.num_envs
         rewards = np.zeros(n)
         terminated = np.zeros(n, dtype=bool)
@@ -95,7 +106,7 @@ class HexapodVectorEnv(VectorEnv):
                 self._obs[k], info = env.reset()
                 infos = self._add_info(infos, info, k)
                 continue
-            rw, ev = env._begin_step(actions[k])
+            rw, ev = env._begin_step(actions[k], parsed=actions[k] is None)
             if env.sim_error is None:           # (a divergence in reset is flagged: no physics then)
                 try:
                     env.sim.apply(env._control(swing_active=True), env.servo)
@@ -126,6 +137,40 @@ class HexapodVectorEnv(VectorEnv):
             env.close()
 
     # ------------------------------------------------------------------ internals
+    def _add_info(self, vector_infos: dict, env_info: dict, env_num: int) -> dict:
+        """Gymnasium's ``VectorEnv._add_info`` (same arrays, dtypes, masks and key order), without its
+        per-key allocation of a mask that already exists and its per-key f-string (every robot, every step)."""
+        n = self.num_envs
+        masks = self._mask_keys
+        for key, value in env_info.items():
+            mkey = masks.get(key)
+            if mkey is None:
+                mkey = masks[key] = f"_{key}"
+            if key == "final_obs":
+                array = vector_infos.get(key, _MISSING)
+                if array is _MISSING:
+                    array = np.full(n, fill_value=None, dtype=object)
+                array[env_num] = value
+            elif isinstance(value, dict):
+                array = self._add_info(vector_infos.get(key, {}), value, env_num)
+            else:
+                array = vector_infos.get(key, _MISSING)
+                if array is _MISSING:
+                    t = type(value)
+                    if t in _SCALARS or issubclass(t, np.number):
+                        array = np.zeros(n, dtype=t)
+                    elif isinstance(value, np.ndarray):
+                        array = np.zeros((n, *value.shape), dtype=value.dtype)
+                    else:
+                        array = np.full(n, fill_value=None, dtype=object)
+                array[env_num] = value
+            array_mask = vector_infos.get(mkey, _MISSING)
+            if array_mask is _MISSING:
+                array_mask = np.zeros(n, dtype=np.bool_)
+            array_mask[env_num] = True
+            vector_infos[key], vector_infos[mkey] = array, array_mask
+        return vector_infos
+
     def _run_physics(self, sims: list) -> None:
         if self._pool is None or len(sims) < 2:
             _physics(sims)
@@ -136,6 +181,31 @@ class HexapodVectorEnv(VectorEnv):
         _physics(chunks[0])                         # the main thread takes a share too
         for f in futures:
             f.result()
+
+    def _noop_mask(self, actions) -> np.ndarray | None:
+        """For a batched Dict action of the four plain keys: the robots whose action is a valid no-op
+        (recover 0, leg in 0..5, finite Box values of the right shape and a real dtype), for which
+        ``parse_action`` returns None — found for the whole batch in a few numpy calls instead of a
+        parse per robot; the other robots are parsed alone (same commands, same errors in the same
+        order).  None for any other form of ``actions`` (every robot is then parsed alone)."""
+        if not isinstance(actions, dict) or actions.keys() != ACTION_KEYS:
+            return None
+        n = self.num_envs
+        rec, leg, fh, st = actions["recover"], actions["leg"], actions["foothold"], actions["swing_time"]
+        if not (type(rec) is np.ndarray and type(leg) is np.ndarray and type(fh) is np.ndarray
+                and type(st) is np.ndarray):
+            return None
+        if rec.shape != (n,) or leg.shape != (n,) or fh.shape != (n, 2) or st.shape != (n, 1):
+            return None
+        if rec.dtype.kind not in "iu" or leg.dtype.kind not in "iu" or fh.dtype.kind not in "iuf" \
+                or st.dtype.kind not in "iuf":
+            return None
+        ok = (rec == 0) & (leg >= 0) & (leg < 6)
+        if fh.dtype.kind == "f":
+            ok &= np.isfinite(fh).all(axis=1)
+        if st.dtype.kind == "f":
+            ok &= np.isfinite(st).all(axis=1)
+        return ok
 
     def _split(self, actions) -> list:
         """Per-robot actions from a batched Dict action (dict of arrays), or a sequence of single actions."""
