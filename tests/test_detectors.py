@@ -169,3 +169,122 @@ def test_learned_training_runs_and_writes_weights_only_files(tmp_path, level):
     assert all(isinstance(v, torch.Tensor) for v in state.values())
     d = make_detector("learned", names, robot, 0.02, weights=str(out))
     assert np.isfinite(d.update(lvl))
+
+
+def test_learned_t_last_labels_hand_made_episode():
+    """v3 labels: a recoverable fall is positive on [t_last − pre_s, t_last] (weight 1 − post_weight) and
+    after t_last (post_weight), earlier ticks left out; a fall with no t_last: the last horizon_s, weighted
+    unrecoverable_weight; a safe episode: every neg_stride-th tick negative, weights summing to 1."""
+    pytest.importorskip("torch")
+    from hexatip_gym.detectors import train_learned as learned
+    t = np.round(np.arange(100) * 0.1, 10)                   # 0.0 … 9.9 s
+    rec = {"t": t, "fell": True, "t_fall": 9.9, "t_last": 6.0}
+    y, w = learned.tick_labels(rec, pre_s=2.0, post_weight=0.25)
+    assert (y == 1).all()
+    pre = (t >= 4.0) & (t <= 6.0)
+    assert (w[t < 4.0 - 1e-9] == 0).all() and np.count_nonzero(w[pre]) == 21
+    assert w[pre].sum() == pytest.approx(0.75) and w[t > 6.0].sum() == pytest.approx(0.25)
+    unrec = {"t": t, "fell": True, "t_fall": 9.9, "t_last": None}
+    y, w = learned.tick_labels(unrec, horizon_s=3.0, unrecoverable_weight=0.5)
+    assert w.sum() == pytest.approx(0.5) and (w[t < 6.9 - 1e-9] == 0).all() and (w[t >= 6.9] > 0).all()
+    safe = {"t": t, "fell": False, "t_fall": None, "t_last": None}
+    y, w = learned.tick_labels(safe, neg_stride=4)
+    assert (y == 0).all() and np.count_nonzero(w) == 25 and w.sum() == pytest.approx(1.0)
+    y, keep = learned.tick_labels(rec, label_mode="fall", horizon_s=3.0)   # v2: the last 3 s, weight 1
+    assert set(np.unique(keep)) == {0.0, 1.0} and keep[t >= 6.9].all() and not keep[t < 6.9 - 1e-9].any()
+    with pytest.raises(ValueError):
+        learned.tick_labels(rec, label_mode="nope")
+
+
+def test_learned_threshold_rule_matches_fasm_timely():
+    """min_timely = fasm's timely rate on the same episodes: fasm (ξ_f − S_est ≥ 0 before t_last) catches
+    2 of 2 recoverable falls → the rule keeps every one of them timely (θ = the lowest pre-deadline max)."""
+    pytest.importorskip("torch")
+    from hexatip_gym.detectors import train_learned as learned
+    names = ["a", "fasm_est_deg"]
+    t = np.arange(10) * 1.0
+    eps, scores = [], []
+    for pre_max, margin in ((3.0, 10.0), (1.5, 19.0)):          # fasm fires on both (S_est ≤ 20 before t_last)
+        obs = np.full((10, 2), 30.0)
+        obs[2:, 1] = margin
+        eps.append({"t": t, "obs": obs, "fell": True, "t_fall": 9.0, "t_last": 5.0})
+        s = np.zeros(10)
+        s[3] = pre_max
+        scores.append(s)
+    for safe_max in (1.0, 2.0, 4.0):
+        eps.append({"t": t, "obs": np.full((10, 2), 25.0), "fell": False, "t_fall": None, "t_last": None})
+        scores.append(np.full(10, safe_max))
+    fasm = learned.operating_point(learned.fasm_scores(eps, names), eps, 0.0)
+    assert fasm["timely"] == 1.0 and fasm["far"] == 0.0
+    cal = learned.calibrate(scores, eps, fasm["timely"])
+    assert cal["threshold"] == 1.5 and cal["val_timely"] == 1.0 and cal["val_far"] == pytest.approx(2 / 3)
+    assert learned.operating_point(scores, eps, 2.5)["timely"] == 0.5
+
+
+def test_learned_stratified_folds_spread_recoverable_falls():
+    pytest.importorskip("torch")
+    from hexatip_gym.detectors import train_learned as learned
+    eps = ([{"fell": False, "t_last": None}] * 20 + [{"fell": True, "t_last": 1.0}] * 8
+           + [{"fell": True, "t_last": None}] * 12)
+    f = learned.stratified_folds(eps, 4, np.random.default_rng(0))
+    rec = f[20:28]
+    assert sorted(np.bincount(rec, minlength=4)) == [2, 2, 2, 2]
+    assert sorted(np.bincount(f, minlength=4)) == [10, 10, 10, 10]
+    assert (learned.stratified_folds(eps, 4, np.random.default_rng(0)) == f).all()   # seeded
+
+
+def test_learned_members_merge_to_the_mean_logit(tmp_path, level):
+    """An ensemble file (``members: K``, keys m<i>.…) loads as one network whose logit is the members' mean."""
+    torch = pytest.importorskip("torch")
+    from hexatip_gym.detectors import learned
+    cfg = {"window": 25, "channels": 8, "kernel": 5, "dilations": [1, 2], "features": learned.N_FEATURES,
+           "dropout": 0.1, "members": 3, "mean": [0.0] * learned.N_FEATURES, "std": [1.0] * learned.N_FEATURES,
+           "threshold": 0.0}
+    torch.manual_seed(0)
+    nets = [learned.build_net(cfg).eval() for _ in range(3)]
+    path = tmp_path / "ens.pt"
+    torch.save({f"m{i}.{k}": v for i, n in enumerate(nets) for k, v in n.state_dict().items()}, path)
+    path.with_suffix(".json").write_text(json.dumps(cfg))
+    merged, _ = learned.load_model(path)
+    x = torch.randn(4, learned.N_FEATURES, 25)
+    with torch.no_grad():
+        want = torch.stack([n(x) for n in nets]).mean(0)
+        assert torch.allclose(merged(x), want, atol=1e-5)
+
+
+def test_learned_cross_fitted_training_from_draws(tmp_path, level):
+    """v3 path: two draws (one .npz each, ``seeds``), t_last labels, K = 2 cross-fitted members, the
+    threshold on the out-of-fold scores at fasm's timely rate; the file loads as one detector; the same
+    seed gives the same model."""
+    torch = pytest.importorskip("torch")
+    from hexatip_gym.detectors import train_learned as learned
+    names, robot, lvl, _ = level
+    rng = np.random.default_rng(0)
+    paths = []
+    for d in range(2):
+        eps = []
+        for k in range(8):
+            fell = k % 2 == 0
+            n = 120
+            obs = np.repeat(lvl[None].astype(np.float32), n, axis=0) + rng.normal(0, 1e-3, (n, len(lvl))).astype(np.float32)
+            if fell:
+                obs[:, names.index("fasm_est_deg")] = np.linspace(30.0, -5.0, n)
+            eps.append({"obs": obs, "t": np.arange(n) * 0.02, "fell": fell, "t_fall": 2.38 if fell else None,
+                        "t_last": (1.5 if k % 4 == 0 else None) if fell else None, "scenario": f"d{d}s{k}"})
+        paths.append(tmp_path / f"d{d}.npz")
+        learned.save_data(eps, paths[-1], names)
+    kw = dict(seeds=[None, 5], episodes=[None, 6], data=[str(p) for p in paths], minutes=0.5, max_epochs=2, window=10,
+              channels=4, dilations=(1,), folds=2, label_mode="t_last", pre_s=0.5, min_timely="fasm", dropout=0.1,
+              aug_noise=0.05, es_frac=0.5, patience=1)
+    rec = learned.train_learned_detector(tmp_path / "m.pt", **kw)
+    t = rec["training"]
+    assert rec["members"] == 2 and t["episodes"] == 14 and [d["episodes"] for d in t["draws"]] == [8, 6]
+    assert t["fasm_oof_timely"] == 1.0 and t["oof_timely"] == 1.0 and "fasm" in rec["threshold_rule"]
+    state = torch.load(tmp_path / "m.pt", weights_only=True)
+    assert {k.split(".")[0] for k in state} == {"m0", "m1"}
+    d = make_detector("learned", names, robot, 0.02, weights=str(tmp_path / "m.pt"))
+    assert d.threshold == rec["threshold"] and np.isfinite(d.update(lvl))
+    rec2 = learned.train_learned_detector(tmp_path / "m2.pt", **kw)
+    assert rec2["threshold"] == rec["threshold"]
+    state2 = torch.load(tmp_path / "m2.pt", weights_only=True)
+    assert all(torch.equal(state[k], state2[k]) for k in state)

@@ -66,27 +66,64 @@ class FeatureMap:
 
 
 def build_net(cfg: dict) -> nn.Module:
-    """Conv1d stack (kernel ``kernel``, dilations ``dilations``, ReLU) → mean over time → linear logit."""
+    """Conv1d stack (kernel ``kernel``, dilations ``dilations``, ReLU) → mean over time → [dropout] →
+    linear logit.  ``dropout`` > 0 (training only; the identity in eval mode) shifts the last layer's key."""
     c, k = int(cfg["channels"]), int(cfg["kernel"])
     layers, c_in = [], int(cfg.get("features", N_FEATURES))
     for d in cfg.get("dilations", [1, 2]):
         layers += [nn.Conv1d(c_in, c, k, dilation=int(d)), nn.ReLU()]
         c_in = c
-    return nn.Sequential(*layers, nn.AdaptiveAvgPool1d(1), nn.Flatten(), nn.Linear(c, 1))
+    layers += [nn.AdaptiveAvgPool1d(1), nn.Flatten()]
+    if float(cfg.get("dropout", 0.0)) > 0.0:
+        layers.append(nn.Dropout(float(cfg["dropout"])))
+    return nn.Sequential(*layers, nn.Linear(c, 1))
+
+
+def merge_members(nets: list[nn.Module], cfg: dict) -> nn.Module:
+    """One network whose logit is exactly the mean of ``nets``' logits (an ensemble of :func:`build_net`
+    members in one call): the first conv's output channels concatenated, the later convs grouped (one
+    group per member), the final linear over all members' pooled channels with weights / K."""
+    K, c = len(nets), int(cfg["channels"])
+    convs = [[m for m in net if isinstance(m, nn.Conv1d)] for net in nets]
+    lins = [[m for m in net if isinstance(m, nn.Linear)][0] for net in nets]
+    layers = []
+    for j, conv0 in enumerate(convs[0]):
+        merged = nn.Conv1d(conv0.in_channels if j == 0 else K * c, K * c, conv0.kernel_size[0],
+                           dilation=conv0.dilation[0], groups=1 if j == 0 else K)
+        with torch.no_grad():
+            merged.weight.copy_(torch.cat([cv[j].weight for cv in convs]))
+            merged.bias.copy_(torch.cat([cv[j].bias for cv in convs]))
+        layers += [merged, nn.ReLU()]
+    lin = nn.Linear(K * c, 1)
+    with torch.no_grad():
+        lin.weight.copy_(torch.cat([m.weight for m in lins], dim=1) / K)
+        lin.bias.copy_(torch.stack([m.bias for m in lins]).mean(0))
+    return nn.Sequential(*layers, nn.AdaptiveAvgPool1d(1), nn.Flatten(), lin).eval()
 
 
 def load_model(weights: str | Path) -> tuple[nn.Module, dict]:
-    """(network, config) from ``<name>.pt`` (state_dict, ``weights_only=True``) and ``<name>.json``."""
+    """(network, config) from ``<name>.pt`` (state_dict, ``weights_only=True``) and ``<name>.json``.
+
+    With ``members: K`` in the JSON the state_dict holds K networks (keys ``m<i>.<key>``) and the score is
+    the mean of their logits (:func:`merge_members`)."""
     p = Path(weights)
     if not p.is_absolute() and not p.exists():
         p = MODELS_DIR / p
     cfg = json.loads(p.with_suffix(".json").read_text())
     if int(cfg.get("features", N_FEATURES)) != N_FEATURES:
         raise ValueError(f"{p}: a model over {cfg.get('features')} features; this code makes {N_FEATURES} — retrain it")
-    net = build_net(cfg)
-    net.load_state_dict(torch.load(p, weights_only=True, map_location="cpu"))
-    net.eval()
-    return net, cfg
+    state = torch.load(p, weights_only=True, map_location="cpu")
+    K = int(cfg.get("members", 1))
+    if K == 1 and "members" not in cfg:
+        net = build_net(cfg)
+        net.load_state_dict(state)
+        return net.eval(), cfg
+    nets = []
+    for i in range(K):
+        net = build_net(cfg)
+        net.load_state_dict({k[len(f"m{i}."):]: v for k, v in state.items() if k.startswith(f"m{i}.")})
+        nets.append(net.eval())
+    return merge_members(nets, cfg), cfg
 
 
 class LearnedDetector(_Base):

@@ -72,6 +72,8 @@ def featurize(eps: list[dict], obs_names: list[str]) -> None:
     """Adds ``x`` (ticks × features, float32) to every episode."""
     fmap = FeatureMap(obs_names)
     for e in eps:
+        if "x" in e:
+            continue
         e["x"] = np.asarray([fmap(o) for o in e["obs"]], np.float32)
 
 
@@ -85,12 +87,55 @@ def _padded(ep: dict, w: int) -> np.ndarray:
 
 
 def _labels(ep: dict, horizon_s: float, neg_stride: int) -> tuple[np.ndarray, np.ndarray]:
-    """(y, keep) per tick: see the module docstring (every ``neg_stride``-th tick of a safe episode)."""
+    """(y, keep) per tick, ``label_mode: fall`` (v2): every tick of a falling episode from ``horizon_s``
+    before the fall on is positive, every ``neg_stride``-th tick of a safe episode negative."""
     n = len(ep["t"])
     if not ep["fell"]:
         return np.zeros(n, np.float32), np.arange(n) % neg_stride == 0
     pos = ep["t"] >= ep["t_fall"] - horizon_s
     return pos.astype(np.float32), pos
+
+
+def tick_labels(ep: dict, label_mode: str = "t_last", horizon_s: float = 3.0, pre_s: float = 2.0,
+                post_weight: float = 0.25, unrecoverable_weight: float = 0.5, neg_stride: int = 4,
+                pos_stride: int = 1) -> tuple[np.ndarray, np.ndarray]:
+    """(y, weight) per tick; weight 0 = left out.  Each episode's weights sum to its episode weight.
+
+    ``t_last`` (v3): a *recoverable* fall (``t_last`` known) is positive on ``[t_last − pre_s, t_last]``
+    (the detector must fire before the recovery window closes; those ticks share weight 1 − post_weight)
+    and on ``(t_last, t_fall]`` (weight ``post_weight``); earlier ticks are left out.  A fall with no
+    ``t_last`` is positive from ``horizon_s`` before the fall (episode weight ``unrecoverable_weight``).
+    A safe episode is negative on every ``neg_stride``-th tick (episode weight 1).  Positive ticks are
+    thinned to every ``pos_stride``-th.  ``fall``: the v2 labels (:func:`_labels`), every kept tick weight 1.
+    """
+    t, n = np.asarray(ep["t"]), len(ep["t"])
+    if label_mode == "fall":
+        y, keep = _labels(ep, horizon_s, neg_stride)
+        return y, keep.astype(np.float32)
+    if label_mode != "t_last":
+        raise ValueError(f"label_mode must be 't_last' or 'fall', got {label_mode!r}")
+    w = np.zeros(n, np.float32)
+    if not ep["fell"]:
+        keep = np.arange(n) % neg_stride == 0
+        w[keep] = 1.0 / keep.sum()
+        return np.zeros(n, np.float32), w
+    thin = np.arange(n) % pos_stride == 0
+    if ep["t_last"] is None:
+        pos = (t >= ep["t_fall"] - horizon_s) & thin
+        if pos.any():
+            w[pos] = unrecoverable_weight / pos.sum()
+        return np.ones(n, np.float32), w
+    tl = ep["t_last"]
+    pre = (t >= tl - pre_s) & (t <= tl + 1e-9) & thin
+    post = (t > tl + 1e-9) & thin
+    if not post.any():
+        pre_w = 1.0
+    else:
+        pre_w = 1.0 - post_weight
+        w[post] = post_weight / post.sum()
+    if pre.any():
+        w[pre] = pre_w / pre.sum()
+    return np.ones(n, np.float32), w
 
 
 def _episode_scores(net, eps, cfg, mean, std) -> list[np.ndarray]:
@@ -102,6 +147,23 @@ def _episode_scores(net, eps, cfg, mean, std) -> list[np.ndarray]:
             out.append(torch.cat([net(torch.from_numpy(xw[b:b + 4096].astype(np.float32)))[:, 0]
                                   for b in range(0, len(xw), 4096)]).numpy())
     return out
+
+
+def fasm_scores(eps: list[dict], obs_names: list[str], xi_f_deg: float = 20.0) -> list[np.ndarray]:
+    """The paper's ``fasm`` detector's score per tick (ξ_f − S_est from the observation; fires at ≥ 0)."""
+    i = list(obs_names).index("fasm_est_deg")
+    return [xi_f_deg - np.asarray(e["obs"][:, i], float) for e in eps]
+
+
+def operating_point(scores, eps, threshold: float) -> dict:
+    """FAR (safe episodes whose max score reaches θ), timely rate (recoverable falls whose max score up
+    to ``t_last`` reaches θ) and AUC, as :mod:`hexatip_gym.detection` scores them."""
+    safe = np.array([s.max() for s, e in zip(scores, eps) if not e["fell"]])
+    pre = np.array([s[e["t"] <= e["t_last"]].max() for s, e in zip(scores, eps)
+                    if e["fell"] and e["t_last"] is not None])
+    return {"far": float((safe >= threshold).mean()) if safe.size else math.nan,
+            "timely": float((pre >= threshold).mean()) if pre.size else math.nan,
+            "auc": auc_mann_whitney(pre, safe), "safe": int(safe.size), "recoverable": int(pre.size)}
 
 
 def calibrate(scores, eps, min_timely: float) -> dict:
@@ -128,34 +190,186 @@ def calibrate(scores, eps, min_timely: float) -> dict:
             "val_safe": int(safe.size), "val_falls": int(caught_1s.size), "val_recoverable": int(pre.size)}
 
 
-def train_learned_detector(out_path: str | Path = MODELS_DIR / "detector_cnn.pt", episodes: int | None = None,
+def _category(e: dict) -> int:
+    return 0 if not e["fell"] else (1 if e["t_last"] is not None else 2)
+
+
+def stratified_folds(eps: list[dict], k: int, rng: np.random.Generator) -> np.ndarray:
+    """Fold index per episode: each category (safe, recoverable fall, other fall) dealt round-robin over
+    the ``k`` folds in a seeded random order, so every fold holds about 1/k of the recoverable falls."""
+    fold = np.zeros(len(eps), int)
+    cats = np.array([_category(e) for e in eps])
+    start = 0
+    for c in (0, 1, 2):
+        idx = np.flatnonzero(cats == c)
+        idx = idx[rng.permutation(idx.size)]
+        fold[idx] = (start + np.arange(idx.size)) % k
+        start = (start + idx.size) % k
+    return fold
+
+
+def _window_set(eps, w, mean, std, lab):
+    """(padded normalised ticks, window start indices, labels, weights) over ``eps`` (kept ticks only)."""
+    xs, idx, ys, ws, off = [], [], [], [], 0
+    for ep in eps:
+        y, wt = tick_labels(ep, **lab)
+        keep = wt > 0
+        xs.append((_padded(ep, w) - mean[None]) / std[None])
+        idx.append(_window_index(len(ep["t"]), w)[keep] + off)
+        ys.append(y[keep])
+        ws.append(wt[keep])
+        off += len(ep["t"]) + w - 1
+    X = torch.from_numpy(np.concatenate(xs).astype(np.float32))
+    return X, torch.from_numpy(np.concatenate(idx)), torch.from_numpy(np.concatenate(ys)), np.concatenate(ws)
+
+
+def _class_balanced(y: torch.Tensor, w: np.ndarray) -> torch.Tensor:
+    """Weights scaled so that positives and negatives carry the same total, mean weight 1."""
+    w = torch.from_numpy(w.astype(np.float32)).clone()
+    pos = y > 0.5
+    if pos.any() and (~pos).any():
+        w[pos] *= w[~pos].sum() / w[pos].sum()
+    return w * (len(w) / w.sum())
+
+
+def fit_member(tr: list[dict], es: list[dict], cfg: dict, mean, std, lab: dict, seed: int, lr: float = 1e-3,
+               weight_decay: float = 1e-3, aug_noise: float = 0.0, max_epochs: int = 30, patience: int = 4,
+               minutes: float = 6.0, batch: int = 512) -> tuple[nn.Module, dict]:
+    """One network trained on ``tr`` (weighted BCE on the :func:`tick_labels` windows, class-balanced;
+    Gaussian input noise ``aug_noise`` in normalised units), early-stopped on the weighted loss over
+    ``es`` (``patience`` epochs without improvement; the best epoch's weights are kept)."""
+    torch.manual_seed(seed)
+    rng = np.random.default_rng(seed)
+    w = int(cfg["window"])
+    XA, It, Yt, Wt = _window_set(tr, w, mean, std, lab)
+    Wt = _class_balanced(Yt, Wt)
+    XE, Ie, Ye, We = _window_set(es, w, mean, std, lab) if es else (None, None, None, None)
+    We = _class_balanced(Ye, We) if es else None
+    net = build_net(cfg)
+    opt = torch.optim.AdamW(net.parameters(), lr=lr, weight_decay=weight_decay)
+    bce = nn.BCEWithLogitsLoss(reduction="none")
+    t0, losses, es_losses, best, best_state, since = time.perf_counter(), [], [], math.inf, None, 0
+    gen = torch.Generator().manual_seed(seed)
+    for epoch in range(max_epochs):
+        if time.perf_counter() - t0 > 60.0 * minutes:
+            break
+        net.train()
+        perm = torch.from_numpy(rng.permutation(len(It)))
+        tot = 0.0
+        for b in range(0, len(perm), batch):
+            i = perm[b:b + batch]
+            xb = XA[It[i]].transpose(1, 2)           # (batch, features, window)
+            if aug_noise > 0:
+                xb = xb + aug_noise * torch.randn(xb.shape, generator=gen)
+            opt.zero_grad()
+            loss = (bce(net(xb)[:, 0], Yt[i]) * Wt[i]).mean()
+            loss.backward()
+            opt.step()
+            tot += float(loss.detach()) * len(i)
+        losses.append(tot / len(perm))
+        if not es:
+            best_state = {k: v.clone() for k, v in net.state_dict().items()}
+            continue
+        net.eval()
+        with torch.no_grad():
+            el = sum(float((bce(net(XE[Ie[b:b + 4096]].transpose(1, 2))[:, 0], Ye[b:b + 4096]) * We[b:b + 4096]).sum())
+                     for b in range(0, len(Ie), 4096)) / len(Ie)
+        es_losses.append(el)
+        if el < best - 1e-6:
+            best, best_state, since = el, {k: v.clone() for k, v in net.state_dict().items()}, 0
+        else:
+            since += 1
+            if since >= patience:
+                break
+    net.load_state_dict(best_state)
+    net.eval()
+    return net, {"epochs": len(losses), "best_epoch": (int(np.argmin(es_losses)) + 1) if es_losses else len(losses),
+                 "loss": losses, "es_loss": es_losses, "windows": int(len(It)),
+                 "positive_frac": float(Yt.float().mean()), "train_s": time.perf_counter() - t0}
+
+
+def collect_draws(suite: str, seeds, episodes, workers: int, data=None) -> tuple[list[dict], list[str], list[dict]]:
+    """Episodes of every draw of ``suite`` (``seeds``: ``null`` = the suite's own seed, else a
+    ``--seed``-style re-draw; ``episodes``: one count or one per draw, ``null`` = all).  ``data``: one
+    ``.npz`` per draw (:func:`save_data`): loaded when it exists, else the draw is collected and saved there."""
+    seeds = list(seeds)
+    eps_n = list(episodes) if isinstance(episodes, (list, tuple)) else [episodes] * len(seeds)
+    paths = list(data) if isinstance(data, (list, tuple)) else ([data] * len(seeds) if data is None else [data])
+    if len(eps_n) != len(seeds) or len(paths) != len(seeds):
+        raise ValueError("seeds, episodes and data need one entry per draw")
+    out, names, info = [], None, []
+    for seed, n, path in zip(seeds, eps_n, paths):
+        t0 = time.perf_counter()
+        if path is not None and Path(path).exists():
+            eps, nm = load_data(path)
+            if n is not None:
+                eps = eps[:int(n)]
+            collect_s = None
+        else:
+            eps, nm = collect(suite, n, workers, seed=seed), _obs_names()
+            collect_s = time.perf_counter() - t0
+            if path is not None:
+                save_data(eps, path, nm)
+        if names is not None and nm != names:
+            raise ValueError(f"draw {seed}: other observation names")
+        names = nm
+        for e in eps:
+            e["draw"] = seed
+        out += eps
+        info.append({"seed": seed, "episodes": len(eps), "falls": sum(e["fell"] for e in eps),
+                     "recoverable": sum(e["fell"] and e["t_last"] is not None for e in eps), "collect_s": collect_s})
+    return out, names, info
+
+
+def train_learned_detector(out_path: str | Path = MODELS_DIR / "detector_cnn.pt", episodes=None,
                            seed: int = 0, minutes: float = 6.0, suite: str = "detect-train", workers: int = 1,
-                           horizon_s: float = 3.0, min_timely: float = 0.95, val_frac: float = 1 / 3,
+                           horizon_s: float = 3.0, min_timely: float | str = 0.95, val_frac: float = 1 / 3,
                            window: int = 50, channels: int = 32, kernel: int = 5, dilations=(1, 2, 4),
-                           neg_stride: int = 4, max_epochs: int = 30, data: str | Path | None = None,
-                           save_data_to: str | Path | None = None) -> dict:
-    """Collect ``suite`` (first ``episodes``; or load ``data``, an ``.npz`` of :func:`save_data`), train the
-    CNN for at most ``minutes``, calibrate the threshold on the validation split, write ``out_path``
-    (+ ``.json``); return the JSON record."""
+                           neg_stride: int = 4, max_epochs: int = 30, data=None,
+                           save_data_to: str | Path | None = None, seeds=None, label_mode: str = "fall",
+                           pre_s: float = 2.0, post_weight: float = 0.25, unrecoverable_weight: float = 0.5,
+                           pos_stride: int = 1, folds: int = 0, es_frac: float = 0.15, patience: int = 4,
+                           dropout: float = 0.0, lr: float = 2e-3, weight_decay: float = 1e-4,
+                           aug_noise: float = 0.0) -> dict:
+    """Collect ``suite`` (or load ``data``), train, calibrate, write ``out_path`` (+ ``.json``); return the
+    JSON record.
+
+    ``folds: 0`` (v2): one network on a ``val_frac`` split, the threshold on the validation episodes.
+    ``folds: K`` (v3): K-fold cross-fitting over all episodes (stratified, :func:`stratified_folds`): member
+    k trains on the other folds (early-stopped on ``es_frac`` of them) and scores fold k; the threshold is
+    chosen on these out-of-fold scores of every episode; the detector is the K members' mean logit.
+    ``min_timely: fasm`` = the paper's ``fasm`` detector's timely rate on the same episodes (the target:
+    timely equal to fasm's).  ``seeds``: several draws of ``suite`` (:func:`collect_draws`)."""
     torch.manual_seed(seed)
     rng = np.random.default_rng(seed)
     t0 = time.perf_counter()
-    if data is not None and Path(data).exists():
+    if seeds is not None:
+        eps, names, draws = collect_draws(suite, seeds, episodes, workers, data)
+        t_collect = sum(d["collect_s"] or 0.0 for d in draws) or None
+    elif data is not None and Path(data).exists():
         eps, names = load_data(data)
-        t_collect = None
+        t_collect, draws = None, None
     else:
         eps, names = collect(suite, episodes, workers), _obs_names()
-        t_collect = time.perf_counter() - t0
+        t_collect, draws = time.perf_counter() - t0, None
         if save_data_to is not None:
             save_data(eps, save_data_to, names)
     t1 = time.perf_counter()
     featurize(eps, names)
     t_feat = time.perf_counter() - t1
+    cfg = {"window": int(window), "channels": int(channels), "kernel": int(kernel), "dilations": [int(d) for d in dilations],
+           "horizon_s": horizon_s, "features": N_FEATURES}
+    if dropout > 0:
+        cfg["dropout"] = float(dropout)
+    lab = {"label_mode": label_mode, "horizon_s": horizon_s, "pre_s": pre_s, "post_weight": post_weight,
+           "unrecoverable_weight": unrecoverable_weight, "neg_stride": neg_stride, "pos_stride": pos_stride}
+    if folds and folds > 1:
+        return _train_cross_fitted(eps, names, cfg, lab, rng, seed, out_path, suite, draws, t_collect, t_feat,
+                                   min_timely, folds, es_frac, patience, dropout, lr, weight_decay, aug_noise,
+                                   max_epochs, minutes)
     order = rng.permutation(len(eps))
     n_val = max(1, int(round(len(eps) * val_frac)))
     val, tr = [eps[i] for i in order[:n_val]], [eps[i] for i in order[n_val:]]
-    cfg = {"window": int(window), "channels": int(channels), "kernel": int(kernel), "dilations": [int(d) for d in dilations],
-           "horizon_s": horizon_s, "features": N_FEATURES}
     w = cfg["window"]
     allx = np.concatenate([ep["x"] for ep in tr])
     mean, std = allx.mean(0), allx.std(0) + 1e-3
@@ -170,7 +384,7 @@ def train_learned_detector(out_path: str | Path = MODELS_DIR / "detector_cnn.pt"
     XA = torch.from_numpy(np.concatenate(xs).astype(np.float32))
     I, Y = np.concatenate(idx), np.concatenate(ys)
     net = build_net(cfg)
-    opt = torch.optim.Adam(net.parameters(), lr=2e-3, weight_decay=1e-4)
+    opt = torch.optim.Adam(net.parameters(), lr=lr, weight_decay=weight_decay)
     pos_w = torch.tensor(float((1 - Y).sum() / max(Y.sum(), 1.0)))
     loss_fn = nn.BCEWithLogitsLoss(pos_weight=pos_w)
     It, Yt = torch.from_numpy(I), torch.from_numpy(Y)
@@ -190,7 +404,9 @@ def train_learned_detector(out_path: str | Path = MODELS_DIR / "detector_cnn.pt"
         epoch += 1
     net.eval()
     t_train = time.perf_counter() - t_train0
-    cal = calibrate(_episode_scores(net, val, cfg, mean, std), val, min_timely)
+    if min_timely == "fasm":
+        min_timely = operating_point(fasm_scores(val, names), val, 0.0)["timely"]
+    cal = calibrate(_episode_scores(net, val, cfg, mean, std), val, float(min_timely))
     rec = {**cfg, "mean": mean.tolist(), "std": std.tolist(), "threshold": cal["threshold"],
            "threshold_rule": cal["rule"] + " (validation split of the training suite; test suites never used)",
            "training": {"suite": suite, "episodes": len(eps), "train_episodes": len(tr), "val_episodes": len(val),
@@ -204,19 +420,74 @@ def train_learned_detector(out_path: str | Path = MODELS_DIR / "detector_cnn.pt"
     return rec
 
 
+def _train_cross_fitted(eps, names, cfg, lab, rng, seed, out_path, suite, draws, t_collect, t_feat, min_timely,
+                        folds, es_frac, patience, dropout, lr, weight_decay, aug_noise, max_epochs, minutes) -> dict:
+    allx = np.concatenate([ep["x"] for ep in eps])       # normalisation: every episode's ticks (no labels)
+    mean, std = allx.mean(0), allx.std(0) + 1e-3
+    fold = stratified_folds(eps, folds, rng)
+    members, oof, logs = [], [None] * len(eps), []
+    t_train0 = time.perf_counter()
+    for k in range(folds):
+        rest = np.flatnonzero(fold != k)
+        es_mask = stratified_folds([eps[i] for i in rest], max(2, int(round(1 / es_frac))), rng) == 0
+        tr = [eps[i] for i in rest[~es_mask]]
+        es = [eps[i] for i in rest[es_mask]]
+        net, log = fit_member(tr, es, cfg, mean, std, lab, seed + k, lr=lr, weight_decay=weight_decay,
+                              aug_noise=aug_noise, max_epochs=max_epochs, patience=patience,
+                              minutes=minutes / folds)
+        held = np.flatnonzero(fold == k)
+        for i, s in zip(held, _episode_scores(net, [eps[i] for i in held], cfg, mean, std)):
+            oof[i] = s
+        members.append(net)
+        logs.append({"fold": k, "train_episodes": len(tr), "es_episodes": len(es), "held_out": int(held.size), **log})
+    t_train = time.perf_counter() - t_train0
+    fasm = operating_point(fasm_scores(eps, names), eps, 0.0)
+    target = fasm["timely"] if min_timely == "fasm" else float(min_timely)
+    cal = calibrate(oof, eps, target)
+    rule = (f"highest threshold whose out-of-fold timely rate (max score up to t_last over the recoverable falls "
+            f"of all {len(eps)} training-draw episodes, each scored by the member that did not train on it) is "
+            f">= {target:g}" + (" = the paper's fasm timely rate on the same episodes" if min_timely == "fasm" else "")
+            + "; applied to the members' mean logit; test suites never used")
+    rec = {**cfg, "members": folds, "mean": mean.tolist(), "std": std.tolist(), "threshold": cal["threshold"],
+           "threshold_rule": rule, "labels": lab,
+           "training": {"suite": suite, "draws": draws, "episodes": len(eps), "folds": folds, "seed": seed,
+                        "lr": lr, "weight_decay": weight_decay, "aug_noise": aug_noise, "dropout": dropout,
+                        "es_frac": es_frac, "patience": patience, "members": logs, "collect_s": t_collect,
+                        "featurize_s": t_feat, "train_s": t_train, "torch_threads": torch.get_num_threads(),
+                        **{("oof_" + k[4:] if k.startswith("val_") else k): v for k, v in cal.items()},
+                        "fasm_oof_far": fasm["far"], "fasm_oof_timely": fasm["timely"], "fasm_oof_auc": fasm["auc"]}}
+    out = Path(out_path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    torch.save({f"m{i}.{k}": v for i, net in enumerate(members) for k, v in net.state_dict().items()}, out)
+    out.with_suffix(".json").write_text(json.dumps(rec, indent=1))
+    return rec
+
+
 def run_from_config(cfg: dict) -> dict:
     """``python train.py --task detector [--config configs/detector.yaml]``: the YAML's keys are
     :func:`train_learned_detector`'s keyword arguments (plus ``threads``)."""
     cfg = dict(cfg)
     torch.set_num_threads(int(cfg.pop("threads", 1)))
+    if isinstance(cfg.get("data"), str) and "," in cfg["data"]:
+        cfg["data"] = cfg["data"].split(",")                # one .npz per draw (``seeds:``)
     for k in ("out_path", "data", "save_data_to"):       # relative paths: from the repository root
-        if cfg.get(k) is not None and not Path(cfg[k]).is_absolute():
-            cfg[k] = MODELS_DIR.parent / cfg[k]
+        v = cfg.get(k)
+        if isinstance(v, (list, tuple)):
+            cfg[k] = [None if x is None or Path(x).is_absolute() else MODELS_DIR.parent / x for x in v]
+        elif v is not None and not Path(v).is_absolute():
+            cfg[k] = MODELS_DIR.parent / v
     rec = train_learned_detector(**cfg)
     t = rec["training"]
-    print(f"trained {t['epochs']} epochs on {t['windows']} windows in {t['train_s']:.0f} s "
-          f"(collect {t['collect_s'] or 0:.0f} s); threshold {rec['threshold']:.3f}: validation FAR {t['val_far']:.3f}, "
-          f"timely {t['val_timely']:.3f} ({t['val_recoverable']} recoverable), AUC {t['val_auc']:.3f}")
+    if "members" in rec:
+        print(f"trained {rec['members']} cross-fitted members ({sum(m['epochs'] for m in t['members'])} epochs in all) "
+              f"in {t['train_s']:.0f} s (collect {t['collect_s'] or 0:.0f} s, featurize {t['featurize_s']:.0f} s); "
+              f"threshold {rec['threshold']:.3f}: out-of-fold FAR {t['oof_far']:.3f} (fasm {t['fasm_oof_far']:.3f}), "
+              f"timely {t['oof_timely']:.3f} ({t['oof_recoverable']} recoverable), AUC {t['oof_auc']:.3f} "
+              f"(fasm {t['fasm_oof_auc']:.3f})")
+    else:
+        print(f"trained {t['epochs']} epochs on {t['windows']} windows in {t['train_s']:.0f} s "
+              f"(collect {t['collect_s'] or 0:.0f} s); threshold {rec['threshold']:.3f}: validation FAR {t['val_far']:.3f}, "
+              f"timely {t['val_timely']:.3f} ({t['val_recoverable']} recoverable), AUC {t['val_auc']:.3f}")
     return rec
 
 
