@@ -284,6 +284,7 @@ def test_learned_cross_fitted_training_from_draws(tmp_path, level):
     assert {k.split(".")[0] for k in state} == {"m0", "m1"}
     d = make_detector("learned", names, robot, 0.02, weights=str(tmp_path / "m.pt"))
     assert d.threshold == rec["threshold"] and np.isfinite(d.update(lvl))
+    assert all((tmp_path / f"d{d}.features.npz").is_file() for d in range(2))     # the featurized draws, reused below
     rec2 = learned.train_learned_detector(tmp_path / "m2.pt", **kw)
     assert rec2["threshold"] == rec["threshold"]
     state2 = torch.load(tmp_path / "m2.pt", weights_only=True)

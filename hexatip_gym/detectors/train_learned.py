@@ -288,6 +288,31 @@ def fit_member(tr: list[dict], es: list[dict], cfg: dict, mean, std, lab: dict, 
                  "positive_frac": float(Yt.float().mean()), "train_s": time.perf_counter() - t0}
 
 
+def _feature_cache(path) -> Path:
+    return Path(path).with_suffix(".features.npz")
+
+
+def _load_features(eps: list[dict], path) -> None:
+    """Features of a draw saved beside its ``.npz`` by :func:`save_features` (used when they match the
+    episodes' tick counts and this code's feature count; featurizing costs ≈ 0.6 s per episode)."""
+    p = _feature_cache(path)
+    if not p.exists():
+        return
+    with np.load(p, allow_pickle=False) as z:
+        if int(z["features"]) != N_FEATURES or len(z["n"]) < len(eps) or any(
+                int(k) != len(e["t"]) for k, e in zip(z["n"], eps)):
+            return
+        x, off = z["x"], np.concatenate([[0], np.cumsum(z["n"])])
+    for i, e in enumerate(eps):
+        e["x"] = x[off[i]:off[i + 1]]
+
+
+def save_features(eps: list[dict], path) -> None:
+    """The featurized ticks of a draw (``x``) beside its ``.npz`` (``<name>.features.npz``)."""
+    np.savez_compressed(_feature_cache(path), x=np.concatenate([e["x"] for e in eps]),
+                        n=np.array([len(e["t"]) for e in eps]), features=np.array(N_FEATURES))
+
+
 def collect_draws(suite: str, seeds, episodes, workers: int, data=None) -> tuple[list[dict], list[str], list[dict]]:
     """Episodes of every draw of ``suite`` (``seeds``: ``null`` = the suite's own seed, else a
     ``--seed``-style re-draw; ``episodes``: one count or one per draw, ``null`` = all).  ``data``: one
@@ -305,6 +330,7 @@ def collect_draws(suite: str, seeds, episodes, workers: int, data=None) -> tuple
             if n is not None:
                 eps = eps[:int(n)]
             collect_s = None
+            _load_features(eps, path)
         else:
             eps, nm = collect(suite, n, workers, seed=seed), _obs_names()
             collect_s = time.perf_counter() - t0
@@ -355,8 +381,13 @@ def train_learned_detector(out_path: str | Path = MODELS_DIR / "detector_cnn.pt"
         if save_data_to is not None:
             save_data(eps, save_data_to, names)
     t1 = time.perf_counter()
+    missing = seeds is not None and any("x" not in e for e in eps)
     featurize(eps, names)
     t_feat = time.perf_counter() - t1
+    if missing and isinstance(data, (list, tuple)):
+        for seed_d, path in zip(seeds, data):
+            if path is not None:
+                save_features([e for e in eps if e["draw"] == seed_d], path)
     cfg = {"window": int(window), "channels": int(channels), "kernel": int(kernel), "dilations": [int(d) for d in dilations],
            "horizon_s": horizon_s, "features": N_FEATURES}
     if dropout > 0:
@@ -455,7 +486,12 @@ def _train_cross_fitted(eps, names, cfg, lab, rng, seed, out_path, suite, draws,
                         "es_frac": es_frac, "patience": patience, "members": logs, "collect_s": t_collect,
                         "featurize_s": t_feat, "train_s": t_train, "torch_threads": torch.get_num_threads(),
                         **{("oof_" + k[4:] if k.startswith("val_") else k): v for k, v in cal.items()},
-                        "fasm_oof_far": fasm["far"], "fasm_oof_timely": fasm["timely"], "fasm_oof_auc": fasm["auc"]}}
+                        "fasm_oof_far": fasm["far"], "fasm_oof_timely": fasm["timely"], "fasm_oof_auc": fasm["auc"],
+                        "oof_recoverable_pre_max": sorted(
+                            [[e["scenario"], round(float(s[e["t"] <= e["t_last"]].max()), 4)]
+                             for s, e in zip(oof, eps) if e["fell"] and e["t_last"] is not None], key=lambda r: r[1])[:10],
+                        "oof_safe_max_top": sorted([[e["scenario"], round(float(s.max()), 4)]
+                                                    for s, e in zip(oof, eps) if not e["fell"]], key=lambda r: -r[1])[:10]}}
     out = Path(out_path)
     out.parent.mkdir(parents=True, exist_ok=True)
     torch.save({f"m{i}.{k}": v for i, net in enumerate(members) for k, v in net.state_dict().items()}, out)
