@@ -273,9 +273,9 @@ def test_learned_cross_fitted_training_from_draws(tmp_path, level):
                         "t_last": (1.5 if k % 4 == 0 else None) if fell else None, "scenario": f"d{d}s{k}"})
         paths.append(tmp_path / f"d{d}.npz")
         learned.save_data(eps, paths[-1], names)
-    kw = dict(seeds=[None, 5], episodes=[None, 6], data=[str(p) for p in paths], minutes=0.5, max_epochs=2, window=10,
-              channels=4, dilations=(1,), folds=2, label_mode="t_last", pre_s=0.5, min_timely="fasm", dropout=0.1,
-              aug_noise=0.05, es_frac=0.5, patience=1)
+    kw = {"seeds": [None, 5], "episodes": [None, 6], "data": [str(p) for p in paths], "minutes": 0.5, "max_epochs": 2,
+          "window": 10, "channels": 4, "dilations": (1,), "folds": 2, "label_mode": "t_last", "pre_s": 0.5,
+          "min_timely": "fasm", "dropout": 0.1, "aug_noise": 0.05, "es_frac": 0.5, "patience": 1}
     rec = learned.train_learned_detector(tmp_path / "m.pt", **kw)
     t = rec["training"]
     assert rec["members"] == 2 and t["episodes"] == 14 and [d["episodes"] for d in t["draws"]] == [8, 6]

@@ -8,17 +8,18 @@ and the ``nesm`` detector's energy margin (m, both clipped to [−2, 2]).  Score
 (higher = tipping); it fires at ``threshold``.
 
 Training (:mod:`hexatip_gym.detectors.train_learned`; ``python train.py --task detector`` or ``python -m
-hexatip_gym.detectors.train_learned``) on ``detect-train`` (a different seed from ``detect`` and from any
-``--seed`` draw used for testing): one labelled no-intervention rollout per episode, exactly as
-:func:`hexatip_gym.detection.run_episode` scores (``would_fall``, ``t_fall``, ``t_last``).  A tick is
-*positive* in an episode that falls, from ``horizon_s`` before the fall on, *negative* in an episode that
-does not fall, and left out (ambiguous) earlier in a falling episode.  The episodes are split
-(seeded) into training and validation (``val_frac``).  **Operating threshold** (rule recorded in the
-JSON): on the validation episodes, the highest threshold (= the lowest false-alarm rate) at which the
-timely rate (max score up to ``t_last`` ≥ θ, over the recoverable falls) is ≥ ``min_timely``; the test
-suites are never used.
+hexatip_gym.detectors.train_learned``) on draws of ``detect-train`` (its own seed and ``--seed``-style
+re-draws from 99174 up — never ``detect`` nor a small test ``--seed``): one labelled no-intervention
+rollout per episode, exactly as :func:`hexatip_gym.detection.run_episode` scores (``would_fall``,
+``t_fall``, ``t_last``).  v3 labels (``label_mode: t_last``, :func:`~hexatip_gym.detectors.train_learned.tick_labels`):
+a recoverable fall is positive on ``[t_last − pre_s, t_last]`` (and, down-weighted, after ``t_last``), a
+fall with no ``t_last`` on its last ``horizon_s``, a safe episode negative.  v3 model: K cross-fitted
+members (``members: K`` in the JSON), the score their mean logit (:func:`merge_members`).  **Operating
+threshold** (rule recorded in the JSON): the highest one whose *out-of-fold* timely rate over the
+recoverable falls of the training draws equals the ``fasm`` detector's timely rate on the same episodes;
+the test suites are never used.  (v2, ``folds: 0``: one network, the threshold on a validation split.)
 
-Files: ``models/detector_cnn.pt`` (a plain ``state_dict``) and ``models/detector_cnn.json`` (architecture,
+Files: ``models/detector_cnn.pt`` (a plain ``state_dict``; v3: keys ``m<i>.<key>`` per member) and ``models/detector_cnn.json`` (architecture,
 feature normalisation, threshold, training record); loaded with ``torch.load(weights_only=True)`` into
 a network built from the JSON — no pickled code.  Needs torch (the ``train`` extra).
 """
@@ -85,7 +86,7 @@ def merge_members(nets: list[nn.Module], cfg: dict) -> nn.Module:
     group per member), the final linear over all members' pooled channels with weights / K."""
     K, c = len(nets), int(cfg["channels"])
     convs = [[m for m in net if isinstance(m, nn.Conv1d)] for net in nets]
-    lins = [[m for m in net if isinstance(m, nn.Linear)][0] for net in nets]
+    lins = [next(m for m in net if isinstance(m, nn.Linear)) for net in nets]
     layers = []
     for j, conv0 in enumerate(convs[0]):
         merged = nn.Conv1d(conv0.in_channels if j == 0 else K * c, K * c, conv0.kernel_size[0],

@@ -284,7 +284,7 @@ def fit_member(tr: list[dict], es: list[dict], cfg: dict, mean, std, lab: dict, 
     net.load_state_dict(best_state)
     net.eval()
     return net, {"epochs": len(losses), "best_epoch": (int(np.argmin(es_losses)) + 1) if es_losses else len(losses),
-                 "loss": losses, "es_loss": es_losses, "windows": int(len(It)),
+                 "loss": losses, "es_loss": es_losses, "windows": len(It),
                  "positive_frac": float(Yt.float().mean()), "train_s": time.perf_counter() - t0}
 
 
@@ -460,7 +460,7 @@ def _train_cross_fitted(eps, names, cfg, lab, rng, seed, out_path, suite, draws,
     t_train0 = time.perf_counter()
     for k in range(folds):
         rest = np.flatnonzero(fold != k)
-        es_mask = stratified_folds([eps[i] for i in rest], max(2, int(round(1 / es_frac))), rng) == 0
+        es_mask = stratified_folds([eps[i] for i in rest], max(2, round(1 / es_frac)), rng) == 0
         tr = [eps[i] for i in rest[~es_mask]]
         es = [eps[i] for i in rest[es_mask]]
         net, log = fit_member(tr, es, cfg, mean, std, lab, seed + k, lr=lr, weight_decay=weight_decay,
