@@ -347,6 +347,32 @@ def collect_draws(suite: str, seeds, episodes, workers: int, data=None) -> tuple
     return out, names, info
 
 
+def _training_episodes(suite, episodes, workers, data, seeds, save_data_to):
+    """The featurised training episodes: collected (or loaded from ``data``), one or several draws.
+    Returns (episodes, observation names, draws, collection s, featurisation s)."""
+    t0 = time.perf_counter()
+    if seeds is not None:
+        eps, names, draws = collect_draws(suite, seeds, episodes, workers, data)
+        t_collect = sum(d["collect_s"] or 0.0 for d in draws) or None
+    elif data is not None and Path(data).exists():
+        eps, names = load_data(data)
+        t_collect, draws = None, None
+    else:
+        eps, names = collect(suite, episodes, workers), _obs_names()
+        t_collect, draws = time.perf_counter() - t0, None
+        if save_data_to is not None:
+            save_data(eps, save_data_to, names)
+    t1 = time.perf_counter()
+    missing = seeds is not None and any("x" not in e for e in eps)
+    featurize(eps, names)
+    t_feat = time.perf_counter() - t1
+    if missing and isinstance(data, (list, tuple)):
+        for seed_d, path in zip(seeds, data):
+            if path is not None:
+                save_features([e for e in eps if e["draw"] == seed_d], path)
+    return eps, names, draws, t_collect, t_feat
+
+
 def train_learned_detector(out_path: str | Path = MODELS_DIR / "detector_cnn.pt", episodes=None,
                            seed: int = 0, minutes: float = 6.0, suite: str = "detect-train", workers: int = 1,
                            horizon_s: float = 3.0, min_timely: float | str = 0.95, val_frac: float = 1 / 3,
@@ -368,26 +394,7 @@ def train_learned_detector(out_path: str | Path = MODELS_DIR / "detector_cnn.pt"
     timely equal to fasm's).  ``seeds``: several draws of ``suite`` (:func:`collect_draws`)."""
     torch.manual_seed(seed)
     rng = np.random.default_rng(seed)
-    t0 = time.perf_counter()
-    if seeds is not None:
-        eps, names, draws = collect_draws(suite, seeds, episodes, workers, data)
-        t_collect = sum(d["collect_s"] or 0.0 for d in draws) or None
-    elif data is not None and Path(data).exists():
-        eps, names = load_data(data)
-        t_collect, draws = None, None
-    else:
-        eps, names = collect(suite, episodes, workers), _obs_names()
-        t_collect, draws = time.perf_counter() - t0, None
-        if save_data_to is not None:
-            save_data(eps, save_data_to, names)
-    t1 = time.perf_counter()
-    missing = seeds is not None and any("x" not in e for e in eps)
-    featurize(eps, names)
-    t_feat = time.perf_counter() - t1
-    if missing and isinstance(data, (list, tuple)):
-        for seed_d, path in zip(seeds, data):
-            if path is not None:
-                save_features([e for e in eps if e["draw"] == seed_d], path)
+    eps, names, draws, t_collect, t_feat = _training_episodes(suite, episodes, workers, data, seeds, save_data_to)
     cfg = {"window": int(window), "channels": int(channels), "kernel": int(kernel), "dilations": [int(d) for d in dilations],
            "horizon_s": horizon_s, "features": N_FEATURES}
     if dropout > 0:
