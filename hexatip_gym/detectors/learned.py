@@ -131,6 +131,9 @@ class LearnedDetector(_Base):
     name = "learned"
 
     def __init__(self, obs_names, robot, dt, weights: str = "detector_cnn.pt", threshold: float | None = None):
+        # one tiny inference per tick: torch's intra-op threads only contend with evaluate.py's worker
+        # processes (2 workers × 2 threads on 2 cores ran ≈ 20× slower); as baselines/ppo.py
+        torch.set_num_threads(1)
         self.net, self.cfg = load_model(weights)
         super().__init__(obs_names, robot, dt, self.cfg["threshold"] if threshold is None else threshold)
         self.features = FeatureMap(obs_names, robot, dt)
