@@ -285,7 +285,10 @@ def test_learned_cross_fitted_training_from_draws(tmp_path, level):
     d = make_detector("learned", names, robot, 0.02, weights=str(tmp_path / "m.pt"))
     assert d.threshold == rec["threshold"] and np.isfinite(d.update(lvl))
     assert all((tmp_path / f"d{d}.features.npz").is_file() for d in range(2))     # the featurized draws, reused below
-    rec2 = learned.train_learned_detector(tmp_path / "m2.pt", **kw)
+    # again as ``train.py --task detector --data A.npz,B.npz`` passes it: one comma-separated string
+    rec2 = learned.run_from_config({**kw, "data": ",".join(kw["data"]), "out_path": str(tmp_path / "m2.pt"),
+                                   "threads": torch.get_num_threads()})    # the same thread count: the same sums
+    assert rec2["training"]["draws"][0]["collect_s"] is None          # loaded, not collected
     assert rec2["threshold"] == rec["threshold"]
     state2 = torch.load(tmp_path / "m2.pt", weights_only=True)
     assert all(torch.equal(state[k], state2[k]) for k in state)

@@ -509,7 +509,7 @@ def run_from_config(cfg: dict) -> dict:
     for k in ("out_path", "data", "save_data_to"):       # relative paths: from the repository root
         v = cfg.get(k)
         if isinstance(v, (list, tuple)):
-            cfg[k] = [None if x is None or Path(x).is_absolute() else MODELS_DIR.parent / x for x in v]
+            cfg[k] = [x if x is None or Path(x).is_absolute() else MODELS_DIR.parent / x for x in v]
         elif v is not None and not Path(v).is_absolute():
             cfg[k] = MODELS_DIR.parent / v
     rec = train_learned_detector(**cfg)
