@@ -398,6 +398,13 @@ def train_learned_detector(out_path: str | Path = MODELS_DIR / "detector_cnn.pt"
         return _train_cross_fitted(eps, names, cfg, lab, rng, seed, out_path, suite, draws, t_collect, t_feat,
                                    min_timely, folds, es_frac, patience, dropout, lr, weight_decay, aug_noise,
                                    max_epochs, minutes)
+    return _train_split(eps, names, cfg, rng, seed, out_path, suite, t_collect, t_feat, min_timely, val_frac,
+                        horizon_s, neg_stride, lr, weight_decay, max_epochs, minutes)
+
+
+def _train_split(eps, names, cfg, rng, seed, out_path, suite, t_collect, t_feat, min_timely, val_frac,
+                 horizon_s, neg_stride, lr, weight_decay, max_epochs, minutes) -> dict:
+    """v2 (``folds: 0``): one network on a ``val_frac`` split, the threshold on the validation episodes."""
     order = rng.permutation(len(eps))
     n_val = max(1, int(round(len(eps) * val_frac)))
     val, tr = [eps[i] for i in order[:n_val]], [eps[i] for i in order[n_val:]]
