@@ -15,7 +15,7 @@ from __future__ import annotations
 import json, os, sys, time
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 root = os.environ["PYTHONPATH"].split(":")[0]
-sys.path.insert(0, root + "/benchmarks")
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))   # one harness (this file's benchmarks/) for both trees
 import numpy as np
 import gymnasium as gym
 
@@ -83,28 +83,10 @@ def _extra(mode, res):
         res["workers"] = w
         res["dec_s"] = decisions_vec(w, 16 * w, pool=8)
     elif mode == "p99":
-        import gymnasium as gym
-        from hexatip_gym.baselines import make_policy
-        from hexatip_gym.scenarios import suite_scenarios, suite_seed
-        rec, cpu, other = [], [], []
-        for _ in range((arg or 1)):
-            for idx, sc in enumerate(suite_scenarios("paper6")):
-                env = gym.make("hexatip_gym/HexapodTip-v0", scenario=sc)
-                obs, _ = env.reset(seed=suite_seed("paper6", idx))
-                pol = make_policy("paper", env)
-                pol.reset(suite_seed("paper6", idx))
-                while True:
-                    a = pol.act(obs)
-                    c, t = time.thread_time(), time.perf_counter()
-                    obs, _, term, trunc, _ = env.step(a)
-                    dt, dc = time.perf_counter() - t, time.thread_time() - c
-                    if term or trunc:
-                        break
-                    if a["recover"] == 1:
-                        rec.append(dt); cpu.append(dc)
-                    else:
-                        other.append(dt)
-        rec, cpu, other = map(np.array, (rec, cpu, other))
+        from bench_speed import recovery_latency    # the same measurement as bench_speed's p99 row
+        cpu = []
+        rec, other = recovery_latency(cpu, arg or 1)
+        cpu = np.array(cpu)
         res["n"] = len(rec)
         res["p50_ms"], res["p99_ms"], res["max_ms"] = np.median(rec) * 1e3, np.quantile(rec, 0.99) * 1e3, rec.max() * 1e3
         res["cpu_p50_ms"], res["cpu_p99_ms"] = np.median(cpu) * 1e3, np.quantile(cpu, 0.99) * 1e3

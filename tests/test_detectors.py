@@ -143,21 +143,28 @@ def test_learned_calibration_rule_known_answer():
     assert cal["threshold"] == 3.0 and cal["val_timely"] == 0.75 and cal["val_far"] == pytest.approx(1 / 3)
 
 
-def test_learned_training_runs_and_writes_weights_only_files(tmp_path, level):
-    """A tiny training on synthetic episodes (a fall: a steadily rising tilt) writes a loadable model."""
-    torch = pytest.importorskip("torch")
-    from hexatip_gym.detectors import train_learned as learned
-    names, robot, lvl, _ = level
-    rng = np.random.default_rng(0)
+def _synthetic_episodes(names, lvl, rng, count, prefix, t_last):
+    """``count`` noisy level-ground episodes of 120 ticks; the even ones fall (the estimated margin falls
+    steadily from 30° to −5°, t_fall 2.38 s, ``t_last(k)``)."""
     eps = []
-    for k in range(6):
+    for k in range(count):
         fell = k % 2 == 0
         n = 120
         obs = np.repeat(lvl[None].astype(np.float32), n, axis=0) + rng.normal(0, 1e-3, (n, len(lvl))).astype(np.float32)
         if fell:
             obs[:, names.index("fasm_est_deg")] = np.linspace(30.0, -5.0, n)
         eps.append({"obs": obs, "t": np.arange(n) * 0.02, "fell": fell, "t_fall": 2.38 if fell else None,
-                    "t_last": 1.5 if fell else None, "scenario": f"s{k}"})
+                    "t_last": t_last(k) if fell else None, "scenario": f"{prefix}{k}"})
+    return eps
+
+
+def test_learned_training_runs_and_writes_weights_only_files(tmp_path, level):
+    """A tiny training on synthetic episodes (a fall: a steadily rising tilt) writes a loadable model."""
+    torch = pytest.importorskip("torch")
+    from hexatip_gym.detectors import train_learned as learned
+    names, robot, lvl, _ = level
+    rng = np.random.default_rng(0)
+    eps = _synthetic_episodes(names, lvl, rng, 6, "s", lambda k: 1.5)
     data = tmp_path / "d.npz"
     learned.save_data(eps, data, names)
     out = tmp_path / "m.pt"
@@ -262,15 +269,7 @@ def test_learned_cross_fitted_training_from_draws(tmp_path, level):
     rng = np.random.default_rng(0)
     paths = []
     for d in range(2):
-        eps = []
-        for k in range(8):
-            fell = k % 2 == 0
-            n = 120
-            obs = np.repeat(lvl[None].astype(np.float32), n, axis=0) + rng.normal(0, 1e-3, (n, len(lvl))).astype(np.float32)
-            if fell:
-                obs[:, names.index("fasm_est_deg")] = np.linspace(30.0, -5.0, n)
-            eps.append({"obs": obs, "t": np.arange(n) * 0.02, "fell": fell, "t_fall": 2.38 if fell else None,
-                        "t_last": (1.5 if k % 4 == 0 else None) if fell else None, "scenario": f"d{d}s{k}"})
+        eps = _synthetic_episodes(names, lvl, rng, 8, f"d{d}s", lambda k: 1.5 if k % 4 == 0 else None)
         paths.append(tmp_path / f"d{d}.npz")
         learned.save_data(eps, paths[-1], names)
     kw = {"seeds": [None, 5], "episodes": [None, 6], "data": [str(p) for p in paths], "minutes": 0.5, "max_epochs": 2,

@@ -496,8 +496,9 @@ class TiltProfile:
         """Time (s) at which the peak is reached (``start_s`` if peak is 0)."""
         return self._t3
 
-    def peak_tilt_deg(self, *_, **__) -> float:
-        """The largest tilt of the path (degrees): the ramp rises monotonically to ``|peak_deg|``."""
+    def peak_tilt_deg(self, duration_s: float | None = None, dt: float = 0.02) -> float:
+        """The largest tilt of the path (degrees): the ramp rises monotonically to ``|peak_deg|`` (the
+        arguments, as :meth:`MotionProfile.peak_tilt_deg`'s, change nothing here)."""
         return abs(float(self.peak_deg))
 
     def validate(self, geom: StewartGeometry) -> None:
