@@ -161,6 +161,7 @@ class ControlParams:
     posture_damping: float = _default("control", "posture_damping")
     swing_kp: tuple[float, float, float] = _default("control", "swing_kp")
     swing_kv: tuple[float, float, float] = _default("control", "swing_kv")
+    swing_loaded_gain: float = _default("control", "swing_loaded_gain")   # servo stiffening of a loaded swing foot
     stance_kv: tuple[float, float, float] = _default("control", "stance_kv")
     qp_mu: float | None = _default("control", "qp_mu")          # None: qp_mu_scale × the scenario's plate friction
     qp_mu_scale: float = _default("control", "qp_mu_scale")
@@ -192,6 +193,8 @@ class ControlParams:
         _positive(self, "swing_kp", "swing_kv", "press_speed", "press_depth", "posture_damping",
                   "qp_fz_max_frac", "cone_max_force_error")
         _positive(self, "stance_kv", "settle_s", "edge_seat_tol", allow_zero=True)
+        if not self.swing_loaded_gain >= 1.0:
+            raise ValueError(f"ControlParams.swing_loaded_gain must be >= 1 (1: the bare PD), got {self.swing_loaded_gain}")
 
 
 @dataclass(frozen=True)

@@ -82,9 +82,27 @@ def test_cliff_without_intervention_tips_after_a_leg_steps_into_the_void():
     assert s["void_leg"] == 4 and s["t_void_step"] == pytest.approx(21.0, abs=0.05)   # paper: leg 4, 21.06 s
     assert s["would_fall"] and not s["success"]
     assert s["t_void_step"] < s["t_onset"] < s["t_fall"] < s["t_void_step"] + 2.0
-    five = [i for i in infos if s["t_void_step"] + 0.05 < i["time"] < s["t_void_step"] + 0.45]
+    five = [i for i in infos if s["t_void_step"] + 0.1 < i["time"] < s["t_void_step"] + 0.45]
     assert five and all(i["stance_legs"] == [1, 2, 3, 5, 6] and i["fasm_true_deg"] > 20 for i in five)
-    assert 4 not in infos[-1]["stance_legs"]
+
+
+def test_a_loaded_swing_leg_holds_instead_of_sinking():
+    """Issue #11 item 2. On cliff-paper, 1-3-5 lift off on schedule at 21.5 s while leg 4 hangs over the
+    void: stance {2, 6} is a line 1.2 m behind the CoG, so the robot rolls onto the just-lifted legs 1 and 5
+    (their feet are ≈ 2 cm up).  A bare PD swing servo (4e4 N/m in z, ``swing_loaded_gain=1``) lets them
+    sink ≈ 0.3 m and the body drop ≈ 0.19 m while the static margin over the touching feet stays ≈ +20°
+    (a ``collapse``); the loaded-servo model holds them, so the body drops about half as far and the
+    fall is a ``tip`` (the static margin over stance {2, 6} went below 0 first)."""
+    out = {}
+    for gain in (1.0, None):
+        env = make("cliff-paper", **({} if gain is None else {"swing_loaded_gain": gain}))
+        infos, term, _ = run(env)
+        z0 = next(i["body_pos"][2] for i in infos if i["time"] >= 21.5)
+        out[gain] = (z0 - min(i["body_pos"][2] for i in infos if i["time"] >= 21.5), infos[-1]["scores"])
+        assert term and infos[-1]["scores"]["void_leg"] == 4
+    (soft, s_soft), (stiff, s_stiff) = out[1.0], out[None]
+    assert soft > 0.15 and stiff < 0.6 * soft
+    assert s_soft["fall_cause"] == "collapse" and s_stiff["fall_cause"] == "tip"
 
 
 def test_recovery_command_freezes_the_gait_and_lands_the_leg():

@@ -107,7 +107,8 @@ class GaitDriver:
 
     # ------------------------------------------------------------------ per episode
     def make_sim(self, terrain: Terrain | None = None) -> HexapodSim:
-        return HexapodSim(self.robot, self.contact, self.control, None,
+        # the gait's swing servo holds a loaded foot (issue #11 item 2: a lifting tripod is not a soft spring)
+        return HexapodSim(self.robot, self.contact, self.control, None, swing_loaded_gain=self.control.swing_loaded_gain,
                           terrain=terrain if terrain is not None else self.scenario.terrain_spec())
 
     def begin(self, sc: WalkScenario, sim: HexapodSim) -> HexapodSim:

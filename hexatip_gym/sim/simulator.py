@@ -7,6 +7,7 @@ lookups happen once in ``__init__``; the hot path only slices preallocated array
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import mujoco
@@ -29,6 +30,7 @@ class SimState:
     stance: np.ndarray
     servo_target: np.ndarray
     motor: np.ndarray
+    loaded: np.ndarray | None = None      # swing legs whose servo is stiffened by the foot's load
 
 
 def quat_from_rotmat(r: np.ndarray) -> np.ndarray:
@@ -54,10 +56,11 @@ class HexapodSim:
     MAX_QVEL = 50.0   # m/s or rad/s — anything faster is a numerical blow-up for a 5 t machine
 
     def __init__(self, robot: RobotParams, contact: ContactParams, control: ControlParams,
-                 stewart: StewartGeometry | None, terrain=None):
+                 stewart: StewartGeometry | None, terrain=None, swing_loaded_gain: float = 1.0):
         """``terrain=None``: on the Stewart plate; a :class:`~hexatip_gym.sim.terrain.Terrain`: on fixed
         ground (no platform joint; :meth:`set_platform` is then refused, the "platform" is the static
-        terrain body, so its pose is the identity)."""
+        terrain body, so its pose is the identity).  ``swing_loaded_gain`` > 1: swing servos stiffen while
+        their foot carries load (:meth:`set_swing_load`; the walking gait's servo); 1: the bare PD."""
         self.robot, self.contact, self.control, self.stewart = robot, contact, control, stewart
         self.terrain = terrain
         ratio = control.control_dt / contact.timestep
@@ -113,7 +116,13 @@ class HexapodSim:
         self.kp = np.array(control.swing_kp)
         self.kv = np.array(control.swing_kv)
         self.kv_stance = np.array(control.stance_kv)
+        # a swing leg's servo holds a loaded foot stiffly (the drive's integral action): kp × gain, kv × √gain
+        self.loaded_servo = swing_loaded_gain != 1.0
+        self.kp_loaded = self.kp * swing_loaded_gain
+        self.kv_loaded = self.kv * math.sqrt(swing_loaded_gain)
+        self._load_thr2 = control.contact_threshold ** 2
         self.stance = np.zeros(6, dtype=bool)
+        self.loaded = np.zeros(6, dtype=bool)
         self.servo_target = np.zeros((6, 3))
         self.motor = np.zeros((6, 3))
         self._base_friction = float(m.geom_friction[self.plate_geom, 0])
@@ -134,11 +143,26 @@ class HexapodSim:
         """Stance legs: force control plus joint damping only (servo kp = 0, kv = stance_kv), so that a
         stance foot that loses contact cannot run away; swing legs: PD servo (gainprm/biasprm)."""
         self.stance = np.asarray(stance, dtype=bool).copy()
+        self.loaded &= ~self.stance
+        self._write_gains()
+
+    def set_swing_load(self, loaded: np.ndarray) -> None:
+        """Swing legs whose foot carries load (``loaded``, (6,) bool: the true contact force above the contact
+        threshold; :meth:`check` sets it after every tick — the drive's own behaviour, not the robot's noisy
+        sensor) hold it with the stiff servo (``swing_loaded_gain``): a position drive's integral action
+        does not let a loaded foot sink as the bare PD would (4e4 N/m in z: 0.3 m under a tripod foot's
+        load).  Gains are rewritten only when the set changes."""
+        new = loaded & ~self.stance
+        if not np.array_equal(new, self.loaded):
+            self.loaded = new
+            self._write_gains()
+
+    def _write_gains(self) -> None:
         m = self.model
-        swing = ~self.stance
+        swing, ld = ~self.stance, self.loaded[:, None]
         ids = self.servo_ids
-        kp = np.where(swing[:, None], self.kp[None, :], 0.0)
-        kv = np.where(swing[:, None], self.kv[None, :], self.kv_stance[None, :])
+        kp = np.where(swing[:, None], np.where(ld, self.kp_loaded[None, :], self.kp[None, :]), 0.0)
+        kv = np.where(swing[:, None], np.where(ld, self.kv_loaded[None, :], self.kv[None, :]), self.kv_stance[None, :])
         m.actuator_gainprm[ids, 0] = kp
         m.actuator_biasprm[ids, 1] = -kp
         m.actuator_biasprm[ids, 2] = -kv
@@ -152,6 +176,7 @@ class HexapodSim:
         d.qpos[self.leg_qadr] = q_legs
         if self.pl_qadr is not None:
             d.qpos[self.pl_qadr:self.pl_qadr + 4] = (1.0, 0.0, 0.0, 0.0)
+        self.loaded = np.zeros(6, dtype=bool)
         self.set_stance(stance)
         self.servo_target[:] = q_legs
         self.motor[:] = 0.0
@@ -201,6 +226,9 @@ class HexapodSim:
         # max |qvel| < MAX_QVEL is False for a NaN or inf as well: no separate finiteness test of qvel
         if not (np.isfinite(d.qpos).all() and np.abs(qv).max() < self.MAX_QVEL):
             raise SimulationDiverged(f"physics diverged at t={d.time:.3f}s (max |qvel|={np.nanmax(np.abs(qv)):.3g})")
+        if self.loaded_servo:       # the swing servos' load for the next tick (kept in snapshots with the gains)
+            found, f, _ = self.grf()
+            self.set_swing_load(found & (np.einsum("ij,ij->i", f, f) > self._load_thr2))
 
     # ------------------------------------------------------------------ raw truth (world frame)
     @property
@@ -255,10 +283,11 @@ class HexapodSim:
         spec = mujoco.mjtState.mjSTATE_INTEGRATION
         buf = np.empty(mujoco.mj_stateSize(self.model, spec))
         mujoco.mj_getState(self.model, self.data, buf, spec)
-        return SimState(buf, self.stance.copy(), self.servo_target.copy(), self.motor.copy())
+        return SimState(buf, self.stance.copy(), self.servo_target.copy(), self.motor.copy(), self.loaded.copy())
 
     def restore(self, s: SimState) -> None:
         mujoco.mj_setState(self.model, self.data, s.physics, mujoco.mjtState.mjSTATE_INTEGRATION)
+        self.loaded = np.zeros(6, dtype=bool) if s.loaded is None else s.loaded.copy()
         self.set_stance(s.stance)
         self.servo_target[:] = s.servo_target
         self.motor[:] = s.motor
