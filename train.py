@@ -210,10 +210,10 @@ def heldout_env(cfg: dict, out: Path):
 
     The scan runs every held-out episode to its trigger once; with ``cache=True`` those run-ups are kept,
     so the paper reference and every periodic evaluation afterwards cost only the rollouts."""
-    from hexatip_gym.envs.decision_env import HexapodTipDecisionEnv
+    from hexatip_gym.envs.decision_env import HexapodTipDecisionEnv, standing_only
     from hexatip_gym.scenarios import suite_scenarios
 
-    n = len(suite_scenarios(cfg["eval"]["scenarios"]))
+    n = len(standing_only(suite_scenarios(cfg["eval"]["scenarios"])))
     first = min(cfg["eval"].get("episodes") or n, n)
     env = HexapodTipDecisionEnv(**eval_env_kwargs(cfg), indices=list(range(first)), cache=True)
     idx = env.scan()

@@ -296,7 +296,7 @@ def sample_scenario(dist: dict, rng: np.random.Generator, name: str, cls: type[S
 # ------------------------------------------------------------------------------------------------ suites
 SUITE_KEYS = frozenset({"seed", "episodes", "env", "env_kwargs", "unreachable", "beyond_friction", "defaults",
                         "distribution", "families", "scenarios"})
-FAMILY_KEYS = frozenset({"name", "episodes", "distribution"})
+FAMILY_KEYS = frozenset({"name", "episodes", "distribution", "env", "defaults"})
 REDRAW_RULES = ("unreachable", "beyond_friction")       # draw rules: absent, or "redraw"
 
 
@@ -318,6 +318,11 @@ def check_suite_spec(spec: dict, name: str = "suite") -> dict:
         bad = sorted(set(fam) - FAMILY_KEYS) if isinstance(fam, dict) else ["<not a mapping>"]
         if bad:
             raise ValueError(f"{name}: unknown family key(s) {bad}; allowed: {sorted(FAMILY_KEYS)}")
+        if "env" in fam:
+            suite_kind(fam)           # a known kind
+        if "defaults" in fam and fam.get("env", spec.get("env", "tilt")) == spec.get("env", "tilt"):
+            raise ValueError(f"{name}: family {fam.get('name')!r}: own defaults only for a family of another env "
+                             f"(its kind differs from the suite's)")
     return spec
 
 
@@ -401,19 +406,28 @@ def suite_scenarios(name: str, seed: int | None = None, episodes: int | None = N
     stewart = StewartGeometry() if spec.get("unreachable") == "redraw" else None
     friction_rule = spec.get("beyond_friction") == "redraw"
     redraw = stewart is not None or friction_rule
-    # issue #13: ``families:`` — each family's draws in turn, over the suite's shared distribution
-    groups = ([(f"{label}-{fam['name']}", {**spec.get("distribution", {}), **fam["distribution"]}, int(fam["episodes"]))
-               for fam in spec["families"]] if "families" in spec
-              else [(label, spec["distribution"], int(spec["episodes"]) if episodes is None else int(episodes))])
+    # issue #13: ``families:`` — each family's draws in turn, over the suite's shared distribution; a
+    # family of another kind (``env: walk`` in a plate suite) draws from its own distribution and
+    # defaults only (the shared ones are plate fields), and the plate's draw rules do not apply to it
+    def group(fam):
+        if fam.get("env", spec.get("env", "tilt")) != spec.get("env", "tilt"):
+            return (f"{label}-{fam['name']}", dict(fam["distribution"]), int(fam["episodes"]), suite_kind(fam),
+                    fam.get("defaults", {}), False)
+        return (f"{label}-{fam['name']}", {**spec.get("distribution", {}), **fam["distribution"]}, int(fam["episodes"]),
+                cls, defaults, True)
+    groups = ([group(fam) for fam in spec["families"]] if "families" in spec
+              else [(label, spec["distribution"], int(spec["episodes"]) if episodes is None else int(episodes),
+                     cls, defaults, True)])
     out = []
-    for glabel, dist, n in groups:
+    for glabel, dist, n, gcls, gdefaults, plate in groups:
+        g_stewart, g_friction = (stewart, friction_rule) if plate else (None, False)
         for i in range(n):
             seed_i = int(rng.integers(2**31 - 1))
-            for k in range(100 if redraw else 1):
+            for k in range(100 if redraw and plate else 1):
                 s_k = seed_i if k == 0 else int(np.random.default_rng([seed_i, k]).integers(2**31 - 1))
                 try:
-                    sc = sample_scenario(dist, np.random.default_rng(s_k), f"{glabel}-{i:03d}", cls, defaults, stewart)
-                    if friction_rule:
+                    sc = sample_scenario(dist, np.random.default_rng(s_k), f"{glabel}-{i:03d}", gcls, gdefaults, g_stewart)
+                    if g_friction:
                         check_friction_feasible(sc)
                     break
                 except (PlatformPoseError, BeyondFrictionError):

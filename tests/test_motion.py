@@ -168,3 +168,31 @@ def test_unknown_suite_keys_are_errors(tmp_path):
         path.write_text(yaml.safe_dump(bad))
         with pytest.raises(ValueError, match=msg):
             suite_scenarios(str(path))
+
+
+def test_a_walking_family_in_a_plate_suite(tmp_path):
+    """Issue #13: a family of another env (hard's walking ``cliff``) draws from its own distribution and
+    defaults; appending it leaves every plate family's draws, names and seeds unchanged."""
+    from hexatip_gym.envs.decision_env import standing_only
+    from hexatip_gym.scenarios import Scenario, WalkScenario
+    plate = {"seed": 3, "beyond_friction": "redraw", "defaults": {"hold_s": 2.0},
+             "distribution": {"tilt_start_s": [1.0, 2.0], "friction": [0.7, 1.0]},
+             "families": [{"name": "a", "episodes": 3, "distribution": {"tilt_peak_deg": [20.0, 30.0]}}]}
+    walk = {"name": "w", "episodes": 2, "env": "walk", "defaults": {"terrain": "cliff", "walk_cycles": 4},
+            "distribution": {"cliff_x": [3.0, 6.0], "cliff_side": ["left", "right"]}}
+    path = tmp_path / "mixed.yaml"
+    path.write_text(yaml.safe_dump(plate))
+    before = suite_scenarios(str(path))
+    path.write_text(yaml.safe_dump({**plate, "families": plate["families"] + [walk]}))
+    after = suite_scenarios(str(path))
+    assert after[:3] == before and all(isinstance(s, Scenario) for s in before)
+    assert [type(s) for s in after[3:]] == [WalkScenario, WalkScenario]
+    assert [s.name for s in after[3:]] == ["mixed-w-000", "mixed-w-001"]
+    assert all(3.0 <= s.cliff_x <= 6.0 and s.walk_cycles == 4 and s.terrain == "cliff" for s in after[3:])
+    assert standing_only(after) == before                            # the standing envs' fixed lists and pools
+    with pytest.raises(ValueError, match="walking families must come after"):
+        standing_only(after[3:] + after[:3])
+    for fam, msg in ((dict(walk, env="swim"), "suite kind"), (dict(walk, env="tilt"), "own defaults only")):
+        path.write_text(yaml.safe_dump({**plate, "families": plate["families"] + [fam]}))
+        with pytest.raises(ValueError, match=msg):
+            suite_scenarios(str(path))

@@ -7,6 +7,7 @@
 # draws past the friction angle re-drawn (beyond_friction, below), scored with the standing success
 # (not fallen, not slid, statically stable at the end), and a new base seed (fresh test draws).  v1's
 # records and tables are in git history (docs/hard/ before this version) and docs/hard/v1/.
+# Version 3 (this file): v2 plus the walking `cliff` family at the end (v2's 124 episodes unchanged).
 seed: 20261216                             # v2's own draw (v1: 20241413)
 env_kwargs: {max_recoveries: 3, posture_action: true}
 # a draw the Stewart platform cannot reach (an actuator beyond its stroke at the peak, §5.2) is re-drawn
@@ -103,3 +104,26 @@ families:
       payload_mass: [0.0, 500.0]           # assumed: as the random suite
       payload_offset_x: [-0.4, 0.4]        # assumed: as the random suite
       payload_offset_y: [-0.3, 0.3]        # assumed: as the random suite
+  # Version 3: the walking family (issue #13's "walking starts"; appended, so every family above keeps its
+  # draws, names and episode seeds). The robot walks the §5.1 tripod gait (HexapodWalk-v0) towards an
+  # unseen unilateral cliff; the time-driven gait lifts a tripod after a foot stepped into the void, which
+  # leaves two stance legs. There the paper's judgment (§4.1–4.2, a support polygon) is undefined, so a
+  # method must act on other information or earlier. Added after the walking swing legs were fixed to hold
+  # a loaded foot (issue #11 item 2; before, the lifted legs gave way and no single command saved it).
+  - name: cliff
+    episodes: 20
+    env: walk                              # its own defaults and distribution: the shared ones are plate fields
+    defaults: {terrain: cliff, walk_cycles: 8, cliff_depth: 2.0, cliff_y: 0.0, friction: 0.8}   # as configs/scenarios/cliff.yaml
+    distribution:
+      cliff_side: ["left", "right"]        # assumed: either side (cliff.yaml has the right side only)
+      cliff_x: [3.0, 6.0]                  # assumed: as cliff.yaml (the first void step after 21–45 s of walking)
+      direction_deg: [-10.0, 10.0]         # assumed: as cliff.yaml
+      payload_mass: [0.0, 500.0]           # assumed: as cliff.yaml
+      payload_offset_x: [-0.3, 0.3]        # assumed: as cliff.yaml
+      payload_offset_y: [-0.2, 0.2]        # assumed: as cliff.yaml
+      payload_offset_z: 0.3                # assumed: as cliff.yaml
+      noise_attitude_deg: [0.0, 0.2]       # assumed: as the shared distribution (IMU-grade noise)
+      noise_gyro: [0.0, 0.005]
+      noise_accel: [0.0, 0.05]
+      noise_joint: [0.0, 0.0005]
+      noise_force_frac: [0.0, 0.02]

@@ -94,10 +94,19 @@ from hexatip_gym.commands import NOOP
 HORIZONS = ("episode", "window")
 
 
+def standing_only(scs: list) -> list:
+    """The plate (standing) episodes of a suite, for the envs built on HexapodTip-v0: a suite's walking
+    families (e.g. hard's ``cliff``) come after its plate ones, so their indices and seeds are unchanged."""
+    n = sum(isinstance(sc, Scenario) for sc in scs)
+    if not all(isinstance(sc, Scenario) for sc in scs[:n]):
+        raise ValueError("a suite's walking families must come after its plate families")
+    return scs[:n]
+
+
 def fixed_scenarios(scenarios: str | list) -> tuple[str, list]:
     """(label, scenarios) of a fixed list: a suite name (seeded as evaluate.py seeds it) or Scenario/dicts."""
     if isinstance(scenarios, str):
-        label, scs = suite_label(scenarios), suite_scenarios(scenarios)
+        label, scs = suite_label(scenarios), standing_only(suite_scenarios(scenarios))
     else:
         label, scs = "custom", [s if isinstance(s, Scenario) else Scenario(**s) for s in scenarios]
     if not scs:

@@ -16,7 +16,8 @@ command sent (default 0).  With few steps per episode (≤ 2·max_recoveries) ``
 
 Scenarios: distribution mode (default, ``suite="hard"``): the first ``reset(seed=s)`` (and any later
 reset with a new seed) builds a pool of ``pool_draws`` draws of the suite — ``suite_scenarios(suite,
-seed=pool_seed(s, d))`` for d < pool_draws, so the families keep the suite's proportions — and every
+seed=pool_seed(s, d))`` for d < pool_draws, so the families keep the suite's proportions (its plate families:
+a walking family such as hard's ``cliff`` is left out, this env runs HexapodTip-v0) — and every
 episode picks a pool entry with the env's generator; entry i runs with inner seed ``pool_seed(s, 10**6 + i)``.
 Training seeds s (``train_seed_base + 1000·seed + rank``) therefore never give the test draws (the suite's
 own seed, ``evaluate.py --seed N`` for small N: refused as pool seeds).  ``scenarios=`` (a suite name)
@@ -39,7 +40,7 @@ import numpy as np
 from gymnasium import spaces
 
 from hexatip_gym.commands import NOOP
-from hexatip_gym.envs.decision_env import fixed_scenarios, pool_seed
+from hexatip_gym.envs.decision_env import fixed_scenarios, pool_seed, standing_only
 from hexatip_gym.envs.decision_features import check_weights
 from hexatip_gym.envs.multi_decision import MOVE_NONE, MOVE_PAPER, NVEC, MultiDecider
 from hexatip_gym.envs.tip_env import HexapodTipEnv
@@ -92,7 +93,7 @@ class HexapodTipMultiDecisionEnv(gym.Env):
         bad = {int(self.suite_seed_own or -1)} | set(range(1000))
         if any(s in bad for s in seeds):                     # never a test draw
             raise ValueError(f"pool seed collides with a test draw: {seeds}")
-        self.pool = [sc for s in seeds for sc in suite_scenarios(self.suite, seed=s)]
+        self.pool = [sc for s in seeds for sc in standing_only(suite_scenarios(self.suite, seed=s))]
         self._pool_base, self._store = base, {}
 
     def _entry_seed(self, key: int) -> int:
