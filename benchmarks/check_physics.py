@@ -1,7 +1,7 @@
 """Physical fidelity checks (issue #11): contact-force convergence, and how far a slow roll is held.
 
     python benchmarks/check_physics.py [--random 8] [--seed 123] [--max-s 60] [--baseline]
-    python benchmarks/check_physics.py --roll [--mu 0.8]
+    python benchmarks/check_physics.py --roll [--mu 0.8] [--gravity-comp]
 
 **Residual** (default mode): the robot's free-joint equation-of-motion residual on every control tick.
 
@@ -109,10 +109,11 @@ def _static_margin(points, cog, mass, up):
     return static_margin(points, cog, mass, up=up).margin_deg
 
 
-def roll_episode(sc: dict, mu: float, slide_m_s: float = 0.01, rot_deg: float = 1.0, window_s: float = 0.2) -> dict:
+def roll_episode(sc: dict, mu: float, slide_m_s: float = 0.01, rot_deg: float = 1.0, window_s: float = 0.2,
+                 **env_kw) -> dict:
     """One slow roll without recovery; see the module docstring (Roll)."""
     sc = dict(sc, tilt_rate_deg_s=1.0, tilt_start_s=1.0, hold_s=2.0, friction=mu, name="roll")
-    env = gym.make("hexatip_gym/HexapodTip-v0", scenario=sc, counterfactual=False)
+    env = gym.make("hexatip_gym/HexapodTip-v0", scenario=sc, counterfactual=False, **env_kw)
     env.reset(seed=0)
     u = env.unwrapped
     sim = u.sim
@@ -180,6 +181,8 @@ def main(argv=None) -> int:
                     help="undo the solver-tolerance correction (sim.model.solver_tolerance_without_plate): "
                          "MuJoCo's compiled tolerance, as before issue #11")
     ap.add_argument("--roll", action="store_true", help="slow plate rolls: slide / tip angles")
+    ap.add_argument("--gravity-comp", action="store_true",
+                    help="--roll: with stance_gravity_comp=True (the stance legs' own weight in the joint forces)")
     ap.add_argument("--mu", type=float, default=0.8, help="--roll: plate friction")
     ap.add_argument("--only", default="", help="--roll: comma-separated subset of the roll names (prefix)")
     args = ap.parse_args(argv)
@@ -187,7 +190,8 @@ def main(argv=None) -> int:
         for name, sc in ROLLS.items():
             if args.only and not any(name.startswith(p) for p in args.only.split(",")):
                 continue
-            print(roll_report(name, roll_episode(sc, args.mu), args.mu), flush=True)
+            kw = {"stance_gravity_comp": True} if args.gravity_comp else {}
+            print(roll_report(name, roll_episode(sc, args.mu, **kw), args.mu), flush=True)
         return 0
     from hexatip_gym.scenarios import suite_scenarios
 

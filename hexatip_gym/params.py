@@ -163,6 +163,7 @@ class ControlParams:
     swing_kv: tuple[float, float, float] = _default("control", "swing_kv")
     swing_loaded_gain: float = _default("control", "swing_loaded_gain")   # servo stiffening of a loaded swing foot
     stance_kv: tuple[float, float, float] = _default("control", "stance_kv")
+    stance_gravity_comp: bool = _default("control", "stance_gravity_comp")   # stance legs' own weight in the joint forces
     qp_mu: float | None = _default("control", "qp_mu")          # None: qp_mu_scale × the scenario's plate friction
     qp_mu_scale: float = _default("control", "qp_mu_scale")
     qp_fz_max_frac: float = _default("control", "qp_fz_max_frac")
@@ -193,6 +194,8 @@ class ControlParams:
         _positive(self, "swing_kp", "swing_kv", "press_speed", "press_depth", "posture_damping",
                   "qp_fz_max_frac", "cone_max_force_error")
         _positive(self, "stance_kv", "settle_s", "edge_seat_tol", allow_zero=True)
+        if not isinstance(self.stance_gravity_comp, bool):
+            raise ValueError(f"ControlParams.stance_gravity_comp must be true or false, got {self.stance_gravity_comp!r}")
         if not self.swing_loaded_gain >= 1.0:
             raise ValueError(f"ControlParams.swing_loaded_gain must be >= 1 (1: the bare PD), got {self.swing_loaded_gain}")
 

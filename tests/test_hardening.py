@@ -79,6 +79,7 @@ import hexatip_gym  # noqa: E402,F401
     ({"body_mass": True}, "body_mass"), ({"body_mass": "4400"}, "body_mass"), ({"timestep": np.float32(np.inf)}, "timestep"),
     ({"solimp": (0.95, 1.5, 0.002)}, "solimp"), ({"swing_kp": (1.0, -1.0, 1.0)}, "swing_kp"),
     ({"swing_loaded_gain": 0.5}, "swing_loaded_gain"), ({"swing_loaded_gain": float("nan")}, "swing_loaded_gain"),
+    ({"stance_gravity_comp": 1}, "stance_gravity_comp"),
 ])
 def test_bad_physical_constants_are_refused(kw, match):
     with pytest.raises(ValueError, match=match):

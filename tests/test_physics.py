@@ -103,3 +103,28 @@ def test_the_robot_weighs_its_payload_with_its_foot_sensors(payload):
     told = gym.make("hexatip_gym/HexapodTip-v0", scenario=sc, counterfactual=False, known_payload=True)
     _, info = told.reset(seed=3)
     assert info["mass_est_kg"] == pytest.approx(true_mass, rel=1e-9)   # the privileged option: told exactly
+
+
+def test_stance_gravity_comp_spreads_friction_evenly():
+    """Issue #11 (opt-in, off by default): with the stance legs' own weight in the joint forces the feet
+    carry the QP's forces, so on a 36° lateral plate (tan 36° = 0.727) the lightly loaded uphill foot is no
+    longer pushed toward the cone (measured 0.741 vs 0.770 at μ 0.8; the other feet 0.72)."""
+    import gymnasium as gym
+
+    from hexatip_gym.commands import NOOP
+    sc = dict(stance="135", tilt_azimuth_deg=0.0, tilt_peak_deg=-36.0, tilt_rate_deg_s=4.0, tilt_start_s=0.5,
+              hold_s=1.0, friction=0.8, name="lateral-36")
+    worst = {}
+    for comp in (False, True):
+        env = gym.make("hexatip_gym/HexapodTip-v0", scenario=sc, counterfactual=False, stance_gravity_comp=comp)
+        env.reset(seed=0)
+        while True:
+            _, _, term, trunc, info = env.step(NOOP)
+            if term or trunc:
+                break
+        assert not info["fallen"]
+        n = env.unwrapped.sim.platform_rot()[:, 2]
+        f = info["foot_forces"][[0, 2, 4]]
+        fn = f @ n
+        worst[comp] = float((np.linalg.norm(f - np.outer(fn, n), axis=1) / fn).max())
+    assert worst[True] < 0.75 < worst[False] - 0.01

@@ -183,6 +183,7 @@ class HexapodEnv(RecoveryCommandMixin, SnapshotMixin, gym.Env):
                                      stability_cone=stability_cone, cone_per_edge=cone_per_edge))
         self.robot, self.contact, self.control = build_params(param_kw, yaml_path=robot_config)
         self.legs = LegGeometry.of(self.robot)
+        self._gravity_comp = bool(self.control.stance_gravity_comp)
         self.driver: GroundDriver = driver(scenario, scen_kw, robot=self.robot, contact=self.contact,
                                            control=self.control, legs=self.legs)
         self.scenario = self.driver.scenario
@@ -439,6 +440,11 @@ class HexapodEnv(RecoveryCommandMixin, SnapshotMixin, gym.Env):
         t = sim.time
         driver.before_control(t, sim, rd, self.stance, self.controller)
         motor, _ = self.controller.compute(rd, self.stance)
+        if self._gravity_comp and self.stance.any():
+            # the stance legs' own links: −Jᵀf alone leaves their weight to the feet, off the QP's plan
+            st = self.stance
+            motor[st] += sim.data.qfrc_bias[sim.leg_vadr[st]]
+            np.clip(motor, -self.controller.force_limit, self.controller.force_limit, out=motor)
         driver.after_control(t, rd, self.stance, self.controller, motor, self.servo)
         if swing_active and self.book.posture.moving:
             self._posture_done = advance_posture(self.book.posture, self.controller, t + self.dt)
