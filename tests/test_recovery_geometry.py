@@ -373,3 +373,20 @@ def test_quintic_scalar_and_validation():
     for T in (0.0, -1.0, math.inf):
         with pytest.raises(ValueError):
             Quintic(0.0, 0.0, 0.0, 1.0, 0.0, 0.0, T)
+
+
+def test_a_command_whose_leg_cannot_reach_the_ground_is_rejected_not_raised():
+    """A ground plane (fitted through the stance feet) whose line through H lies outside the leg's joint
+    ranges — e.g. a body rolled 30° relative to it, as over hard's walking cliff — rejects the command
+    with the reason (the env then reports ``action_rejected``); it raised NoReachableGround out of step()."""
+    import numpy as np
+
+    from hexatip_gym.envs.recovery import plan_foothold
+    from hexatip_gym.params import RobotParams
+    robot = RobotParams()
+    c, s = np.cos(np.radians(30.0)), np.sin(np.radians(30.0))
+    feet = robot.nominal_feet_body() @ np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]]).T
+    stance = np.array([True, False, True, False, True, False])
+    out = plan_foothold(robot, feet, stance, 1, np.zeros(2), 0.9)
+    assert isinstance(out, str) and out.startswith("leg 2:") and "joint ranges" in out
+    assert not isinstance(plan_foothold(robot, robot.nominal_feet_body(), stance, 1, np.zeros(2), 0.9), str)

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from hexatip_gym.envs.legs import LegGeometry
-from hexatip_gym.method import Quintic, fit_plane, reachable_region_for_leg
+from hexatip_gym.method import NoReachableGround, Quintic, fit_plane, reachable_region_for_leg
 from hexatip_gym.params import ControlParams, RobotParams
 
 # a touchdown search longer than the press itself plus this margin (s) is reported as failed
@@ -63,7 +63,7 @@ def plan_foothold(robot: RobotParams, feet: np.ndarray, stance: np.ndarray, leg:
     normal, point = fit_plane(feet[np.flatnonzero(stance)])
     try:
         region = reachable_region_for_leg(robot, leg + 1, normal, point, rho)
-    except ValueError as e:
+    except (ValueError, NoReachableGround) as e:     # e.g. the ground under a robot over a cliff edge
         return f"leg {leg + 1}: {e}"
     if region is None:
         return f"leg {leg + 1}: no reachable ground"
