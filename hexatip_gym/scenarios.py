@@ -129,6 +129,18 @@ class Scenario(ScenarioBase):
     random_band_hi_hz: float = 0.3
     random_motion_seed: int = 0
     motion_end_s: float = 0.0               # the motion counts as going on until then (hold_s after it)
+    # issue #13's loose cargo: a crate on the deck that slides on it (its own body, Coulomb friction
+    # ``cargo_friction`` with the deck, stopped by the deck's rim; hexatip_gym.sim.model._cargo_xml) — a
+    # CoG disturbance the robot's own estimate does not know about (it knows neither the crate nor where
+    # it is; the mass it weighs while settling includes it).  cargo_mass = 0 (the default): no crate, and
+    # the model is the one without it (every older scenario and suite is bit-identical).
+    cargo_mass: float = 0.0                 # kg
+    cargo_x: float = 0.0                    # m, the crate's CoM at the start, torso frame (deck centre = 0)
+    cargo_y: float = 0.0
+    cargo_z: float = 0.75                   # m, its CoM height (torso frame; the deck's top face is 0.25)
+    cargo_half_size: float = 0.5            # m, the crate's half-extent in x and y (the rim stops it there)
+    cargo_friction: float = 0.4             # crate–deck Coulomb friction coefficient
+    cargo_release_s: float = 0.0            # s: lashed (held in x, y) until then; 0: loose from the start
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "random_motion_seed", int(self.random_motion_seed))   # a drawn float → int
@@ -137,6 +149,19 @@ class Scenario(ScenarioBase):
         super().__post_init__()
         if self.tilt_rate_deg_s <= 0 or self.tilt_start_s < 0 or self.hold_s < 0 or self.tilt_ramp_s < 0:
             raise ValueError("Scenario: tilt_rate_deg_s must be > 0; tilt_start_s, tilt_ramp_s, hold_s >= 0")
+        if self.cargo_mass < 0 or self.cargo_release_s < 0:
+            raise ValueError(f"Scenario: cargo_mass and cargo_release_s must be >= 0, got {self.cargo_mass}, "
+                             f"{self.cargo_release_s}")
+        if self.has_cargo:
+            from hexatip_gym.params import RobotParams
+            from hexatip_gym.sim.simulator import check_cargo
+            # against the default robot's deck (an env with another robot checks its own at reset)
+            check_cargo(RobotParams().body_size, self.cargo_mass, (self.cargo_x, self.cargo_y, self.cargo_z),
+                        self.cargo_friction, self.cargo_half_size)
+
+    @property
+    def has_cargo(self) -> bool:
+        return self.cargo_mass > 0
 
     @property
     def stance_legs(self) -> tuple[int, ...]:

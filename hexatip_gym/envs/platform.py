@@ -6,7 +6,7 @@ import numpy as np
 from hexatip_gym.params import ContactParams, ControlParams, RobotParams
 from hexatip_gym.scenarios import SCENARIO_FIELDS, Scenario, load_suite_file, make_scenario, sample_scenario
 from hexatip_gym.sim.render import render_frame
-from hexatip_gym.sim.simulator import HexapodSim
+from hexatip_gym.sim.simulator import HexapodSim, check_cargo
 from hexatip_gym.sim.stewart import StewartGeometry, TiltProfile
 from hexatip_gym.envs.legs import LegGeometry
 
@@ -49,6 +49,9 @@ class PlatformDriver:
             self.scenario = self.make_scenario(scenario, scen_kw)
             self.scenario.profile().validate(self.stewart)
         self.profile: TiltProfile | None = None
+        self._release: float | None = None     # the cargo's lashing gives way then (None: no lashed cargo)
+        if getattr(self.scenario, "has_cargo", False):
+            self._check_cargo(self.scenario)
 
     # the calls into hexatip_gym.scenarios, one place each
     @staticmethod
@@ -69,10 +72,25 @@ class PlatformDriver:
     def make_sim(self) -> HexapodSim:
         return HexapodSim(self.robot, self.contact, self.control, self.stewart)
 
+    def _check_cargo(self, sc: Scenario) -> None:
+        check_cargo(self.robot.body_size, sc.cargo_mass, (sc.cargo_x, sc.cargo_y, sc.cargo_z), sc.cargo_friction,
+                    sc.cargo_half_size)
+
     def begin(self, sc: Scenario, sim: HexapodSim) -> HexapodSim:
-        """Check the scenario's tilt against the actuator limits; the plate model serves every episode."""
+        """Check the scenario's tilt against the actuator limits; the plate model serves every episode
+        (issue #13: a scenario with loose cargo runs on the model with the crate, built when the previous
+        episode had none, and one without on the plain model)."""
         self.profile = sc.profile()
         self.profile.validate(self.stewart)
+        if sc.has_cargo != sim.has_cargo:
+            sim = HexapodSim(self.robot, self.contact, self.control, self.stewart, cargo=sc.has_cargo)
+        self._release = None
+        if sc.has_cargo:
+            self._check_cargo(sc)
+            lashed = sc.cargo_release_s > 0
+            sim.set_cargo(sc.cargo_mass, (sc.cargo_x, sc.cargo_y, sc.cargo_z), sc.cargo_friction,
+                          sc.cargo_half_size, lashed=lashed)
+            self._release = sc.cargo_release_s if lashed else None
         return sim
 
     # ------------------------------------------------------------------ every tick
@@ -80,6 +98,8 @@ class PlatformDriver:
         # the plate's pose at the middle of the tick: its motion over the tick is then second-order
         rot, omega = self.profile.pose(t + 0.5 * self.control.control_dt)
         sim.set_platform(rot, omega)
+        if self._release is not None and t >= self._release - 1e-9:
+            sim.release_cargo()       # idempotent; the lashing's state is the physics' (snapshots keep it)
 
     def after_control(self, t: float, rd, stance: np.ndarray, controller, motor: np.ndarray, servo: np.ndarray) -> None:
         """Nothing to add: the stance legs hold their footholds on the plate."""
@@ -95,10 +115,14 @@ class PlatformDriver:
         pass
 
     def add_info(self, info: dict, sim: HexapodSim) -> None:
-        pass
+        if sim.has_cargo:     # issue #13: the crate's true place (ground truth; the robot is not told it)
+            info["cargo_offset_m"] = sim.cargo_offset().copy()
+            info["cargo_lashed"] = bool(sim.data.eq_active[sim.lash_ids].any())
 
     def end_step(self, info: dict, sim: HexapodSim) -> None:
-        pass
+        if sim.has_cargo and "scores" in info:
+            # how far the crate slid on the deck over the episode (m, horizontal, torso frame)
+            info["scores"]["cargo_shift_m"] = float(np.hypot(*(sim.cargo_offset() - sim.cargo_start)[:2]))
 
     def snapshot(self) -> None:
         return None

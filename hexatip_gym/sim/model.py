@@ -165,6 +165,16 @@ def free_joint_residual(model, data, dofadr: int) -> np.ndarray:
     return res[dofadr:dofadr + 6]
 
 
+CARGO_EQUALITY = """
+  <contact>
+    <pair name="cargo_deck" geom1="cargo" geom2="torso" condim="3" friction="0.5 0.5 0.005 0.0001 0.0001"/>
+  </contact>
+  <equality>
+    <joint name="lash_x" joint1="cargo_x" polycoef="0 0 0 0 0"/>
+    <joint name="lash_y" joint1="cargo_y" polycoef="0 0 0 0 0"/>
+  </equality>"""
+
+
 # on fixed ground the cameras keep the platform scene's names but follow the robot's CoM
 _TRACKING_CAMERAS = """<camera name="iso" pos="8.5 -8.5 3.75" xyaxes="0.707 0.707 0 -0.28 0.28 0.92" mode="trackcom"/>
       <camera name="side" pos="0 -13 0.45" xyaxes="1 0 0 0 0.08 1" mode="trackcom"/>
@@ -172,9 +182,33 @@ _TRACKING_CAMERAS = """<camera name="iso" pos="8.5 -8.5 3.75" xyaxes="0.707 0.70
       <camera name="wide" pos="16 -16 6.25" xyaxes="0.707 0.707 0 -0.25 0.25 0.93" mode="trackcom"/>"""
 
 
-def build_mjcf(robot: RobotParams, contact: ContactParams, stewart: StewartGeometry | None, terrain=None) -> str:
+# Issue #13's loose cargo (Scenario.cargo_*): a crate on the deck (the torso's top face), a child of the
+# torso on three slide joints along the torso's axes (it translates on the deck, never rotates: assumed
+# a crate too squat to topple), resting on the deck through one explicit contact pair whose friction is
+# the crate's (a true Coulomb cone, the model's cone); the deck's rim stops it (the joints' ranges, set
+# per episode); a lashing (two joint equalities, x and y) holds it until it gives way.  Its mass, size,
+# start, friction and rim are set per episode by HexapodSim.set_cargo.  Only a model built with
+# cargo=True has it: every other model's MJCF is unchanged.
+CARGO_CONTACT_RADIUS = 0.1    # m, the crate's contact sphere (one point of contact, on the deck's top face)
+
+
+def _cargo_xml() -> str:
+    return """
+      <body name="cargo" pos="0 0 1">
+        <joint name="cargo_x" type="slide" axis="1 0 0" range="-1 1" damping="0"/>
+        <joint name="cargo_y" type="slide" axis="0 1 0" range="-1 1" damping="0"/>
+        <joint name="cargo_z" type="slide" axis="0 0 1" range="-0.2 1" damping="0"/>
+        <inertial pos="0 0 0" mass="1" diaginertia="0.1 0.1 0.1"/>
+        <geom name="cargo" type="sphere" size="%g" pos="0 0 -0.5" contype="0" conaffinity="0" mass="0" rgba=".6 .45 .2 1"/>
+        <geom name="cargo_box" class="vis" type="box" size="0.5 0.5 0.5" rgba=".7 .5 .25 1" mass="0"/>
+      </body>""" % CARGO_CONTACT_RADIUS
+
+
+def build_mjcf(robot: RobotParams, contact: ContactParams, stewart: StewartGeometry | None, terrain=None,
+               cargo: bool = False) -> str:
     """MJCF text. ``terrain=None``: the robot on the Stewart plate (§5.2); a
-    :class:`~hexatip_gym.sim.terrain.Terrain`: on fixed ground (§5.1), no platform, cameras track the robot."""
+    :class:`~hexatip_gym.sim.terrain.Terrain`: on fixed ground (§5.1), no platform, cameras track the robot.
+    ``cargo``: with the loose crate of issue #13 (see ``_cargo_xml``)."""
     body_i = box_inertia(robot.body_mass, robot.body_size)
     half = np.array(robot.body_size) / 2
     coxa, l1 = robot.coxa_positions(), robot.l1_signed()
@@ -214,9 +248,9 @@ def build_mjcf(robot: RobotParams, contact: ContactParams, stewart: StewartGeome
       <body name="payload" pos="0 0 0.3">
         <inertial pos="0 0 0" mass="{payload_mass:.6g}" diaginertia="{max(payload_mass, 1e-6) * 0.1:.6g} {max(payload_mass, 1e-6) * 0.1:.6g} {max(payload_mass, 1e-6) * 0.1:.6g}"/>
       </body>
-      {''.join(legs)}
+      {''.join(legs)}{_cargo_xml() if cargo else ""}
     </body>
-  </worldbody>
+  </worldbody>{CARGO_EQUALITY if cargo else ""}
   <actuator>
     {chr(10).join('    ' + a for a in actuators)}
   </actuator>

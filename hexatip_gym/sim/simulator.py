@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from hexatip_gym.sim.model import build_mjcf, solver_tolerance_without_plate
+from hexatip_gym.sim.model import CARGO_CONTACT_RADIUS, box_inertia, build_mjcf, solver_tolerance_without_plate
 from hexatip_gym.params import ContactParams, ControlParams, RobotParams
 from hexatip_gym.sim.stewart import StewartGeometry
 
@@ -46,6 +46,26 @@ def _as_slice(ids: np.ndarray):
     return flat
 
 
+def check_cargo(body_size, mass: float, start, friction: float, half_size: float) -> tuple[float, ...]:
+    """The loose crate's geometry against the deck (the torso's top face, ``body_size`` m): raises
+    ValueError for one that does not fit; returns (x, y, z, rim x, rim y, crate half height)."""
+    x, y, z = (float(v) for v in start)
+    hx, hy, top = (0.5 * float(v) for v in body_size)
+    if not (np.isfinite([mass, x, y, z, friction, half_size]).all() and mass > 0 and friction > 0):
+        raise ValueError(f"cargo: mass and friction must be finite and > 0, got {mass}, {friction}")
+    if not 0 < half_size < min(hx, hy):
+        raise ValueError(f"cargo_half_size must lie in (0, {min(hx, hy)}) m (the deck's half width), got {half_size}")
+    rx, ry = hx - half_size, hy - half_size
+    if abs(x) > rx or abs(y) > ry:
+        raise ValueError(f"cargo start ({x}, {y}) lies outside the deck's rim (|x| <= {rx:.3f}, |y| <= {ry:.3f} m "
+                         f"for cargo_half_size {half_size})")
+    hz = z - top
+    if not hz > CARGO_CONTACT_RADIUS:
+        raise ValueError(f"cargo_z (the crate's CoM height, torso frame) must exceed the deck top {top} m by more "
+                         f"than {CARGO_CONTACT_RADIUS} m, got {z}")
+    return x, y, z, rx, ry, hz
+
+
 class HexapodSim:
     # MuJoCo warnings after which it has reset the state itself (or zeroed a control): never a normal score
     _RESET_WARNINGS = (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
@@ -54,17 +74,19 @@ class HexapodSim:
     MAX_QVEL = 50.0   # m/s or rad/s — anything faster is a numerical blow-up for a 5 t machine
 
     def __init__(self, robot: RobotParams, contact: ContactParams, control: ControlParams,
-                 stewart: StewartGeometry | None, terrain=None):
+                 stewart: StewartGeometry | None, terrain=None, cargo: bool = False):
         """``terrain=None``: on the Stewart plate; a :class:`~hexatip_gym.sim.terrain.Terrain`: on fixed
         ground (no platform joint; :meth:`set_platform` is then refused, the "platform" is the static
-        terrain body, so its pose is the identity)."""
+        terrain body, so its pose is the identity).  ``cargo``: the model with issue #13's loose crate
+        (:meth:`set_cargo`); without it the model is the one it always was."""
         self.robot, self.contact, self.control, self.stewart = robot, contact, control, stewart
         self.terrain = terrain
         ratio = control.control_dt / contact.timestep
         self.frame_skip = int(round(ratio))
         if self.frame_skip < 1 or abs(ratio - self.frame_skip) > 1e-6:
             raise ValueError(f"control_dt {control.control_dt} must be a whole multiple of timestep {contact.timestep}")
-        self.xml = build_mjcf(robot, contact, stewart, terrain)
+        self.has_cargo = bool(cargo)
+        self.xml = build_mjcf(robot, contact, stewart, terrain, cargo=self.has_cargo)
         self.model = mujoco.MjModel.from_xml_string(self.xml)
         solver_tolerance_without_plate(self.model)   # solver tolerance at the robot's scale, not the plate's
         self.data = mujoco.MjData(self.model)
@@ -117,6 +139,14 @@ class HexapodSim:
         self.servo_target = np.zeros((6, 3))
         self.motor = np.zeros((6, 3))
         self._base_friction = float(m.geom_friction[self.plate_geom, 0])
+        if self.has_cargo:
+            self.cargo_id = name(OBJ.mjOBJ_BODY, "cargo")
+            self.cargo_qadr = np.array([m.joint(f"cargo_{a}").qposadr[0] for a in "xyz"])
+            self.cargo_jnt = np.array([m.joint(f"cargo_{a}").id for a in "xyz"])
+            self.cargo_geom, self.cargo_box = name(OBJ.mjOBJ_GEOM, "cargo"), name(OBJ.mjOBJ_GEOM, "cargo_box")
+            self.cargo_pair = m.pair("cargo_deck").id
+            self.lash_ids = np.array([m.equality("lash_x").id, m.equality("lash_y").id])
+            self.cargo_start = np.zeros(3)
 
     # ------------------------------------------------------------------ configuration per episode
     def set_friction(self, mu: float) -> None:
@@ -129,6 +159,37 @@ class HexapodSim:
         m.body_inertia[self.payload_id] = max(mass, 1e-6) * 0.1
         m.body_pos[self.payload_id] = offset
         mujoco.mj_setConst(m, self.data)
+
+    def set_cargo(self, mass: float, start, friction: float, half_size: float, lashed: bool) -> None:
+        """Issue #13's loose crate (a model built with ``cargo=True``): ``mass`` kg, its CoM starting at
+        ``start`` (torso frame, m; z is the CoM's height, the crate reaching down to the deck's top face,
+        so it is 2·(z − deck top) tall), a box of half-extent ``half_size`` m in x and y, crate–deck
+        friction ``friction``; the deck's rim stops its CoM ``half_size`` inside the deck's edge;
+        ``lashed``: held in x and y (the lashing) until :meth:`release_cargo`.  Raises ValueError for a
+        crate that does not fit the deck."""
+        if not self.has_cargo:
+            raise ValueError("set_cargo: this simulator's model has no cargo (build it with cargo=True)")
+        x, y, z, rx, ry, hz = check_cargo(self.robot.body_size, mass, start, friction, half_size)
+        m = self.model
+        self.cargo_start = np.array([x, y, z])
+        m.body_pos[self.cargo_id] = self.cargo_start
+        m.body_mass[self.cargo_id] = mass
+        m.body_inertia[self.cargo_id] = box_inertia(mass, (2 * half_size, 2 * half_size, 2 * hz))
+        m.jnt_range[self.cargo_jnt[0]] = (-rx - x, rx - x)
+        m.jnt_range[self.cargo_jnt[1]] = (-ry - y, ry - y)
+        m.geom_pos[self.cargo_geom] = (0.0, 0.0, CARGO_CONTACT_RADIUS - hz)    # touching the deck's top face
+        m.geom_size[self.cargo_box] = (half_size, half_size, hz)
+        m.pair_friction[self.cargo_pair, :2] = friction
+        m.eq_active0[self.lash_ids] = bool(lashed)
+        mujoco.mj_setConst(m, self.data)
+
+    def release_cargo(self) -> None:
+        """The lashing gives way: the crate is free to slide (state: MjData.eq_active, in snapshots)."""
+        self.data.eq_active[self.lash_ids] = 0
+
+    def cargo_offset(self) -> np.ndarray:
+        """(3,) the crate's CoM in the torso frame (m): its start plus its slide."""
+        return self.cargo_start + self.data.qpos[self.cargo_qadr]
 
     def set_stance(self, stance: np.ndarray) -> None:
         """Stance legs: force control plus joint damping only (servo kp = 0, kv = stance_kv), so that a
