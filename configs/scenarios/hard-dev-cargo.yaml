@@ -2,7 +2,7 @@
 # on the deck that slides when the deck tilts past the crate's own friction angle atan μ_c, or when its
 # lashing gives way, moving the true CoG by m_c·Δx/M where the robot's estimate does not see it (it knows
 # neither the crate nor where it is; the mass it weighs while settling includes it).  Model: Scenario.cargo_*
-# (hexatip_gym/scenarios.py, hexatip_gym/sim/model.py _cargo_xml).  Design evidence: docs/hard/dev/README.md.
+# (hexatip_gym/scenarios.py, hexatip_gym/sim/model.py _cargo_xml).  Design evidence: docs/hard/dev/cargo.md.
 # Measured on a development draw only (--seed 7), as the other candidates in docs/hard/dev/.
 # Every range is assumed (the paper has no cargo); "assumed: why" says what each is meant to exercise.
 seed: 777                                  # this file's own draw (the dev runs use --seed 7)

@@ -31,6 +31,13 @@ tipping axis as a 6-vector of leg indicators.  With
 ``privileged=True`` the true margin, CoG (world), platform tilt (deg) and per-leg true contact flags
 are appended.  Ground truth is always in ``info`` (world frame, SI, degrees).
 
+Loose cargo (issue #13, ``Scenario.cargo_*``; only when ``cargo_mass > 0``): a crate sliding on the deck
+(Coulomb friction ``cargo_friction``, stopped by the deck's rim, lashed until ``cargo_release_s``).  The
+true CoG (``info["cog"]``, the true FASM, the static margin, the privileged ``cog``) includes it;
+``info["cargo_offset_m"]`` is its CoM in the torso frame and ``info["cargo_lashed"]`` whether the lashing
+still holds, and the scores add ``cargo_shift_m`` (how far it slid).  The robot's own estimate is not told
+the crate or where it is (the mass it weighs while settling includes it).
+
 Reward (Gymnasium MuJoCo convention: the terms are ``info["reward_<name>"]`` and sum to the reward):
 ``margin = w_margin · clip(S_true/45°, −1, 1)`` every tick, ``fall = −w_fall`` on the tick the robot
 falls, ``command = −w_command`` on the tick a recovery is commanded.
