@@ -141,6 +141,14 @@ class Scenario(ScenarioBase):
     cargo_half_size: float = 0.5            # m, the crate's half-extent in x and y (the rim stops it there)
     cargo_friction: float = 0.4             # crate–deck Coulomb friction coefficient
     cargo_release_s: float = 0.0            # s: lashed (held in x, y) until then; 0: loose from the start
+    # a prescribed shift (a deck crane, gantry or the robot's own arm carrying the crate): held from the
+    # start, moved from its start to (cargo_shift_to_x, cargo_shift_to_y) along a quintic over
+    # cargo_shift_duration_s from cargo_shift_start_s, then held there (or let go at cargo_release_s, if
+    # given, not before the shift ends); duration 0 (the default): no shift
+    cargo_shift_to_x: float = 0.0
+    cargo_shift_to_y: float = 0.0
+    cargo_shift_start_s: float = 0.0
+    cargo_shift_duration_s: float = 0.0
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "random_motion_seed", int(self.random_motion_seed))   # a drawn float → int
@@ -149,15 +157,23 @@ class Scenario(ScenarioBase):
         super().__post_init__()
         if self.tilt_rate_deg_s <= 0 or self.tilt_start_s < 0 or self.hold_s < 0 or self.tilt_ramp_s < 0:
             raise ValueError("Scenario: tilt_rate_deg_s must be > 0; tilt_start_s, tilt_ramp_s, hold_s >= 0")
-        if self.cargo_mass < 0 or self.cargo_release_s < 0:
-            raise ValueError(f"Scenario: cargo_mass and cargo_release_s must be >= 0, got {self.cargo_mass}, "
-                             f"{self.cargo_release_s}")
+        for name in ("cargo_mass", "cargo_release_s", "cargo_shift_start_s", "cargo_shift_duration_s"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"Scenario.{name} must be >= 0, got {getattr(self, name)}")
         if self.has_cargo:
             from hexatip_gym.params import RobotParams
             from hexatip_gym.sim.simulator import check_cargo
             # against the default robot's deck (an env with another robot checks its own at reset)
             check_cargo(RobotParams().body_size, self.cargo_mass, (self.cargo_x, self.cargo_y, self.cargo_z),
                         self.cargo_friction, self.cargo_half_size)
+            if self.cargo_shift_duration_s > 0:
+                check_cargo(RobotParams().body_size, self.cargo_mass,
+                            (self.cargo_shift_to_x, self.cargo_shift_to_y, self.cargo_z), self.cargo_friction,
+                            self.cargo_half_size, what="cargo_shift_to")
+                end = self.cargo_shift_start_s + self.cargo_shift_duration_s
+                if 0 < self.cargo_release_s < end:
+                    raise ValueError(f"Scenario.cargo_release_s ({self.cargo_release_s}) must be 0 (held) or >= the "
+                                     f"shift's end ({end} s): the carried crate is let go after it is moved")
 
     @property
     def has_cargo(self) -> bool:

@@ -186,3 +186,30 @@ def test_the_dev_families_draw_valid_cargo_scenarios():
     assert all(s.has_extra_motion for s in scs[20:]) and not any(s.has_extra_motion for s in scs[:20])
     lashed = [s for s in scs if s.cargo_release_s > 0]
     assert 0 < len(lashed) < 40 and all(4.0 <= s.cargo_release_s <= 18.0 for s in lashed)
+
+
+def test_a_carried_crate_follows_its_prescribed_shift_and_stays_there():
+    """A prescribed shift (a crane or arm carrying the crate): held at its start, moved along a quintic to
+    its destination (even on a deck past its friction angle), then held there."""
+    sc = dict(LEVEL, tilt_peak_deg=-(ATAN_MU_C + 5.0), hold_s=4.0, cargo_shift_to_x=-1.2, cargo_shift_to_y=-0.6,
+              cargo_shift_start_s=2.0, cargo_shift_duration_s=2.0)
+    env, infos = episode(sc)
+    t = np.array([i["time"] for i in infos])
+    off = np.array([i["cargo_offset_m"] for i in infos])
+    assert np.abs(off[t < 2.0, :2] - (0.4, -0.2)).max() < 2e-3              # held at its start
+    mid = np.argmin(np.abs(t - 3.0))          # half way (the quintic's midpoint), the soft lashing lagging
+    assert np.allclose(off[mid, :2], (-0.4, -0.4), atol=0.08)              # by < 0.05 s at 1.5 m/s
+    assert np.abs(off[t > 4.2, :2] - (-1.2, -0.6)).max() < 5e-3             # held at its destination, uphill
+    assert all(i["cargo_lashed"] for i in infos)
+    assert infos[-1]["scores"]["cargo_shift_m"] == pytest.approx(math.hypot(1.6, 0.4), abs=0.01)
+
+
+@pytest.mark.parametrize("kw, match", [
+    (dict(cargo_shift_duration_s=2.0, cargo_shift_to_x=2.0), "cargo_shift_to"),
+    (dict(cargo_shift_duration_s=2.0, cargo_shift_start_s=3.0, cargo_release_s=4.0), "cargo_release_s"),
+    (dict(cargo_shift_duration_s=-1.0), "cargo_shift_duration_s"),
+    (dict(cargo_shift_start_s=-1.0), "cargo_shift_start_s"),
+])
+def test_bad_cargo_shifts_raise(kw, match):
+    with pytest.raises(ValueError, match=match):
+        Scenario(**dict(LEVEL, **kw))

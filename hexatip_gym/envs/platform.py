@@ -50,6 +50,7 @@ class PlatformDriver:
             self.scenario.profile().validate(self.stewart)
         self.profile: TiltProfile | None = None
         self._release: float | None = None     # the cargo's lashing gives way then (None: no lashed cargo)
+        self._shift: tuple | None = None       # (start s, duration s, dx m, dy m) of a prescribed cargo shift
         if getattr(self.scenario, "has_cargo", False):
             self._check_cargo(self.scenario)
 
@@ -75,6 +76,9 @@ class PlatformDriver:
     def _check_cargo(self, sc: Scenario) -> None:
         check_cargo(self.robot.body_size, sc.cargo_mass, (sc.cargo_x, sc.cargo_y, sc.cargo_z), sc.cargo_friction,
                     sc.cargo_half_size)
+        if sc.cargo_shift_duration_s > 0:
+            check_cargo(self.robot.body_size, sc.cargo_mass, (sc.cargo_shift_to_x, sc.cargo_shift_to_y, sc.cargo_z),
+                        sc.cargo_friction, sc.cargo_half_size, what="cargo_shift_to")
 
     def begin(self, sc: Scenario, sim: HexapodSim) -> HexapodSim:
         """Check the scenario's tilt against the actuator limits; the plate model serves every episode
@@ -84,13 +88,15 @@ class PlatformDriver:
         self.profile.validate(self.stewart)
         if sc.has_cargo != sim.has_cargo:
             sim = HexapodSim(self.robot, self.contact, self.control, self.stewart, cargo=sc.has_cargo)
-        self._release = None
+        self._release = self._shift = None
         if sc.has_cargo:
             self._check_cargo(sc)
-            lashed = sc.cargo_release_s > 0
+            shift = sc.cargo_shift_duration_s > 0
             sim.set_cargo(sc.cargo_mass, (sc.cargo_x, sc.cargo_y, sc.cargo_z), sc.cargo_friction,
-                          sc.cargo_half_size, lashed=lashed)
-            self._release = sc.cargo_release_s if lashed else None
+                          sc.cargo_half_size, lashed=sc.cargo_release_s > 0 or shift)
+            self._release = sc.cargo_release_s if sc.cargo_release_s > 0 else None
+            self._shift = ((sc.cargo_shift_start_s, sc.cargo_shift_duration_s, sc.cargo_shift_to_x - sc.cargo_x,
+                            sc.cargo_shift_to_y - sc.cargo_y) if shift else None)
         return sim
 
     # ------------------------------------------------------------------ every tick
@@ -98,6 +104,11 @@ class PlatformDriver:
         # the plate's pose at the middle of the tick: its motion over the tick is then second-order
         rot, omega = self.profile.pose(t + 0.5 * self.control.control_dt)
         sim.set_platform(rot, omega)
+        if self._shift is not None:   # the anchor's place at the middle of the tick, on a quintic (rest to rest)
+            t0, dur, dx, dy = self._shift
+            u = min(max((t + 0.5 * self.control.control_dt - t0) / dur, 0.0), 1.0)
+            s = u ** 3 * (10.0 - 15.0 * u + 6.0 * u * u)
+            sim.hold_cargo_at(s * dx, s * dy)
         if self._release is not None and t >= self._release - 1e-9:
             sim.release_cargo()       # idempotent; the lashing's state is the physics' (snapshots keep it)
 

@@ -46,7 +46,8 @@ def _as_slice(ids: np.ndarray):
     return flat
 
 
-def check_cargo(body_size, mass: float, start, friction: float, half_size: float) -> tuple[float, ...]:
+def check_cargo(body_size, mass: float, start, friction: float, half_size: float,
+                what: str = "cargo start") -> tuple[float, ...]:
     """The loose crate's geometry against the deck (the torso's top face, ``body_size`` m): raises
     ValueError for one that does not fit; returns (x, y, z, rim x, rim y, crate half height)."""
     x, y, z = (float(v) for v in start)
@@ -57,7 +58,7 @@ def check_cargo(body_size, mass: float, start, friction: float, half_size: float
         raise ValueError(f"cargo_half_size must lie in (0, {min(hx, hy)}) m (the deck's half width), got {half_size}")
     rx, ry = hx - half_size, hy - half_size
     if abs(x) > rx or abs(y) > ry:
-        raise ValueError(f"cargo start ({x}, {y}) lies outside the deck's rim (|x| <= {rx:.3f}, |y| <= {ry:.3f} m "
+        raise ValueError(f"{what} ({x}, {y}) lies outside the deck's rim (|x| <= {rx:.3f}, |y| <= {ry:.3f} m "
                          f"for cargo_half_size {half_size})")
     hz = z - top
     if not hz > CARGO_CONTACT_RADIUS:
@@ -181,7 +182,13 @@ class HexapodSim:
         m.geom_size[self.cargo_box] = (half_size, half_size, hz)
         m.pair_friction[self.cargo_pair, :2] = friction
         m.eq_active0[self.lash_ids] = bool(lashed)
+        m.eq_data[self.lash_ids, 0] = 0.0          # the lashing holds the crate where it starts
         mujoco.mj_setConst(m, self.data)
+
+    def hold_cargo_at(self, dx: float, dy: float) -> None:
+        """Move the lashing's anchor: it holds the crate (dx, dy) m from its start (torso frame) — a
+        prescribed shift, the crate carried by a crane or arm; the reaction forces act on the robot."""
+        self.model.eq_data[self.lash_ids, 0] = (dx, dy)
 
     def release_cargo(self) -> None:
         """The lashing gives way: the crate is free to slide (state: MjData.eq_active, in snapshots)."""
