@@ -180,12 +180,14 @@ def test_scenarios_without_cargo_keep_the_plain_model():
 
 def test_the_dev_families_draw_valid_cargo_scenarios():
     scs = suite_scenarios("hard-dev-cargo", seed=7)
-    assert [s.name.rsplit("-", 2)[1] for s in scs] == ["cargo"] * 20 + ["cargosea"] * 20
-    assert all(s.has_cargo and s.stance in ("135", "246") for s in scs)
-    assert all(500 <= s.cargo_mass <= 1500 and 0.2 <= s.cargo_friction <= 0.5 for s in scs)
-    assert all(s.has_extra_motion for s in scs[20:]) and not any(s.has_extra_motion for s in scs[:20])
-    lashed = [s for s in scs if s.cargo_release_s > 0]
+    assert [s.name.rsplit("-", 2)[1] for s in scs] == ["cargo"] * 20 + ["cargosea"] * 20 + ["cargoshift"] * 20
+    assert all(s.has_cargo and s.stance in ("135", "246") and 500 <= s.cargo_mass <= 1500 for s in scs)
+    assert all(0.2 <= s.cargo_friction <= 0.5 for s in scs[:40])
+    assert all(s.has_extra_motion for s in scs[20:40]) and not any(s.has_extra_motion for s in scs[:20] + scs[40:])
+    lashed = [s for s in scs[:40] if s.cargo_release_s > 0]
     assert 0 < len(lashed) < 40 and all(4.0 <= s.cargo_release_s <= 18.0 for s in lashed)
+    assert all(s.cargo_shift_duration_s >= 2.0 and s.cargo_release_s == 0 for s in scs[40:])
+    assert not any(s.cargo_shift_duration_s for s in scs[:40])
 
 
 def test_a_carried_crate_follows_its_prescribed_shift_and_stays_there():

@@ -60,3 +60,23 @@ families:
       cargo_z: [0.5, 0.9]                  # assumed: as the cargo family
       cargo_friction: [0.2, 0.5]           # assumed: as the cargo family
       cargo_release_s: {p: 0.5, draw: [4.0, 18.0], else: 0.0}   # assumed: as the cargo family
+  # a carried crate (a deck crane, gantry or the robot's own arm moving a load across the deck while the
+  # platform tilts): the shift's direction is the task's, not gravity's, so the CoG can move toward an edge
+  # other than the one the tilt loads — after the first adjustment as well as before it
+  - name: cargoshift
+    episodes: 20
+    distribution:
+      stance: ["135", "246"]               # assumed: tripods, as the cargo family
+      tilt_azimuth_deg: [0.0, 360.0]       # assumed: any axis
+      tilt_peak_deg: [24.0, 36.0]          # assumed: as the cargo family
+      tilt_rate_deg_s: [1.5, 3.0]          # assumed: as the cargo family
+      friction: [0.7, 1.0]                 # assumed: as the cargo family
+      cargo_mass: [500.0, 1500.0]          # assumed: as the cargo family
+      cargo_x: [-1.35, 1.35]               # assumed: as the cargo family
+      cargo_y: [-0.75, 0.75]               # assumed: as the cargo family
+      cargo_z: [0.5, 0.9]                  # assumed: as the cargo family
+      cargo_shift_to_x: [-1.35, 1.35]      # assumed: to anywhere on the deck inside its rim, independent of
+      cargo_shift_to_y: [-0.75, 0.75]      #   the start and of the tilt (the task's destination)
+      cargo_shift_start_s: [3.0, 15.0]     # assumed: any time during the ramp or early in the hold
+      cargo_shift_duration_s: [2.0, 5.0]   # assumed: a crane or arm moving 0.2–1.5 m/s on average
+      # cargo_release_s absent (0): the crate stays held by its carrier (cargo_friction then does not act)

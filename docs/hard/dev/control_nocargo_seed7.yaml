@@ -41,6 +41,10 @@ scenarios:
   cargo_half_size: 0.5
   cargo_friction: 0.38105946981258987
   cargo_release_s: 16.118899744500887
+  cargo_shift_to_x: 0.0
+  cargo_shift_to_y: 0.0
+  cargo_shift_start_s: 0.0
+  cargo_shift_duration_s: 0.0
 - name: hard-dev-cargo@7-nocargo-001
   friction: 0.8259739279002245
   payload_mass: 0.0
@@ -81,6 +85,10 @@ scenarios:
   cargo_half_size: 0.5
   cargo_friction: 0.36447668542144973
   cargo_release_s: 9.78273412535271
+  cargo_shift_to_x: 0.0
+  cargo_shift_to_y: 0.0
+  cargo_shift_start_s: 0.0
+  cargo_shift_duration_s: 0.0
 - name: hard-dev-cargo@7-nocargo-002
   friction: 0.8832915458554658
   payload_mass: 0.0
@@ -121,6 +129,10 @@ scenarios:
   cargo_half_size: 0.5
   cargo_friction: 0.36889645956244943
   cargo_release_s: 0.0
+  cargo_shift_to_x: 0.0
+  cargo_shift_to_y: 0.0
+  cargo_shift_start_s: 0.0
+  cargo_shift_duration_s: 0.0
 - name: hard-dev-cargo@7-nocargo-003
   friction: 0.9014672541194912
   payload_mass: 0.0
@@ -161,6 +173,10 @@ scenarios:
   cargo_half_size: 0.5
   cargo_friction: 0.4829365439201938
   cargo_release_s: 0.0
+  cargo_shift_to_x: 0.0
+  cargo_shift_to_y: 0.0
+  cargo_shift_start_s: 0.0
+  cargo_shift_duration_s: 0.0
 - name: hard-dev-cargo@7-nocargo-004
   friction: 0.9924447688520273
   payload_mass: 0.0
@@ -201,6 +217,10 @@ scenarios:
   cargo_half_size: 0.5
   cargo_friction: 0.2743756971839445
   cargo_release_s: 6.8034572767494925
+  cargo_shift_to_x: 0.0
+  cargo_shift_to_y: 0.0
+  cargo_shift_start_s: 0.0
+  cargo_shift_duration_s: 0.0
 - name: hard-dev-cargo@7-nocargo-005
   friction: 0.7132872651891906
   payload_mass: 0.0
@@ -241,6 +261,10 @@ scenarios:
   cargo_half_size: 0.5
   cargo_friction: 0.3911514404422331
   cargo_release_s: 0.0
+  cargo_shift_to_x: 0.0
+  cargo_shift_to_y: 0.0
+  cargo_shift_start_s: 0.0
+  cargo_shift_duration_s: 0.0
 - name: hard-dev-cargo@7-nocargo-006
   friction: 0.7913912739883671
   payload_mass: 0.0
@@ -281,6 +305,10 @@ scenarios:
   cargo_half_size: 0.5
   cargo_friction: 0.27255761824681296
   cargo_release_s: 0.0
+  cargo_shift_to_x: 0.0
+  cargo_shift_to_y: 0.0
+  cargo_shift_start_s: 0.0
+  cargo_shift_duration_s: 0.0
 - name: hard-dev-cargo@7-nocargo-007
   friction: 0.8018408799142402
   payload_mass: 0.0
@@ -321,6 +349,10 @@ scenarios:
   cargo_half_size: 0.5
   cargo_friction: 0.33493252515958616
   cargo_release_s: 4.793934780132583
+  cargo_shift_to_x: 0.0
+  cargo_shift_to_y: 0.0
+  cargo_shift_start_s: 0.0
+  cargo_shift_duration_s: 0.0
 - name: hard-dev-cargo@7-nocargo-008
   friction: 0.78787372541681
   payload_mass: 0.0
@@ -361,6 +393,10 @@ scenarios:
   cargo_half_size: 0.5
   cargo_friction: 0.21125736294559572
   cargo_release_s: 0.0
+  cargo_shift_to_x: 0.0
+  cargo_shift_to_y: 0.0
+  cargo_shift_start_s: 0.0
+  cargo_shift_duration_s: 0.0
 - name: hard-dev-cargo@7-nocargo-009
   friction: 0.8222496730245218
   payload_mass: 0.0
@@ -401,6 +437,10 @@ scenarios:
   cargo_half_size: 0.5
   cargo_friction: 0.41291387103486415
   cargo_release_s: 6.121738007793531
+  cargo_shift_to_x: 0.0
+  cargo_shift_to_y: 0.0
+  cargo_shift_start_s: 0.0
+  cargo_shift_duration_s: 0.0
 - name: hard-dev-cargo@7-nocargo-010
   friction: 0.862868537021946
   payload_mass: 0.0
@@ -441,6 +481,10 @@ scenarios:
   cargo_half_size: 0.5
   cargo_friction: 0.46871087604380796
   cargo_release_s: 4.840885323321771
+  cargo_shift_to_x: 0.0
+  cargo_shift_to_y: 0.0
+  cargo_shift_start_s: 0.0
+  cargo_shift_duration_s: 0.0
 - name: hard-dev-cargo@7-nocargo-011
   friction: 0.7846106092329587
   payload_mass: 0.0
@@ -481,6 +525,10 @@ scenarios:
   cargo_half_size: 0.5
   cargo_friction: 0.3685056646442776
   cargo_release_s: 0.0
+  cargo_shift_to_x: 0.0
+  cargo_shift_to_y: 0.0
+  cargo_shift_start_s: 0.0
+  cargo_shift_duration_s: 0.0
 - name: hard-dev-cargo@7-nocargo-012
   friction: 0.9294455455263138
   payload_mass: 0.0
@@ -521,6 +569,10 @@ scenarios:
   cargo_half_size: 0.5
   cargo_friction: 0.4762264539636111
   cargo_release_s: 15.506733439090056
+  cargo_shift_to_x: 0.0
+  cargo_shift_to_y: 0.0
+  cargo_shift_start_s: 0.0
+  cargo_shift_duration_s: 0.0
 - name: hard-dev-cargo@7-nocargo-013
   friction: 0.8245995601757898
   payload_mass: 0.0
@@ -561,6 +613,10 @@ scenarios:
   cargo_half_size: 0.5
   cargo_friction: 0.4856267751562036
   cargo_release_s: 0.0
+  cargo_shift_to_x: 0.0
+  cargo_shift_to_y: 0.0
+  cargo_shift_start_s: 0.0
+  cargo_shift_duration_s: 0.0
 - name: hard-dev-cargo@7-nocargo-014
   friction: 0.7580556765656522
   payload_mass: 0.0
@@ -601,6 +657,10 @@ scenarios:
   cargo_half_size: 0.5
   cargo_friction: 0.31956140762636415
   cargo_release_s: 0.0
+  cargo_shift_to_x: 0.0
+  cargo_shift_to_y: 0.0
+  cargo_shift_start_s: 0.0
+  cargo_shift_duration_s: 0.0
 - name: hard-dev-cargo@7-nocargo-015
   friction: 0.9220574317864442
   payload_mass: 0.0
@@ -641,6 +701,10 @@ scenarios:
   cargo_half_size: 0.5
   cargo_friction: 0.4843682616964365
   cargo_release_s: 15.952586771834044
+  cargo_shift_to_x: 0.0
+  cargo_shift_to_y: 0.0
+  cargo_shift_start_s: 0.0
+  cargo_shift_duration_s: 0.0
 - name: hard-dev-cargo@7-nocargo-016
   friction: 0.8322446493657707
   payload_mass: 0.0
@@ -681,6 +745,10 @@ scenarios:
   cargo_half_size: 0.5
   cargo_friction: 0.2806050160250319
   cargo_release_s: 0.0
+  cargo_shift_to_x: 0.0
+  cargo_shift_to_y: 0.0
+  cargo_shift_start_s: 0.0
+  cargo_shift_duration_s: 0.0
 - name: hard-dev-cargo@7-nocargo-017
   friction: 0.9761109388500457
   payload_mass: 0.0
@@ -721,6 +789,10 @@ scenarios:
   cargo_half_size: 0.5
   cargo_friction: 0.47308089279545745
   cargo_release_s: 0.0
+  cargo_shift_to_x: 0.0
+  cargo_shift_to_y: 0.0
+  cargo_shift_start_s: 0.0
+  cargo_shift_duration_s: 0.0
 - name: hard-dev-cargo@7-nocargo-018
   friction: 0.7157886669343315
   payload_mass: 0.0
@@ -761,6 +833,10 @@ scenarios:
   cargo_half_size: 0.5
   cargo_friction: 0.43211723131404317
   cargo_release_s: 15.945468600519742
+  cargo_shift_to_x: 0.0
+  cargo_shift_to_y: 0.0
+  cargo_shift_start_s: 0.0
+  cargo_shift_duration_s: 0.0
 - name: hard-dev-cargo@7-nocargo-019
   friction: 0.9562289531016053
   payload_mass: 0.0
@@ -801,6 +877,10 @@ scenarios:
   cargo_half_size: 0.5
   cargo_friction: 0.4318052919920604
   cargo_release_s: 9.948323261407996
+  cargo_shift_to_x: 0.0
+  cargo_shift_to_y: 0.0
+  cargo_shift_start_s: 0.0
+  cargo_shift_duration_s: 0.0
 - name: hard-dev-cargo@7-nocargosea-000
   friction: 0.9302280700486105
   payload_mass: 0.0
@@ -841,6 +921,10 @@ scenarios:
   cargo_half_size: 0.5
   cargo_friction: 0.4224427060227951
   cargo_release_s: 0.0
+  cargo_shift_to_x: 0.0
+  cargo_shift_to_y: 0.0
+  cargo_shift_start_s: 0.0
+  cargo_shift_duration_s: 0.0
 - name: hard-dev-cargo@7-nocargosea-001
   friction: 0.8964542065581794
   payload_mass: 0.0
@@ -881,6 +965,10 @@ scenarios:
   cargo_half_size: 0.5
   cargo_friction: 0.40544962061522016
   cargo_release_s: 0.0
+  cargo_shift_to_x: 0.0
+  cargo_shift_to_y: 0.0
+  cargo_shift_start_s: 0.0
+  cargo_shift_duration_s: 0.0
 - name: hard-dev-cargo@7-nocargosea-002
   friction: 0.8985992810064282
   payload_mass: 0.0
@@ -921,6 +1009,10 @@ scenarios:
   cargo_half_size: 0.5
   cargo_friction: 0.2946470361563075
   cargo_release_s: 13.03411889054821
+  cargo_shift_to_x: 0.0
+  cargo_shift_to_y: 0.0
+  cargo_shift_start_s: 0.0
+  cargo_shift_duration_s: 0.0
 - name: hard-dev-cargo@7-nocargosea-003
   friction: 1.070672614135537
   payload_mass: 0.0
@@ -961,6 +1053,10 @@ scenarios:
   cargo_half_size: 0.5
   cargo_friction: 0.4969412116615923
   cargo_release_s: 0.0
+  cargo_shift_to_x: 0.0
+  cargo_shift_to_y: 0.0
+  cargo_shift_start_s: 0.0
+  cargo_shift_duration_s: 0.0
 - name: hard-dev-cargo@7-nocargosea-004
   friction: 1.0896513199947866
   payload_mass: 0.0
@@ -1001,6 +1097,10 @@ scenarios:
   cargo_half_size: 0.5
   cargo_friction: 0.23567292872476836
   cargo_release_s: 8.316788299102033
+  cargo_shift_to_x: 0.0
+  cargo_shift_to_y: 0.0
+  cargo_shift_start_s: 0.0
+  cargo_shift_duration_s: 0.0
 - name: hard-dev-cargo@7-nocargosea-005
   friction: 0.9764725212161098
   payload_mass: 0.0
@@ -1041,6 +1141,10 @@ scenarios:
   cargo_half_size: 0.5
   cargo_friction: 0.2678302935716638
   cargo_release_s: 11.16060779686006
+  cargo_shift_to_x: 0.0
+  cargo_shift_to_y: 0.0
+  cargo_shift_start_s: 0.0
+  cargo_shift_duration_s: 0.0
 - name: hard-dev-cargo@7-nocargosea-006
   friction: 1.1617580406590602
   payload_mass: 0.0
@@ -1081,6 +1185,10 @@ scenarios:
   cargo_half_size: 0.5
   cargo_friction: 0.3897585797162887
   cargo_release_s: 0.0
+  cargo_shift_to_x: 0.0
+  cargo_shift_to_y: 0.0
+  cargo_shift_start_s: 0.0
+  cargo_shift_duration_s: 0.0
 - name: hard-dev-cargo@7-nocargosea-007
   friction: 0.9577742967894955
   payload_mass: 0.0
@@ -1121,6 +1229,10 @@ scenarios:
   cargo_half_size: 0.5
   cargo_friction: 0.47932535761246575
   cargo_release_s: 4.446175838420924
+  cargo_shift_to_x: 0.0
+  cargo_shift_to_y: 0.0
+  cargo_shift_start_s: 0.0
+  cargo_shift_duration_s: 0.0
 - name: hard-dev-cargo@7-nocargosea-008
   friction: 1.145256202014279
   payload_mass: 0.0
@@ -1161,6 +1273,10 @@ scenarios:
   cargo_half_size: 0.5
   cargo_friction: 0.24283629119305972
   cargo_release_s: 0.0
+  cargo_shift_to_x: 0.0
+  cargo_shift_to_y: 0.0
+  cargo_shift_start_s: 0.0
+  cargo_shift_duration_s: 0.0
 - name: hard-dev-cargo@7-nocargosea-009
   friction: 0.9856339461922163
   payload_mass: 0.0
@@ -1201,6 +1317,10 @@ scenarios:
   cargo_half_size: 0.5
   cargo_friction: 0.23352399335811513
   cargo_release_s: 0.0
+  cargo_shift_to_x: 0.0
+  cargo_shift_to_y: 0.0
+  cargo_shift_start_s: 0.0
+  cargo_shift_duration_s: 0.0
 - name: hard-dev-cargo@7-nocargosea-010
   friction: 1.1021319778930776
   payload_mass: 0.0
@@ -1241,6 +1361,10 @@ scenarios:
   cargo_half_size: 0.5
   cargo_friction: 0.4982582449861493
   cargo_release_s: 0.0
+  cargo_shift_to_x: 0.0
+  cargo_shift_to_y: 0.0
+  cargo_shift_start_s: 0.0
+  cargo_shift_duration_s: 0.0
 - name: hard-dev-cargo@7-nocargosea-011
   friction: 0.9818194092759973
   payload_mass: 0.0
@@ -1281,6 +1405,10 @@ scenarios:
   cargo_half_size: 0.5
   cargo_friction: 0.45705898107488047
   cargo_release_s: 0.0
+  cargo_shift_to_x: 0.0
+  cargo_shift_to_y: 0.0
+  cargo_shift_start_s: 0.0
+  cargo_shift_duration_s: 0.0
 - name: hard-dev-cargo@7-nocargosea-012
   friction: 0.9991729229196626
   payload_mass: 0.0
@@ -1321,6 +1449,10 @@ scenarios:
   cargo_half_size: 0.5
   cargo_friction: 0.4315377317639446
   cargo_release_s: 4.279000907597314
+  cargo_shift_to_x: 0.0
+  cargo_shift_to_y: 0.0
+  cargo_shift_start_s: 0.0
+  cargo_shift_duration_s: 0.0
 - name: hard-dev-cargo@7-nocargosea-013
   friction: 0.8858442456888798
   payload_mass: 0.0
@@ -1361,6 +1493,10 @@ scenarios:
   cargo_half_size: 0.5
   cargo_friction: 0.3493036711351396
   cargo_release_s: 15.614582577824834
+  cargo_shift_to_x: 0.0
+  cargo_shift_to_y: 0.0
+  cargo_shift_start_s: 0.0
+  cargo_shift_duration_s: 0.0
 - name: hard-dev-cargo@7-nocargosea-014
   friction: 1.0341100669440946
   payload_mass: 0.0
@@ -1401,6 +1537,10 @@ scenarios:
   cargo_half_size: 0.5
   cargo_friction: 0.2548774540393634
   cargo_release_s: 0.0
+  cargo_shift_to_x: 0.0
+  cargo_shift_to_y: 0.0
+  cargo_shift_start_s: 0.0
+  cargo_shift_duration_s: 0.0
 - name: hard-dev-cargo@7-nocargosea-015
   friction: 1.1777541386331816
   payload_mass: 0.0
@@ -1441,6 +1581,10 @@ scenarios:
   cargo_half_size: 0.5
   cargo_friction: 0.20849822223804612
   cargo_release_s: 11.439401510341815
+  cargo_shift_to_x: 0.0
+  cargo_shift_to_y: 0.0
+  cargo_shift_start_s: 0.0
+  cargo_shift_duration_s: 0.0
 - name: hard-dev-cargo@7-nocargosea-016
   friction: 1.1944744752799612
   payload_mass: 0.0
@@ -1481,6 +1625,10 @@ scenarios:
   cargo_half_size: 0.5
   cargo_friction: 0.49265657975443616
   cargo_release_s: 14.677817257562156
+  cargo_shift_to_x: 0.0
+  cargo_shift_to_y: 0.0
+  cargo_shift_start_s: 0.0
+  cargo_shift_duration_s: 0.0
 - name: hard-dev-cargo@7-nocargosea-017
   friction: 1.0497321686975034
   payload_mass: 0.0
@@ -1521,6 +1669,10 @@ scenarios:
   cargo_half_size: 0.5
   cargo_friction: 0.3082227329102878
   cargo_release_s: 0.0
+  cargo_shift_to_x: 0.0
+  cargo_shift_to_y: 0.0
+  cargo_shift_start_s: 0.0
+  cargo_shift_duration_s: 0.0
 - name: hard-dev-cargo@7-nocargosea-018
   friction: 0.8975921138984537
   payload_mass: 0.0
@@ -1561,6 +1713,10 @@ scenarios:
   cargo_half_size: 0.5
   cargo_friction: 0.4480654186279198
   cargo_release_s: 7.002062347984135
+  cargo_shift_to_x: 0.0
+  cargo_shift_to_y: 0.0
+  cargo_shift_start_s: 0.0
+  cargo_shift_duration_s: 0.0
 - name: hard-dev-cargo@7-nocargosea-019
   friction: 0.9986705455078323
   payload_mass: 0.0
@@ -1601,3 +1757,887 @@ scenarios:
   cargo_half_size: 0.5
   cargo_friction: 0.2372114550522818
   cargo_release_s: 0.0
+  cargo_shift_to_x: 0.0
+  cargo_shift_to_y: 0.0
+  cargo_shift_start_s: 0.0
+  cargo_shift_duration_s: 0.0
+- name: hard-dev-cargo@7-nocargoshift-000
+  friction: 0.7641874826949775
+  payload_mass: 0.0
+  payload_offset: [0.0, 0.0, 0.3]
+  noise_attitude_deg: 0.07138744140489986
+  noise_gyro: 0.00013389708183930815
+  noise_accel: 0.046752955182021654
+  noise_joint: 0.0004274576891584402
+  noise_force_frac: 0.012340933602284911
+  noise_gyro_bias: 0.0
+  noise_attitude_bias_deg: 0.0
+  noise_force_delay_ticks: 0
+  noise_force_dropout: 0.0
+  stance: '246'
+  tilt_azimuth_deg: 291.2751284132477
+  tilt_rate_deg_s: 1.8748763526991317
+  tilt_peak_deg: 25.640359209165183
+  tilt_start_s: 1.9705312106515258
+  tilt_ramp_s: 0.5
+  hold_s: 6.0
+  sine_amplitude_deg: 0.0
+  sine_period_s: 8.0
+  sine_azimuth_deg: 0.0
+  sine_phase_deg: 0.0
+  jolt_time_s: 0.0
+  jolt_rate_deg_s: 0.0
+  jolt_duration_s: 0.0
+  jolt_azimuth_deg: 0.0
+  random_motion_deg: 0.0
+  random_band_lo_hz: 0.05
+  random_band_hi_hz: 0.3
+  random_motion_seed: 0
+  motion_end_s: 0.0
+  cargo_mass: 0.0
+  cargo_x: 1.051780306367601
+  cargo_y: -0.7112077552392047
+  cargo_z: 0.782688051445882
+  cargo_half_size: 0.5
+  cargo_friction: 0.4
+  cargo_release_s: 0.0
+  cargo_shift_to_x: 0.6565980752398048
+  cargo_shift_to_y: -0.025973973064996825
+  cargo_shift_start_s: 11.88558519429217
+  cargo_shift_duration_s: 3.5711524682833584
+- name: hard-dev-cargo@7-nocargoshift-001
+  friction: 0.844797412678522
+  payload_mass: 0.0
+  payload_offset: [0.0, 0.0, 0.3]
+  noise_attitude_deg: 0.07491784947092864
+  noise_gyro: 0.001339738907997255
+  noise_accel: 0.026850771602128648
+  noise_joint: 0.00016999479111647636
+  noise_force_frac: 0.019699345911614177
+  noise_gyro_bias: 0.0
+  noise_attitude_bias_deg: 0.0
+  noise_force_delay_ticks: 0
+  noise_force_dropout: 0.0
+  stance: '135'
+  tilt_azimuth_deg: 144.71298757505713
+  tilt_rate_deg_s: 2.9096160606110315
+  tilt_peak_deg: 25.484569483437852
+  tilt_start_s: 1.3217109170383181
+  tilt_ramp_s: 0.5
+  hold_s: 6.0
+  sine_amplitude_deg: 0.0
+  sine_period_s: 8.0
+  sine_azimuth_deg: 0.0
+  sine_phase_deg: 0.0
+  jolt_time_s: 0.0
+  jolt_rate_deg_s: 0.0
+  jolt_duration_s: 0.0
+  jolt_azimuth_deg: 0.0
+  random_motion_deg: 0.0
+  random_band_lo_hz: 0.05
+  random_band_hi_hz: 0.3
+  random_motion_seed: 0
+  motion_end_s: 0.0
+  cargo_mass: 0.0
+  cargo_x: -1.3300602597682953
+  cargo_y: 0.37067511312524215
+  cargo_z: 0.5385586919959697
+  cargo_half_size: 0.5
+  cargo_friction: 0.4
+  cargo_release_s: 0.0
+  cargo_shift_to_x: -0.8586694757566824
+  cargo_shift_to_y: -0.48223499852749746
+  cargo_shift_start_s: 14.156531781875447
+  cargo_shift_duration_s: 3.065703387400122
+- name: hard-dev-cargo@7-nocargoshift-002
+  friction: 0.8953733849082061
+  payload_mass: 0.0
+  payload_offset: [0.0, 0.0, 0.3]
+  noise_attitude_deg: 0.023619441260153962
+  noise_gyro: 0.0004256463403118377
+  noise_accel: 0.036869308819334055
+  noise_joint: 0.0002071272080573548
+  noise_force_frac: 0.005217275639543242
+  noise_gyro_bias: 0.0
+  noise_attitude_bias_deg: 0.0
+  noise_force_delay_ticks: 0
+  noise_force_dropout: 0.0
+  stance: '135'
+  tilt_azimuth_deg: 18.408969543929512
+  tilt_rate_deg_s: 2.5158620835437255
+  tilt_peak_deg: 29.394491589537175
+  tilt_start_s: 1.8424395164388012
+  tilt_ramp_s: 0.5
+  hold_s: 6.0
+  sine_amplitude_deg: 0.0
+  sine_period_s: 8.0
+  sine_azimuth_deg: 0.0
+  sine_phase_deg: 0.0
+  jolt_time_s: 0.0
+  jolt_rate_deg_s: 0.0
+  jolt_duration_s: 0.0
+  jolt_azimuth_deg: 0.0
+  random_motion_deg: 0.0
+  random_band_lo_hz: 0.05
+  random_band_hi_hz: 0.3
+  random_motion_seed: 0
+  motion_end_s: 0.0
+  cargo_mass: 0.0
+  cargo_x: 0.807592972887313
+  cargo_y: 0.3581224462256867
+  cargo_z: 0.7291552352355788
+  cargo_half_size: 0.5
+  cargo_friction: 0.4
+  cargo_release_s: 0.0
+  cargo_shift_to_x: -1.2068527489037422
+  cargo_shift_to_y: -0.359441803126616
+  cargo_shift_start_s: 14.628870826567487
+  cargo_shift_duration_s: 3.470321342087439
+- name: hard-dev-cargo@7-nocargoshift-003
+  friction: 0.9555131087832935
+  payload_mass: 0.0
+  payload_offset: [0.0, 0.0, 0.3]
+  noise_attitude_deg: 0.13896289845851337
+  noise_gyro: 0.0012456159089584585
+  noise_accel: 0.020099907349877162
+  noise_joint: 0.0004782326866520336
+  noise_force_frac: 0.013672392213205558
+  noise_gyro_bias: 0.0
+  noise_attitude_bias_deg: 0.0
+  noise_force_delay_ticks: 0
+  noise_force_dropout: 0.0
+  stance: '246'
+  tilt_azimuth_deg: 83.05132551255
+  tilt_rate_deg_s: 2.738296625018087
+  tilt_peak_deg: 32.14813432006177
+  tilt_start_s: 1.5018231777526225
+  tilt_ramp_s: 0.5
+  hold_s: 6.0
+  sine_amplitude_deg: 0.0
+  sine_period_s: 8.0
+  sine_azimuth_deg: 0.0
+  sine_phase_deg: 0.0
+  jolt_time_s: 0.0
+  jolt_rate_deg_s: 0.0
+  jolt_duration_s: 0.0
+  jolt_azimuth_deg: 0.0
+  random_motion_deg: 0.0
+  random_band_lo_hz: 0.05
+  random_band_hi_hz: 0.3
+  random_motion_seed: 0
+  motion_end_s: 0.0
+  cargo_mass: 0.0
+  cargo_x: -0.05659969716623037
+  cargo_y: -0.027982156011232773
+  cargo_z: 0.7313610745568223
+  cargo_half_size: 0.5
+  cargo_friction: 0.4
+  cargo_release_s: 0.0
+  cargo_shift_to_x: -0.9316288298227209
+  cargo_shift_to_y: 0.22557038985508016
+  cargo_shift_start_s: 13.959012663580422
+  cargo_shift_duration_s: 4.841871799532592
+- name: hard-dev-cargo@7-nocargoshift-004
+  friction: 0.967191705065932
+  payload_mass: 0.0
+  payload_offset: [0.0, 0.0, 0.3]
+  noise_attitude_deg: 0.035470373759107734
+  noise_gyro: 0.004989627447604945
+  noise_accel: 0.039988414169982764
+  noise_joint: 8.128979564323108e-05
+  noise_force_frac: 0.009098238582382057
+  noise_gyro_bias: 0.0
+  noise_attitude_bias_deg: 0.0
+  noise_force_delay_ticks: 0
+  noise_force_dropout: 0.0
+  stance: '135'
+  tilt_azimuth_deg: 142.86099593347436
+  tilt_rate_deg_s: 2.71065637659249
+  tilt_peak_deg: 24.953712536232217
+  tilt_start_s: 1.4897121566694194
+  tilt_ramp_s: 0.5
+  hold_s: 6.0
+  sine_amplitude_deg: 0.0
+  sine_period_s: 8.0
+  sine_azimuth_deg: 0.0
+  sine_phase_deg: 0.0
+  jolt_time_s: 0.0
+  jolt_rate_deg_s: 0.0
+  jolt_duration_s: 0.0
+  jolt_azimuth_deg: 0.0
+  random_motion_deg: 0.0
+  random_band_lo_hz: 0.05
+  random_band_hi_hz: 0.3
+  random_motion_seed: 0
+  motion_end_s: 0.0
+  cargo_mass: 0.0
+  cargo_x: -0.132123658697209
+  cargo_y: 0.31471579557854246
+  cargo_z: 0.8818685760094547
+  cargo_half_size: 0.5
+  cargo_friction: 0.4
+  cargo_release_s: 0.0
+  cargo_shift_to_x: -0.2104606190874594
+  cargo_shift_to_y: -0.7249771984764322
+  cargo_shift_start_s: 11.296127073479521
+  cargo_shift_duration_s: 4.924535353982579
+- name: hard-dev-cargo@7-nocargoshift-005
+  friction: 0.7154799223003319
+  payload_mass: 0.0
+  payload_offset: [0.0, 0.0, 0.3]
+  noise_attitude_deg: 0.03232290266426976
+  noise_gyro: 0.0015550055204698798
+  noise_accel: 0.018211624261279712
+  noise_joint: 0.00025576276629551666
+  noise_force_frac: 0.019344062600807673
+  noise_gyro_bias: 0.0
+  noise_attitude_bias_deg: 0.0
+  noise_force_delay_ticks: 0
+  noise_force_dropout: 0.0
+  stance: '135'
+  tilt_azimuth_deg: 326.56426489764726
+  tilt_rate_deg_s: 2.4204939607784475
+  tilt_peak_deg: 35.515697683631075
+  tilt_start_s: 1.6156873837552073
+  tilt_ramp_s: 0.5
+  hold_s: 6.0
+  sine_amplitude_deg: 0.0
+  sine_period_s: 8.0
+  sine_azimuth_deg: 0.0
+  sine_phase_deg: 0.0
+  jolt_time_s: 0.0
+  jolt_rate_deg_s: 0.0
+  jolt_duration_s: 0.0
+  jolt_azimuth_deg: 0.0
+  random_motion_deg: 0.0
+  random_band_lo_hz: 0.05
+  random_band_hi_hz: 0.3
+  random_motion_seed: 0
+  motion_end_s: 0.0
+  cargo_mass: 0.0
+  cargo_x: 0.46029700919829586
+  cargo_y: -0.6853202509273225
+  cargo_z: 0.7725839579277569
+  cargo_half_size: 0.5
+  cargo_friction: 0.4
+  cargo_release_s: 0.0
+  cargo_shift_to_x: -1.249458666778195
+  cargo_shift_to_y: -0.15731244019115165
+  cargo_shift_start_s: 5.005745419476593
+  cargo_shift_duration_s: 4.669176260707801
+- name: hard-dev-cargo@7-nocargoshift-006
+  friction: 0.8422054442935274
+  payload_mass: 0.0
+  payload_offset: [0.0, 0.0, 0.3]
+  noise_attitude_deg: 0.06988625678079552
+  noise_gyro: 0.0022166077229397426
+  noise_accel: 0.04665639819531816
+  noise_joint: 4.0699515269985945e-05
+  noise_force_frac: 0.003415593916506894
+  noise_gyro_bias: 0.0
+  noise_attitude_bias_deg: 0.0
+  noise_force_delay_ticks: 0
+  noise_force_dropout: 0.0
+  stance: '246'
+  tilt_azimuth_deg: 144.92991498986353
+  tilt_rate_deg_s: 1.9346344295753972
+  tilt_peak_deg: 32.13479751782752
+  tilt_start_s: 1.534005132079495
+  tilt_ramp_s: 0.5
+  hold_s: 6.0
+  sine_amplitude_deg: 0.0
+  sine_period_s: 8.0
+  sine_azimuth_deg: 0.0
+  sine_phase_deg: 0.0
+  jolt_time_s: 0.0
+  jolt_rate_deg_s: 0.0
+  jolt_duration_s: 0.0
+  jolt_azimuth_deg: 0.0
+  random_motion_deg: 0.0
+  random_band_lo_hz: 0.05
+  random_band_hi_hz: 0.3
+  random_motion_seed: 0
+  motion_end_s: 0.0
+  cargo_mass: 0.0
+  cargo_x: -0.4805692045572687
+  cargo_y: 0.320868195652771
+  cargo_z: 0.7695503697071209
+  cargo_half_size: 0.5
+  cargo_friction: 0.4
+  cargo_release_s: 0.0
+  cargo_shift_to_x: 0.7750202648530706
+  cargo_shift_to_y: -0.3846246094082991
+  cargo_shift_start_s: 3.81194204177714
+  cargo_shift_duration_s: 2.3231316834327274
+- name: hard-dev-cargo@7-nocargoshift-007
+  friction: 0.7450713928472008
+  payload_mass: 0.0
+  payload_offset: [0.0, 0.0, 0.3]
+  noise_attitude_deg: 0.08521643811072344
+  noise_gyro: 0.0033893204843034853
+  noise_accel: 0.03226428257558832
+  noise_joint: 0.00041437373008955354
+  noise_force_frac: 0.006241270932447416
+  noise_gyro_bias: 0.0
+  noise_attitude_bias_deg: 0.0
+  noise_force_delay_ticks: 0
+  noise_force_dropout: 0.0
+  stance: '135'
+  tilt_azimuth_deg: 247.00873984349627
+  tilt_rate_deg_s: 2.5300673483268854
+  tilt_peak_deg: 25.36218152284833
+  tilt_start_s: 1.7209628745959376
+  tilt_ramp_s: 0.5
+  hold_s: 6.0
+  sine_amplitude_deg: 0.0
+  sine_period_s: 8.0
+  sine_azimuth_deg: 0.0
+  sine_phase_deg: 0.0
+  jolt_time_s: 0.0
+  jolt_rate_deg_s: 0.0
+  jolt_duration_s: 0.0
+  jolt_azimuth_deg: 0.0
+  random_motion_deg: 0.0
+  random_band_lo_hz: 0.05
+  random_band_hi_hz: 0.3
+  random_motion_seed: 0
+  motion_end_s: 0.0
+  cargo_mass: 0.0
+  cargo_x: 0.23096914485038744
+  cargo_y: -0.5605505957715882
+  cargo_z: 0.5523942991861137
+  cargo_half_size: 0.5
+  cargo_friction: 0.4
+  cargo_release_s: 0.0
+  cargo_shift_to_x: 0.46400296568552446
+  cargo_shift_to_y: 0.37025761827362036
+  cargo_shift_start_s: 4.840455226484771
+  cargo_shift_duration_s: 2.0234263829863126
+- name: hard-dev-cargo@7-nocargoshift-008
+  friction: 0.8980867540134444
+  payload_mass: 0.0
+  payload_offset: [0.0, 0.0, 0.3]
+  noise_attitude_deg: 0.14620004237559675
+  noise_gyro: 0.0010856665895923419
+  noise_accel: 0.027251598729139372
+  noise_joint: 0.00031789397679672415
+  noise_force_frac: 0.005646993700327447
+  noise_gyro_bias: 0.0
+  noise_attitude_bias_deg: 0.0
+  noise_force_delay_ticks: 0
+  noise_force_dropout: 0.0
+  stance: '135'
+  tilt_azimuth_deg: 256.9438264077132
+  tilt_rate_deg_s: 2.5600814761736235
+  tilt_peak_deg: 25.782689096978096
+  tilt_start_s: 1.0037848972193064
+  tilt_ramp_s: 0.5
+  hold_s: 6.0
+  sine_amplitude_deg: 0.0
+  sine_period_s: 8.0
+  sine_azimuth_deg: 0.0
+  sine_phase_deg: 0.0
+  jolt_time_s: 0.0
+  jolt_rate_deg_s: 0.0
+  jolt_duration_s: 0.0
+  jolt_azimuth_deg: 0.0
+  random_motion_deg: 0.0
+  random_band_lo_hz: 0.05
+  random_band_hi_hz: 0.3
+  random_motion_seed: 0
+  motion_end_s: 0.0
+  cargo_mass: 0.0
+  cargo_x: -0.4010744518440088
+  cargo_y: -0.4278771186248379
+  cargo_z: 0.6554559354086565
+  cargo_half_size: 0.5
+  cargo_friction: 0.4
+  cargo_release_s: 0.0
+  cargo_shift_to_x: 0.04913172067816207
+  cargo_shift_to_y: 0.5067505795839424
+  cargo_shift_start_s: 13.910233869272119
+  cargo_shift_duration_s: 4.248058472167818
+- name: hard-dev-cargo@7-nocargoshift-009
+  friction: 0.7440856893404736
+  payload_mass: 0.0
+  payload_offset: [0.0, 0.0, 0.3]
+  noise_attitude_deg: 0.16178388330210122
+  noise_gyro: 0.0037435729563790126
+  noise_accel: 0.005786678384879102
+  noise_joint: 0.000286716568690366
+  noise_force_frac: 0.00715591648347365
+  noise_gyro_bias: 0.0
+  noise_attitude_bias_deg: 0.0
+  noise_force_delay_ticks: 0
+  noise_force_dropout: 0.0
+  stance: '135'
+  tilt_azimuth_deg: 16.210863761137574
+  tilt_rate_deg_s: 2.243934570359361
+  tilt_peak_deg: 25.829216323556007
+  tilt_start_s: 1.9911079748783242
+  tilt_ramp_s: 0.5
+  hold_s: 6.0
+  sine_amplitude_deg: 0.0
+  sine_period_s: 8.0
+  sine_azimuth_deg: 0.0
+  sine_phase_deg: 0.0
+  jolt_time_s: 0.0
+  jolt_rate_deg_s: 0.0
+  jolt_duration_s: 0.0
+  jolt_azimuth_deg: 0.0
+  random_motion_deg: 0.0
+  random_band_lo_hz: 0.05
+  random_band_hi_hz: 0.3
+  random_motion_seed: 0
+  motion_end_s: 0.0
+  cargo_mass: 0.0
+  cargo_x: 0.8463202523343347
+  cargo_y: 0.7001712906662847
+  cargo_z: 0.5089278635806733
+  cargo_half_size: 0.5
+  cargo_friction: 0.4
+  cargo_release_s: 0.0
+  cargo_shift_to_x: 0.20659986714915446
+  cargo_shift_to_y: 0.2681768818252557
+  cargo_shift_start_s: 6.428230406475652
+  cargo_shift_duration_s: 3.498768840282501
+- name: hard-dev-cargo@7-nocargoshift-010
+  friction: 0.897761722570951
+  payload_mass: 0.0
+  payload_offset: [0.0, 0.0, 0.3]
+  noise_attitude_deg: 0.09424199346148164
+  noise_gyro: 0.0038787415630269022
+  noise_accel: 0.01103769828030688
+  noise_joint: 2.6755133495479923e-05
+  noise_force_frac: 0.011047025586895033
+  noise_gyro_bias: 0.0
+  noise_attitude_bias_deg: 0.0
+  noise_force_delay_ticks: 0
+  noise_force_dropout: 0.0
+  stance: '135'
+  tilt_azimuth_deg: 279.63131997864343
+  tilt_rate_deg_s: 1.8381005063063218
+  tilt_peak_deg: 35.76686249536376
+  tilt_start_s: 1.4288340890603444
+  tilt_ramp_s: 0.5
+  hold_s: 6.0
+  sine_amplitude_deg: 0.0
+  sine_period_s: 8.0
+  sine_azimuth_deg: 0.0
+  sine_phase_deg: 0.0
+  jolt_time_s: 0.0
+  jolt_rate_deg_s: 0.0
+  jolt_duration_s: 0.0
+  jolt_azimuth_deg: 0.0
+  random_motion_deg: 0.0
+  random_band_lo_hz: 0.05
+  random_band_hi_hz: 0.3
+  random_motion_seed: 0
+  motion_end_s: 0.0
+  cargo_mass: 0.0
+  cargo_x: 0.906112180474854
+  cargo_y: -0.33572306275565955
+  cargo_z: 0.6247358087068412
+  cargo_half_size: 0.5
+  cargo_friction: 0.4
+  cargo_release_s: 0.0
+  cargo_shift_to_x: -0.4451652463365555
+  cargo_shift_to_y: 0.11515133413077372
+  cargo_shift_start_s: 3.7964066135516945
+  cargo_shift_duration_s: 2.1436597189491904
+- name: hard-dev-cargo@7-nocargoshift-011
+  friction: 0.7772251365635003
+  payload_mass: 0.0
+  payload_offset: [0.0, 0.0, 0.3]
+  noise_attitude_deg: 0.026416712866709616
+  noise_gyro: 0.004303010722543078
+  noise_accel: 0.0007470473248568588
+  noise_joint: 0.0004474077434490035
+  noise_force_frac: 0.017730806552528743
+  noise_gyro_bias: 0.0
+  noise_attitude_bias_deg: 0.0
+  noise_force_delay_ticks: 0
+  noise_force_dropout: 0.0
+  stance: '246'
+  tilt_azimuth_deg: 150.0489086365929
+  tilt_rate_deg_s: 1.9918937082543748
+  tilt_peak_deg: 30.899634221112667
+  tilt_start_s: 1.7051114857535565
+  tilt_ramp_s: 0.5
+  hold_s: 6.0
+  sine_amplitude_deg: 0.0
+  sine_period_s: 8.0
+  sine_azimuth_deg: 0.0
+  sine_phase_deg: 0.0
+  jolt_time_s: 0.0
+  jolt_rate_deg_s: 0.0
+  jolt_duration_s: 0.0
+  jolt_azimuth_deg: 0.0
+  random_motion_deg: 0.0
+  random_band_lo_hz: 0.05
+  random_band_hi_hz: 0.3
+  random_motion_seed: 0
+  motion_end_s: 0.0
+  cargo_mass: 0.0
+  cargo_x: 1.3132893388415021
+  cargo_y: 0.6450866801649835
+  cargo_z: 0.6740820601654992
+  cargo_half_size: 0.5
+  cargo_friction: 0.4
+  cargo_release_s: 0.0
+  cargo_shift_to_x: -1.3167258666671595
+  cargo_shift_to_y: -0.09193041650234035
+  cargo_shift_start_s: 14.13235783618874
+  cargo_shift_duration_s: 4.240538979184752
+- name: hard-dev-cargo@7-nocargoshift-012
+  friction: 0.7013036545846902
+  payload_mass: 0.0
+  payload_offset: [0.0, 0.0, 0.3]
+  noise_attitude_deg: 0.02565618159994683
+  noise_gyro: 0.0018239181571706954
+  noise_accel: 0.03198742104940291
+  noise_joint: 0.00010892534693317379
+  noise_force_frac: 0.0014154163410564635
+  noise_gyro_bias: 0.0
+  noise_attitude_bias_deg: 0.0
+  noise_force_delay_ticks: 0
+  noise_force_dropout: 0.0
+  stance: '246'
+  tilt_azimuth_deg: 161.2369605860822
+  tilt_rate_deg_s: 2.860112024954768
+  tilt_peak_deg: 30.44239448080522
+  tilt_start_s: 1.698136288558742
+  tilt_ramp_s: 0.5
+  hold_s: 6.0
+  sine_amplitude_deg: 0.0
+  sine_period_s: 8.0
+  sine_azimuth_deg: 0.0
+  sine_phase_deg: 0.0
+  jolt_time_s: 0.0
+  jolt_rate_deg_s: 0.0
+  jolt_duration_s: 0.0
+  jolt_azimuth_deg: 0.0
+  random_motion_deg: 0.0
+  random_band_lo_hz: 0.05
+  random_band_hi_hz: 0.3
+  random_motion_seed: 0
+  motion_end_s: 0.0
+  cargo_mass: 0.0
+  cargo_x: 0.20391002795643254
+  cargo_y: -0.5734172133370142
+  cargo_z: 0.5518329195619605
+  cargo_half_size: 0.5
+  cargo_friction: 0.4
+  cargo_release_s: 0.0
+  cargo_shift_to_x: -1.0431186034840423
+  cargo_shift_to_y: 0.5022167248096068
+  cargo_shift_start_s: 3.2740536247179173
+  cargo_shift_duration_s: 3.1804598256301087
+- name: hard-dev-cargo@7-nocargoshift-013
+  friction: 0.7303244818132012
+  payload_mass: 0.0
+  payload_offset: [0.0, 0.0, 0.3]
+  noise_attitude_deg: 0.06641561909166005
+  noise_gyro: 0.00011285144917461298
+  noise_accel: 0.022442954128315703
+  noise_joint: 0.0002614676801719018
+  noise_force_frac: 0.008825825695606183
+  noise_gyro_bias: 0.0
+  noise_attitude_bias_deg: 0.0
+  noise_force_delay_ticks: 0
+  noise_force_dropout: 0.0
+  stance: '246'
+  tilt_azimuth_deg: 276.44242158445576
+  tilt_rate_deg_s: 2.5641863234871827
+  tilt_peak_deg: 30.797504575704743
+  tilt_start_s: 1.8528875728585907
+  tilt_ramp_s: 0.5
+  hold_s: 6.0
+  sine_amplitude_deg: 0.0
+  sine_period_s: 8.0
+  sine_azimuth_deg: 0.0
+  sine_phase_deg: 0.0
+  jolt_time_s: 0.0
+  jolt_rate_deg_s: 0.0
+  jolt_duration_s: 0.0
+  jolt_azimuth_deg: 0.0
+  random_motion_deg: 0.0
+  random_band_lo_hz: 0.05
+  random_band_hi_hz: 0.3
+  random_motion_seed: 0
+  motion_end_s: 0.0
+  cargo_mass: 0.0
+  cargo_x: -0.1526065458071868
+  cargo_y: 0.5486527137430204
+  cargo_z: 0.5844870226857564
+  cargo_half_size: 0.5
+  cargo_friction: 0.4
+  cargo_release_s: 0.0
+  cargo_shift_to_x: -0.43385742354502876
+  cargo_shift_to_y: -0.6897750412067327
+  cargo_shift_start_s: 11.279643879206107
+  cargo_shift_duration_s: 3.5473171712066662
+- name: hard-dev-cargo@7-nocargoshift-014
+  friction: 0.7220807621065841
+  payload_mass: 0.0
+  payload_offset: [0.0, 0.0, 0.3]
+  noise_attitude_deg: 0.07032393766817598
+  noise_gyro: 0.0011831671962720936
+  noise_accel: 0.04273865597798728
+  noise_joint: 0.0003709778267462595
+  noise_force_frac: 0.005080182183345532
+  noise_gyro_bias: 0.0
+  noise_attitude_bias_deg: 0.0
+  noise_force_delay_ticks: 0
+  noise_force_dropout: 0.0
+  stance: '135'
+  tilt_azimuth_deg: 350.44503640224355
+  tilt_rate_deg_s: 1.5339011726582032
+  tilt_peak_deg: 30.59610244299675
+  tilt_start_s: 1.5891945937463894
+  tilt_ramp_s: 0.5
+  hold_s: 6.0
+  sine_amplitude_deg: 0.0
+  sine_period_s: 8.0
+  sine_azimuth_deg: 0.0
+  sine_phase_deg: 0.0
+  jolt_time_s: 0.0
+  jolt_rate_deg_s: 0.0
+  jolt_duration_s: 0.0
+  jolt_azimuth_deg: 0.0
+  random_motion_deg: 0.0
+  random_band_lo_hz: 0.05
+  random_band_hi_hz: 0.3
+  random_motion_seed: 0
+  motion_end_s: 0.0
+  cargo_mass: 0.0
+  cargo_x: 1.3038216724157787
+  cargo_y: 0.43670444146470144
+  cargo_z: 0.7228129047149572
+  cargo_half_size: 0.5
+  cargo_friction: 0.4
+  cargo_release_s: 0.0
+  cargo_shift_to_x: -0.39171491802928093
+  cargo_shift_to_y: -0.4466367980028581
+  cargo_shift_start_s: 7.50624593885544
+  cargo_shift_duration_s: 3.6666406858157607
+- name: hard-dev-cargo@7-nocargoshift-015
+  friction: 0.7753999066042013
+  payload_mass: 0.0
+  payload_offset: [0.0, 0.0, 0.3]
+  noise_attitude_deg: 0.13206660610863882
+  noise_gyro: 0.0017647163706140823
+  noise_accel: 0.015145369918944124
+  noise_joint: 0.00017372682591940703
+  noise_force_frac: 0.012417967513406385
+  noise_gyro_bias: 0.0
+  noise_attitude_bias_deg: 0.0
+  noise_force_delay_ticks: 0
+  noise_force_dropout: 0.0
+  stance: '135'
+  tilt_azimuth_deg: 128.45349874596752
+  tilt_rate_deg_s: 2.4661139286430256
+  tilt_peak_deg: 26.370921526357662
+  tilt_start_s: 1.3496821470022178
+  tilt_ramp_s: 0.5
+  hold_s: 6.0
+  sine_amplitude_deg: 0.0
+  sine_period_s: 8.0
+  sine_azimuth_deg: 0.0
+  sine_phase_deg: 0.0
+  jolt_time_s: 0.0
+  jolt_rate_deg_s: 0.0
+  jolt_duration_s: 0.0
+  jolt_azimuth_deg: 0.0
+  random_motion_deg: 0.0
+  random_band_lo_hz: 0.05
+  random_band_hi_hz: 0.3
+  random_motion_seed: 0
+  motion_end_s: 0.0
+  cargo_mass: 0.0
+  cargo_x: 1.2550074361358483
+  cargo_y: -0.6699310938220956
+  cargo_z: 0.8156814873479331
+  cargo_half_size: 0.5
+  cargo_friction: 0.4
+  cargo_release_s: 0.0
+  cargo_shift_to_x: -1.1394773882543796
+  cargo_shift_to_y: 0.5825023968683833
+  cargo_shift_start_s: 14.245993172271515
+  cargo_shift_duration_s: 4.204145300185268
+- name: hard-dev-cargo@7-nocargoshift-016
+  friction: 0.8598268067353169
+  payload_mass: 0.0
+  payload_offset: [0.0, 0.0, 0.3]
+  noise_attitude_deg: 0.01138314544196597
+  noise_gyro: 0.0003469571028491564
+  noise_accel: 0.00938792649907435
+  noise_joint: 1.8222753478762733e-05
+  noise_force_frac: 0.006640204689130878
+  noise_gyro_bias: 0.0
+  noise_attitude_bias_deg: 0.0
+  noise_force_delay_ticks: 0
+  noise_force_dropout: 0.0
+  stance: '135'
+  tilt_azimuth_deg: 23.25093501009279
+  tilt_rate_deg_s: 2.7075248774529266
+  tilt_peak_deg: 25.39927791645823
+  tilt_start_s: 1.54134606706665
+  tilt_ramp_s: 0.5
+  hold_s: 6.0
+  sine_amplitude_deg: 0.0
+  sine_period_s: 8.0
+  sine_azimuth_deg: 0.0
+  sine_phase_deg: 0.0
+  jolt_time_s: 0.0
+  jolt_rate_deg_s: 0.0
+  jolt_duration_s: 0.0
+  jolt_azimuth_deg: 0.0
+  random_motion_deg: 0.0
+  random_band_lo_hz: 0.05
+  random_band_hi_hz: 0.3
+  random_motion_seed: 0
+  motion_end_s: 0.0
+  cargo_mass: 0.0
+  cargo_x: 0.8113894484594129
+  cargo_y: -0.3923142915790979
+  cargo_z: 0.7170887117600157
+  cargo_half_size: 0.5
+  cargo_friction: 0.4
+  cargo_release_s: 0.0
+  cargo_shift_to_x: 0.824774296825324
+  cargo_shift_to_y: -0.2357866691266226
+  cargo_shift_start_s: 14.805210086336073
+  cargo_shift_duration_s: 4.153116704053701
+- name: hard-dev-cargo@7-nocargoshift-017
+  friction: 0.7236266207330098
+  payload_mass: 0.0
+  payload_offset: [0.0, 0.0, 0.3]
+  noise_attitude_deg: 0.08093003366303358
+  noise_gyro: 0.004273192030418995
+  noise_accel: 0.010425349372012067
+  noise_joint: 0.00029417032199735224
+  noise_force_frac: 0.006804187757600286
+  noise_gyro_bias: 0.0
+  noise_attitude_bias_deg: 0.0
+  noise_force_delay_ticks: 0
+  noise_force_dropout: 0.0
+  stance: '135'
+  tilt_azimuth_deg: 18.87510414895921
+  tilt_rate_deg_s: 2.3222162717843715
+  tilt_peak_deg: 34.5827828137966
+  tilt_start_s: 1.5270640336233283
+  tilt_ramp_s: 0.5
+  hold_s: 6.0
+  sine_amplitude_deg: 0.0
+  sine_period_s: 8.0
+  sine_azimuth_deg: 0.0
+  sine_phase_deg: 0.0
+  jolt_time_s: 0.0
+  jolt_rate_deg_s: 0.0
+  jolt_duration_s: 0.0
+  jolt_azimuth_deg: 0.0
+  random_motion_deg: 0.0
+  random_band_lo_hz: 0.05
+  random_band_hi_hz: 0.3
+  random_motion_seed: 0
+  motion_end_s: 0.0
+  cargo_mass: 0.0
+  cargo_x: -0.9412992880567814
+  cargo_y: -0.17726734883806494
+  cargo_z: 0.844526378373605
+  cargo_half_size: 0.5
+  cargo_friction: 0.4
+  cargo_release_s: 0.0
+  cargo_shift_to_x: 1.2487930745799218
+  cargo_shift_to_y: -0.6293016047234218
+  cargo_shift_start_s: 6.452899180119643
+  cargo_shift_duration_s: 2.4451029558323634
+- name: hard-dev-cargo@7-nocargoshift-018
+  friction: 0.7752922462740698
+  payload_mass: 0.0
+  payload_offset: [0.0, 0.0, 0.3]
+  noise_attitude_deg: 0.08516195210153808
+  noise_gyro: 0.0032414072573218895
+  noise_accel: 0.028798939712266405
+  noise_joint: 0.0003917588189966446
+  noise_force_frac: 0.01609408925168919
+  noise_gyro_bias: 0.0
+  noise_attitude_bias_deg: 0.0
+  noise_force_delay_ticks: 0
+  noise_force_dropout: 0.0
+  stance: '246'
+  tilt_azimuth_deg: 331.509811103473
+  tilt_rate_deg_s: 2.9865000089954354
+  tilt_peak_deg: 25.412079657214733
+  tilt_start_s: 1.9456426483076563
+  tilt_ramp_s: 0.5
+  hold_s: 6.0
+  sine_amplitude_deg: 0.0
+  sine_period_s: 8.0
+  sine_azimuth_deg: 0.0
+  sine_phase_deg: 0.0
+  jolt_time_s: 0.0
+  jolt_rate_deg_s: 0.0
+  jolt_duration_s: 0.0
+  jolt_azimuth_deg: 0.0
+  random_motion_deg: 0.0
+  random_band_lo_hz: 0.05
+  random_band_hi_hz: 0.3
+  random_motion_seed: 0
+  motion_end_s: 0.0
+  cargo_mass: 0.0
+  cargo_x: 0.5551195578857129
+  cargo_y: -0.7275068814851092
+  cargo_z: 0.7982785902439593
+  cargo_half_size: 0.5
+  cargo_friction: 0.4
+  cargo_release_s: 0.0
+  cargo_shift_to_x: -0.9973826057610686
+  cargo_shift_to_y: 0.32191505911355045
+  cargo_shift_start_s: 9.324461472653176
+  cargo_shift_duration_s: 2.5660996645572096
+- name: hard-dev-cargo@7-nocargoshift-019
+  friction: 0.774422684336989
+  payload_mass: 0.0
+  payload_offset: [0.0, 0.0, 0.3]
+  noise_attitude_deg: 0.07777729125606209
+  noise_gyro: 0.0032011364157660217
+  noise_accel: 0.038797439281227024
+  noise_joint: 0.00028552585100413566
+  noise_force_frac: 0.01130898696377056
+  noise_gyro_bias: 0.0
+  noise_attitude_bias_deg: 0.0
+  noise_force_delay_ticks: 0
+  noise_force_dropout: 0.0
+  stance: '135'
+  tilt_azimuth_deg: 285.55161848676624
+  tilt_rate_deg_s: 2.6875423457432905
+  tilt_peak_deg: 30.246757826976594
+  tilt_start_s: 1.7550582183805372
+  tilt_ramp_s: 0.5
+  hold_s: 6.0
+  sine_amplitude_deg: 0.0
+  sine_period_s: 8.0
+  sine_azimuth_deg: 0.0
+  sine_phase_deg: 0.0
+  jolt_time_s: 0.0
+  jolt_rate_deg_s: 0.0
+  jolt_duration_s: 0.0
+  jolt_azimuth_deg: 0.0
+  random_motion_deg: 0.0
+  random_band_lo_hz: 0.05
+  random_band_hi_hz: 0.3
+  random_motion_seed: 0
+  motion_end_s: 0.0
+  cargo_mass: 0.0
+  cargo_x: -1.1328054944170545
+  cargo_y: 0.2961436200377132
+  cargo_z: 0.7489807623717943
+  cargo_half_size: 0.5
+  cargo_friction: 0.4
+  cargo_release_s: 0.0
+  cargo_shift_to_x: -1.1151473431069485
+  cargo_shift_to_y: 0.08856964982860216
+  cargo_shift_start_s: 4.0912873129622955
+  cargo_shift_duration_s: 2.5248642227878992
