@@ -253,3 +253,35 @@ def test_detection_track_from_the_cli(tmp_path, capsys):
     assert [r["detector"] for r in rows] == ["fasm", "tilt"] and (tmp_path / "roc.png").exists()
     with pytest.raises(SystemExit):
         evaluate.main(["--detectors", "nope", "--suite", "detect-small"])
+
+
+MIXED = """
+seed: 11
+env_kwargs: {max_recoveries: 2, posture_action: true}
+defaults: {tilt_rate_deg_s: 6.0, tilt_ramp_s: 0.3, hold_s: 1.0, tilt_start_s: 1.0}
+distribution: {stance: ["135"], tilt_azimuth_deg: [80.0, 100.0]}
+families:
+  - {name: plate, episodes: 1, distribution: {tilt_peak_deg: [-8.0, -6.0]}}
+  - name: walk
+    episodes: 1
+    env: walk
+    defaults: {terrain: flat, walk_cycles: 0.3, stand_s: 0.5}
+    distribution: {direction_deg: [-5.0, 5.0]}
+"""
+
+
+def test_a_suite_with_a_walking_family_runs_each_episode_in_its_env(tmp_path):
+    """Issue #13 (hard v3's walking `cliff` family): one suite, plate and walking episodes, the suite's
+    env_kwargs passed to both envs; records as for any suite."""
+    p = tmp_path / "mixed.yaml"
+    p.write_text(MIXED)
+    out = tmp_path / "out"
+    assert evaluate.main(["--policy", "none,paper-repeat", "--suite", str(p), "--workers", "1", "--out", str(out)]) == 0
+    recs = [json.loads(line) for line in open(out / "episodes.jsonl")]
+    assert sorted((r["policy"], r["scenario"]) for r in recs) == [
+        ("none", "mixed-plate-000"), ("none", "mixed-walk-000"),
+        ("paper-repeat", "mixed-plate-000"), ("paper-repeat", "mixed-walk-000")]
+    assert all(r["error"] is None and r["success"] for r in recs)
+    walk = [r for r in recs if r["scenario"] == "mixed-walk-000"]
+    assert all("distance_m" in r and "t_void_step" in r for r in walk)          # the walking env's scores
+    assert all("distance_m" not in r for r in recs if r["scenario"] == "mixed-plate-000")
