@@ -173,3 +173,33 @@ def test_the_v2_config_is_valid():
     cfg = load_config(Path(__file__).resolve().parents[1] / "configs" / "ppo_v2.yaml")
     validate_config(cfg)
     assert cfg["mdp"] == "multi" and cfg["env"]["suite"] == "hard"
+
+
+def test_walking_entries_run_on_the_walking_env_as_evaluate_runs_them():
+    """``walking=True``: a suite's walking episodes (hard's ``cliff`` family; here the cliff suite's draws
+    with hard's env kwargs) get an inner HexapodWalk-v0.  At the trigger two stance legs are left: the
+    paper has no leg to offer, so "the paper's choice" stops, as ``paper-repeat`` does on that env under
+    evaluate.py (same success, no command); an explicit leg is commanded on the walking robot."""
+    from hexatip_gym.envs.multi_decision import MOVE_NONE
+    from hexatip_gym.envs.walk_env import HexapodWalkEnv
+    suite = "cliff-recovery"
+    env = HexapodTipMultiDecisionEnv(scenarios=suite, walking=True)
+    obs, info = env.reset(options={"index": 0})
+    assert isinstance(env.inner, HexapodWalkEnv) and info["scenario_name"] == "cliff-recovery-000"
+    assert obs.shape == env.observation_space.shape and env.paper_action()[0] == MOVE_NONE
+    obs, r, term, trunc, info = env.step(env.paper_action())
+    assert term and info["stopped"] and info["scores"]["commands"] == []
+    sc = suite_scenarios(suite)[0]
+    kw = {**load_suite_file(suite).get("env_kwargs", {}), "counterfactual": False}
+    ref, _ = _episode({"policy": "paper-repeat", "label": suite, "scenario": sc, "seed": suite_seed(suite, 0),
+                       "trace": False, "env_kwargs": kw})
+    assert info["success"] == ref["success"] is False and ref["commands"] == []
+    env.reset(options={"index": 0})                 # the cached decision state
+    mask = env.action_masks()
+    leg = next(k for k in range(2, NVEC[0]) if mask[k])          # a swing leg the mask allows
+    _, _, term, _, info = env.step(np.array([leg, 0, 2]))
+    while not term:
+        _, _, term, _, info = env.step(np.array([MOVE_NONE, 0, 0]))
+    assert info["scores"]["commands"][0]["leg"] is not None
+    with pytest.raises(ValueError, match="walking=True"):
+        HexapodTipMultiDecisionEnv(scenarios=suite)     # without it: no plate episode to run

@@ -103,10 +103,15 @@ def standing_only(scs: list) -> list:
     return scs[:n]
 
 
-def fixed_scenarios(scenarios: str | list) -> tuple[str, list]:
-    """(label, scenarios) of a fixed list: a suite name (seeded as evaluate.py seeds it) or Scenario/dicts."""
+def fixed_scenarios(scenarios: str | list, standing: bool = True) -> tuple[str, list]:
+    """(label, scenarios) of a fixed list: a suite name (seeded as evaluate.py seeds it) or Scenario/dicts;
+    ``standing``: the suite's plate episodes only (its walking families come after them)."""
     if isinstance(scenarios, str):
-        label, scs = suite_label(scenarios), standing_only(suite_scenarios(scenarios))
+        scs = suite_scenarios(scenarios)
+        label, scs = suite_label(scenarios), standing_only(scs) if standing else scs
+        if not scs:
+            raise ValueError(f"suite {scenarios!r} has no plate episodes (walking ones need walking=True, "
+                             f"HexapodTipMultiDecision-v0)")
     else:
         label, scs = "custom", [s if isinstance(s, Scenario) else Scenario(**s) for s in scenarios]
     if not scs:

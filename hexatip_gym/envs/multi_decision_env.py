@@ -16,8 +16,8 @@ command sent (default 0).  With few steps per episode (≤ 2·max_recoveries) ``
 
 Scenarios: distribution mode (default, ``suite="hard"``): the first ``reset(seed=s)`` (and any later
 reset with a new seed) builds a pool of ``pool_draws`` draws of the suite — ``suite_scenarios(suite,
-seed=pool_seed(s, d))`` for d < pool_draws, so the families keep the suite's proportions (its plate families:
-a walking family such as hard's ``cliff`` is left out, this env runs HexapodTip-v0) — and every
+seed=pool_seed(s, d))`` for d < pool_draws, so the families keep the suite's proportions (its plate families;
+a walking family such as hard's ``cliff`` only with ``walking=True``, then on an inner HexapodWalk-v0) — and every
 episode picks a pool entry with the env's generator; entry i runs with inner seed ``pool_seed(s, 10**6 + i)``.
 Training seeds s (``train_seed_base + 1000·seed + rank``) therefore never give the test draws (the suite's
 own seed, ``evaluate.py --seed N`` for small N: refused as pool seeds).  ``scenarios=`` (a suite name)
@@ -44,7 +44,8 @@ from hexatip_gym.envs.decision_env import fixed_scenarios, pool_seed, standing_o
 from hexatip_gym.envs.decision_features import check_weights
 from hexatip_gym.envs.multi_decision import MOVE_NONE, MOVE_PAPER, NVEC, MultiDecider
 from hexatip_gym.envs.tip_env import HexapodTipEnv
-from hexatip_gym.scenarios import load_suite_file, suite_label, suite_scenarios, suite_seed
+from hexatip_gym.envs.walk_env import HexapodWalkEnv
+from hexatip_gym.scenarios import Scenario, load_suite_file, suite_label, suite_scenarios, suite_seed
 
 _ENTRY_SEED_OFFSET = 10**6
 
@@ -55,7 +56,8 @@ class HexapodTipMultiDecisionEnv(gym.Env):
     def __init__(self, suite: str = "hard", scenarios: str | list | None = None, pool_draws: int = 2,
                  cache: bool = True, max_tries: int = 50, rate_ticks: int = 5, w_success: float = 1.0,
                  w_margin: float = 0.25, w_fall: float = 0.0, w_command: float = 0.0,
-                 counterfactual: bool = False, paper_kwargs: dict | None = None, **inner_kwargs: Any):
+                 counterfactual: bool = False, paper_kwargs: dict | None = None, walking: bool = False,
+                 **inner_kwargs: Any):
         if max_tries < 1 or pool_draws < 1:
             raise ValueError("max_tries and pool_draws must be >= 1")
         self.w = {"success": w_success, "margin": w_margin, "fall": w_fall, "command": w_command}
@@ -65,8 +67,9 @@ class HexapodTipMultiDecisionEnv(gym.Env):
         inner_kwargs = {**spec.get("env_kwargs", {}), **inner_kwargs}
         inner_kwargs.setdefault("info_level", "lean")
         self.max_tries, self.cache, self.pool_draws = max_tries, bool(cache), int(pool_draws)
+        self.walking = bool(walking)
         if scenarios is not None:
-            self.label, scs = fixed_scenarios(scenarios)
+            self.label, scs = fixed_scenarios(scenarios, standing=not self.walking)
             self.fixed: list | None = scs
             self.pool: list = list(scs)
         else:
@@ -78,8 +81,11 @@ class HexapodTipMultiDecisionEnv(gym.Env):
         self._pool_base: int | None = None
         self._store: dict = {}
         first = self.pool[0] if self.pool else suite_scenarios(suite, episodes=1)[0]
-        self.inner = HexapodTipEnv(scenario=first, counterfactual=counterfactual, **inner_kwargs)
-        self.decider = MultiDecider(self.inner, rate_ticks, **(paper_kwargs or {}))
+        # one inner env (and its decider) per kind of scenario: HexapodTip-v0, and HexapodWalk-v0 for a
+        # suite's walking families with ``walking=True``, made when the first such episode comes
+        self._make = (counterfactual, inner_kwargs, rate_ticks, paper_kwargs or {})
+        self._inners: dict = {}
+        self._use(first)
         self.obs_names = self.decider.obs_names
         self.action_space = spaces.MultiDiscrete(NVEC)
         self.observation_space = spaces.Box(-np.inf, np.inf, (len(self.obs_names),), dtype=np.float32)
@@ -87,13 +93,25 @@ class HexapodTipMultiDecisionEnv(gym.Env):
         self._ready = False
         self._ep: dict = {}
 
+    def _use(self, sc) -> None:
+        """Point ``inner`` / ``decider`` at the env of ``sc``'s kind (made on first use)."""
+        kind = type(sc)
+        if kind not in self._inners:
+            counterfactual, inner_kwargs, rate_ticks, paper_kwargs = self._make
+            cls = HexapodTipEnv if kind is Scenario else HexapodWalkEnv
+            env = cls(scenario=sc, counterfactual=counterfactual, **inner_kwargs)
+            self._inners[kind] = (env, MultiDecider(env, rate_ticks, **paper_kwargs))
+        self.inner, self.decider = self._inners[kind]
+
     # ============================================================================== pool
     def _build_pool(self, base: int) -> None:
         seeds = [pool_seed(base, d) for d in range(self.pool_draws)]
         bad = {int(self.suite_seed_own or -1)} | set(range(1000))
         if any(s in bad for s in seeds):                     # never a test draw
             raise ValueError(f"pool seed collides with a test draw: {seeds}")
-        self.pool = [sc for s in seeds for sc in standing_only(suite_scenarios(self.suite, seed=s))]
+        draw = (lambda s: suite_scenarios(self.suite, seed=s)) if self.walking else \
+            (lambda s: standing_only(suite_scenarios(self.suite, seed=s)))
+        self.pool = [sc for s in seeds for sc in draw(s)]
         self._pool_base, self._store = base, {}
 
     def _entry_seed(self, key: int) -> int:
@@ -130,6 +148,7 @@ class HexapodTipMultiDecisionEnv(gym.Env):
                 skipped.append((key, cached))
                 continue
             sc, ep_seed = self.pool[key], self._entry_seed(key)
+            self._use(sc)
             if cached is not None:           # the decision state, without re-running the reset's settle
                 self.decider.reset()
                 self._restore(cached, ep_seed, {"scenario": sc})
@@ -243,4 +262,5 @@ class HexapodTipMultiDecisionEnv(gym.Env):
         return self.inner.render()
 
     def close(self):
-        self.inner.close()
+        for env, _ in self._inners.values():
+            env.close()
