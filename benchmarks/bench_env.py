@@ -57,7 +57,7 @@ def bench_hexapod(steps: int, solver: str) -> dict:
     env.reset(seed=0)
     # instrument the pieces of one tick without changing what they compute
     timers = {"physics": 0.0, "qp": 0.0, "fasm": 0.0, "sensors": 0.0}
-    sim, sensors, fasm_mod = u.sim, u.sensors, __import__("hexatip_gym.method.fasm", fromlist=["fasm"])
+    sensors, fasm_mod = u.sensors, __import__("hexatip_gym.method.fasm", fromlist=["fasm"])
 
     def timed(key, fn):
         def wrapper(*a, **k):
@@ -94,7 +94,7 @@ def bench_physics_only(steps: int) -> float:
     sim = env.unwrapped.sim
     t0 = time.perf_counter()
     for _ in range(steps):
-        mujoco.mj_step(sim.model, sim.data, nstep=sim.frame_skip)
+        sim.physics()            # what a tick runs: mj_step × frame_skip, the sensors on the last substep only
     return (time.perf_counter() - t0) / steps
 
 

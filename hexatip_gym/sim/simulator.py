@@ -17,6 +17,9 @@ from hexatip_gym.params import ContactParams, ControlParams, RobotParams
 from hexatip_gym.sim.stewart import StewartGeometry
 
 
+_DSBL_SENSOR = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
+
+
 class SimulationDiverged(RuntimeError):
     """The physics produced NaN/inf or runaway velocities; the env truncates and flags the episode."""
 
@@ -169,7 +172,7 @@ class HexapodSim:
     def tick(self, motor: np.ndarray, servo_target: np.ndarray) -> None:
         """Run one control period. ``motor`` (6,3) joint forces, ``servo_target`` (6,3) joint targets."""
         self.apply(motor, servo_target)
-        mujoco.mj_step(self.model, self.data, nstep=self.frame_skip)
+        self.physics()
         self.check()
 
     # tick() in three parts, for the vector env that runs the physics of many robots in threads
@@ -185,8 +188,24 @@ class HexapodSim:
         d.ctrl[self._servo_ctrl] = self.servo_target.reshape(-1)
 
     def physics(self) -> None:
-        """The tick's ``frame_skip`` physics steps (``mj_step`` releases the GIL)."""
-        mujoco.mj_step(self.model, self.data, nstep=self.frame_skip)
+        """The tick's ``frame_skip`` physics steps (``mj_step`` releases the GIL).
+
+        The sensors are computed on the last substep only: nothing reads them in between, and they are
+        outputs of a step, never inputs of the next (``mjDSBL_SENSOR`` skips ``mj_sensor*`` and the
+        ``mj_rnePostConstraint`` that the accelerometer asks for), so the state and the final
+        ``sensordata`` are those of ``mj_step(nstep=frame_skip)`` bit for bit (tests/test_speed.py).
+        """
+        m, d, n = self.model, self.data, self.frame_skip
+        opt = m.opt
+        flags = opt.disableflags
+        if n > 1 and not flags & _DSBL_SENSOR:
+            opt.disableflags = flags | _DSBL_SENSOR
+            try:
+                mujoco.mj_step(m, d, nstep=n - 1)
+            finally:
+                opt.disableflags = flags
+            n = 1
+        mujoco.mj_step(m, d, nstep=n)
 
     def check(self) -> None:
         """Raise :class:`SimulationDiverged` if the tick blew up (the part of :meth:`tick` after ``mj_step``)."""
