@@ -357,3 +357,71 @@ def test_step_unobserved_failure_reports_the_estimate_of_the_last_reading():
     assert ua and tr and not (ta or te) and ia["sim_error"] == ib["sim_error"]
     assert ia["fasm_est_deg"] == ib["fasm_est_deg"] and set(ia) == set(ib)
     assert ia["scores"] | {"qp_time_mean_us": 0} == ib["scores"] | {"qp_time_mean_us": 0}
+
+
+def test_physics_with_sensors_on_the_last_substep_only_is_mj_step():
+    """HexapodSim.physics (sensors computed on the tick's last substep only) leaves the full physics state,
+    the sensor block, the warnings and the derived fields exactly as ``mj_step(nstep=frame_skip)``, and
+    puts the model's disable flags back."""
+    import mujoco
+    from hexatip_gym.envs.tip_env import HexapodTipEnv
+    env = HexapodTipEnv(scenario=NOISY, counterfactual=False)
+    env.reset(seed=4)
+    for _ in range(12):
+        env.step(NOOP)
+    sim = env.sim
+    m, d = sim.model, sim.data
+    ref = mujoco.MjData(m)
+    mujoco.mj_copyData(ref, m, d)
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    for _ in range(5):
+        flags = m.opt.disableflags
+        sim.physics()
+        assert m.opt.disableflags == flags
+        mujoco.mj_step(m, ref, nstep=sim.frame_skip)
+        sa, sb = (np.empty(mujoco.mj_stateSize(m, spec)) for _ in range(2))
+        mujoco.mj_getState(m, d, sa, spec)
+        mujoco.mj_getState(m, ref, sb, spec)
+        assert sa.tobytes() == sb.tobytes()
+        for f in ("sensordata", "subtree_com", "xmat", "xpos", "qacc_warmstart", "cfrc_ext"):
+            assert getattr(d, f).tobytes() == getattr(ref, f).tobytes(), f
+        assert np.array_equal(d.warning.number, ref.warning.number)
+
+
+@pytest.mark.parametrize("command", [True, False])
+def test_step_unobserved_scored_gives_the_same_scores(command):
+    """step_unobserved(scored=True) skips the true FASM where no score reads it: the same flags, events,
+    foot forces, static margin and end-of-episode scores as step_unobserved(); the true margin where it
+    is computed is the same; the skipped ticks lie between the command and the touchdown or after the
+    post-touchdown window (with a command), or after the onset (without one)."""
+    from hexatip_gym.envs.tip_env import HexapodTipEnv
+    a, b = (HexapodTipEnv(scenario=NOISY, counterfactual=True, info_level="lean") for _ in range(2))
+    a.reset(seed=2)
+    b.reset(seed=2)
+    skipped, t_cmd = [], None
+    for t in range(400):
+        act = dict(CMD, leg=5) if (command and t == 10) else None      # leg 6: lands 9 ticks later
+        te, tr, ia = a.step_unobserved(act)
+        te2, tr2, ib = b.step_unobserved(act, scored=True)
+        assert (te, tr) == (te2, tr2) and set(ia) == set(ib)
+        for k, v in ia.items():
+            if k in ("fasm_true_deg", "reward_margin") and np.isnan(ib[k]):
+                skipped.append(ia["time"])
+                continue
+            assert (v == ib[k]) if k not in ("foot_forces", "scores") else True, k
+        assert np.array_equal(ia["foot_forces"], ib["foot_forces"])
+        if ia.get("command") == "accepted":
+            t_cmd = ia["time"]
+        if te or tr:
+            sa, sb = (dict(i["scores"], qp_time_mean_us=0) for i in (ia, ib))
+            assert sa == sb
+            break
+    else:
+        raise AssertionError("episode did not end")
+    if command:
+        assert t_cmd is not None and skipped and a.scorer.t_touchdown is not None
+        td, w = a.scorer.t_touchdown, a.scorer.window_s
+        assert all(t_cmd <= s < td or s > td + w for s in skipped)
+        assert any(s < td for s in skipped) and any(s > td + w for s in skipped)
+    else:                           # no command: only the onset reads the margin
+        assert skipped and a.scorer.t_onset is not None and min(skipped) > a.scorer.t_onset

@@ -347,8 +347,9 @@ class HexapodTipDecisionEnv(gym.Env):
         inner = self.inner
         leg = self.candidates[k]
         uv = np.array([self.u_grid[i], self.v_grid[j]], dtype=np.float32)
-        # the same command as baselines/ppo.py; the rollout reads no observation (step_unobserved)
-        term, trunc, info = inner.step_unobserved(self._dec.command(k, uv))
+        # the same command as baselines/ppo.py; the rollout reads no observation and only the scores'
+        # true FASM (step_unobserved, scored)
+        term, trunc, info = inner.step_unobserved(self._dec.command(k, uv), scored=True)
         command = info.get("command")
         peak, ticks, missed = 0.0, 1, False
         while not (term or trunc):
@@ -358,7 +359,7 @@ class HexapodTipDecisionEnv(gym.Env):
                 if inner.scorer.post_window_done(inner.sim.time) or "touchdown_failed" in info:
                     missed = td is None
                     break
-            term, trunc, info = inner.step_unobserved()
+            term, trunc, info = inner.step_unobserved(scored=True)
             ticks += 1
         peak = max(peak, _peak(info["foot_forces"]))
         scores = dict(info.get("scores") or inner.episode_scores())

@@ -46,8 +46,14 @@ def _acos_deg(c: float) -> float:
     return math.degrees(math.acos(max(-1.0, min(1.0, c))))
 
 
-def ground_truth(sim: HexapodSim, control: ControlParams, slip: SlipTracker, static: bool = True) -> dict:
-    """True FASM, support polygon, CoG, net contact wrench, fall check, tilt and slip (world, SI, deg)."""
+def ground_truth(sim: HexapodSim, control: ControlParams, slip: SlipTracker, static: bool = True,
+                 margin: bool = True) -> dict:
+    """True FASM, support polygon, CoG, net contact wrench, fall check, tilt and slip (world, SI, deg).
+
+    ``margin=False`` (a tick whose true FASM nobody reads, :meth:`HexapodEnv.step_unobserved`'s
+    ``scored``): the FASM (eqs. 4–9) is not computed; ``margin`` is NaN, ``edges`` empty, ``support``
+    and ``support_legs`` the contacts in leg order, ``axis`` None, ``net_force``/``net_moment`` None.
+    Everything else is the same computation."""
     found, f, pos = sim.grf()
     fn2 = np.einsum("ij,ij->i", f, f)
     on = found & (fn2 > control.contact_threshold ** 2)
@@ -55,13 +61,17 @@ def ground_truth(sim: HexapodSim, control: ControlParams, slip: SlipTracker, sta
     cog = sim.cog().copy()
     up = sim.torso_rot()[:, 2].copy()
     pts = pos[idx]          # the contact points, shared by eq. (4), the FASM and the static margin
-    fr, nr = fasm_mod.net_wrench_from_contacts(pts, f[idx], cog)
-    if len(idx) >= 2:
+    if not margin:
+        fr = nr = None
+        order, margin, edges, axis = idx, math.nan, np.zeros(0), None
+    elif len(idx) >= 2:
+        fr, nr = fasm_mod.net_wrench_from_contacts(pts, f[idx], cog)
         res = fasm_mod.fasm(pts, cog, fr, nr, up=up)
         order = idx[res.order]
         margin, edges = res.margin_deg, res.edges_deg
         axis = (int(idx[res.min_edge[0]]) + 1, int(idx[res.min_edge[1]]) + 1)
     else:
+        fr, nr = fasm_mod.net_wrench_from_contacts(pts, f[idx], cog)
         order, margin, edges, axis = idx, NO_SUPPORT_DEG, np.zeros(0), None
     prot = sim.platform_rot()
     pz = prot[:, 2]
