@@ -862,3 +862,34 @@ def test_friction_safety_is_checked():
         with pytest.raises(ValueError, match="friction_safety"):
             ForceQP(M, friction_safety=bad)
     assert ForceQP(M, friction_safety=1.0).solve(*_plate_problem(45.0)).mu_used == pytest.approx(0.8)
+
+
+def _fields(res):
+    return (res.forces.tobytes(), res.status, res.violation_N, res.objective, res.iterations, res.solver_status,
+            res.mu_used)
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_solve_without_rows_after_rows_equals_a_fresh_solve(solver):
+    """The stability cone's fallback (§4.3) solves the same inputs again without the extra rows: that solve
+    (which reuses the build of the one with rows) gives bit for bit what a fresh ForceQP gives, for every
+    optional input, also after the rows' solve failed, with other inputs (-0.0 for 0.0) and after a solve
+    with another stance of the same size in between."""
+    rng = np.random.default_rng(5)
+    q = ForceQP(M, solver=solver)
+    for i, (feet, r, b, n, kw) in enumerate(mixed_cases(rng, 60)):
+        G, h = kw.pop("G", None), kw.pop("h", None)
+        if G is None:
+            m = 8
+            G = rng.normal(size=(m, 3 * len(feet)))
+            h = np.zeros(m) if i % 2 else -np.abs(rng.normal(size=m)) * MG     # some infeasible
+        q.solve(feet, r, b, n, G=G, h=h, **kw)
+        if i % 5 == 4:                                   # another problem of the same size in between
+            q.solve(np.sort(rng.choice(6, len(feet), replace=False)), r + 0.1, b, n)
+        b2 = b.copy()
+        if i % 6 == 3:
+            b2[5] = -0.0 if b2[5] == 0.0 else b2[5] * (1 + 1e-15)   # other inputs: no reuse
+        if solver == "osqp":
+            q.backend._warm = None                       # a fresh solver's warm start (OSQP's only state)
+        got = q.solve(feet, r.copy(), b2, np.array(n, dtype=float), **kw)
+        assert _fields(got) == _fields(ForceQP(M, solver=solver).solve(feet, r, b2, n, **kw)), i

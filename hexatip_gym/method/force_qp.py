@@ -342,7 +342,7 @@ class _KData:
     """
 
     __slots__ = ("k", "n", "nf", "A", "AT", "r_src", "r_dst", "r_coef", "H", "f", "nsb", "nsb6",
-                 "c6", "B", "bb", "Acon", "foot_dst", "bl", "bu", "z3k", "views")
+                 "c6", "B", "bb", "Acon", "foot_dst", "bl", "bu", "z3k", "views", "owner")
 
     def __init__(self, qp: "ForceQP", k: int):
         n, nf, ne = 3 * k, ROWS_PER_FOOT * k, qp.n_extra_max
@@ -384,6 +384,7 @@ class _KData:
         self.bl[:nf] = np.tile(qp._lo_foot, k)
         self.z3k = np.zeros(n)
         self.views = {}                           # m -> views of the problem with m extra rows
+        self.owner = None                         # ForceQP._memo of the problem built here, if any
 
     def view(self, m: int) -> tuple:
         """(Acon, bl, bu, B, bb) restricted to the foot rows and m extra rows."""
@@ -463,6 +464,10 @@ class ForceQP:
         self._hi_foot = np.array([self.fz_max_frac, 0.0, 0.0, 0.0, 0.0])
         self._feet_cache: dict = {}    # validated stance sets: tuple(feet) -> (k, feet, _KData)
         self._kdata: dict = {}         # k -> _KData (buffers and index patterns)
+        # the last problem solved WITH extra rows: (stance, input bytes, normals, μ, orientation); a
+        # following solve of the same inputs without rows (the stability cone dropped, §4.3) reuses its
+        # build (the rows of the feet, H and f are those of the same inputs): see solve()
+        self._memo: tuple | None = None
 
     # The buffers hold numpy views of each other, which copy/pickle would turn into independent
     # (stale) arrays; they carry no state between calls, so a copy starts with none and rebuilds.
@@ -470,6 +475,7 @@ class ForceQP:
         state = self.__dict__.copy()
         state["_feet_cache"] = {}
         state["_kdata"] = {}
+        state["_memo"] = None
         return state
 
     def _stance(self, feet) -> tuple:
@@ -557,6 +563,17 @@ class ForceQP:
             if not (math.isfinite(d[0]) and math.isfinite(d[1]) and math.isfinite(d[2])):
                 d = None                               # documented: ignored, default orientation
         mu = self.mu if mu is None else float(mu)
+        key = None
+        memo = self._memo
+        if G is not None or (memo is not None and memo[0] is fe):
+            # the inputs exactly (bytes: -0.0 is not 0.0); every step below is a function of them
+            key = (r.tobytes(), b.tobytes(), normal.tobytes(), None if tangent is None else tangent.tobytes(), mu)
+            if G is None:
+                if key == memo[1] and kd.owner is memo:
+                    # the same problem as the last one with rows, without them: what the steps below
+                    # would compute (the same normals, μ, orientation and kd build, the rows left out)
+                    return self._core(t0, fe, r, b, memo[2], memo[3], memo[4], None, None, built=True)
+                self._memo = None
         if k == 0:
             bb = np.where(np.isfinite(b), b, 0.0)
             return QPResult(np.zeros((0, 3)), "fallback", time.perf_counter() - t0, 0.0,
@@ -572,7 +589,10 @@ class ForceQP:
             return self._fallback(t0, fe, r, b, ns, mu, d, G, h, "non-finite input", built=False)
         if self.friction_safety is not None:
             mu, d = self._widened(bx, ns, mu, d)
-        return self._core(t0, fe, r, b, ns, mu, d, G, h)
+        res = self._core(t0, fe, r, b, ns, mu, d, G, h)
+        if G is not None:                              # kd now holds this problem's build (rows included)
+            self._memo = kd.owner = (fe, key, ns, mu, d)
+        return res
 
     def _widened(self, bx, ns, mu, d):
         """(pyramid μ, orientation) for the demanded force bx[:3]: μ, or widened toward the true μ
@@ -594,6 +614,7 @@ class ForceQP:
 
     def _build(self, kd: _KData, r, b, ns, mu, d, G, h) -> int:
         """Fill kd with the scaled problem (eq. 18, rows of the feet and m extra rows); returns m."""
+        kd.owner = None
         # constraint rows of the feet (shared normal: 18 values, repeated by put)
         kd.B.put(kd.foot_dst, _pyramid_rows(ns, d, mu * _INV_SQRT2))
         # eq. (18): H = A″ᵀA″, f = A″ᵀ nsb (see _KData)
@@ -613,11 +634,12 @@ class ForceQP:
         np.divide(h, nrm * self.mg, out=kd.bu[nf:nf + m])
         return m
 
-    def _core(self, t0, fe, r, b, ns, mu, d, G, h) -> QPResult:
-        """Build the dense scaled problem in the buffers of k, solve, check feasibility."""
+    def _core(self, t0, fe, r, b, ns, mu, d, G, h, built: bool = False) -> QPResult:
+        """Build the dense scaled problem in the buffers of k, solve, check feasibility.
+        ``built``: kd already holds the problem (without extra rows: G is None)."""
         k, _, kd = fe
         mg = self.mg
-        m = self._build(kd, r, b, ns, mu, d, G, h)
+        m = 0 if built else self._build(kd, r, b, ns, mu, d, G, h)
         Acon, bl, bu, B, bb = kd.view(m)
         x_s, sstat, iters = self.backend.solve(kd.H, kd.f, Acon, bl, bu)
         if x_s is not None:
