@@ -193,9 +193,9 @@ class SensorSuite:
         # the kinematic estimate is needed by the controller, the FASM estimate and the policy's
         # observation: compute it once per reading
         c, s = np.cos(q[:, 0]), np.sin(q[:, 0])          # shared by eq. (1), the CoG and the Jacobian
-        rd.feet = self.coxa + kinematics.foot_from_q(q, self.l1, self.l2, c, s)
+        foot, rd.jac = kinematics.foot_and_jacobian_from_q(q, self.l1, self.l2, c, s)
+        rd.feet = self.coxa + foot
         rd.cog = self.cog_body(q, c, s)
-        rd.jac = kinematics.jacobian_from_q(q, self.l1, self.l2, c, s)
         self.last = rd
         return rd
 
