@@ -420,7 +420,8 @@ class HexapodEnv(RecoveryCommandMixin, SnapshotMixin, gym.Env):
                            c.last_qp is not None and c.last_qp.status != "solved", c.qp_time, truth["fallen"],
                            truth["slip"])
         self.scorer.record_ground(self.sim.time, truth["static"], truth["slip"], truth["torso_hit"], truth["fallen"])
-        rewards["margin"] = self.w_margin * float(np.clip(truth["margin"] / 45.0, -1.0, 1.0))
+        # float(np.clip(m / 45, -1, 1)) on Python floats (the same comparisons, NaN kept: ≈ 3 µs less a tick)
+        rewards["margin"] = self.w_margin * min(max(truth["margin"] / 45.0, -1.0), 1.0)
         if fallen_now:
             rewards["fall"] = -self.w_fall
         reward = float(sum(rewards.values()))

@@ -53,6 +53,7 @@ class HexapodSim:
     # MuJoCo warnings after which it has reset the state itself (or zeroed a control): never a normal score
     _RESET_WARNINGS = (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
                        mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADCTRL)
+    _RESET_WARNING_IDS = tuple(int(w) for w in _RESET_WARNINGS)   # (check(): no enum conversion per tick)
 
     MAX_QVEL = 50.0   # m/s or rad/s — anything faster is a numerical blow-up for a 5 t machine
 
@@ -211,8 +212,8 @@ class HexapodSim:
         """Raise :class:`SimulationDiverged` if the tick blew up (the part of :meth:`tick` after ``mj_step``)."""
         d = self.data
         counts = d.warning.number.tolist()     # one read of the counters, not one struct per warning
-        for w in self._RESET_WARNINGS:
-            if counts[int(w)] > 0:
+        for w in self._RESET_WARNING_IDS:
+            if counts[w] > 0:
                 # MuJoCo resets the state itself (time jumps back) after these: the episode cannot go on
                 raise SimulationDiverged(f"physics diverged: MuJoCo warning {mujoco.mjtWarning(w).name} "
                                          f"(it resets the state itself) near t={d.time:.3f}s")
