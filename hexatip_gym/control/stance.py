@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hexatip_gym._np import EINSUM
 from hexatip_gym.method import kinematics
 from hexatip_gym.method.force_qp import ForceQP, QPResult
 from hexatip_gym.params import G, ControlParams, RobotParams
@@ -151,7 +152,7 @@ class StanceController:
         pinv = self._posture_pinv(idx)
         disp = pinv @ (feet - self.p_ref[idx]).ravel()
         jac = rd.jac[idx]
-        fvel = np.einsum("nij,nj->ni", jac, rd.qd[idx])
+        fvel = EINSUM("nij,nj->ni", jac, rd.qd[idx])
         if self.p_ref_vel is not None:
             fvel -= self.p_ref_vel[idx]
         rate = pinv @ fvel.ravel()
@@ -189,7 +190,7 @@ class StanceController:
         self.qp_time = res.solve_time_s
         if res.status != "solved":
             self.qp_failures += 1
-        motor[idx] = -np.einsum("nji,nj->ni", jac, res.forces)   # τ = −Jᵀ f
+        motor[idx] = -EINSUM("nji,nj->ni", jac, res.forces)   # τ = −Jᵀ f
         np.minimum(motor, self.force_limit, out=motor)
         np.maximum(motor, -self.force_limit, out=motor)
         return motor, {"qp_status": res.status, "qp_forces": res.forces, "wrench_des": wrench, "posture_disp": disp}

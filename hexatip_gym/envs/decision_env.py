@@ -85,6 +85,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from hexatip_gym._np import MAX
 from hexatip_gym.scenarios import Scenario, load_suite_file, suite_label, suite_scenarios, suite_seed  # noqa: F401
 from hexatip_gym.envs.decision_features import (N_CAND, PAIRS, Decision, DecisionFeaturizer,  # noqa: F401
                                                 check_weights, integer_triple)
@@ -107,7 +108,7 @@ def fixed_scenarios(scenarios: str | list) -> tuple[str, list]:
 
 def _peak(f: np.ndarray) -> float:
     """``float(np.linalg.norm(f, axis=1).max())``: numpy's own formula for it, without its wrapper."""
-    return float(np.sqrt(np.add.reduce(f * f, axis=1)).max())
+    return float(MAX(np.sqrt(np.add.reduce(f * f, axis=1))))
 
 
 def pool_seed(base: int, entry: int) -> int:

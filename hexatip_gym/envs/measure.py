@@ -7,6 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hexatip_gym._np import ANY, EINSUM, MAX
 from hexatip_gym.method import fasm as fasm_mod
 from hexatip_gym.params import ControlParams
 from hexatip_gym.sim.sensors import Reading
@@ -33,13 +34,13 @@ class SlipTracker:
     def update(self, local: np.ndarray, on: np.ndarray, idx: np.ndarray) -> float:
         """Largest drift (m) of the feet ``idx`` now in contact; ``local`` their points, ground frame."""
         new = on & ~self.on
-        if new.any():                    # (a touchdown: rare, so skip the masked copy otherwise)
+        if ANY(new):                    # (a touchdown: rare, so skip the masked copy otherwise)
             self.ref[new] = local[new]
         self.on = on
         if not len(idx):
             return 0.0
         dxy = local[idx, :2] - self.ref[idx, :2]
-        return math.sqrt(float(np.einsum("ij,ij->i", dxy, dxy).max()))
+        return math.sqrt(float(MAX(EINSUM("ij,ij->i", dxy, dxy))))
 
 
 def _acos_deg(c: float) -> float:
@@ -55,7 +56,7 @@ def ground_truth(sim: HexapodSim, control: ControlParams, slip: SlipTracker, sta
     and ``support_legs`` the contacts in leg order, ``axis`` None, ``net_force``/``net_moment`` None.
     Everything else is the same computation."""
     found, f, pos = sim.grf()
-    fn2 = np.einsum("ij,ij->i", f, f)
+    fn2 = EINSUM("ij,ij->i", f, f)
     on = found & (fn2 > control.contact_threshold ** 2)
     idx = on.nonzero()[0]
     cog = sim.cog().copy()
@@ -87,7 +88,7 @@ def ground_truth(sim: HexapodSim, control: ControlParams, slip: SlipTracker, sta
     return {"margin": float(margin), "static": float(static_deg), "torso_hit": torso_hit, "edges": edges, "support": pos[order], "support_legs": order + 1,
             "cog": cog, "net_force": fr, "net_moment": nr, "axis": axis, "fallen": bool(fallen),
             "tilt": _acos_deg(float(pz[2])), "body_rel_tilt": rel, "forces": f.copy(), "contact": on,
-            "peak_force": math.sqrt(float(fn2.max())), "slip": slip.update(local, on, idx)}
+            "peak_force": math.sqrt(float(MAX(fn2))), "slip": slip.update(local, on, idx)}
 
 
 def estimate(rd: Reading, control: ControlParams, effective: bool = True) -> dict:

@@ -92,6 +92,7 @@ from typing import Protocol
 import daqp
 import numpy as np
 
+from hexatip_gym._np import ALL, EINSUM, MIN
 from hexatip_gym.params import G as _GRAVITY
 from hexatip_gym.params import ControlParams as _ControlParams
 
@@ -234,8 +235,8 @@ def _unit(nx, ny, nz):
 
 def _row_norms(G):
     """Row norms of G, 1 for (near-)zero rows (left unscaled): rows G/‖g‖ have residuals in N."""
-    nrm = np.sqrt(np.einsum("ij,ij->i", G, G))
-    if not nrm.min() > 1e-12:
+    nrm = np.sqrt(EINSUM("ij,ij->i", G, G))
+    if not MIN(nrm) > 1e-12:
         nrm = np.where(nrm > 1e-12, nrm, 1.0)
     return nrm
 
@@ -269,7 +270,7 @@ class DaqpBackend:
         if sense.size < u.size:
             sense = self._sense = np.zeros(u.size, dtype=np.intc)
         x, _fval, flag, info = daqp.solve(H, f, A, u, l, sense[:u.size], **self.settings)
-        if flag == 1 and bool(np.isfinite(x).all()):
+        if flag == 1 and bool(ALL(np.isfinite(x))):
             return x, "solved", int(info["iterations"])
         return None, f"daqp exitflag {flag}", int(info["iterations"])
 
@@ -584,7 +585,7 @@ class ForceQP:
         finite = (r.reshape(-1) @ kd.z3k == 0.0 and None not in ns and 0.0 < mu < math.inf
                   and (math.isfinite(bx[0] + bx[1] + bx[2] + bx[3] + bx[4] + bx[5])
                        or all(map(math.isfinite, bx)))
-                  and (G is None or bool(np.isfinite(G).all() and np.isfinite(h).all())))
+                  and (G is None or bool(ALL(np.isfinite(G), None) and ALL(np.isfinite(h)))))
         if not finite:
             return self._fallback(t0, fe, r, b, ns, mu, d, G, h, "non-finite input", built=False)
         if self.friction_safety is not None:

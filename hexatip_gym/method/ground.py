@@ -21,6 +21,8 @@ import math
 
 import numpy as np
 
+from hexatip_gym._np import ALL
+
 Z_AXIS = np.array([0.0, 0.0, 1.0])
 
 # Relative threshold on the second singular value of the centred (x, y) cloud below which the cloud
@@ -47,7 +49,7 @@ def fit_plane(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     k = p.shape[0]
     if k < 2:
         raise ValueError("fit_plane needs at least 2 points")
-    if not np.isfinite(p).all():
+    if not ALL(np.isfinite(p), None):
         raise ValueError("points must be finite")
     # p.mean(axis=0) without its Python wrapper (every control tick): numpy's mean is this sum / k
     centroid = np.add.reduce(p, axis=0)

@@ -24,6 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hexatip_gym._np import SUM
 from hexatip_gym.method import kinematics
 from hexatip_gym.params import G, NoiseParams, RobotParams
 from hexatip_gym.sim.simulator import HexapodSim
@@ -221,7 +222,7 @@ class SensorSuite:
         mx = (m_ca + m_sh) * qx
         y_r = my * c - mz * s
         z_r = my * s + mz * c
-        tot_x = mx.sum() + self._coxa_m[0]
-        tot_y = y_r.sum() + self._coxa_m[1]
-        tot_z = z_r.sum() + self._coxa_m[2]
+        tot_x = SUM(mx) + self._coxa_m[0]
+        tot_y = SUM(y_r) + self._coxa_m[1]
+        tot_z = SUM(z_r) + self._coxa_m[2]
         return np.array([tot_x, tot_y, tot_z]) / self.m_total

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from hexatip_gym._np import ALL, MAX
 from hexatip_gym.sim.model import build_mjcf, solver_tolerance_without_plate
 from hexatip_gym.params import ContactParams, ControlParams, RobotParams
 from hexatip_gym.sim.stewart import StewartGeometry
@@ -180,7 +181,7 @@ class HexapodSim:
     def apply(self, motor: np.ndarray, servo_target: np.ndarray) -> None:
         """Set the controls of the next tick (the part of :meth:`tick` before ``mj_step``)."""
         d = self.data
-        if not (np.isfinite(motor).all() and np.isfinite(servo_target).all()):
+        if not (ALL(np.isfinite(motor), None) and ALL(np.isfinite(servo_target), None)):
             # MuJoCo would zero a NaN control silently (mjWARN_BADCTRL) and go on with a wrong force
             raise SimulationDiverged(f"non-finite joint command at t={d.time:.3f}s")
         self.motor[:] = motor
@@ -219,7 +220,7 @@ class HexapodSim:
                                          f"(it resets the state itself) near t={d.time:.3f}s")
         qv = d.qvel
         # max |qvel| < MAX_QVEL is False for a NaN or inf as well: no separate finiteness test of qvel
-        if not (np.isfinite(d.qpos).all() and np.abs(qv).max() < self.MAX_QVEL):
+        if not (ALL(np.isfinite(d.qpos)) and MAX(np.abs(qv)) < self.MAX_QVEL):
             raise SimulationDiverged(f"physics diverged at t={d.time:.3f}s (max |qvel|={np.nanmax(np.abs(qv)):.3g})")
 
     # ------------------------------------------------------------------ raw truth (world frame)
