@@ -4,7 +4,8 @@ on a shared, loaded machine (docs/speed.md, third pass).  Runs the code of the t
     cd TREE && PYTHONPATH=TREE python /path/to/benchmarks/bench_ratio.py MODE [ARG]
 
 MODE: ``tick`` (full / lean single tick), ``vec`` (vector env per robot-tick, N = 1, 4, 16, 64), ``dec``
-(HexapodTipDecision-v0, warm pool, 1 process), ``dec2 W`` (W SubprocVecEnv workers, decisions/s), ``decv2``
+(HexapodTipDecision-v0, warm pool, 1 process), ``dec2 W`` (W SubprocVecEnv workers, decisions/s, and the workers' CPU per decision; ``DEC2_N=n``: n
+decisions per worker, default 16), ``decv2``
 (HexapodTipMultiDecision-v0 on hard-small, cached), ``p99 R`` (paper6 × paper R times: the recovery
 steps' wall and CPU time).  One JSON line.  CPU time is ``time.process_time`` (all threads of the
 process; the recovery steps: ``time.thread_time``): what the work costs without the waits of a core
@@ -81,7 +82,10 @@ def _extra(mode, res):
         from bench_train import decisions_vec
         w = (arg or 2)
         res["workers"] = w
-        res["dec_s"] = decisions_vec(w, 16 * w, pool=8)
+        cpu = []
+        res["dec_s"] = decisions_vec(w, int(os.environ.get("DEC2_N", 16)) * w, pool=8, cpu=cpu)
+        res["worker_cpu_ms_per_dec"] = round(cpu[0] * 1e3, 1)
+        res["dec_s_if_cores_free"] = round(w / cpu[0], 2)       # workers' CPU only: no lockstep waits
     elif mode == "p99":
         from bench_speed import recovery_latency    # the same measurement as bench_speed's p99 row
         cpu = []

@@ -17,6 +17,7 @@ Needs the train extra (pip install -e '.[train]').
 from __future__ import annotations
 
 import argparse
+import os
 import time
 from pathlib import Path
 
@@ -66,17 +67,32 @@ def decisions_inline(env, n: int, rng) -> tuple[float, float]:
     return n / (time.perf_counter() - t), sim / n
 
 
-def decisions_vec(n_envs: int, n: int, pool: int) -> float:
+def _cpu_s(pid: int) -> float:
+    """User + system CPU seconds of process ``pid`` so far (Linux /proc; NaN elsewhere)."""
+    try:
+        f = open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()
+        return (int(f[11]) + int(f[12])) / os.sysconf("SC_CLK_TCK")
+    except (OSError, ValueError, IndexError):
+        return float("nan")
+
+
+def decisions_vec(n_envs: int, n: int, pool: int, cpu: list | None = None) -> float:
+    """Decisions/s of ``n_envs`` SubprocVecEnv workers (warm pools); ``cpu``: gets the workers' CPU seconds
+    per decision over the same steps appended (what the rate would be on free cores: n_envs / that)."""
     from stable_baselines3.common.vec_env import SubprocVecEnv
     venv = SubprocVecEnv([make_warm(r, pool) for r in range(n_envs)])
     rng = np.random.default_rng(0)
     venv.reset()
     steps = max(n // n_envs, 1)
+    pids = [p.pid for p in venv.processes]
+    c0 = sum(map(_cpu_s, pids))
     t = time.perf_counter()
     for _ in range(steps):
         masks = venv.env_method("action_masks")
         venv.step(np.stack([valid_action(m, rng) for m in masks]))
     rate = steps * n_envs / (time.perf_counter() - t)
+    if cpu is not None:
+        cpu.append((sum(map(_cpu_s, pids)) - c0) / (steps * n_envs))
     venv.close()
     return rate
 
