@@ -99,6 +99,15 @@ class EpisodeScorer:
         if self.t_detect is not None:
             self.min_after_trigger = margin_true if self.min_after_trigger is None else min(self.min_after_trigger, margin_true)
 
+    def reads_margin(self, t: float) -> bool:
+        """Whether :meth:`record` at ``t`` (after this tick's touchdown, if any) puts the true margin into a
+        score: before the first command (``t_onset``), over the post-touchdown window
+        (``post_recovery_margin_*``, ``recovered``), and every tick when ``extended`` (``final_margin``,
+        ``min_margin_after_trigger``).  On the other ticks :meth:`record` may get NaN."""
+        if self.extended or (self.t_onset is None and self.t_detect is None):
+            return True
+        return self.t_touchdown is not None and t - self.t_touchdown <= self.window_s + 1e-9
+
     @property
     def post_margins(self) -> list[float]:
         """True margins recorded over the post-touchdown window so far."""

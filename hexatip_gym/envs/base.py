@@ -329,7 +329,7 @@ class HexapodEnv(RecoveryCommandMixin, SnapshotMixin, gym.Env):
         — without building the observation, the estimated FASM (a pure function of the reading, made
         on demand if the simulation then fails) or more than the lean info (``fasm_est_deg`` left out).
         ``scored=True`` (a caller that reads only the episode's scores, the foot forces and the events):
-        also the true FASM is computed only on the ticks whose score reads it (:meth:`_margin_scored`);
+        also the true FASM is computed only on the ticks whose score reads it (:meth:`EpisodeScorer.reads_margin`);
         on the others ``fasm_true_deg`` and ``reward_margin`` are NaN.  The scores are the same.
         Returns (terminated, truncated, info)."""
         rewards, events = self._begin_step(action, parsed=action is None)
@@ -345,16 +345,6 @@ class HexapodEnv(RecoveryCommandMixin, SnapshotMixin, gym.Env):
         self.driver.end_step(out[-1], self.sim)
         self._over = bool(out[2] or out[3])
         return out[2], out[3], out[4]
-
-    def _margin_scored(self) -> bool:
-        """Whether this tick's true FASM enters a score (:class:`EpisodeScorer`): before the first command
-        (``t_onset``), over the post-touchdown window (``post_recovery_margin_*``, ``recovered``), and on every
-        tick of an ``extended`` scorer (``final_margin``, ``min_margin_after_trigger``).  Called after the
-        tick's touchdown is recorded, with the time ``scorer.record`` gets."""
-        sc = self.scorer
-        if sc.extended or (sc.t_onset is None and sc.t_detect is None):
-            return True
-        return sc.t_touchdown is not None and self.sim.time - sc.t_touchdown <= sc.window_s + 1e-9
 
     # the phases of step(), also driven one by one by the vector env (hexatip_gym/envs/vector.py)
     def _begin_step(self, action, parsed: bool = False) -> tuple[dict, dict]:
@@ -407,7 +397,8 @@ class HexapodEnv(RecoveryCommandMixin, SnapshotMixin, gym.Env):
             # (_update_swing first: it reads the reading and changes no simulator state that the
             # ground truth reads, so the truth is the same; the scorer then knows this tick's touchdown)
             self._update_swing(events)
-            truth, est = measure.ground_truth(self.sim, self.control, self.slip, margin=self._margin_scored()), None
+            truth = measure.ground_truth(self.sim, self.control, self.slip, margin=self.scorer.reads_margin(self.sim.time))
+            est = None
             self._last = (truth, None)
         else:                    # step_unobserved: no estimate, no observation, the lean info
             truth, est = measure.ground_truth(self.sim, self.control, self.slip), None
