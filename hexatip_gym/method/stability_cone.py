@@ -129,7 +129,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hexatip_gym.method.fasm import support_polygon
+from hexatip_gym.method.fasm import _Z_UP as _FASM_UP, _support_polygon
 
 __all__ = [
     "ConeGeometry",
@@ -297,7 +297,7 @@ def _support(points, cog) -> tuple[list, list, list]:
                                        and all(math.isfinite(c) for p in pts for c in p)):
         raise DegenerateConeError("points and cog must be finite")
     try:
-        order = support_polygon(P).tolist()
+        order = _support_polygon(pts, _FASM_UP, True)   # fasm.support_polygon(P).tolist(), on pts above
     except ValueError as e:  # fewer than two distinct feet seen along z
         raise DegenerateConeError(str(e)) from None
     if len(order) < 3:
@@ -620,9 +620,11 @@ def solve_with_cone(qp, feet, r, b, normal, points, cog, lam, tangent=None, per_
     if res.status != "solved":
         return qp.solve(feet, r, b, normal, mu=mu, tangent=tangent), "infeasible-dropped"
     if mlf > 0.0:
-        nb = np.asarray(normal, dtype=float).reshape(-1, 3)
-        # .mean(axis=0) and .sum(axis=0) are add.reduce (÷ count): called directly, without their wrappers
-        nb = np.add.reduce(nb, axis=0) / nb.shape[0]
+        nb = np.asarray(normal, dtype=float)
+        if nb.ndim != 1 or not nb.flags.c_contiguous:   # per-foot normals: their mean (a shared one is its own mean)
+            nb = nb.reshape(-1, 3)
+            # .mean(axis=0) and .sum(axis=0) are add.reduce (÷ count): called directly, without their wrappers
+            nb = np.add.reduce(nb, axis=0) / nb.shape[0]
         nn = math.sqrt(float(nb @ nb))
         if nn > 0.0:
             nb = nb / nn
