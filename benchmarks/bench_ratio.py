@@ -85,7 +85,8 @@ def _extra(mode, res):
         cpu = []
         res["dec_s"] = decisions_vec(w, int(os.environ.get("DEC2_N", 16)) * w, pool=8, cpu=cpu)
         res["worker_cpu_ms_per_dec"] = round(cpu[0] * 1e3, 1)
-        res["dec_s_if_cores_free"] = round(w / cpu[0], 2)       # workers' CPU only: no lockstep waits
+        # what that CPU gives on min(W, cores) free cores (no lockstep waits, no other jobs)
+        res["dec_s_if_cores_free"] = round(min(w, os.cpu_count() or 1) / cpu[0], 2)
     elif mode == "p99":
         from bench_speed import recovery_latency    # the same measurement as bench_speed's p99 row
         cpu = []
