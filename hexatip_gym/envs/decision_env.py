@@ -85,6 +85,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from hexatip_gym._np import MAX
 from hexatip_gym.scenarios import Scenario, load_suite_file, suite_label, suite_scenarios, suite_seed  # noqa: F401
 from hexatip_gym.envs.decision_features import (N_CAND, PAIRS, Decision, DecisionFeaturizer,  # noqa: F401
                                                 check_weights, integer_triple)
@@ -121,7 +122,7 @@ def fixed_scenarios(scenarios: str | list, standing: bool = True) -> tuple[str, 
 
 def _peak(f: np.ndarray) -> float:
     """``float(np.linalg.norm(f, axis=1).max())``: numpy's own formula for it, without its wrapper."""
-    return float(np.sqrt(np.add.reduce(f * f, axis=1)).max())
+    return float(MAX(np.sqrt(np.add.reduce(f * f, axis=1))))
 
 
 def pool_seed(base: int, entry: int) -> int:
@@ -361,8 +362,9 @@ class HexapodTipDecisionEnv(gym.Env):
         inner = self.inner
         leg = self.candidates[k]
         uv = np.array([self.u_grid[i], self.v_grid[j]], dtype=np.float32)
-        # the same command as baselines/ppo.py; the rollout reads no observation (step_unobserved)
-        term, trunc, info = inner.step_unobserved(self._dec.command(k, uv))
+        # the same command as baselines/ppo.py; the rollout reads no observation and only the scores'
+        # true FASM (step_unobserved, scored)
+        term, trunc, info = inner.step_unobserved(self._dec.command(k, uv), scored=True)
         command = info.get("command")
         peak, ticks, missed = 0.0, 1, False
         while not (term or trunc):
@@ -372,7 +374,7 @@ class HexapodTipDecisionEnv(gym.Env):
                 if inner.scorer.post_window_done(inner.sim.time) or "touchdown_failed" in info:
                     missed = td is None
                     break
-            term, trunc, info = inner.step_unobserved()
+            term, trunc, info = inner.step_unobserved(scored=True)
             ticks += 1
         peak = max(peak, _peak(info["foot_forces"]))
         scores = dict(info.get("scores") or inner.episode_scores())

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hexatip_gym._np import ANY, EINSUM, MAX
 from hexatip_gym.method import fasm as fasm_mod
 from hexatip_gym.params import ControlParams
 from hexatip_gym.sim.sensors import Reading
@@ -33,35 +34,45 @@ class SlipTracker:
     def update(self, local: np.ndarray, on: np.ndarray, idx: np.ndarray) -> float:
         """Largest drift (m) of the feet ``idx`` now in contact; ``local`` their points, ground frame."""
         new = on & ~self.on
-        if new.any():                    # (a touchdown: rare, so skip the masked copy otherwise)
+        if ANY(new):                    # (a touchdown: rare, so skip the masked copy otherwise)
             self.ref[new] = local[new]
         self.on = on
         if not len(idx):
             return 0.0
         dxy = local[idx, :2] - self.ref[idx, :2]
-        return math.sqrt(float(np.einsum("ij,ij->i", dxy, dxy).max()))
+        return math.sqrt(float(MAX(EINSUM("ij,ij->i", dxy, dxy))))
 
 
 def _acos_deg(c: float) -> float:
     return math.degrees(math.acos(max(-1.0, min(1.0, c))))
 
 
-def ground_truth(sim: HexapodSim, control: ControlParams, slip: SlipTracker, static: bool = True) -> dict:
-    """True FASM, support polygon, CoG, net contact wrench, fall check, tilt and slip (world, SI, deg)."""
+def ground_truth(sim: HexapodSim, control: ControlParams, slip: SlipTracker, static: bool = True,
+                 margin: bool = True) -> dict:
+    """True FASM, support polygon, CoG, net contact wrench, fall check, tilt and slip (world, SI, deg).
+
+    ``margin=False`` (a tick whose true FASM nobody reads, :meth:`HexapodEnv.step_unobserved`'s
+    ``scored``): the FASM (eqs. 4–9) is not computed; ``margin`` is NaN, ``edges`` empty, ``support``
+    and ``support_legs`` the contacts in leg order, ``axis`` None, ``net_force``/``net_moment`` None.
+    Everything else is the same computation."""
     found, f, pos = sim.grf()
-    fn2 = np.einsum("ij,ij->i", f, f)
+    fn2 = EINSUM("ij,ij->i", f, f)
     on = found & (fn2 > control.contact_threshold ** 2)
     idx = on.nonzero()[0]
     cog = sim.cog().copy()
     up = sim.torso_rot()[:, 2].copy()
     pts = pos[idx]          # the contact points, shared by eq. (4), the FASM and the static margin
-    fr, nr = fasm_mod.net_wrench_from_contacts(pts, f[idx], cog)
-    if len(idx) >= 2:
+    if not margin:
+        fr = nr = None
+        order, margin, edges, axis = idx, math.nan, np.zeros(0), None
+    elif len(idx) >= 2:
+        fr, nr = fasm_mod.net_wrench_from_contacts(pts, f[idx], cog)
         res = fasm_mod.fasm(pts, cog, fr, nr, up=up)
         order = idx[res.order]
         margin, edges = res.margin_deg, res.edges_deg
         axis = (int(idx[res.min_edge[0]]) + 1, int(idx[res.min_edge[1]]) + 1)
     else:
+        fr, nr = fasm_mod.net_wrench_from_contacts(pts, f[idx], cog)
         order, margin, edges, axis = idx, NO_SUPPORT_DEG, np.zeros(0), None
     prot = sim.platform_rot()
     pz = prot[:, 2]
@@ -77,7 +88,7 @@ def ground_truth(sim: HexapodSim, control: ControlParams, slip: SlipTracker, sta
     return {"margin": float(margin), "static": float(static_deg), "torso_hit": torso_hit, "edges": edges, "support": pos[order], "support_legs": order + 1,
             "cog": cog, "net_force": fr, "net_moment": nr, "axis": axis, "fallen": bool(fallen),
             "tilt": _acos_deg(float(pz[2])), "body_rel_tilt": rel, "forces": f.copy(), "contact": on,
-            "peak_force": math.sqrt(float(fn2.max())), "slip": slip.update(local, on, idx)}
+            "peak_force": math.sqrt(float(MAX(fn2))), "slip": slip.update(local, on, idx)}
 
 
 def estimate(rd: Reading, control: ControlParams, effective: bool = True) -> dict:

@@ -13,9 +13,13 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from hexatip_gym._np import ALL, MAX
 from hexatip_gym.sim.model import CARGO_CONTACT_RADIUS, box_inertia, build_mjcf, solver_tolerance_without_plate
 from hexatip_gym.params import ContactParams, ControlParams, RobotParams
 from hexatip_gym.sim.stewart import StewartGeometry
+
+
+_DSBL_SENSOR = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
 
 
 class SimulationDiverged(RuntimeError):
@@ -73,6 +77,7 @@ class HexapodSim:
     # MuJoCo warnings after which it has reset the state itself (or zeroed a control): never a normal score
     _RESET_WARNINGS = (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
                        mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADCTRL)
+    _RESET_WARNING_IDS = tuple(int(w) for w in _RESET_WARNINGS)   # (check(): no enum conversion per tick)
 
     MAX_QVEL = 50.0   # m/s or rad/s — anything faster is a numerical blow-up for a 5 t machine
 
@@ -264,14 +269,14 @@ class HexapodSim:
     def tick(self, motor: np.ndarray, servo_target: np.ndarray) -> None:
         """Run one control period. ``motor`` (6,3) joint forces, ``servo_target`` (6,3) joint targets."""
         self.apply(motor, servo_target)
-        mujoco.mj_step(self.model, self.data, nstep=self.frame_skip)
+        self.physics()
         self.check()
 
     # tick() in three parts, for the vector env that runs the physics of many robots in threads
     def apply(self, motor: np.ndarray, servo_target: np.ndarray) -> None:
         """Set the controls of the next tick (the part of :meth:`tick` before ``mj_step``)."""
         d = self.data
-        if not (np.isfinite(motor).all() and np.isfinite(servo_target).all()):
+        if not (ALL(np.isfinite(motor), None) and ALL(np.isfinite(servo_target), None)):
             # MuJoCo would zero a NaN control silently (mjWARN_BADCTRL) and go on with a wrong force
             raise SimulationDiverged(f"non-finite joint command at t={d.time:.3f}s")
         self.motor[:] = motor
@@ -280,21 +285,37 @@ class HexapodSim:
         d.ctrl[self._servo_ctrl] = self.servo_target.reshape(-1)
 
     def physics(self) -> None:
-        """The tick's ``frame_skip`` physics steps (``mj_step`` releases the GIL)."""
-        mujoco.mj_step(self.model, self.data, nstep=self.frame_skip)
+        """The tick's ``frame_skip`` physics steps (``mj_step`` releases the GIL).
+
+        The sensors are computed on the last substep only: nothing reads them in between, and they are
+        outputs of a step, never inputs of the next (``mjDSBL_SENSOR`` skips ``mj_sensor*`` and the
+        ``mj_rnePostConstraint`` that the accelerometer asks for), so the state and the final
+        ``sensordata`` are those of ``mj_step(nstep=frame_skip)`` bit for bit (tests/test_speed.py).
+        """
+        m, d, n = self.model, self.data, self.frame_skip
+        opt = m.opt
+        flags = opt.disableflags
+        if n > 1 and not flags & _DSBL_SENSOR:
+            opt.disableflags = flags | _DSBL_SENSOR
+            try:
+                mujoco.mj_step(m, d, nstep=n - 1)
+            finally:
+                opt.disableflags = flags
+            n = 1
+        mujoco.mj_step(m, d, nstep=n)
 
     def check(self) -> None:
         """Raise :class:`SimulationDiverged` if the tick blew up (the part of :meth:`tick` after ``mj_step``)."""
         d = self.data
         counts = d.warning.number.tolist()     # one read of the counters, not one struct per warning
-        for w in self._RESET_WARNINGS:
-            if counts[int(w)] > 0:
+        for w in self._RESET_WARNING_IDS:
+            if counts[w] > 0:
                 # MuJoCo resets the state itself (time jumps back) after these: the episode cannot go on
                 raise SimulationDiverged(f"physics diverged: MuJoCo warning {mujoco.mjtWarning(w).name} "
                                          f"(it resets the state itself) near t={d.time:.3f}s")
         qv = d.qvel
         # max |qvel| < MAX_QVEL is False for a NaN or inf as well: no separate finiteness test of qvel
-        if not (np.isfinite(d.qpos).all() and np.abs(qv).max() < self.MAX_QVEL):
+        if not (ALL(np.isfinite(d.qpos)) and MAX(np.abs(qv)) < self.MAX_QVEL):
             raise SimulationDiverged(f"physics diverged at t={d.time:.3f}s (max |qvel|={np.nanmax(np.abs(qv)):.3g})")
         if self.loaded_servo:       # the swing servos' load for the next tick (kept in snapshots with the gains)
             found, f, _ = self.grf()
