@@ -173,6 +173,11 @@ def test_the_v2_config_is_valid():
     cfg = load_config(Path(__file__).resolve().parents[1] / "configs" / "ppo_v2.yaml")
     validate_config(cfg)
     assert cfg["mdp"] == "multi" and cfg["env"]["suite"] == "hard"
+    v3 = load_config(Path(__file__).resolve().parents[1] / "configs" / "ppo_v3.yaml")
+    validate_config(v3)
+    assert v3["env"].pop("walking") is True and not cfg["env"].get("walking")
+    assert {k: v for k, v in v3.items() if k != "env"} == {k: v for k, v in cfg.items() if k != "env"}
+    assert v3["env"] == cfg["env"]                 # v3 = v2 + the walking family, nothing else
 
 
 def test_walking_entries_run_on_the_walking_env_as_evaluate_runs_them():
