@@ -426,6 +426,64 @@ def named_scenario(name: str, cls: type[ScenarioBase] = Scenario) -> ScenarioBas
     raise ValueError(f"unknown {cls.__name__} {name!r}; named ones: {names}")
 
 
+def _draw_rules(spec: dict) -> tuple[StewartGeometry | None, bool]:
+    """The suite's plate draw rules: (the Stewart geometry for ``unreachable: redraw`` or None, ``beyond_friction``)."""
+    return (StewartGeometry() if spec.get("unreachable") == "redraw" else None), spec.get("beyond_friction") == "redraw"
+
+
+def _suite_groups(spec: dict, label: str, episodes: int | None = None) -> list[tuple]:
+    """(label, distribution, episodes, scenario class, defaults, plate rules apply) per family of a
+    randomized suite, in order (one group without ``families:``).  Issue #13: each family draws over the
+    suite's shared distribution; a family of another kind (``env: walk`` in a plate suite) draws from its
+    own distribution and defaults only (the shared ones are plate fields), and the plate's draw rules do
+    not apply to it."""
+    cls, defaults, kind = suite_kind(spec), spec.get("defaults", {}), spec.get("env", "tilt")
+    if "families" not in spec:
+        n = int(spec.get("episodes", 1)) if episodes is None else int(episodes)
+        return [(label, spec["distribution"], n, cls, defaults, True)]
+    out = []
+    for fam in spec["families"]:
+        if fam.get("env", kind) != kind:
+            out.append((f"{label}-{fam['name']}", dict(fam["distribution"]), int(fam["episodes"]), suite_kind(fam),
+                        fam.get("defaults", {}), False))
+        else:
+            out.append((f"{label}-{fam['name']}", {**spec.get("distribution", {}), **fam["distribution"]},
+                        int(fam["episodes"]), cls, defaults, True))
+    return out
+
+
+def _draw_episode(dist: dict, cls: type[ScenarioBase], defaults: dict, name: str, seed_i: int,
+                  stewart: StewartGeometry | None, friction_rule: bool) -> ScenarioBase:
+    """One episode's draw from its seed, re-drawn from ``default_rng([seed_i, k])`` while the draw rules
+    refuse it (see :func:`suite_scenarios`); the scenario keeps the seed it drew with."""
+    for k in range(100 if stewart is not None or friction_rule else 1):
+        s_k = seed_i if k == 0 else int(np.random.default_rng([seed_i, k]).integers(2**31 - 1))
+        try:
+            sc = sample_scenario(dist, np.random.default_rng(s_k), name, cls, defaults, stewart)
+            if friction_rule:
+                check_friction_feasible(sc)
+            return dataclasses.replace(sc, seed=s_k)
+        except (PlatformPoseError, BeyondFrictionError):
+            continue
+    raise ValueError(f"{name}: no draw passing the suite's redraw rules in 100 tries")
+
+
+def sample_suite_episode(name: str, rng: np.random.Generator, kind: type[ScenarioBase] = Scenario) -> ScenarioBase:
+    """One draw of randomized suite ``name`` for an env's randomized mode (``gym.make(id, scenario=SUITE)``):
+    a family of ``kind`` (the env's) picked with probability ∝ its episodes, drawn as
+    :func:`suite_scenarios` draws an episode — the family's distribution, the suite's defaults and draw
+    rules — from a seed taken from ``rng`` (deterministic for a seeded ``rng``)."""
+    spec = load_suite_file(name)
+    groups = [g for g in _suite_groups(spec, suite_label(name)) if g[3] is kind]
+    if not groups:
+        raise ValueError(f"suite {name!r} has no {kind.__name__} family")
+    w = np.array([g[2] for g in groups], dtype=float)
+    glabel, dist, _, cls, defaults, plate = groups[int(rng.choice(len(groups), p=w / w.sum()))] if len(groups) > 1 \
+        else groups[0]
+    stewart, friction_rule = _draw_rules(spec) if plate else (None, False)
+    return _draw_episode(dist, cls, defaults, glabel, int(rng.integers(2**31 - 1)), stewart, friction_rule)
+
+
 def suite_scenarios(name: str, seed: int | None = None, episodes: int | None = None) -> list[ScenarioBase]:
     """The scenarios of a suite, in a fixed order; randomized suites are drawn from their seed.
 
@@ -444,38 +502,13 @@ def suite_scenarios(name: str, seed: int | None = None, episodes: int | None = N
         return [make_scenario({**defaults, **s}, cls) for s in spec["scenarios"]]
     rng = np.random.default_rng(int(spec["seed"]) if seed is None else int(seed))
     label = suite_label(name) if seed is None else f"{suite_label(name)}@{int(seed)}"
-    stewart = StewartGeometry() if spec.get("unreachable") == "redraw" else None
-    friction_rule = spec.get("beyond_friction") == "redraw"
-    redraw = stewart is not None or friction_rule
-    # issue #13: ``families:`` — each family's draws in turn, over the suite's shared distribution; a
-    # family of another kind (``env: walk`` in a plate suite) draws from its own distribution and
-    # defaults only (the shared ones are plate fields), and the plate's draw rules do not apply to it
-    def group(fam):
-        if fam.get("env", spec.get("env", "tilt")) != spec.get("env", "tilt"):
-            return (f"{label}-{fam['name']}", dict(fam["distribution"]), int(fam["episodes"]), suite_kind(fam),
-                    fam.get("defaults", {}), False)
-        return (f"{label}-{fam['name']}", {**spec.get("distribution", {}), **fam["distribution"]}, int(fam["episodes"]),
-                cls, defaults, True)
-    groups = ([group(fam) for fam in spec["families"]] if "families" in spec
-              else [(label, spec["distribution"], int(spec["episodes"]) if episodes is None else int(episodes),
-                     cls, defaults, True)])
+    stewart, friction_rule = _draw_rules(spec)
     out = []
-    for glabel, dist, n, gcls, gdefaults, plate in groups:
-        g_stewart, g_friction = (stewart, friction_rule) if plate else (None, False)
+    for glabel, dist, n, gcls, gdefaults, plate in _suite_groups(spec, label, episodes):
         for i in range(n):
             seed_i = int(rng.integers(2**31 - 1))
-            for k in range(100 if redraw and plate else 1):
-                s_k = seed_i if k == 0 else int(np.random.default_rng([seed_i, k]).integers(2**31 - 1))
-                try:
-                    sc = sample_scenario(dist, np.random.default_rng(s_k), f"{glabel}-{i:03d}", gcls, gdefaults, g_stewart)
-                    if g_friction:
-                        check_friction_feasible(sc)
-                    break
-                except (PlatformPoseError, BeyondFrictionError):
-                    continue
-            else:
-                raise ValueError(f"{glabel}-{i:03d}: no draw passing the suite's redraw rules in 100 tries")
-            out.append(dataclasses.replace(sc, seed=s_k))
+            out.append(_draw_episode(dist, gcls, gdefaults, f"{glabel}-{i:03d}", seed_i,
+                                     *((stewart, friction_rule) if plate else (None, False))))
     if "families" in spec and episodes is not None:
         out = out[:int(episodes)]
     return out

@@ -194,3 +194,23 @@ def test_nan_in_the_state_truncates_with_sim_error():
     _, r, term, trunc, info = env.step(NOOP)
     assert trunc and "sim_error" in info and info["scores"]["sim_error"]
     assert r == pytest.approx(sum(v for k, v in info.items() if k.startswith("reward_")))
+
+
+def test_a_randomized_suite_with_families_draws_them_in_the_env():
+    """``gym.make(id, scenario="hard")``: each reset draws one of the suite's plate families (∝ its size)
+    with the suite's defaults and redraw rules, as evaluate.py's draws are made; it drew the shared
+    distribution alone before (no family, no defaults: hold_s 5 instead of hard's 3)."""
+    from hexatip_gym.scenarios import check_friction_feasible, load_suite_file, make_scenario
+    spec = load_suite_file("hard")
+    env = gym.make("hexatip_gym/HexapodTip-v0", scenario="hard")
+    names = set()
+    for seed in range(6):
+        _, info = env.reset(seed=seed)
+        sc = info["scenario"]
+        family = sc["name"].split("-", 1)[1]
+        assert family in {f["name"] for f in spec["families"] if f.get("env", "tilt") == "tilt"}
+        assert sc["hold_s"] == spec["defaults"]["hold_s"] and sc["tilt_ramp_s"] == spec["defaults"]["tilt_ramp_s"]
+        check_friction_feasible(make_scenario(sc))         # beyond_friction: redraw (raises otherwise)
+        names.add(family)
+    assert len(names) >= 3
+    assert env.reset(seed=4)[1]["scenario"] == env.reset(seed=4)[1]["scenario"]      # deterministic

@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 
 from hexatip_gym.params import ContactParams, ControlParams, RobotParams
-from hexatip_gym.scenarios import SCENARIO_FIELDS, Scenario, load_suite_file, make_scenario, sample_scenario
+from hexatip_gym.scenarios import SCENARIO_FIELDS, Scenario, load_suite_file, make_scenario, sample_suite_episode
 from hexatip_gym.sim.render import render_frame
 from hexatip_gym.sim.simulator import HexapodSim, check_cargo
 from hexatip_gym.sim.stewart import StewartGeometry, TiltProfile
@@ -39,11 +39,11 @@ class PlatformDriver:
                  contact: ContactParams, control: ControlParams, legs: LegGeometry):
         self.robot, self.contact, self.control = robot, contact, control
         self.stewart = StewartGeometry()
-        self._random: tuple | None = None      # (distribution, suite name, overrides) of a randomized suite
+        self._random: tuple | None = None      # (suite name, overrides) of a randomized suite
         spec = _randomized_suite(scenario)
         if spec is not None:
             # scenario-field kwargs apply to every draw (they replace the drawn values)
-            self._random = (spec["distribution"], scenario, dict(scen_kw))
+            self._random = (scenario, dict(scen_kw))
             self.scenario = self.make_scenario(None, scen_kw)
         else:
             self.scenario = self.make_scenario(scenario, scen_kw)
@@ -60,8 +60,10 @@ class PlatformDriver:
         return make_scenario(spec, **(overrides or {}))
 
     def sample_scenario(self, rng: np.random.Generator) -> Scenario:
-        dist, name, overrides = self._random
-        sc = sample_scenario(dist, rng, name=name)
+        """A draw as the suite draws its episodes: a plate family ∝ its size, the suite's defaults and
+        redraw rules (unreachable poses, tilts past atan μ) — :func:`sample_suite_episode`."""
+        name, overrides = self._random
+        sc = sample_suite_episode(name, rng, Scenario)
         return self.make_scenario(sc, overrides) if overrides else sc
 
     @property
