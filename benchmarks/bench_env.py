@@ -26,29 +26,32 @@ SCEN = dict(name="bench", stance="135", tilt_azimuth_deg=90.0, tilt_peak_deg=-12
             tilt_start_s=1.0, hold_s=60.0)
 
 
-def bench_ant(steps: int) -> float:
+def bench_ant(steps: int, cpu: bool = False):
     """Seconds per Ant-v5 ``step`` (gym.make's wrappers, as for the hexapod): warmed up, float32
-    actions from its own space, and resets (every 1000 steps by its TimeLimit) not counted."""
+    actions from its own space, and resets (every 1000 steps by its TimeLimit) not counted.
+    ``cpu=True``: (wall, CPU) seconds per step (``time.process_time``; bench_ratio.py)."""
     env = gym.make("Ant-v5")
     env.reset(seed=0)
     a = np.zeros(env.action_space.shape, dtype=env.action_space.dtype)
     for _ in range(50):
         env.step(a)
-    total, done = 0.0, 0
+    wall = proc = 0.0
+    done = 0
     while done < steps:
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         n = 0
         while done + n < steps:
             _, _, term, trunc, _ = env.step(a)
             n += 1
             if term or trunc:
                 break
-        total += time.perf_counter() - t0
+        wall += time.perf_counter() - t0
+        proc += time.process_time() - c0
         done += n
         if term or trunc:
             env.reset(seed=0)
     env.close()
-    return total / steps
+    return (wall / steps, proc / steps) if cpu else wall / steps
 
 
 def bench_hexapod(steps: int, solver: str) -> dict:

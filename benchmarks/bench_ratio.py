@@ -26,26 +26,9 @@ def clocks():
 
 
 def ant(steps=1600):
-    env = gym.make("Ant-v5")
-    env.reset(seed=0)
-    a = np.zeros(env.action_space.shape, dtype=env.action_space.dtype)
-    for _ in range(50):
-        env.step(a)
-    w = c = 0.0
-    done = 0
-    while done < steps:
-        w0, c0 = clocks()
-        n = 0
-        while done + n < steps:
-            _, _, te, tr, _ = env.step(a)
-            n += 1
-            if te or tr:
-                break
-        w1, c1 = clocks()
-        w, c, done = w + w1 - w0, c + c1 - c0, done + n
-        if te or tr:
-            env.reset(seed=0)
-    return w / steps, c / steps
+    """(wall, CPU) seconds per Ant-v5 step: bench_env's reference, both clocks."""
+    from bench_env import bench_ant
+    return bench_ant(steps, cpu=True)
 
 
 def _extra(mode, res):
@@ -119,19 +102,8 @@ def main():
         return (w1 - w0) / steps, (c1 - c0) / steps
 
     def vec(n, steps=1600):
-        v = gym.make_vec("hexatip_gym/HexapodTip-v0", num_envs=n, vectorization_mode="vector_entry_point",
-                         scenario=VEC_SCEN, counterfactual=False, info_level="lean")
-        v.reset(seed=0)
-        act = {k: np.stack([np.asarray(NOOP[k])] * n) for k in NOOP}
-        for _ in range(5):
-            v.step(act)
-        ticks = max(steps // n, 10)
-        w0, c0 = clocks()
-        for _ in range(ticks):
-            v.step(act)
-        w1, c1 = clocks()
-        v.close()
-        return (w1 - w0) / (ticks * n), (c1 - c0) / (ticks * n)
+        from bench_speed import vector_tick         # bench_speed's vector row, both clocks
+        return vector_tick(n, steps, cpu=True)
 
     def dec(n=16):
         from bench_train import make_warm, valid_action

@@ -45,8 +45,8 @@ def single_tick(steps: int, info_level: str) -> float:
     return (time.perf_counter() - t0) / steps
 
 
-def vector_tick(n: int, steps: int) -> float:
-    """Wall seconds per robot-tick of the vector env with n robots."""
+def vector_tick(n: int, steps: int, cpu: bool = False):
+    """Wall seconds per robot-tick of the vector env with n robots (``cpu=True``: (wall, CPU) seconds)."""
     v = gym.make_vec("hexatip_gym/HexapodTip-v0", num_envs=n, vectorization_mode="vector_entry_point",
                      scenario=VEC_SCEN, counterfactual=False, info_level="lean")
     v.reset(seed=0)
@@ -54,12 +54,12 @@ def vector_tick(n: int, steps: int) -> float:
     for _ in range(5):
         v.step(act)
     ticks = max(steps // n, 10)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     for _ in range(ticks):
         v.step(act)
-    dt = (time.perf_counter() - t0) / (ticks * n)
+    wall, proc = (time.perf_counter() - t0) / (ticks * n), (time.process_time() - c0) / (ticks * n)
     v.close()
-    return dt
+    return (wall, proc) if cpu else wall
 
 
 def recovery_latency(cpu: list | None = None, repeats: int = 1) -> tuple[np.ndarray, np.ndarray]:

@@ -478,8 +478,7 @@ def sample_suite_episode(name: str, rng: np.random.Generator, kind: type[Scenari
     if not groups:
         raise ValueError(f"suite {name!r} has no {kind.__name__} family")
     w = np.array([g[2] for g in groups], dtype=float)
-    glabel, dist, _, cls, defaults, plate = groups[int(rng.choice(len(groups), p=w / w.sum()))] if len(groups) > 1 \
-        else groups[0]
+    glabel, dist, _, cls, defaults, plate = groups[int(rng.choice(len(groups), p=w / w.sum()))]
     stewart, friction_rule = _draw_rules(spec) if plate else (None, False)
     return _draw_episode(dist, cls, defaults, glabel, int(rng.integers(2**31 - 1)), stewart, friction_rule)
 
