@@ -24,6 +24,7 @@ are HexapodTip-v0 kwargs evaluate.py passes for that suite (e.g. ``max_recoverie
 """
 from __future__ import annotations
 
+import copy
 import dataclasses
 import math
 from dataclasses import dataclass, fields
@@ -367,12 +368,27 @@ def check_suite_spec(spec: dict, name: str = "suite") -> dict:
     return spec
 
 
+_SUITE_CACHE: dict[tuple, dict] = {}
+
+
 def load_suite_file(name: str) -> dict:
-    """A suite by name (``configs/scenarios/<name>.yaml``) or by path to a YAML file."""
+    """A suite by name (``configs/scenarios/<name>.yaml``) or by path to a YAML file.
+
+    Parsed and checked once per file content: an env's randomized mode draws every reset's scenario
+    from its suite, and parsing the YAML cost more than the draw (≈ 10 ms for ``hard``).  The key is the
+    text itself (not a modification time, which a quick rewrite can leave unchanged); each call returns
+    its own deep copy, so a caller may change what it gets."""
     path = Path(name) if name.endswith((".yaml", ".yml")) else SCENARIO_DIR / f"{name}.yaml"
-    if not path.exists():
+    if not path.is_file():
         raise ValueError(f"unknown suite {name!r}; available: {available_suites()}")
-    return check_suite_spec(yaml.safe_load(path.read_text()), name)
+    key = (name, path.read_text())
+    spec = _SUITE_CACHE.get(key)
+    if spec is None:
+        spec = check_suite_spec(yaml.safe_load(key[1]), name)
+        if len(_SUITE_CACHE) >= 64:              # a bound for a long session of edited files
+            _SUITE_CACHE.clear()
+        _SUITE_CACHE[key] = spec
+    return copy.deepcopy(spec)
 
 
 def check_friction_feasible(sc: ScenarioBase) -> None:

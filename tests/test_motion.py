@@ -196,3 +196,24 @@ def test_a_walking_family_in_a_plate_suite(tmp_path):
         path.write_text(yaml.safe_dump({**plate, "families": plate["families"] + [fam]}))
         with pytest.raises(ValueError, match=msg):
             suite_scenarios(str(path))
+
+
+def test_a_suite_file_is_read_again_when_it_changes_and_callers_get_their_own_copy(tmp_path):
+    """load_suite_file parses a file once per content: an edit (even of the same size) is seen at once,
+    and changing a returned spec changes nothing for the next caller."""
+    from hexatip_gym.scenarios import load_suite_file
+    path = tmp_path / "edit.yaml"
+    spec = {"seed": 1, "episodes": 3, "distribution": {"stance": ["135"], "tilt_peak_deg": [20.0, 30.0]}}
+    path.write_text(yaml.safe_dump(spec))
+    first = load_suite_file(str(path))
+    first["distribution"]["tilt_peak_deg"][0] = 99.0                 # a caller changes its copy
+    assert load_suite_file(str(path))["distribution"]["tilt_peak_deg"] == [20.0, 30.0]
+    path.write_text(yaml.safe_dump({**spec, "seed": 2}))              # same size, at once
+    assert load_suite_file(str(path))["seed"] == 2
+    assert [s.seed for s in suite_scenarios(str(path))] != [s.seed for s in _fresh(spec, tmp_path)]
+
+
+def _fresh(spec, tmp_path):
+    path = tmp_path / "fresh.yaml"
+    path.write_text(yaml.safe_dump(spec))
+    return suite_scenarios(str(path))
