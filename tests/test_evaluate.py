@@ -227,6 +227,22 @@ def test_ray_backend_gives_the_records_of_one_worker(suite, tmp_path):
     assert strip(r1) == strip(r2)
 
 
+def test_ray_reruns_the_episode_of_a_killed_worker(suite, tmp_path, monkeypatch):
+    """--backend ray: SIGKILL of the worker running an episode makes Ray re-run that task (max_retries);
+    every episode is recorded once, without an error, and the records stream back as they finish."""
+    ray = pytest.importorskip("ray")
+    import sys
+    ray.cloudpickle.register_pickle_by_value(sys.modules[__name__])   # the killing wrapper travels by value
+    jobs = evaluate.make_jobs(evaluate.parse_args(["--policy", "none", "--suite", suite, "--workers", "2"]))
+    jobs[0] = dict(jobs[0], _kill_marker=str(tmp_path / "killed"))
+    got = []
+    monkeypatch.setattr(evaluate, "run_episode", _killing_run_episode)
+    evaluate.run_jobs_ray(jobs, 2, lambda rec, tr: got.append(rec))
+    assert sorted(r["scenario"] for r in got) == ["quick-climb", "quick-safe"]
+    assert all(r["error"] is None for r in got)
+    assert (tmp_path / "killed").exists()           # the first attempt really died
+
+
 def test_detect_fasm_plus_paper_is_the_paper(suite, tmp_path):
     """detect:fasm+paper (the paper's own trigger through the detector interface) makes the paper's records."""
     assert evaluate.main(["--policy", "paper,detect:fasm+paper", "--suite", suite, "--workers", "1",
