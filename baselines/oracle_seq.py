@@ -44,6 +44,7 @@ import time
 import numpy as np
 
 from hexatip_gym.commands import LOWER_MAX, NOOP
+from hexatip_gym.envs.multi_decision import POSTURE_TIME_S
 
 from .paper import PaperPolicy, PaperPosturePolicy, PaperRepeatPolicy, away_from_edge, posture_keys
 from .simple import _Base
@@ -57,7 +58,8 @@ class OracleSeqPolicy(_Base):
 
     def __init__(self, obs_names, env, xi_f_deg: float = 20.0, beam: int = 2, depth: int | None = None,
                  footholds=FOOTHOLDS, swing_times=(0.8,), max_rollouts: int = 120, scripted: bool = True,
-                 first_success: bool = False):
+                 first_success: bool = False, wide_swing_times=(), wide_posture_times=(),
+                 wide_max_rollouts: int = 0, name: str | None = None):
         super().__init__(obs_names, xi_f_deg)
         if beam < 1 or not footholds or not swing_times:
             raise ValueError("oracle-seq needs beam >= 1 and non-empty footholds and swing times")
@@ -69,9 +71,21 @@ class OracleSeqPolicy(_Base):
         self.first_success = bool(first_success)
         if self.first_success:
             self.name = "oracle-seq-first"
+        if name is not None:
+            self.name = name
         self.depth = int(depth) if depth is not None else u.max_recoveries
         self.footholds, self.swing_times = tuple(footholds), tuple(swing_times)
         self.posture = bool(u.posture_action)
+        # the wide stage (run only after the narrow search found no survivor, or always without first_success)
+        self.wide_swing_times = tuple(float(t) for t in wide_swing_times if float(t) not in self.swing_times)
+        self.wide_posture_times = tuple(float(t) for t in wide_posture_times if float(t) != POSTURE_TIME_S) \
+            if self.posture else ()
+        self.wide = bool(self.wide_swing_times or self.wide_posture_times)
+        if self.wide and wide_max_rollouts < 1:
+            raise ValueError("oracle-seq's wide stage needs wide_max_rollouts >= 1")
+        self.wide_max_rollouts = int(wide_max_rollouts)
+        if self.wide:
+            self.log: list[dict] = []           # evaluate.py records it as policy_log (the wide variants only)
         self.subs = [cls(obs_names, u.robot, env_rho=u.rho, dt=u.dt) for cls in
                      ((PaperPolicy, PaperRepeatPolicy, PaperPosturePolicy) if self.posture else (PaperPolicy, PaperRepeatPolicy))] if scripted else []
         self.rollouts, self.search_s = 0, 0.0
@@ -83,6 +97,8 @@ class OracleSeqPolicy(_Base):
         for p in self.subs:
             p.reset(seed)
         self.plan, self.best_score = [], _LOSS
+        if self.wide:
+            self.log = []
 
     # ------------------------------------------------------------------ acting
     def act(self, obs):
@@ -97,12 +113,30 @@ class OracleSeqPolicy(_Base):
             return NOOP
         self.done = True
         t0 = time.perf_counter()
+        n0 = self.rollouts
         self.plan = self._search(obs)
         self.search_s += time.perf_counter() - t0
+        if self.wide:
+            self.log.append({"t": float(env.sim.time), "kind": "trigger", "rollouts": self.rollouts - n0,
+                             "rollouts_wide": self._n_wide, "search_s": time.perf_counter() - t0,
+                             "survivor": bool(self.best_score[0]), "stage": self._stage})
         return self.act(obs)
 
     # ------------------------------------------------------------------ candidates
-    def _candidates(self) -> list[dict]:
+    def _candidates(self, wide: bool = False) -> list[dict]:
+        """The candidates at the current state; ``wide``: the narrow ones (in their own order) then the
+        wide stage's extra ones (the other swing times, the other posture ramp times)."""
+        narrow = self._candidate_list(self.swing_times, (None,))
+        if not wide:
+            return narrow
+        times = self.swing_times + self.wide_swing_times
+        ptimes = (None,) + self.wide_posture_times
+        return narrow + [a for a in self._candidate_list(times, ptimes)
+                         if not any(_same(a, b) for b in narrow)]
+
+    def _candidate_list(self, swing_times, posture_times) -> list[dict]:
+        """legs × footholds × swing_times × (no posture, then the posture ``away`` with each ramp time
+        (None: the rule's own, POSTURE_TIME_S)), then the posture alone with each ramp time."""
         env = self.env
         legs = [int(i) for i in np.flatnonzero(~env.stance)
                 if not (env.swing is not None and env.swing.leg == i and env.swing.in_air)]
@@ -111,18 +145,20 @@ class OracleSeqPolicy(_Base):
             tr, _ = env._last
             feet = env.sensors.last.feet
             stance_legs = [int(i) + 1 for i in np.flatnonzero(env.stance)]
-            post = posture_keys(away_from_edge(feet, stance_legs, tr["axis"]), LOWER_MAX)
+            shift = away_from_edge(feet, stance_legs, tr["axis"])
+            post = [posture_keys(shift, LOWER_MAX) if pt is None else posture_keys(shift, LOWER_MAX, pt)
+                    for pt in posture_times]
         out = []
         for leg in legs:
             for u, v in self.footholds:
-                for ts in self.swing_times:
+                for ts in swing_times:
                     a = {"recover": 1, "leg": leg, "foothold": np.array([u, v], np.float32),
                          "swing_time": np.array([ts], np.float32)}
                     out.append(a)
                     if post is not None:
-                        out.append({**a, **post})
+                        out += [{**a, **p} for p in post]
         if post is not None:
-            out.append({**NOOP, **post})
+            out += [{**NOOP, **p} for p in post]
         return out
 
     # ------------------------------------------------------------------ rollouts
@@ -157,6 +193,8 @@ class OracleSeqPolicy(_Base):
         cf = env.counterfactual
         env.counterfactual = False            # the rollouts score survival themselves
         best_score, best_plan = _LOSS, []
+        root_results: list = []               # stage 1's rollouts at the root, in candidate order (reused)
+        self._n_wide, self._stage = 0, "scripted"
 
         def found():                          # oracle-seq-first: a surviving sequence ends the search
             return self.first_success and best_score[0]
@@ -165,24 +203,25 @@ class OracleSeqPolicy(_Base):
             env.load_state(pt[0])
             env.np_random.bit_generator.state = pt[1]
 
-        try:
-            for sub in self.subs:                   # the scripted sequences first: the floor
-                restore(root)
-                score, cmds, _ = self._rollout(None, copy.deepcopy(sub), obs)
-                if score > best_score:
-                    best_score, best_plan = score, cmds
-                if found():
-                    break
-            frontier = [] if found() else [(root, [])]
-            for _ in range(self.depth):
+        def beam(wide: bool, start: int, budget: int) -> None:
+            """One beam search from the root (the narrow candidates, or the wide ones), at most ``budget``
+            rollouts counted from ``start``; stage 1's root rollouts are reused by the wide stage."""
+            nonlocal best_score, best_plan
+            frontier = [(root, [])]
+            for depth in range(self.depth):
                 children = []
                 for point, prefix in frontier:
                     restore(point)
-                    for a in self._candidates():
-                        if self.rollouts - n0 >= self.max_rollouts:
-                            break
-                        restore(point)
-                        score, cmds, nxt = self._rollout(a)
+                    for k, a in enumerate(self._candidates(wide)):
+                        if wide and depth == 0 and k < len(root_results):
+                            score, cmds, nxt = root_results[k]       # the same rollout, already run
+                        else:
+                            if self.rollouts - start >= budget:
+                                break
+                            restore(point)
+                            score, cmds, nxt = self._rollout(a)
+                            if not wide and depth == 0:
+                                root_results.append((score, cmds, nxt))
                         if not cmds:
                             continue
                         plan = prefix + cmds
@@ -198,10 +237,32 @@ class OracleSeqPolicy(_Base):
                     break
                 children.sort(key=lambda c: c[0], reverse=True)
                 frontier = [(nxt, plan) for _, nxt, plan in children[:self.beam]]
-                if not frontier or self.rollouts - n0 >= self.max_rollouts:
+                if not frontier or self.rollouts - start >= budget:
                     break
+
+        try:
+            for sub in self.subs:                   # the scripted sequences first: the floor
+                restore(root)
+                score, cmds, _ = self._rollout(None, copy.deepcopy(sub), obs)
+                if score > best_score:
+                    best_score, best_plan = score, cmds
+                if found():
+                    break
+            if not found():
+                self._stage = "narrow"
+                beam(False, n0, self.max_rollouts)    # stage 1: the narrow search, exactly as without wide
+            if self.wide and not found():
+                self._stage = "wide"
+                n1 = self.rollouts
+                beam(True, n1, self.wide_max_rollouts)
+                self._n_wide = self.rollouts - n1
         finally:
             restore(root)
             env.counterfactual = cf
         self.best_score = best_score
         return list(best_plan)
+
+
+def _same(a: dict, b: dict) -> bool:
+    """Two candidate commands are the same (keys and values)."""
+    return a.keys() == b.keys() and all(np.array_equal(a[k], b[k]) for k in a)

@@ -1,6 +1,6 @@
 """The policy registry: ``make_policy(name, env)`` for every baseline (``none``, ``random``,
 ``threshold``, ``table-nearest``, ``paper``, ``oracle``, and issue #13's ``paper-repeat``, ``paper-posture``,
-``oracle-seq``, ``oracle-seq-first``) and ``ppo:PATH`` (a model saved by train.py)."""
+``oracle-seq``, ``oracle-seq-first``, ``oracle-seq-wide``) and ``ppo:PATH`` (a model saved by train.py)."""
 from __future__ import annotations
 
 from .simple import NonePolicy, RandomPolicy, ThresholdPolicy
@@ -22,6 +22,13 @@ def _oracle_seq(env, **kw):
     return OracleSeqPolicy(env.unwrapped.obs_names, env, **kw)
 
 
+# oracle-seq-first, then (where it found no surviving sequence) the same beam search over a wider set:
+# swing times 0.8 (the narrow set's) + 0.5, 0.3, 0.2 (down to SWING_TIME_RANGE's fastest) and 2.0 s, the
+# posture ``away`` ramped in 1.0 (the narrow set's) or 0.4 s; 1600 rollouts cover the complete wide stage
+# up to 4 swing legs (5 · (4·5·5·3 + 2) = 1510; see oracle_seq's docstring)
+ORACLE_SEQ_WIDE = dict(first_success=True, wide_swing_times=(0.5, 0.3, 0.2, 2.0), wide_posture_times=(0.4,),
+                       wide_max_rollouts=1600, name="oracle-seq-wide")
+
 POLICIES = {
     "none": lambda env, **kw: NonePolicy(env.unwrapped.obs_names, **kw),
     "random": lambda env, **kw: RandomPolicy(env.unwrapped.obs_names, **kw),
@@ -33,6 +40,7 @@ POLICIES = {
     "paper-posture": lambda env, **kw: _paper(env, cls="PaperPosturePolicy", **kw),
     "oracle-seq": _oracle_seq,
     "oracle-seq-first": lambda env, **kw: _oracle_seq(env, first_success=True, **kw),
+    "oracle-seq-wide": lambda env, **kw: _oracle_seq(env, **{**ORACLE_SEQ_WIDE, **kw}),
 }
 
 

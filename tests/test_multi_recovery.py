@@ -151,3 +151,29 @@ def test_oracle_seq_first_success_equals_the_full_search_success_with_fewer_roll
     assert p1.rollouts <= pf.rollouts
     if pf.best_score[0]:
         assert p1.best_score[1] <= pf.best_score[1]      # the first survivor, not the best margin
+
+
+def test_oracle_seq_wide_runs_the_narrow_search_first_then_a_wider_one():
+    """oracle-seq-wide's invariant: its first rollouts are the narrow search's (same order, same budget),
+    so with first_success it returns the narrow search's plan wherever that one finds a survivor; the wide
+    stage (other swing / posture ramp times) only runs after it, and a full wide search is never worse."""
+    from baselines.policies import ORACLE_SEQ_WIDE
+    assert ORACLE_SEQ_WIDE["first_success"] and 0.8 not in ORACLE_SEQ_WIDE["wide_swing_times"]
+    sc, seed, kw = _hard_small(1)
+    small = dict(footholds=((0.0, 0.0),), depth=1, beam=1)
+    wide = dict(wide_swing_times=(0.8, 0.3), wide_posture_times=(0.4,), wide_max_rollouts=50)
+    narrow, pn = _episode("oracle-seq-first", sc, seed, kw, **small)
+    first, pw = _episode("oracle-seq-wide", sc, seed, kw, **small, **wide)
+    assert pw.name == "oracle-seq-wide" and pw.wide_swing_times == (0.3,)      # 0.8 is the narrow set's
+    if pn.best_score[0]:                           # the narrow search succeeds: the same rollouts, the same episode
+        assert pw.rollouts == pn.rollouts and pw.log[0]["rollouts_wide"] == 0
+        assert {k: v for k, v in first.items() if k != "qp_time_mean_us"} == \
+            {k: v for k, v in narrow.items() if k != "qp_time_mean_us"}             # (a timing)
+    else:
+        assert pw.rollouts > pn.rollouts
+    full_n, fn = _episode("oracle-seq", sc, seed, kw, **small, scripted=False)
+    full_w, fw = _episode("oracle-seq", sc, seed, kw, **small, **wide, scripted=False)
+    n_narrow = 3 * 1 * 1 * 2 + 1                   # swing legs (tripod) · footholds · times · (±posture) + posture
+    n_wide = 3 * 1 * 2 * 3 + 2                     # 2 swing times, (none, away@1.0, away@0.4), 2 posture-only
+    assert fn.rollouts == n_narrow and fw.rollouts == n_narrow + (n_wide - n_narrow)   # root rollouts reused
+    assert fw.best_score >= fn.best_score
