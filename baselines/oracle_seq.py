@@ -40,6 +40,7 @@ from __future__ import annotations
 
 import copy
 import time
+from collections import deque
 
 import numpy as np
 
@@ -59,7 +60,7 @@ class OracleSeqPolicy(_Base):
     def __init__(self, obs_names, env, xi_f_deg: float = 20.0, beam: int = 2, depth: int | None = None,
                  footholds=FOOTHOLDS, swing_times=(0.8,), max_rollouts: int = 120, scripted: bool = True,
                  first_success: bool = False, wide_swing_times=(), wide_posture_times=(),
-                 wide_max_rollouts: int = 0, name: str | None = None):
+                 wide_max_rollouts: int = 0, name: str | None = None, lead_s: float = 0.0):
         super().__init__(obs_names, xi_f_deg)
         if beam < 1 or not footholds or not swing_times:
             raise ValueError("oracle-seq needs beam >= 1 and non-empty footholds and swing times")
@@ -86,6 +87,11 @@ class OracleSeqPolicy(_Base):
         self.wide_max_rollouts = int(wide_max_rollouts)
         if self.wide:
             self.log: list[dict] = []           # evaluate.py records it as policy_log (the wide variants only)
+        # oracle-seq-early (a measurement only): search from the exact state lead_s before the trigger tick
+        self.lead_s = float(lead_s)
+        if self.lead_s < 0:
+            raise ValueError("oracle-seq needs lead_s >= 0")
+        self._history = deque(maxlen=max(1, int(round(self.lead_s / u.dt)))) if self.lead_s > 0 else None
         self.subs = [cls(obs_names, u.robot, env_rho=u.rho, dt=u.dt) for cls in
                      ((PaperPolicy, PaperRepeatPolicy, PaperPosturePolicy) if self.posture else (PaperPolicy, PaperRepeatPolicy))] if scripted else []
         self.rollouts, self.search_s = 0, 0.0
@@ -99,6 +105,8 @@ class OracleSeqPolicy(_Base):
         self.plan, self.best_score = [], _LOSS
         if self.wide:
             self.log = []
+        if self._history is not None:
+            self._history.clear()
 
     # ------------------------------------------------------------------ acting
     def act(self, obs):
@@ -108,10 +116,20 @@ class OracleSeqPolicy(_Base):
                 return self.plan.pop(0)[1]
             return NOOP
         if not self.triggered(obs):
+            if self._history is not None:   # this tick's exact state, before anything acts on it
+                self._history.append((env.save_state(), env.np_random.bit_generator.state, np.array(obs, copy=True),
+                                      copy.deepcopy(self.subs)))
             for p in self.subs:
                 p.act(obs)                  # the scripted rules keep their own history (eq. 15's fit)
             return NOOP
         self.done = True
+        t_trigger = float(env.sim.time)
+        if self._history:                   # rewind the episode itself to lead_s before the trigger (exact)
+            st, rng, obs, subs = self._history[0]
+            env.load_state(st)
+            env.np_random.bit_generator.state = rng
+            self.subs = subs
+            self._history.clear()
         t0 = time.perf_counter()
         n0 = self.rollouts
         self.plan = self._search(obs)
@@ -119,7 +137,8 @@ class OracleSeqPolicy(_Base):
         if self.wide:
             self.log.append({"t": float(env.sim.time), "kind": "trigger", "rollouts": self.rollouts - n0,
                              "rollouts_wide": self._n_wide, "search_s": time.perf_counter() - t0,
-                             "survivor": bool(self.best_score[0]), "stage": self._stage})
+                             "survivor": bool(self.best_score[0]), "stage": self._stage,
+                             **({"t_trigger": t_trigger} if self.lead_s > 0 else {})})
         return self.act(obs)
 
     # ------------------------------------------------------------------ candidates

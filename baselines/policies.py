@@ -28,6 +28,9 @@ def _oracle_seq(env, **kw):
 # up to 4 swing legs (5 · (4·5·5·3 + 2) = 1510; see oracle_seq's docstring)
 ORACLE_SEQ_WIDE = dict(first_success=True, wide_swing_times=(0.5, 0.3, 0.2, 2.0), wide_posture_times=(0.4,),
                        wide_max_rollouts=1600, name="oracle-seq-wide")
+# a measurement only (not a policy a robot could run): oracle-seq-wide's search, from the episode's exact
+# state 0.5 s before the tick where its trigger fires (the episode is rewound to it through the snapshots)
+ORACLE_SEQ_EARLY = {**ORACLE_SEQ_WIDE, "lead_s": 0.5, "name": "oracle-seq-early"}
 
 POLICIES = {
     "none": lambda env, **kw: NonePolicy(env.unwrapped.obs_names, **kw),
@@ -41,6 +44,7 @@ POLICIES = {
     "oracle-seq": _oracle_seq,
     "oracle-seq-first": lambda env, **kw: _oracle_seq(env, first_success=True, **kw),
     "oracle-seq-wide": lambda env, **kw: _oracle_seq(env, **{**ORACLE_SEQ_WIDE, **kw}),
+    "oracle-seq-early": lambda env, **kw: _oracle_seq(env, **{**ORACLE_SEQ_EARLY, **kw}),
 }
 
 

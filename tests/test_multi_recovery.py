@@ -177,3 +177,13 @@ def test_oracle_seq_wide_runs_the_narrow_search_first_then_a_wider_one():
     n_wide = 3 * 1 * 2 * 3 + 2                     # 2 swing times, (none, away@1.0, away@0.4), 2 posture-only
     assert fn.rollouts == n_narrow and fw.rollouts == n_narrow + (n_wide - n_narrow)   # root rollouts reused
     assert fw.best_score >= fn.best_score
+
+
+def test_oracle_seq_early_searches_from_the_state_lead_s_before_the_trigger():
+    sc, seed, kw = _hard_small(1)
+    small = dict(footholds=((0.0, 0.0),), depth=1, beam=1, wide_max_rollouts=20)
+    scores, pol = _episode("oracle-seq-early", sc, seed, kw, **small)
+    log = pol.log[0]
+    assert pol.name == "oracle-seq-early" and abs(log["t_trigger"] - log["t"] - 0.5) < 1e-6
+    if scores["n_commands"]:      # the plan replayed from the rewound tick (a scripted rule: at its own trigger)
+        assert scores["t_detect"] >= log["t"] - 1e-6
