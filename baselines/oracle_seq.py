@@ -35,6 +35,31 @@ finds a surviving sequence iff this one does (both explore the same rollouts up 
 *success* estimates the same upper bound at a fraction of the cost (most episodes are saved by the
 first scripted rollout); its final and post-recovery margins are those of the first surviving sequence,
 not the best, so they are no upper bound.
+
+``oracle-seq-wide`` (``wide_swing_times``, ``wide_posture_times``, ``wide_max_rollouts``; the default
+set is ``baselines.policies.ORACLE_SEQ_WIDE``): after the search above (stage 1, the narrow set, its own
+``max_rollouts``) finds no surviving sequence — or always, without ``first_success`` — the same beam
+search runs again (stage 2) over a wider set: at each decision point the narrow candidates in their own
+order, then every leg × foothold of ``footholds + wide_footholds`` × swing time of
+``swing_times + wide_swing_times`` without posture and
+with ``away`` ramped in ``POSTURE_TIME_S`` or each of ``wide_posture_times``, then the posture alone with
+each ramp time (each not already a narrow candidate).  Stage 2's root rollouts that stage 1 ran are
+reused, not re-run.  **Invariant**: stage 1 is exactly the narrow search (same rollouts in the same
+order, same budget), so with ``first_success`` the wide search returns the narrow one's plan — the same
+episode, the same rollout count — wherever that one finds a survivor; it differs only where the narrow
+search found none.  Stage 2's cost, with S swing times and P posture ramp times and L swing legs:
+C_k = L_k · |footholds| · S · (1 + P) + P per decision point, ≤ C₀ + beam · (C₁ + C₂) (depth 3) less the
+reused root rollouts; the default wide set (S = 5, P = 2) on a tripod (L = 3, 2, 1):
+227 + 2·152 + 2·77 = 685, less 31 reused = 654, so 98 + 654 = 752 rollouts in all (measured: every lost
+cliff and low-friction episode of hard / --seed 2 with a tripod ran exactly 752).  ``wide_max_rollouts``
+(1,600) covers 5·C₀ for up to 4 swing legs (posture-only children keep L), so stage 2 is complete.
+
+``oracle-seq-early`` (``lead_s`` > 0; a measurement of the headroom of *when*, not a policy): it keeps
+the exact state of the last ``lead_s`` seconds of ticks (with the generator state and the scripted
+rules' own state) and, when its trigger fires, rewinds the episode to the state ``lead_s`` before that
+tick and runs the wide search from there (the record's ``steps`` then count the rewound ticks twice).
+The wide variants' ``log`` (``policy_log`` in evaluate.py's record) holds the search tick, rollouts
+(and those of stage 2), search time, whether a survivor was found and in which stage.
 """
 from __future__ import annotations
 
@@ -59,7 +84,7 @@ class OracleSeqPolicy(_Base):
 
     def __init__(self, obs_names, env, xi_f_deg: float = 20.0, beam: int = 2, depth: int | None = None,
                  footholds=FOOTHOLDS, swing_times=(0.8,), max_rollouts: int = 120, scripted: bool = True,
-                 first_success: bool = False, wide_swing_times=(), wide_posture_times=(),
+                 first_success: bool = False, wide_swing_times=(), wide_posture_times=(), wide_footholds=(),
                  wide_max_rollouts: int = 0, name: str | None = None, lead_s: float = 0.0):
         super().__init__(obs_names, xi_f_deg)
         if beam < 1 or not footholds or not swing_times:
@@ -81,7 +106,9 @@ class OracleSeqPolicy(_Base):
         self.wide_swing_times = tuple(float(t) for t in wide_swing_times if float(t) not in self.swing_times)
         self.wide_posture_times = tuple(float(t) for t in wide_posture_times if float(t) != POSTURE_TIME_S) \
             if self.posture else ()
-        self.wide = bool(self.wide_swing_times or self.wide_posture_times)
+        self.wide_footholds = tuple(tuple(float(x) for x in f) for f in wide_footholds
+                                    if tuple(float(x) for x in f) not in self.footholds)
+        self.wide = bool(self.wide_swing_times or self.wide_posture_times or self.wide_footholds)
         if self.wide and wide_max_rollouts < 1:
             raise ValueError("oracle-seq's wide stage needs wide_max_rollouts >= 1")
         self.wide_max_rollouts = int(wide_max_rollouts)
@@ -145,15 +172,15 @@ class OracleSeqPolicy(_Base):
     def _candidates(self, wide: bool = False) -> list[dict]:
         """The candidates at the current state; ``wide``: the narrow ones (in their own order) then the
         wide stage's extra ones (the other swing times, the other posture ramp times)."""
-        narrow = self._candidate_list(self.swing_times, (None,))
+        narrow = self._candidate_list(self.swing_times, (None,), self.footholds)
         if not wide:
             return narrow
         times = self.swing_times + self.wide_swing_times
         ptimes = (None,) + self.wide_posture_times
-        return narrow + [a for a in self._candidate_list(times, ptimes)
+        return narrow + [a for a in self._candidate_list(times, ptimes, self.footholds + self.wide_footholds)
                          if not any(_same(a, b) for b in narrow)]
 
-    def _candidate_list(self, swing_times, posture_times) -> list[dict]:
+    def _candidate_list(self, swing_times, posture_times, footholds) -> list[dict]:
         """legs × footholds × swing_times × (no posture, then the posture ``away`` with each ramp time
         (None: the rule's own, POSTURE_TIME_S)), then the posture alone with each ramp time."""
         env = self.env
@@ -169,7 +196,7 @@ class OracleSeqPolicy(_Base):
                     for pt in posture_times]
         out = []
         for leg in legs:
-            for u, v in self.footholds:
+            for u, v in footholds:
                 for ts in swing_times:
                     a = {"recover": 1, "leg": leg, "foothold": np.array([u, v], np.float32),
                          "swing_time": np.array([ts], np.float32)}

@@ -157,7 +157,7 @@ def test_oracle_seq_wide_runs_the_narrow_search_first_then_a_wider_one():
     """oracle-seq-wide's invariant: its first rollouts are the narrow search's (same order, same budget),
     so with first_success it returns the narrow search's plan wherever that one finds a survivor; the wide
     stage (other swing / posture ramp times) only runs after it, and a full wide search is never worse."""
-    from baselines.policies import ORACLE_SEQ_WIDE
+    from hexatip_gym.baselines.policies import ORACLE_SEQ_WIDE
     assert ORACLE_SEQ_WIDE["first_success"] and 0.8 not in ORACLE_SEQ_WIDE["wide_swing_times"]
     sc, seed, kw = _hard_small(1)
     small = dict(footholds=((0.0, 0.0),), depth=1, beam=1)
