@@ -85,7 +85,8 @@ class OracleSeqPolicy(_Base):
     def __init__(self, obs_names, env, xi_f_deg: float = 20.0, beam: int = 2, depth: int | None = None,
                  footholds=FOOTHOLDS, swing_times=(0.8,), max_rollouts: int = 120, scripted: bool = True,
                  first_success: bool = False, wide_swing_times=(), wide_posture_times=(), wide_footholds=(),
-                 wide_max_rollouts: int = 0, name: str | None = None, lead_s: float = 0.0):
+                 wide_max_rollouts: int = 0, name: str | None = None, lead_s: float = 0.0,
+                 lead_fallback: bool = False):
         super().__init__(obs_names, xi_f_deg)
         if beam < 1 or not footholds or not swing_times:
             raise ValueError("oracle-seq needs beam >= 1 and non-empty footholds and swing times")
@@ -118,7 +119,11 @@ class OracleSeqPolicy(_Base):
         self.lead_s = float(lead_s)
         if self.lead_s < 0:
             raise ValueError("oracle-seq needs lead_s >= 0")
-        self._history = deque(maxlen=max(1, int(round(self.lead_s / u.dt)))) if self.lead_s > 0 else None
+        self.lead_fallback = bool(lead_fallback)
+        if self.lead_fallback and self.lead_s <= 0:
+            raise ValueError("oracle-seq's lead_fallback needs lead_s > 0")
+        self._lead_n = max(1, int(round(self.lead_s / u.dt))) if self.lead_s > 0 else 0
+        self._history = deque(maxlen=self._lead_n) if self.lead_s > 0 else None
         self.subs = [cls(obs_names, u.robot, env_rho=u.rho, dt=u.dt) for cls in
                      ((PaperPolicy, PaperRepeatPolicy, PaperPosturePolicy) if self.posture else (PaperPolicy, PaperRepeatPolicy))] if scripted else []
         self.rollouts, self.search_s = 0, 0.0
@@ -151,22 +156,43 @@ class OracleSeqPolicy(_Base):
             return NOOP
         self.done = True
         t_trigger = float(env.sim.time)
-        if self._history:                   # rewind the episode itself to lead_s before the trigger (exact)
-            st, rng, obs, subs = self._history[0]
-            env.load_state(st)
-            env.np_random.bit_generator.state = rng
-            self.subs = subs
-            self._history.clear()
+        if self._history and not self.lead_fallback:   # rewind the episode to lead_s before the trigger (exact)
+            obs = self._rewind()
+        self.plan = self._logged_search(obs, t_trigger)
+        if self.lead_fallback and self._history and not self.best_score[0]:
+            # oracle-seq-ahead: no command from the trigger on survives; search again from lead_s earlier
+            # (foresight: the oracle knows the future anyway) and keep that plan only if it survives
+            trig, plan, score = (env.save_state(), env.np_random.bit_generator.state), self.plan, self.best_score
+            obs0 = self._rewind()
+            self.plan = self._logged_search(obs0, t_trigger)
+            if not self.best_score[0]:      # no survivor either: back to the trigger and its plan
+                env.load_state(trig[0])
+                env.np_random.bit_generator.state = trig[1]
+                self.plan, self.best_score = plan, score
+        if self._history is not None:
+            self._history.clear()            # (memory: nothing rewinds after the trigger)
+        return self.act(obs)
+
+    def _rewind(self) -> np.ndarray:
+        """Put the episode back to the oldest kept tick (lead_s before the trigger); its observation."""
+        env = self.env
+        st, rng, obs, subs = self._history[0]
+        env.load_state(st)
+        env.np_random.bit_generator.state = rng
+        self.subs = subs
+        return obs
+
+    def _logged_search(self, obs, t_trigger: float) -> list:
         t0 = time.perf_counter()
         n0 = self.rollouts
-        self.plan = self._search(obs)
+        plan = self._search(obs)
         self.search_s += time.perf_counter() - t0
         if self.wide:
-            self.log.append({"t": float(env.sim.time), "kind": "trigger", "rollouts": self.rollouts - n0,
+            self.log.append({"t": float(self.env.sim.time), "kind": "trigger", "rollouts": self.rollouts - n0,
                              "rollouts_wide": self._n_wide, "search_s": time.perf_counter() - t0,
                              "survivor": bool(self.best_score[0]), "stage": self._stage,
                              **({"t_trigger": t_trigger} if self.lead_s > 0 else {})})
-        return self.act(obs)
+        return plan
 
     # ------------------------------------------------------------------ candidates
     def _candidates(self, wide: bool = False) -> list[dict]:

@@ -1,6 +1,6 @@
 """The policy registry: ``make_policy(name, env)`` for every baseline (``none``, ``random``,
 ``threshold``, ``table-nearest``, ``paper``, ``oracle``, and issue #13's ``paper-repeat``, ``paper-posture``,
-``oracle-seq``, ``oracle-seq-first``, ``oracle-seq-wide``) and ``ppo:PATH`` (a model saved by train.py)."""
+``oracle-seq``, ``oracle-seq-first``, ``oracle-seq-wide``, ``oracle-seq-early``, ``oracle-seq-ahead``) and ``ppo:PATH`` (a model saved by train.py)."""
 from __future__ import annotations
 
 from .simple import NonePolicy, RandomPolicy, ThresholdPolicy
@@ -31,6 +31,10 @@ ORACLE_SEQ_WIDE = dict(first_success=True, wide_swing_times=(0.5, 0.3, 0.2, 2.0)
 # a measurement only (not a policy a robot could run): oracle-seq-wide's search, from the episode's exact
 # state 0.5 s before the tick where its trigger fires (the episode is rewound to it through the snapshots)
 ORACLE_SEQ_EARLY = {**ORACLE_SEQ_WIDE, "lead_s": 0.5, "name": "oracle-seq-early"}
+# an upper-bound estimate for policies that may act at any tick (a per-tick agent, a detector's earlier
+# trigger): oracle-seq-wide at the trigger, and where no command from the trigger on survives, the same
+# search 0.5 s before it (foresight: every oracle here knows the future through its rollouts)
+ORACLE_SEQ_AHEAD = {**ORACLE_SEQ_EARLY, "lead_fallback": True, "name": "oracle-seq-ahead"}
 
 POLICIES = {
     "none": lambda env, **kw: NonePolicy(env.unwrapped.obs_names, **kw),
@@ -45,6 +49,7 @@ POLICIES = {
     "oracle-seq-first": lambda env, **kw: _oracle_seq(env, first_success=True, **kw),
     "oracle-seq-wide": lambda env, **kw: _oracle_seq(env, **{**ORACLE_SEQ_WIDE, **kw}),
     "oracle-seq-early": lambda env, **kw: _oracle_seq(env, **{**ORACLE_SEQ_EARLY, **kw}),
+    "oracle-seq-ahead": lambda env, **kw: _oracle_seq(env, **{**ORACLE_SEQ_AHEAD, **kw}),
 }
 
 

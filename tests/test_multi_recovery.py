@@ -187,3 +187,28 @@ def test_oracle_seq_early_searches_from_the_state_lead_s_before_the_trigger():
     assert pol.name == "oracle-seq-early" and abs(log["t_trigger"] - log["t"] - 0.5) < 1e-6
     if scores["n_commands"]:      # the plan replayed from the rewound tick (a scripted rule: at its own trigger)
         assert scores["t_detect"] >= log["t"] - 1e-6
+
+
+def test_oracle_seq_ahead_searches_earlier_only_where_the_trigger_search_fails():
+    """oracle-seq-ahead = oracle-seq-wide at the trigger; only where no command from the trigger on survives
+    does it search again from the state 0.5 s before (hard-cliff-005: a foot over the void at 39.0 s, the
+    trigger at 39.52 s after the gait lifted the other tripod; a leg command at 39.02 s freezes the gait)."""
+    scs = suite_scenarios("hard")
+    i = next(k for k, s in enumerate(scs) if s.name == "hard-cliff-005")
+    sc, seed, kw = scs[i], suite_seed("hard", i), load_suite_file("hard")["env_kwargs"]
+    small = dict(footholds=((0.0, 0.0),), depth=1, beam=1, scripted=False, wide_swing_times=(0.3,),
+                 wide_posture_times=(), wide_max_rollouts=20)
+    wide, _ = _episode("oracle-seq-wide", sc, seed, kw, **small)
+    ahead, pol = _episode("oracle-seq-ahead", sc, seed, kw, **small)
+    assert not wide["success"] and ahead["success"]
+    at_trigger, before = pol.log
+    assert not at_trigger["survivor"] and before["survivor"]
+    assert abs(at_trigger["t"] - before["t"] - 0.5) < 1e-6 and at_trigger["t"] == before["t_trigger"]
+    # where the trigger-time search survives, nothing is rewound: the wide oracle's episode
+    sc, seed, kw = _hard_small(1)
+    small = dict(footholds=((0.0, 0.0),), depth=1, beam=1, wide_max_rollouts=20)
+    w, pw = _episode("oracle-seq-wide", sc, seed, kw, **small)
+    a, pa = _episode("oracle-seq-ahead", sc, seed, kw, **small)
+    if pw.best_score[0]:
+        assert len(pa.log) == 1 and {k: v for k, v in a.items() if k != "qp_time_mean_us"} == \
+            {k: v for k, v in w.items() if k != "qp_time_mean_us"}
