@@ -1,6 +1,7 @@
 """The policy registry: ``make_policy(name, env)`` for every baseline (``none``, ``random``,
 ``threshold``, ``table-nearest``, ``paper``, ``oracle``, and issue #13's ``paper-repeat``, ``paper-posture``,
-``oracle-seq``, ``oracle-seq-first``, ``oracle-seq-wide``) and ``ppo:PATH`` (a model saved by train.py)."""
+``oracle-seq``, ``oracle-seq-first``, ``oracle-seq-wide``), ``paper-guard`` (paper-posture + a missed-touchdown rule
+for walking, baselines/guard.py) and ``ppo:PATH`` (a model saved by train.py)."""
 from __future__ import annotations
 
 from .simple import NonePolicy, RandomPolicy, ThresholdPolicy
@@ -15,6 +16,16 @@ def _paper(env, nearest: bool = False, cls: str = "PaperPolicy", **kw):
     from . import paper
     u = env.unwrapped
     return getattr(paper, cls)(u.obs_names, u.robot, env_rho=u.rho, dt=u.dt, nearest=nearest, **kw)
+
+
+def _guard(env, **kw):
+    """paper-guard: reads the robot's own gait schedule (``driver.gait``, read-only; None on the standing
+    env) and counts its clock from the reset observation (after ``settle_s``)."""
+    from .guard import PaperGuardPolicy
+    u = env.unwrapped
+    t0 = round(u.control.settle_s / u.dt) * u.dt
+    return PaperGuardPolicy(u.obs_names, u.robot, env_rho=u.rho, dt=u.dt, t0=t0,
+                            gait_of=lambda: getattr(u.driver, "gait", None), **kw)
 
 
 def _oracle_seq(env, **kw):
@@ -41,6 +52,7 @@ POLICIES = {
     "oracle": _oracle,
     "paper-repeat": lambda env, **kw: _paper(env, cls="PaperRepeatPolicy", **kw),
     "paper-posture": lambda env, **kw: _paper(env, cls="PaperPosturePolicy", **kw),
+    "paper-guard": _guard,
     "oracle-seq": _oracle_seq,
     "oracle-seq-first": lambda env, **kw: _oracle_seq(env, first_success=True, **kw),
     "oracle-seq-wide": lambda env, **kw: _oracle_seq(env, **{**ORACLE_SEQ_WIDE, **kw}),

@@ -1,0 +1,108 @@
+"""``paper-guard``: ``paper-posture`` plus a per-tick *missed-touchdown* rule for walking (a rule of this
+benchmark, not the paper's; docs/hard/guard/README.md).
+
+**What it reads** (the robot's own knowledge only):
+
+* its **gait schedule** — the :class:`~hexatip_gym.control.gait.TripodGait` the robot itself walks, a pure
+  function of time (which legs it planned in stance now, and since when). It is read-only from the
+  unwrapped env's ``driver.gait`` (the robot's own plan, set at reset); nothing else of the driver, the
+  terrain or the simulator is read;
+* its **clock**, counted in control ticks from the reset observation (which comes after the
+  ``settle_s`` standing phase, ``round(settle_s / dt)`` ticks; checked against the env's time in
+  tests/test_guard.py);
+* its **contact estimate** from the observation: ``stance{n}``, which the walking gait sets when the
+  leg's foot force sensor exceeds ``contact_threshold`` (200 N) during its touchdown search; and its
+  encoder foot positions (``ObsView.feet_body``) for the posture direction.
+
+**When it fires**: at the first tick where some leg, planned in stance since its latest planned
+touchdown ``td`` (``gait.last_touchdown_s``), still carries no load (not in the stance set) at
+``t − td ≥ GRACE_S`` — a missed touchdown: the foot went through the planned ground height and
+kept searching downwards. Only while the policy has sent no command yet (a command freezes the gait,
+after which planned stance legs legitimately hang), and once per episode.
+
+**What it commands**: the missed leg itself — the only leg off the ground in the six-leg window,
+so the only one a leg command may name — re-placed at foothold ``FOOTHOLD`` of its reachable region on
+the fitted ground, swing ``SWING_S``, with the posture shifted away from the missing foot (towards the
+centroid of the loaded feet, ``SHIFT_MAX``) and lowered ``LOWER_MAX`` (ramp ``POSTURE_S``). An accepted
+leg command freezes the time-driven gait (HexapodWalk-v0), so the other tripod never lifts at the end of
+the six-leg window and the robot keeps five (or, if the re-placed foot finds ground, six) loaded feet
+instead of the two that §4.1–4.2 cannot handle. Constants: chosen on the ``cliff`` and ``cliff-paper``
+suites (design), see the README.
+
+On the standing env (HexapodTip-v0: no gait) the rule is disabled and :meth:`act` returns exactly what
+``paper-posture`` returns (the same calls in the same order; the guard adds no state the base reads).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from hexatip_gym.commands import LOWER_MAX, NOOP, SHIFT_MAX
+from hexatip_gym.envs.multi_decision import posture_keys
+
+from .paper import PaperPosturePolicy
+
+GRACE_S = 0.13            # s after the planned touchdown (design: ordinary touchdowns load by ≤ 0.10 s)
+FOOTHOLD = (0.0, 0.0)     # (u, v) of the missed leg's reachable region
+SWING_S = 0.8             # s, the re-placing swing
+POSTURE_S = 1.0           # s, the posture ramp (the paper-posture rule's)
+
+
+def away_from_foot(feet_body: np.ndarray, stance: np.ndarray, leg: int) -> np.ndarray:
+    """(dx, dy) of length SHIFT_MAX from the missed foot ``leg`` (1..6) towards the loaded feet's
+    centroid (body x–y); zeros if they coincide."""
+    c = feet_body[np.flatnonzero(stance), :2].mean(axis=0)
+    d = c - feet_body[leg - 1, :2]
+    n = float(np.linalg.norm(d))
+    return np.zeros(2) if n < 1e-6 else SHIFT_MAX * d / n
+
+
+class PaperGuardPolicy(PaperPosturePolicy):
+    name = "paper-guard"
+
+    def __init__(self, obs_names, robot, env_rho: float, dt: float = 0.02, nearest: bool = False,
+                 gait_of=None, t0: float = 0.0, grace_s: float = GRACE_S, foothold=FOOTHOLD,
+                 swing_s: float = SWING_S, posture: bool = True, **method_kw):
+        super().__init__(obs_names, robot, env_rho, dt, nearest=nearest, **method_kw)
+        self._gait_of = gait_of          # () -> the robot's own TripodGait, or None (standing env)
+        self._t0, self._dt = float(t0), float(dt)
+        self.grace_s, self.foothold, self.swing_s, self.posture = float(grace_s), tuple(foothold), float(swing_s), posture
+        self.log: list[dict] = []
+
+    def reset(self, seed: int | None = None) -> None:
+        super().reset(seed)
+        self._k = 0
+        self._commanded = False
+        self.log = []
+
+    def _act_view(self, view) -> dict:
+        cmd = super()._act_view(view)                # the base policy runs every tick, unchanged
+        gait = self._gait_of() if self._gait_of is not None else None
+        t = self._t0 + self._k * self._dt
+        self._k += 1
+        if gait is None:
+            return cmd
+        if cmd is not NOOP:
+            self._commanded = True
+            return cmd
+        if self._commanded:
+            return NOOP
+        leg = self._missed(gait, t, view)
+        if leg is None:
+            return NOOP
+        self._commanded = True
+        out = {"recover": 1, "leg": leg - 1, "foothold": np.array(self.foothold, np.float32),
+               "swing_time": np.array([self.swing_s], np.float32)}
+        if self.posture:
+            out.update(posture_keys(away_from_foot(view.feet_body, view.stance, leg), LOWER_MAX, POSTURE_S))
+        self.log.append({"t": round(t, 4), "rule": "missed_touchdown", "leg": leg})
+        return out
+
+    def _missed(self, gait, t: float, view) -> int | None:
+        """The first leg planned in stance for ≥ grace_s since its planned touchdown that carries no load."""
+        for leg in range(1, 7):
+            if view.stance[leg - 1] or gait.swing_interval(leg, t) is not None:
+                continue
+            td = gait.last_touchdown_s(leg, t)
+            if td is not None and t - td >= self.grace_s:
+                return leg
+        return None
