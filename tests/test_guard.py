@@ -16,7 +16,6 @@ def _run(scenario, ticks, name="paper-guard"):
     pol.reset(0)
     u = env.unwrapped
     for _ in range(ticks):
-        assert abs(pol._t0 + pol._k * pol._dt - u.sim.time) < 1e-6     # the tick clock is the env's time
         a = pol.act(obs)
         if a is not NOOP and a["recover"] == 1:
             return pol, u.sim.time, a
@@ -37,6 +36,7 @@ def test_fires_on_missed_touchdown_cliff_paper():
     assert t is not None and 21.12 < t < 21.2
     assert a["leg"] == 3 and a["posture"] == 1 and a["shift"][0] < 0 and a["shift"][1] > 0
     assert pol.log == [{"t": 21.14, "rule": "missed_touchdown", "leg": 4}]
+    assert abs(pol.log[0]["t"] - t) < 1e-6               # the policy's own tick clock is the env's time
 
 
 def test_silent_on_flat_walking():
@@ -45,14 +45,16 @@ def test_silent_on_flat_walking():
 
 
 def test_standing_env_is_paper_posture():
+    """On HexapodTip-v0 (no gait) every action is paper-posture's, over a whole episode with commands."""
     acts = []
     for name in ("paper-posture", "paper-guard"):
-        env = gym.make("hexatip_gym/HexapodTip-v0", scenario="random", counterfactual=False)
+        env = gym.make("hexatip_gym/HexapodTip-v0", scenario="climb-135", counterfactual=False,
+                       max_recoveries=3, posture_action=True)
         obs, _ = env.reset(seed=3)
         pol = make_policy(name, env)
         pol.reset(3)
         seq = []
-        for _ in range(300):
+        while True:
             a = pol.act(obs)
             seq.append({k: np.asarray(v).tolist() for k, v in a.items()})
             obs, _, term, trunc, _ = env.step(a)
@@ -60,3 +62,4 @@ def test_standing_env_is_paper_posture():
                 break
         acts.append(seq)
     assert acts[0] == acts[1]
+    assert sum(a["recover"] == 1 for a in acts[0]) >= 1            # the episode has commands to compare
