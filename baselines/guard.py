@@ -39,6 +39,8 @@ import numpy as np
 from hexatip_gym.commands import LOWER_MAX, NOOP, SHIFT_MAX
 from hexatip_gym.envs.multi_decision import posture_keys
 
+from hexatip_gym.observation import ObservationReader
+
 from .paper import PaperPosturePolicy
 
 GRACE_S = 0.13            # s after the planned touchdown (design: ordinary touchdowns load by ≤ 0.10 s)
@@ -56,26 +58,24 @@ def away_from_foot(feet_body: np.ndarray, stance: np.ndarray, leg: int) -> np.nd
     return np.zeros(2) if n < 1e-6 else SHIFT_MAX * d / n
 
 
-class PaperGuardPolicy(PaperPosturePolicy):
-    name = "paper-guard"
+class MissedTouchdownRule:
+    """The guard itself, for any base policy: fed every tick with the base's command and the robot's view,
+    it returns the command to send (the base's, or its own on a missed touchdown)."""
 
-    def __init__(self, obs_names, robot, env_rho: float, dt: float = 0.02, nearest: bool = False,
-                 gait_of=None, t0: float = 0.0, grace_s: float = GRACE_S, foothold=FOOTHOLD,
-                 swing_s: float = SWING_S, posture: bool = True, **method_kw):
-        super().__init__(obs_names, robot, env_rho, dt, nearest=nearest, **method_kw)
+    def __init__(self, gait_of=None, t0: float = 0.0, dt: float = 0.02, grace_s: float = GRACE_S,
+                 foothold=FOOTHOLD, swing_s: float = SWING_S, posture: bool = True):
         self._gait_of = gait_of          # () -> the robot's own TripodGait, or None (standing env)
         self._t0, self._dt = float(t0), float(dt)
         self.grace_s, self.foothold, self.swing_s, self.posture = float(grace_s), tuple(foothold), float(swing_s), posture
         self.log: list[dict] = []
+        self.reset()
 
-    def reset(self, seed: int | None = None) -> None:
-        super().reset(seed)
+    def reset(self) -> None:
         self._k = 0
         self._commanded = False
         self.log = []
 
-    def _act_view(self, view) -> dict:
-        cmd = super()._act_view(view)                # the base policy runs every tick, unchanged
+    def step(self, cmd: dict, view) -> dict:
         gait = self._gait_of() if self._gait_of is not None else None
         t = self._t0 + self._k * self._dt
         self._k += 1
@@ -106,3 +106,53 @@ class PaperGuardPolicy(PaperPosturePolicy):
             if td is not None and t - td >= self.grace_s:
                 return leg
         return None
+
+
+def rule_for(env, **kw) -> MissedTouchdownRule:
+    """The rule on ``env``: the robot's own gait schedule (``driver.gait``, read-only; None on the standing
+    env) and its clock counted from the reset observation (after ``settle_s``)."""
+    u = env.unwrapped
+    t0 = round(u.control.settle_s / u.dt) * u.dt
+    return MissedTouchdownRule(gait_of=lambda: getattr(u.driver, "gait", None), t0=t0, dt=u.dt, **kw)
+
+
+class PaperGuardPolicy(PaperPosturePolicy):
+    name = "paper-guard"
+
+    def __init__(self, obs_names, robot, env_rho: float, dt: float = 0.02, nearest: bool = False,
+                 rule: MissedTouchdownRule | None = None, **method_kw):
+        super().__init__(obs_names, robot, env_rho, dt, nearest=nearest, **method_kw)
+        self.rule = rule if rule is not None else MissedTouchdownRule(dt=dt)
+
+    @property
+    def log(self) -> list[dict]:
+        return self.rule.log
+
+    def reset(self, seed: int | None = None) -> None:
+        super().reset(seed)
+        self.rule.reset()
+
+    def _act_view(self, view) -> dict:
+        return self.rule.step(super()._act_view(view), view)   # the base policy runs every tick, unchanged
+
+
+class GuardedPolicy:
+    """``guard:BASE``: any policy (``ppo:PATH``, ``paper``, …) with the missed-touchdown rule: the base
+    runs every tick, unchanged; the rule acts only on a tick where the base sends nothing, before the
+    base's first command (then the base goes on deciding; the env's ``max_recoveries`` counts both)."""
+
+    def __init__(self, base, rule: MissedTouchdownRule, obs_names, robot):
+        self.base, self.rule = base, rule
+        self.reader = ObservationReader(obs_names, robot)
+        self.name = f"guard:{getattr(base, 'name', type(base).__name__)}"
+
+    @property
+    def log(self) -> list[dict]:
+        return list(getattr(self.base, "log", None) or []) + self.rule.log
+
+    def reset(self, seed: int | None = None) -> None:
+        self.base.reset(seed)
+        self.rule.reset()
+
+    def act(self, obs) -> dict:
+        return self.rule.step(self.base.act(obs), self.reader.read(obs))

@@ -20,13 +20,10 @@ def _paper(env, nearest: bool = False, cls: str = "PaperPolicy", **kw):
 
 
 def _guard(env, **kw):
-    """paper-guard: reads the robot's own gait schedule (``driver.gait``, read-only; None on the standing
-    env) and counts its clock from the reset observation (after ``settle_s``)."""
-    from .guard import PaperGuardPolicy
+    """paper-guard: paper-posture with the missed-touchdown rule (baselines/guard.py)."""
+    from .guard import PaperGuardPolicy, rule_for
     u = env.unwrapped
-    t0 = round(u.control.settle_s / u.dt) * u.dt
-    return PaperGuardPolicy(u.obs_names, u.robot, env_rho=u.rho, dt=u.dt, t0=t0,
-                            gait_of=lambda: getattr(u.driver, "gait", None), **kw)
+    return PaperGuardPolicy(u.obs_names, u.robot, env_rho=u.rho, dt=u.dt, rule=rule_for(env), **kw)
 
 
 def _oracle_seq(env, **kw):
@@ -72,7 +69,8 @@ def _ppo(env, path: str, **kw):
 
 
 def is_known(name: str) -> bool:
-    """A built-in policy name, ``ppo:PATH`` (a model saved by train.py) or ``detect:DETECTOR+paper``."""
+    """A built-in policy name, ``ppo:PATH`` (a model saved by train.py), ``detect:DETECTOR+paper`` or
+    ``guard:NAME`` (any of these with the missed-touchdown rule of baselines/guard.py)."""
     if name.startswith("detect:"):
         from .detect import parse
         try:
@@ -80,6 +78,8 @@ def is_known(name: str) -> bool:
         except ValueError:
             return False
         return True
+    if name.startswith("guard:"):
+        return is_known(name[6:])
     return name in POLICIES or (name.startswith("ppo:") and len(name) > 4)
 
 
@@ -91,6 +91,10 @@ def make_policy(name: str, env, **kwargs):
     if name.startswith("detect:"):
         from .detect import DetectPolicy
         return DetectPolicy(env, name, **kwargs)
+    if name.startswith("guard:"):
+        from .guard import GuardedPolicy, rule_for
+        u = env.unwrapped
+        return GuardedPolicy(make_policy(name[6:], env, **kwargs), rule_for(env), u.obs_names, u.robot)
     if name not in POLICIES:
         raise ValueError(f"unknown policy {name!r}; available: {sorted(POLICIES)} or ppo:PATH")
     return POLICIES[name](env, **kwargs)

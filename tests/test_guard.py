@@ -63,3 +63,25 @@ def test_standing_env_is_paper_posture():
         acts.append(seq)
     assert acts[0] == acts[1]
     assert sum(a["recover"] == 1 for a in acts[0]) >= 1            # the episode has commands to compare
+
+
+def test_guard_prefix_composes_the_rule_with_any_policy():
+    """guard:paper-posture is paper-guard (the same actions on cliff-paper, where the rule fires), and the
+    prefix is known only in front of a known policy."""
+    assert is_known("guard:paper") and is_known("guard:ppo:models/x.zip") and not is_known("guard:nope")
+    acts = []
+    for name in ("paper-guard", "guard:paper-posture"):
+        env = gym.make("hexatip_gym/HexapodWalk-v0", scenario="cliff-paper", counterfactual=False)
+        obs, _ = env.reset(seed=0)
+        pol = make_policy(name, env)
+        pol.reset(0)
+        seq = []
+        for _ in range(1200):
+            a = pol.act(obs)
+            seq.append({k: np.asarray(v).tolist() for k, v in a.items()})
+            obs, _, term, trunc, _ = env.step(a)
+            if term or trunc:
+                break
+        acts.append((seq, pol.log))
+    assert acts[0] == acts[1]
+    assert acts[0][1] == [{"t": 21.14, "rule": "missed_touchdown", "leg": 4}]
