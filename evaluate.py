@@ -370,7 +370,8 @@ def parse_args(argv=None) -> argparse.Namespace:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--policy", default="none,random,table-nearest,paper,oracle",
                     help="comma-separated: " + ", ".join(sorted(POLICIES)) + ", ppo:PATH (a model from train.py), "
-                         "detect:DETECTOR+paper (a detector triggers the paper's recovery) (default: %(default)s)")
+                         "detect:DETECTOR+paper (a detector triggers the paper's recovery), guard:NAME (the missed-touchdown "
+                         "rule in front of policy NAME) (default: %(default)s)")
     ap.add_argument("--detectors", default=None,
                     help="run the DETECTION track instead of policies: 'all' or comma-separated detector names "
                          "(fasm, fasm-ttf, tilt, zmp, nesm, learned); one no-intervention rollout per episode, "
