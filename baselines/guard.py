@@ -36,26 +36,18 @@ from __future__ import annotations
 
 import numpy as np
 
-from hexatip_gym.commands import LOWER_MAX, NOOP, SHIFT_MAX
-from hexatip_gym.envs.multi_decision import posture_keys
+from hexatip_gym.commands import LOWER_MAX, NOOP
+from hexatip_gym.control.gait import MISSED_TOUCHDOWN_GRACE_S, missed_touchdown
+from hexatip_gym.envs.multi_decision import GUARD_SWING_S, away_from_foot, posture_keys
 
 from hexatip_gym.observation import ObservationReader
 
 from .paper import PaperPosturePolicy
 
-GRACE_S = 0.13            # s after the planned touchdown (design: ordinary touchdowns load by ≤ 0.10 s)
+GRACE_S = MISSED_TOUCHDOWN_GRACE_S   # 0.13 s after the planned touchdown (design: ordinary touchdowns load by ≤ 0.10 s)
 FOOTHOLD = (0.0, 0.0)     # (u, v) of the missed leg's reachable region
-SWING_S = 0.8             # s, the re-placing swing
+SWING_S = GUARD_SWING_S   # 0.8 s, the re-placing swing
 POSTURE_S = 1.0           # s, the posture ramp (the paper-posture rule's)
-
-
-def away_from_foot(feet_body: np.ndarray, stance: np.ndarray, leg: int) -> np.ndarray:
-    """(dx, dy) of length SHIFT_MAX from the missed foot ``leg`` (1..6) towards the loaded feet's
-    centroid (body x–y); zeros if they coincide."""
-    c = feet_body[np.flatnonzero(stance), :2].mean(axis=0)
-    d = c - feet_body[leg - 1, :2]
-    n = float(np.linalg.norm(d))
-    return np.zeros(2) if n < 1e-6 else SHIFT_MAX * d / n
 
 
 class MissedTouchdownRule:
@@ -98,14 +90,9 @@ class MissedTouchdownRule:
         return out
 
     def _missed(self, gait, t: float, view) -> int | None:
-        """The first leg planned in stance for ≥ grace_s since its planned touchdown that carries no load."""
-        for leg in range(1, 7):
-            if view.stance[leg - 1] or gait.swing_interval(leg, t) is not None:
-                continue
-            td = gait.last_touchdown_s(leg, t)
-            if td is not None and t - td >= self.grace_s:
-                return leg
-        return None
+        """The first leg planned in stance for ≥ grace_s since its planned touchdown that carries no load
+        (:func:`hexatip_gym.control.gait.missed_touchdown`)."""
+        return missed_touchdown(gait, t, view.stance, self.grace_s)
 
 
 def rule_for(env, **kw) -> MissedTouchdownRule:

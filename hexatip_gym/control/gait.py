@@ -254,3 +254,23 @@ class TripodGait:
             pos.append((bx + ss * ex - lx * bl, by + ss * ey - ly * bl, z0 + (nz - z0) * bl + hl * b))
             vel.append((ds * ex - lx * dbl / Tsw, ds * ey - ly * dbl / Tsw, (nz - z0) * dbl / Tsw + hl * db / Tsw))
         return np.array(pos), np.array(vel)
+
+
+# ---------------------------------------------------------------------------------------------- missed touchdown
+MISSED_TOUCHDOWN_GRACE_S = 0.13   # s after the planned touchdown (ordinary touchdowns load by <= 0.10 s)
+
+
+def missed_touchdown(gait: TripodGait, t: float, stance, grace_s: float = MISSED_TOUCHDOWN_GRACE_S) -> int | None:
+    """The first leg (1..6) planned in stance at time t for >= ``grace_s`` since its latest planned touchdown
+    that carries no load (``stance[leg - 1]`` false: the robot's contact estimate), else None — a *missed
+    touchdown*: the foot went through the planned ground height and kept searching downwards (a foot over a
+    void).  Pure: the robot's own gait schedule, its clock and its contact estimate only.  Shared by
+    ``paper-guard``'s rule (baselines/guard.py) and the decider's guard decisions
+    (hexatip_gym/envs/multi_decision.py, ``guard_decisions=True``)."""
+    for leg in range(1, 7):
+        if stance[leg - 1] or gait.swing_interval(leg, t) is not None:
+            continue
+        td = gait.last_touchdown_s(leg, t)
+        if td is not None and t - td >= grace_s:
+            return leg
+    return None
