@@ -162,7 +162,9 @@ class PPOPolicyV2:
     :class:`~hexatip_gym.envs.multi_decision.MultiDecider` says when a decision is due (the paper's trigger,
     then whenever the re-armed judgment fires after a command, up to the env's ``max_recoveries``), builds
     the features and masks and turns the model's deterministic, masked action into the command.
-    ``log`` lists the decisions of the current episode (kind paper/leg/posture/stop, leg, posture level)."""
+    ``log`` lists the decisions of the current episode (kind paper/leg/posture/stop, leg, posture level).
+    A model with one observation more than v2/v3's (learning v4) runs the decider with ``guard_decisions``
+    (missed-touchdown decisions on walking episodes; kind ``wait`` there = no command yet)."""
 
     name = "ppo"
 
@@ -172,6 +174,9 @@ class PPOPolicyV2:
         self.decider = MultiDecider(env.unwrapped, rate_ticks)
         want = (len(self.decider.obs_names),)
         got = tuple(self.model.observation_space.shape)
+        if got == (want[0] + 1,):            # a learning-v4 model: the guard decisions' feature appended
+            self.decider = MultiDecider(env.unwrapped, rate_ticks, guard_decisions=True)
+            want = (len(self.decider.obs_names),)
         if got != want:
             raise ValueError(f"model {path} expects observations of shape {got}, the v2 decision features have {want}")
         self.last_features: np.ndarray | None = None

@@ -208,3 +208,120 @@ def test_walking_entries_run_on_the_walking_env_as_evaluate_runs_them():
     assert info["scores"]["commands"][0]["leg"] is not None
     with pytest.raises(ValueError, match="walking=True"):
         HexapodTipMultiDecisionEnv(scenarios=suite)     # without it: no plate episode to run
+
+
+# ---------------------------------------------------------------------------------------------- v4: guard decisions
+def _walk_decisions(guard_decisions=None, scenario="cliff-paper", ticks=1200):
+    """The decider fed every tick of a walking episode (hard's env kwargs), acting (paper's move or no leg,
+    full posture) at each decision: [(t, mask, features, pending)], the decider."""
+    import gymnasium as gym
+
+    from hexatip_gym.commands import NOOP
+    from hexatip_gym.envs.multi_decision import MultiDecider
+    env = gym.make("hexatip_gym/HexapodWalk-v0", scenario=scenario, counterfactual=False, max_recoveries=3,
+                   posture_action=True)
+    obs, _ = env.reset(seed=0)
+    u = env.unwrapped
+    d = MultiDecider(u) if guard_decisions is None else MultiDecider(u, guard_decisions=guard_decisions)
+    d.reset()
+    out = []
+    for _ in range(ticks):
+        a = NOOP
+        if d.observe(obs):
+            p = d.pending
+            out.append((round(u.sim.time, 4), p.action_masks().astype(int).tolist(), p.features.copy(), p))
+            a = d.command([1 if p.paper is not None else 0, 0, 2])
+        obs, _, term, trunc, _ = env.step(a)
+        if term or trunc:
+            break
+    return out, d
+
+
+def test_guard_decisions_off_leaves_a_walking_episode_unchanged():
+    """Default (off): cliff-paper's decisions and features are those of the code before v4 (reference
+    computed with main's MultiDecider: one decision at 21.54 s, 174 features; sha256 of the features
+    rounded to 1e-4)."""
+    import hashlib
+    from hexatip_gym.envs.multi_decision import EXTRA_NAMES, GUARD_NAME
+    out, d = _walk_decisions()
+    assert [(t, m) for t, m, _, _ in out] == [(21.54, [1, 0, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1])]
+    f = out[0][2]
+    assert f.shape == (174,) and len(d.obs_names) == 174 and d.obs_names[-len(EXTRA_NAMES):] == EXTRA_NAMES
+    assert GUARD_NAME not in d.obs_names and "guard_leg" not in d.log[0]
+    assert hashlib.sha256(np.round(f.astype(np.float64), 4).tobytes()).hexdigest()[:16] == "2b0f4bd58d3d53a4"
+    off, _ = _walk_decisions(guard_decisions=False)
+    assert [(t, m) for t, m, _, _ in off] == [(t, m) for t, m, _, _ in out]
+    assert np.array_equal(off[0][2], f)
+
+
+def test_guard_decisions_on_cliff_paper_missed_touchdown():
+    """On: a decision at paper-guard's tick (21.14 s, leg 4's missed touchdown), the paper's move masked
+    off, wait / the missed leg (every foothold) / both posture levels valid, the flag feature 1.0; the
+    ordinary decision follows later with the flag 0.0."""
+    from hexatip_gym.envs.multi_decision import GUARD_NAME, GUARD_SWING_S
+    out, d = _walk_decisions(guard_decisions=True)
+    t, mask, f, p = out[0]
+    assert t == 21.14 and p.guard_leg == 4 and p.candidates == [4] and p.paper is None
+    assert mask == [1, 0, 1, 0, 0, 1, 1, 1, 1, 1, 1, 1, 1]
+    assert f.shape == (175,) and d.obs_names[-1] == GUARD_NAME and f[-1] == 1.0
+    assert p.adjust_time == GUARD_SWING_S and p.away[0] < 0 and p.away[1] > 0   # away from leg 4 (paper-guard's)
+    assert d.log[0]["guard_leg"] == 4 and d.log[0]["kind"] == "posture"
+    assert len(out) >= 2 and out[1][0] > 21.14 and out[1][2][-1] == 0.0 and out[1][3].guard_leg is None
+
+
+def test_guard_decision_wait_and_command():
+    """At the guard decision, (0, ·, 0) is wait (no command; the decider is not stopped) and (2, 0, 2) is
+    paper-guard's command (leg 4 at the centre foothold, 0.8 s, full posture away from the missed foot)."""
+    import gymnasium as gym
+
+    from hexatip_gym.baselines import make_policy
+    from hexatip_gym.commands import NOOP
+    from hexatip_gym.envs.multi_decision import MultiDecider
+    env = gym.make("hexatip_gym/HexapodWalk-v0", scenario="cliff-paper", counterfactual=False, max_recoveries=3,
+                   posture_action=True)
+    obs, _ = env.reset(seed=0)
+    d = MultiDecider(env.unwrapped, guard_decisions=True)
+    d.reset()
+    guard = make_policy("paper-guard", env)
+    guard.reset(0)
+    for _ in range(1100):
+        g = guard.act(obs)
+        if d.observe(obs):
+            break
+        obs, *_ = env.step(NOOP)
+    s = d.snapshot()
+    assert d.command([0, 0, 0]) is NOOP and not d.stopped and d.log[-1]["kind"] == "wait"
+    d.restore(s)
+    cmd = d.command([2, 0, 2])
+    assert g is not NOOP and set(cmd) == set(g)
+    for k in g:
+        assert np.allclose(np.asarray(cmd[k], float), np.asarray(g[k], float), atol=1e-6), k
+
+
+def test_v3_model_loads_and_acts_without_guard_decisions():
+    import gymnasium as gym
+
+    from hexatip_gym.baselines.ppo import PPOPolicyV2
+    from hexatip_gym.commands import NOOP
+    root = Path(__file__).resolve().parents[1]
+    env = gym.make("hexatip_gym/HexapodWalk-v0", scenario="cliff-paper", counterfactual=False, max_recoveries=3,
+                   posture_action=True)
+    obs, _ = env.reset(seed=0)
+    pol = PPOPolicyV2(env, root / "models" / "ppo_v3_s0.zip")
+    pol.reset(0)
+    assert not pol.decider.guard_decisions and len(pol.decider.obs_names) == 174
+    for _ in range(1200):
+        a = pol.act(obs)
+        if pol.log:
+            break
+        obs, _, term, trunc, _ = env.step(a)
+    assert pol.log and pol.log[0]["t"] == pytest.approx(21.54) and "guard_leg" not in pol.log[0]
+
+
+def test_the_v4_config_is_v3_plus_guard_decisions():
+    from train import load_config, validate_config
+    root = Path(__file__).resolve().parents[1]
+    v3, v4 = (load_config(root / "configs" / f"ppo_v{k}.yaml") for k in (3, 4))
+    validate_config(v4)
+    assert v4["env"].pop("guard_decisions") is True and "guard_decisions" not in v3["env"]
+    assert v4 == v3

@@ -40,6 +40,19 @@ Features: the v1 decision features (:class:`~hexatip_gym.envs.decision_features.
 computed also with no swing leg) and :data:`EXTRA_NAMES`: commands left, decisions so far, the current
 posture offset, the posture rule's shift direction, the paper option (valid, its leg among the candidates,
 its (u, v), ``helps``), the stance count, the time since the first decision and whether posture exists.
+
+Guard decisions (learning v4, ``guard_decisions=True``; default off, which leaves everything above
+bit-identical): on a walking episode (the inner env has a gait schedule, ``driver.gait``), while no command
+has been sent, a decision is also due at the first tick of a **missed touchdown** — detected exactly as
+``paper-guard``'s rule does (:func:`hexatip_gym.control.gait.missed_touchdown` on the robot's own schedule,
+its tick clock counted from the reset observation and its contact estimate) — once per episode, on a tick
+where no ordinary decision is due.  There the paper's own move is masked off (its judgment has not
+fired); move 0 with posture 0 is **wait** (not stop: the ordinary decisions still come later); the missed
+leg is the only valid leg candidate (it is a swing leg: not in stance), with every foothold and the rule's
+swing time :data:`GUARD_SWING_S`; the posture levels shift the body away from the missed foot towards the
+loaded feet's centroid (:func:`away_from_foot`, the rule's direction) — so ``(2 + k, 0, 2)`` is the rule's
+own command.  One feature is appended, :data:`GUARD_NAME` (1.0 at a guard decision, else 0.0), only when
+``guard_decisions`` is on.
 """
 from __future__ import annotations
 
@@ -48,6 +61,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from hexatip_gym.commands import LOWER_MAX, NOOP, SHIFT_MAX
+from hexatip_gym.control.gait import MISSED_TOUCHDOWN_GRACE_S, missed_touchdown
 from hexatip_gym.envs.decision_features import N_CAND, DecisionFeaturizer, candidate_mask, integer_triple
 from hexatip_gym.envs.recovery import command_gate
 from hexatip_gym.method import adjustment_time, fit_plane
@@ -62,6 +76,17 @@ MOVE_NONE, MOVE_PAPER = 0, 1
 EXTRA_NAMES = (["v2_cmds_left", "v2_decisions", "v2_posture_dx", "v2_posture_dy", "v2_posture_lower",
                 "v2_away_dx", "v2_away_dy", "v2_paper_valid"] + [f"v2_paper_is{k}" for k in range(N_CAND)]
                + ["v2_paper_u", "v2_paper_v", "v2_paper_helps", "v2_n_stance", "v2_t_since_first", "v2_posture_on"])
+GUARD_NAME = "v4_missed_touchdown"   # the one feature guard_decisions appends
+GUARD_SWING_S = 0.8                  # s, the re-placing swing at a guard decision (paper-guard's)
+
+
+def away_from_foot(feet_body: np.ndarray, stance: np.ndarray, leg: int) -> np.ndarray:
+    """(dx, dy) of length SHIFT_MAX from the missed foot ``leg`` (1..6) towards the loaded feet's
+    centroid (body x–y); zeros if they coincide (``paper-guard``'s posture direction)."""
+    c = feet_body[np.flatnonzero(stance), :2].mean(axis=0)
+    d = c - feet_body[leg - 1, :2]
+    n = float(np.linalg.norm(d))
+    return np.zeros(2) if n < 1e-6 else SHIFT_MAX * d / n
 
 
 def away_from_edge(feet_body: np.ndarray, stance_legs: list[int], edge: tuple[int, int] | None) -> np.ndarray:
@@ -104,6 +129,7 @@ class Pending:
     adjust_time: float              # eq. (15) swing time for move >= 2
     posture_on: bool
     features: np.ndarray
+    guard_leg: int | None = None    # the missed leg at a guard decision (guard_decisions), else None
 
     def action_masks(self) -> np.ndarray:
         move = np.concatenate([[True, self.paper is not None], self.leg_mask])
@@ -126,13 +152,17 @@ class MultiDecider:
     """Decision points, features, masks and commands of the v2 MDP for one HexapodTip-v0 (``inner``:
     the unwrapped env, whose ``max_recoveries``/``posture_action`` and command gate it reads)."""
 
-    def __init__(self, inner, rate_ticks: int = 5, max_decisions: int | None = None, **method_kw):
+    def __init__(self, inner, rate_ticks: int = 5, max_decisions: int | None = None, guard_decisions: bool = False,
+                 **method_kw):
         self.inner = inner
         self.featurizer = DecisionFeaturizer(inner, rate_ticks, **method_kw)
         self.reader = self.featurizer.reader
         self.method = self.featurizer.method
-        self.obs_names = list(self.featurizer.obs_names) + EXTRA_NAMES
+        self.guard_decisions = bool(guard_decisions)
+        self.obs_names = list(self.featurizer.obs_names) + EXTRA_NAMES + ([GUARD_NAME] if self.guard_decisions else [])
         self.max_decisions = max_decisions
+        # the guard's tick clock (paper-guard's rule_for): from the reset observation, after settle_s
+        self._t0 = round(inner.control.settle_s / inner.dt) * inner.dt if self.guard_decisions else 0.0
         self.reset()
 
     # ------------------------------------------------------------------ episode state
@@ -142,11 +172,13 @@ class MultiDecider:
         self.n_decisions, self.t_first = 0, None
         self.pending: Pending | None = None
         self.log: list[dict] = []
+        self._k, self._guard_done = 0, False      # guard_decisions: ticks observed, guard decision offered
 
     def snapshot(self) -> dict:
         return {"method": self.method.snapshot(), "margins": tuple(self.featurizer._margins),
                 "armed": self.armed, "stopped": self.stopped, "fired": self.fired, "n": self.n_decisions,
-                "t_first": self.t_first, "pending": self.pending, "log": [dict(x) for x in self.log]}
+                "t_first": self.t_first, "pending": self.pending, "log": [dict(x) for x in self.log],
+                "guard": (self._k, self._guard_done)}
 
     def restore(self, s: dict) -> None:
         self.method.restore(s["method"])
@@ -156,6 +188,7 @@ class MultiDecider:
         self.armed, self.stopped, self.fired = s["armed"], s["stopped"], s["fired"]
         self.n_decisions, self.t_first, self.pending = s["n"], s["t_first"], s["pending"]
         self.log = [dict(x) for x in s["log"]]
+        self._k, self._guard_done = s.get("guard", (0, False))
 
     @property
     def limit(self) -> int:
@@ -171,6 +204,8 @@ class MultiDecider:
         due on it (:attr:`pending` then holds it)."""
         if self.stopped:
             return False
+        k = self._k
+        self._k += 1
         m = self.method
         if not self.armed and self._gate() is None:
             self.armed, self.fired = True, False
@@ -184,7 +219,7 @@ class MultiDecider:
         view = self.reader.read(obs)
         due = self.fired or (not view.swing_legs and view.margin_deg < m.cfg.xi_f_deg)
         if not due:
-            return False
+            return self.guard_decisions and self._guard_due(k, obs, view)
         why = self._gate()
         if why is not None:
             if self.inner.book.n_commands >= self.inner.max_recoveries:
@@ -200,7 +235,27 @@ class MultiDecider:
         self.pending = p
         return True
 
-    def _pending(self, obs, view) -> Pending:
+    def _guard_due(self, k: int, obs, view) -> bool:
+        """guard_decisions: a decision at the first tick of a missed touchdown (walking, no command yet,
+        once per episode), on a tick where no ordinary decision is due."""
+        if self._guard_done or self.inner.book.n_commands > 0 or self._gate() is not None:
+            return False
+        gait = getattr(getattr(self.inner, "driver", None), "gait", None)
+        if gait is None:
+            return False
+        leg = missed_touchdown(gait, self._t0 + k * self.inner.dt, view.stance, MISSED_TOUCHDOWN_GRACE_S)
+        if leg is None:
+            return False
+        self._guard_done = True
+        if self.n_decisions >= self.limit:
+            return False
+        p = self._pending(obs, view, guard_leg=leg)
+        if not (p.leg_mask.any() or p.posture_on):
+            return False
+        self.pending = p
+        return True
+
+    def _pending(self, obs, view, guard_leg: int | None = None) -> Pending:
         u, m = self.inner, self.method
         cand = view.swing_legs
         stance_feet = view.feet_body[[s - 1 for s in view.stance_legs]]
@@ -209,16 +264,26 @@ class MultiDecider:
         rate, acc = m.margin_rate()
         d = m.decision if self.fired else None
         paper_k = None
-        if d is not None and d.leg in cand[:N_CAND] and mask[cand.index(d.leg)]:
+        if guard_leg is not None:                # the paper's move is masked off; only the missed leg moves
+            d = None
+            mask = np.zeros(N_CAND, dtype=bool)
+            if guard_leg in cand[:N_CAND]:
+                mask[cand.index(guard_leg)] = True
+        elif d is not None and d.leg in cand[:N_CAND] and mask[cand.index(d.leg)]:
             paper_k = cand.index(d.leg)
         else:
             d = None
-        if d is not None:
+        if guard_leg is not None:
+            t_adj = GUARD_SWING_S
+        elif d is not None:
             t_adj = float(np.float32(d.adjust_time))
         else:
             t_adj = adjustment_time(view.margin_deg, rate, acc, m.cfg.varkappa, m.cfg.t_min_s, m.cfg.t_max_s)
-        edge = m.decision.axis if (self.fired and m.decision is not None) else view.tipping_axis
-        away = away_from_edge(view.feet_body, view.stance_legs, edge)
+        if guard_leg is not None:
+            away = away_from_foot(view.feet_body, view.stance, guard_leg)
+        else:
+            edge = m.decision.axis if (self.fired and m.decision is not None) else view.tipping_axis
+            away = away_from_edge(view.feet_body, view.stance_legs, edge)
         posture_on = bool(u.posture_action)
         base = self.featurizer._features(obs, view, normal, point, rate, acc, t_adj, mask)
         t = u.sim.time
@@ -232,8 +297,10 @@ class MultiDecider:
                  off[0] / SHIFT_MAX, off[1] / SHIFT_MAX, -off[2] / LOWER_MAX, away[0] / SHIFT_MAX, away[1] / SHIFT_MAX,
                  float(d is not None), *onehot, uv[0], uv[1], float(d.helps) if d is not None else 0.0,
                  len(view.stance_legs) / 6.0, (t - t_first) / 5.0, float(posture_on)]
+        if self.guard_decisions:
+            extra.append(float(guard_leg is not None))
         feats = np.concatenate([base, np.asarray(extra, dtype=np.float32)]).astype(np.float32)
-        return Pending(list(cand), mask, d, paper_k, away, t_adj, posture_on, feats)
+        return Pending(list(cand), mask, d, paper_k, away, t_adj, posture_on, feats, guard_leg)
 
     # ------------------------------------------------------------------ acting
     def command(self, action) -> dict:
@@ -252,6 +319,12 @@ class MultiDecider:
         self.pending = None
         entry = {"t": float(self.inner.sim.time), "move": move, "foothold": f, "posture": post,
                  "paper_leg": p.paper.leg if p.paper is not None else None, "candidates": p.candidates}
+        if p.guard_leg is not None:
+            entry["guard_leg"] = p.guard_leg     # a missed-touchdown decision (guard_decisions)
+        if move == MOVE_NONE and post == 0 and p.guard_leg is not None:
+            entry["kind"] = "wait"               # the ordinary decisions still come
+            self.log.append(entry)
+            return NOOP
         if move == MOVE_NONE and post == 0:
             self.stopped = True
             entry["kind"] = "stop"

@@ -28,6 +28,9 @@ decision (no trigger, nothing valid) is remembered and skipped; after ``max_trie
 ``RuntimeError``.  The suite's ``env_kwargs`` (hard: ``max_recoveries=3, posture_action=True``) are passed
 to the inner env unless overridden.
 
+``guard_decisions=True`` (learning v4, default off): the decider's missed-touchdown decisions on walking
+episodes (:class:`~hexatip_gym.envs.multi_decision.MultiDecider`), one feature more.
+
 Also :meth:`paper_action` (``(1, 0, 0)`` or stop: ``paper-repeat``), :meth:`posture_rule_action`
 (``paper-posture``'s rule) for scripted references on the same decisions.
 """
@@ -57,7 +60,7 @@ class HexapodTipMultiDecisionEnv(gym.Env):
                  cache: bool = True, max_tries: int = 50, rate_ticks: int = 5, w_success: float = 1.0,
                  w_margin: float = 0.25, w_fall: float = 0.0, w_command: float = 0.0,
                  counterfactual: bool = False, paper_kwargs: dict | None = None, walking: bool = False,
-                 **inner_kwargs: Any):
+                 guard_decisions: bool = False, **inner_kwargs: Any):
         if max_tries < 1 or pool_draws < 1:
             raise ValueError("max_tries and pool_draws must be >= 1")
         self.w = {"success": w_success, "margin": w_margin, "fall": w_fall, "command": w_command}
@@ -68,6 +71,7 @@ class HexapodTipMultiDecisionEnv(gym.Env):
         inner_kwargs.setdefault("info_level", "lean")
         self.max_tries, self.cache, self.pool_draws = max_tries, bool(cache), int(pool_draws)
         self.walking = bool(walking)
+        self.guard_decisions = bool(guard_decisions)     # learning v4: MultiDecider's missed-touchdown decisions
         if scenarios is not None:
             self.label, scs = fixed_scenarios(scenarios, standing=not self.walking)
             self.fixed: list | None = scs
@@ -100,7 +104,7 @@ class HexapodTipMultiDecisionEnv(gym.Env):
             counterfactual, inner_kwargs, rate_ticks, paper_kwargs = self._make
             cls = HexapodTipEnv if kind is Scenario else HexapodWalkEnv
             env = cls(scenario=sc, counterfactual=counterfactual, **inner_kwargs)
-            self._inners[kind] = (env, MultiDecider(env, rate_ticks, **paper_kwargs))
+            self._inners[kind] = (env, MultiDecider(env, rate_ticks, guard_decisions=self.guard_decisions, **paper_kwargs))
         self.inner, self.decider = self._inners[kind]
 
     # ============================================================================== pool
