@@ -9,7 +9,8 @@ and the share of decisions taking the paper's choice / a posture / stop → ``<o
 (``<out>_curve.png``) and the train summaries (``<out>_train_summary.json``).
 ``actions``: per policy (a v2 model's ``policy_log``): decisions per episode, kinds (paper / other leg /
 posture-only / stop), posture levels, the leg chosen vs Table II (the paper's leg at that decision),
-commands per episode, success by family.
+commands per episode, success by family; for a v4 model (``guard_decisions``) the missed-touchdown decisions
+by action (wait / no leg / the missed leg's foothold, posture level) and the success of their episodes.
 """
 from __future__ import annotations
 
@@ -103,6 +104,18 @@ def actions(path: str, out: str) -> None:
                     "leg_equals_table_ii": f"{same}/{with_paper}", "leg_confusion_paper_to_chosen": dict(conf),
                     "first_decision_kinds": dict(collections.Counter(lg[0]["kind"] for lg in logs if lg)),
                     "success_by_family": {f: f"{sum(v)}/{len(v)}" for f, v in sorted(fam.items())}}
+        guard = [(r, e) for r, lg in zip(rs, logs) for e in lg if "guard_leg" in e]
+        if guard:                            # a v4 model's missed-touchdown decisions (guard_decisions)
+            def label(e):
+                what = "wait" if e["kind"] == "wait" else (f"leg foothold {e['foothold']}" if e["kind"] == "leg" else "no leg")
+                return f"{what}, posture {e['posture']}"
+            ok = collections.defaultdict(list)
+            for r, e in guard:
+                ok[label(e)].append(bool(r["success"]))
+            res[pol]["guard_decisions"] = {
+                "n": len(guard), "episodes": len({r["scenario"] for r, _ in guard}),
+                "by_action": dict(collections.Counter(label(e) for _, e in guard)),
+                "success_by_action": {k: f"{sum(v)}/{len(v)}" for k, v in sorted(ok.items())}}
     Path(out).write_text(json.dumps(res, indent=1))
     print(json.dumps(res, indent=1))
 

@@ -302,7 +302,6 @@ def test_v3_model_loads_and_acts_without_guard_decisions():
     import gymnasium as gym
 
     from hexatip_gym.baselines.ppo import PPOPolicyV2
-    from hexatip_gym.commands import NOOP
     root = Path(__file__).resolve().parents[1]
     env = gym.make("hexatip_gym/HexapodWalk-v0", scenario="cliff-paper", counterfactual=False, max_recoveries=3,
                    posture_action=True)
