@@ -324,3 +324,24 @@ def test_the_v4_config_is_v3_plus_guard_decisions():
     validate_config(v4)
     assert v4["env"].pop("guard_decisions") is True and "guard_decisions" not in v3["env"]
     assert v4 == v3
+
+
+def test_v4_model_runs_with_guard_decisions():
+    """A v4 model (175 features) gets the guard decisions: its first decision on cliff-paper is the
+    missed touchdown at 21.14 s (leg 4)."""
+    import gymnasium as gym
+
+    from hexatip_gym.baselines.ppo import make_ppo_policy
+    root = Path(__file__).resolve().parents[1]
+    env = gym.make("hexatip_gym/HexapodWalk-v0", scenario="cliff-paper", counterfactual=False, max_recoveries=3,
+                   posture_action=True)
+    obs, _ = env.reset(seed=0)
+    pol = make_ppo_policy(env, root / "models" / "ppo_v4_s0.zip")
+    pol.reset(0)
+    assert pol.decider.guard_decisions and len(pol.decider.obs_names) == 175
+    for _ in range(1100):
+        a = pol.act(obs)
+        if pol.log:
+            break
+        obs, _, term, trunc, _ = env.step(a)
+    assert pol.log[0]["t"] == pytest.approx(21.14) and pol.log[0]["guard_leg"] == 4
