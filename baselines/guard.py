@@ -37,7 +37,7 @@ from __future__ import annotations
 import numpy as np
 
 from hexatip_gym.commands import LOWER_MAX, NOOP
-from hexatip_gym.control.gait import MISSED_TOUCHDOWN_GRACE_S, missed_touchdown
+from hexatip_gym.control.gait import MISSED_TOUCHDOWN_GRACE_S, missed_touchdown, reset_observation_time
 from hexatip_gym.envs.multi_decision import GUARD_SWING_S, away_from_foot, posture_keys
 
 from hexatip_gym.observation import ObservationReader
@@ -99,7 +99,7 @@ def rule_for(env, **kw) -> MissedTouchdownRule:
     """The rule on ``env``: the robot's own gait schedule (``driver.gait``, read-only; None on the standing
     env) and its clock counted from the reset observation (after ``settle_s``)."""
     u = env.unwrapped
-    t0 = round(u.control.settle_s / u.dt) * u.dt
+    t0 = reset_observation_time(u.control.settle_s, u.dt)
     return MissedTouchdownRule(gait_of=lambda: getattr(u.driver, "gait", None), t0=t0, dt=u.dt, **kw)
 
 

@@ -122,8 +122,7 @@ class OracleSeqPolicy(_Base):
         self.lead_fallback = bool(lead_fallback)
         if self.lead_fallback and self.lead_s <= 0:
             raise ValueError("oracle-seq's lead_fallback needs lead_s > 0")
-        self._lead_n = max(1, int(round(self.lead_s / u.dt))) if self.lead_s > 0 else 0
-        self._history = deque(maxlen=self._lead_n) if self.lead_s > 0 else None
+        self._history = deque(maxlen=max(1, int(round(self.lead_s / u.dt)))) if self.lead_s > 0 else None
         self.subs = [cls(obs_names, u.robot, env_rho=u.rho, dt=u.dt) for cls in
                      ((PaperPolicy, PaperRepeatPolicy, PaperPosturePolicy) if self.posture else (PaperPolicy, PaperRepeatPolicy))] if scripted else []
         self.rollouts, self.search_s = 0, 0.0

@@ -166,13 +166,20 @@ def test_seed_redraws_a_randomized_suite():
     assert a != b and b == c and b[0].name.startswith("random-small@7")
 
 
-def test_a_killed_worker_is_replaced_and_its_episode_rerun(suite, tmp_path, monkeypatch):
-    """SIGKILL of a pool worker breaks the pool: the runner replaces it and re-runs what was in flight."""
+@pytest.mark.parametrize("backend", ["process", "ray"])
+def test_a_killed_worker_is_replaced_and_its_episode_rerun(suite, tmp_path, monkeypatch, backend):
+    """SIGKILL of the worker running an episode: the process pool is replaced and what was in flight re-run;
+    Ray re-runs that task (max_retries). Every episode is recorded once, without an error."""
+    if backend == "ray":
+        ray = pytest.importorskip("ray")
+        import sys
+        ray.cloudpickle.register_pickle_by_value(sys.modules[__name__])   # the killing wrapper travels by value
     jobs = evaluate.make_jobs(evaluate.parse_args(["--policy", "none", "--suite", suite, "--workers", "2"]))
     jobs[0] = dict(jobs[0], _kill_marker=str(tmp_path / "killed"))
     got = []
     monkeypatch.setattr(evaluate, "run_episode", _killing_run_episode)
-    evaluate.run_jobs(jobs, 2, lambda rec, tr: got.append(rec))
+    run = evaluate.run_jobs if backend == "process" else evaluate.run_jobs_ray
+    run(jobs, 2, lambda rec, tr: got.append(rec))
     assert sorted(r["scenario"] for r in got) == ["quick-climb", "quick-safe"]
     assert all(r["error"] is None for r in got)
     assert (tmp_path / "killed").exists()           # the first attempt really died
@@ -225,22 +232,6 @@ def test_ray_backend_gives_the_records_of_one_worker(suite, tmp_path):
     r2 = [json.loads(line) for line in open(tmp_path / "ray" / "episodes.jsonl")]
     strip = lambda rs: [{k: v for k, v in r.items() if k not in evaluate.TIMING_FIELDS} for r in rs]  # noqa: E731
     assert strip(r1) == strip(r2)
-
-
-def test_ray_reruns_the_episode_of_a_killed_worker(suite, tmp_path, monkeypatch):
-    """--backend ray: SIGKILL of the worker running an episode makes Ray re-run that task (max_retries);
-    every episode is recorded once, without an error, and the records stream back as they finish."""
-    ray = pytest.importorskip("ray")
-    import sys
-    ray.cloudpickle.register_pickle_by_value(sys.modules[__name__])   # the killing wrapper travels by value
-    jobs = evaluate.make_jobs(evaluate.parse_args(["--policy", "none", "--suite", suite, "--workers", "2"]))
-    jobs[0] = dict(jobs[0], _kill_marker=str(tmp_path / "killed"))
-    got = []
-    monkeypatch.setattr(evaluate, "run_episode", _killing_run_episode)
-    evaluate.run_jobs_ray(jobs, 2, lambda rec, tr: got.append(rec))
-    assert sorted(r["scenario"] for r in got) == ["quick-climb", "quick-safe"]
-    assert all(r["error"] is None for r in got)
-    assert (tmp_path / "killed").exists()           # the first attempt really died
 
 
 def test_detect_fasm_plus_paper_is_the_paper(suite, tmp_path):

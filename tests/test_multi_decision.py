@@ -298,23 +298,30 @@ def test_guard_decision_wait_and_command():
         assert np.allclose(np.asarray(cmd[k], float), np.asarray(g[k], float), atol=1e-6), k
 
 
-def test_v3_model_loads_and_acts_without_guard_decisions():
+def _first_model_decision(model: str, ticks: int):
+    """A saved v2-style model acting on cliff-paper through make_ppo_policy: (policy, its log) at its
+    first decision (or after ``ticks``)."""
     import gymnasium as gym
 
-    from hexatip_gym.baselines.ppo import PPOPolicyV2
+    from hexatip_gym.baselines.ppo import make_ppo_policy
     root = Path(__file__).resolve().parents[1]
     env = gym.make("hexatip_gym/HexapodWalk-v0", scenario="cliff-paper", counterfactual=False, max_recoveries=3,
                    posture_action=True)
     obs, _ = env.reset(seed=0)
-    pol = PPOPolicyV2(env, root / "models" / "ppo_v3_s0.zip")
+    pol = make_ppo_policy(env, root / "models" / model)
     pol.reset(0)
-    assert not pol.decider.guard_decisions and len(pol.decider.obs_names) == 174
-    for _ in range(1200):
+    for _ in range(ticks):
         a = pol.act(obs)
         if pol.log:
             break
         obs, _, term, trunc, _ = env.step(a)
-    assert pol.log and pol.log[0]["t"] == pytest.approx(21.54) and "guard_leg" not in pol.log[0]
+    return pol, pol.log
+
+
+def test_v3_model_loads_and_acts_without_guard_decisions():
+    pol, log = _first_model_decision("ppo_v3_s0.zip", 1200)
+    assert not pol.decider.guard_decisions and len(pol.decider.obs_names) == 174
+    assert log and log[0]["t"] == pytest.approx(21.54) and "guard_leg" not in log[0]
 
 
 def test_the_v4_config_is_v3_plus_guard_decisions():
@@ -329,19 +336,6 @@ def test_the_v4_config_is_v3_plus_guard_decisions():
 def test_v4_model_runs_with_guard_decisions():
     """A v4 model (175 features) gets the guard decisions: its first decision on cliff-paper is the
     missed touchdown at 21.14 s (leg 4)."""
-    import gymnasium as gym
-
-    from hexatip_gym.baselines.ppo import make_ppo_policy
-    root = Path(__file__).resolve().parents[1]
-    env = gym.make("hexatip_gym/HexapodWalk-v0", scenario="cliff-paper", counterfactual=False, max_recoveries=3,
-                   posture_action=True)
-    obs, _ = env.reset(seed=0)
-    pol = make_ppo_policy(env, root / "models" / "ppo_v4_s0.zip")
-    pol.reset(0)
+    pol, log = _first_model_decision("ppo_v4_s0.zip", 1100)
     assert pol.decider.guard_decisions and len(pol.decider.obs_names) == 175
-    for _ in range(1100):
-        a = pol.act(obs)
-        if pol.log:
-            break
-        obs, _, term, trunc, _ = env.step(a)
-    assert pol.log[0]["t"] == pytest.approx(21.14) and pol.log[0]["guard_leg"] == 4
+    assert log[0]["t"] == pytest.approx(21.14) and log[0]["guard_leg"] == 4

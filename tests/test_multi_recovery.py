@@ -209,6 +209,6 @@ def test_oracle_seq_ahead_searches_earlier_only_where_the_trigger_search_fails()
     small = dict(footholds=((0.0, 0.0),), depth=1, beam=1, wide_max_rollouts=20)
     w, pw = _episode("oracle-seq-wide", sc, seed, kw, **small)
     a, pa = _episode("oracle-seq-ahead", sc, seed, kw, **small)
-    if pw.best_score[0]:
-        assert len(pa.log) == 1 and {k: v for k, v in a.items() if k != "qp_time_mean_us"} == \
-            {k: v for k, v in w.items() if k != "qp_time_mean_us"}
+    assert pw.best_score[0]                        # (this episode's trigger-time search survives)
+    assert len(pa.log) == 1 and {k: v for k, v in a.items() if k != "qp_time_mean_us"} == \
+        {k: v for k, v in w.items() if k != "qp_time_mean_us"}

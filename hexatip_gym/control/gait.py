@@ -257,6 +257,12 @@ class TripodGait:
 
 
 # ---------------------------------------------------------------------------------------------- missed touchdown
+def reset_observation_time(settle_s: float, dt: float) -> float:
+    """The time of an env's reset observation: it settles ``round(settle_s / dt)`` control ticks first
+    (envs/base.py), so a policy's own tick clock starts there (``missed_touchdown``'s callers)."""
+    return round(settle_s / dt) * dt
+
+
 MISSED_TOUCHDOWN_GRACE_S = 0.13   # s after the planned touchdown (ordinary touchdowns load by <= 0.10 s)
 
 

@@ -61,7 +61,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from hexatip_gym.commands import LOWER_MAX, NOOP, SHIFT_MAX
-from hexatip_gym.control.gait import MISSED_TOUCHDOWN_GRACE_S, missed_touchdown
+from hexatip_gym.control.gait import MISSED_TOUCHDOWN_GRACE_S, missed_touchdown, reset_observation_time
 from hexatip_gym.envs.decision_features import N_CAND, DecisionFeaturizer, candidate_mask, integer_triple
 from hexatip_gym.envs.recovery import command_gate
 from hexatip_gym.method import adjustment_time, fit_plane
@@ -162,7 +162,7 @@ class MultiDecider:
         self.obs_names = list(self.featurizer.obs_names) + EXTRA_NAMES + ([GUARD_NAME] if self.guard_decisions else [])
         self.max_decisions = max_decisions
         # the guard's tick clock (paper-guard's rule_for): from the reset observation, after settle_s
-        self._t0 = round(inner.control.settle_s / inner.dt) * inner.dt if self.guard_decisions else 0.0
+        self._t0 = reset_observation_time(inner.control.settle_s, inner.dt) if self.guard_decisions else 0.0
         self.reset()
 
     # ------------------------------------------------------------------ episode state
