@@ -45,10 +45,11 @@ def single_tick(steps: int, info_level: str) -> float:
     return (time.perf_counter() - t0) / steps
 
 
-def vector_tick(n: int, steps: int, cpu: bool = False):
-    """Wall seconds per robot-tick of the vector env with n robots (``cpu=True``: (wall, CPU) seconds)."""
+def vector_tick(n: int, steps: int, cpu: bool = False, workers: int = 1):
+    """Wall seconds per robot-tick of the vector env with n robots (``cpu=True``: (wall, CPU) seconds; the
+    CPU of this process only, so with ``workers`` > 1 processes it leaves out the workers' own)."""
     v = gym.make_vec("hexatip_gym/HexapodTip-v0", num_envs=n, vectorization_mode="vector_entry_point",
-                     scenario=VEC_SCEN, counterfactual=False, info_level="lean")
+                     scenario=VEC_SCEN, counterfactual=False, info_level="lean", num_workers=workers)
     v.reset(seed=0)
     act = {k: np.stack([np.asarray(NOOP[k])] * n) for k in NOOP}
     for _ in range(5):

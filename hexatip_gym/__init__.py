@@ -17,9 +17,9 @@ __version__ = "0.1.0"
 # itself truncates (with its scores) at the limit, so an outer TimeLimit never cuts an episode short
 MAX_EPISODE_STEPS = 6000
 register(id="hexatip_gym/HexapodTip-v0", entry_point="hexatip_gym.envs:HexapodTipEnv",
-         vector_entry_point="hexatip_gym.envs.vector:make_tip_vec", max_episode_steps=MAX_EPISODE_STEPS)
+         vector_entry_point="hexatip_gym.envs.vector_entry:make_tip_vec", max_episode_steps=MAX_EPISODE_STEPS)
 register(id="hexatip_gym/HexapodWalk-v0", entry_point="hexatip_gym.envs.walk_env:HexapodWalkEnv",
-         vector_entry_point="hexatip_gym.envs.vector:make_walk_vec", max_episode_steps=MAX_EPISODE_STEPS)
+         vector_entry_point="hexatip_gym.envs.vector_entry:make_walk_vec", max_episode_steps=MAX_EPISODE_STEPS)
 register(id="hexatip_gym/HexapodTipDecision-v0", entry_point="hexatip_gym.envs.decision_env:HexapodTipDecisionEnv",
          max_episode_steps=1)      # one step = one recovery decision
 register(id="hexatip_gym/HexapodTipMultiDecision-v0",

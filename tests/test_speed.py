@@ -309,6 +309,22 @@ def test_vector_env_add_info_is_gymnasiums():
     v.close()
 
 
+def test_vector_info_keeps_none_beside_numbers_and_floats_beside_ints():
+    """Two robots ending on one step, one with a chosen leg and one without, used to crash the vector env
+    (Gymnasium's _add_info makes an int array, then cannot put None in it); a float after an int was
+    truncated.  The array becomes an object array of the values as given; the mask says which are set."""
+    from hexatip_gym.envs.vector import put_info_value
+    a = put_info_value(np.zeros(3, dtype=int), 0, 2)
+    a = put_info_value(a, 2, None)
+    assert a.dtype == object and list(a) == [2, 0, None]
+    b = put_info_value(put_info_value(np.zeros(2, dtype=np.int64), 0, 1), 1, 2.5)
+    assert list(b) == [1, 2.5]
+    c = put_info_value(np.zeros((2, 3)), 1, None)
+    assert c.shape == (2,) and c[1] is None and np.array_equal(c[0], np.zeros(3))
+    d = np.zeros(2)
+    assert put_info_value(d, 1, 3) is d and d[1] == 3.0          # the common case: in place, same dtype
+
+
 def test_vector_env_batched_noops_parse_like_single_actions():
     """The vector env finds the batch's no-ops at once (vector.py _noop_mask): a batch with a no-op whose
     leg is out of range, a NaN foothold or a bool recover still raises parse_action's ValueError, and a

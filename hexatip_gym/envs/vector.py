@@ -45,6 +45,44 @@ def _physics(sims: list) -> None:
         sim.physics()
 
 
+def robot_seeds(seed, n: int) -> list:
+    """The robots' reset seeds: ``s + k`` for a vector seeded ``s`` (robot k is then the single env seeded
+    s + k), None for all if unseeded, or a list of n seeds as given."""
+    if seed is None or isinstance(seed, (int, np.integer)):
+        return [None if seed is None else int(seed) + k for k in range(n)]
+    seeds = list(seed)
+    if len(seeds) != n:
+        raise ValueError(f"got {len(seeds)} seeds for {n} envs")
+    return seeds
+
+
+def put_info_value(array: np.ndarray, i: int, value) -> np.ndarray:
+    """``array[i] = value`` for a vector info array, or, where that would fail or change the value — None
+    beside numbers (two robots ending on one step, one with a ``chosen_leg`` and one without), a float
+    in an int or bool array (numpy would truncate it), another shape — the array made an object array
+    of the robots' values first (the ``"_key"`` mask still says which are set).  Returns the array."""
+    if array.dtype != object:
+        if value is None or (array.dtype.kind in "iub" and isinstance(value, (float, np.floating))):
+            array = _as_object(array)
+        else:
+            try:
+                array[i] = value
+                return array
+            except (TypeError, ValueError):
+                array = _as_object(array)
+    array[i] = value
+    return array
+
+
+def _as_object(array: np.ndarray) -> np.ndarray:
+    if array.ndim == 1:
+        return array.astype(object)
+    out = np.empty(len(array), dtype=object)
+    for k in range(len(array)):
+        out[k] = array[k]
+    return out
+
+
 class HexapodVectorEnv(VectorEnv):
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
 
@@ -74,12 +112,7 @@ class HexapodVectorEnv(VectorEnv):
 
     # ------------------------------------------------------------------ gym.vector API
     def reset(self, *, seed: int | list | None = None, options: dict | None = None):
-        if seed is None or isinstance(seed, (int, np.integer)):
-            seeds = [None if seed is None else int(seed) + k for k in range(self.num_envs)]
-        else:
-            seeds = list(seed)
-            if len(seeds) != self.num_envs:
-                raise ValueError(f"got {len(seeds)} seeds for {self.num_envs} envs")
+        seeds = robot_seeds(seed, self.num_envs)
         infos: dict = {}
         for k, (env, s) in enumerate(zip(self.envs, seeds)):
             self._obs[k], info = env.reset(seed=s, options=options)
@@ -163,7 +196,7 @@ class HexapodVectorEnv(VectorEnv):
                         array = np.zeros((n, *value.shape), dtype=value.dtype)
                     else:
                         array = np.full(n, fill_value=None, dtype=object)
-                array[env_num] = value
+                array = put_info_value(array, env_num, value)
             array_mask = vector_infos.get(mkey, _MISSING)
             if array_mask is _MISSING:
                 array_mask = np.zeros(n, dtype=np.bool_)
@@ -218,16 +251,14 @@ class HexapodVectorEnv(VectorEnv):
         return actions
 
 
-def make_tip_vec(num_envs: int = 1, **kwargs: Any) -> HexapodVectorEnv:
-    """``vector_entry_point`` of hexatip_gym/HexapodTip-v0."""
-    from hexatip_gym.envs.tip_env import HexapodTipEnv
-    return HexapodVectorEnv(HexapodTipEnv, num_envs, **kwargs)
+def env_class(kind: str) -> type:
+    if kind == "tip":
+        from hexatip_gym.envs.tip_env import HexapodTipEnv
+        return HexapodTipEnv
+    if kind == "walk":
+        from hexatip_gym.envs.walk_env import HexapodWalkEnv
+        return HexapodWalkEnv
+    raise ValueError(f"kind must be 'tip' or 'walk', got {kind!r}")
 
 
-def make_walk_vec(num_envs: int = 1, **kwargs: Any) -> HexapodVectorEnv:
-    """``vector_entry_point`` of hexatip_gym/HexapodWalk-v0."""
-    from hexatip_gym.envs.walk_env import HexapodWalkEnv
-    return HexapodVectorEnv(HexapodWalkEnv, num_envs, **kwargs)
-
-
-__all__ = ["HexapodVectorEnv", "make_tip_vec", "make_walk_vec"]
+__all__ = ["HexapodVectorEnv", "env_class", "put_info_value", "robot_seeds"]

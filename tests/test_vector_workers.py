@@ -1,0 +1,155 @@
+"""Issue #14: the vector env on several cores (``num_workers`` processes, envs/sharded.py)."""
+from __future__ import annotations
+
+import copy
+import os
+import signal
+import time
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import hexatip_gym  # noqa: F401
+from hexatip_gym.commands import NOOP
+
+SHORT = dict(name="short", stance="135", tilt_azimuth_deg=90.0, tilt_peak_deg=-6.0, tilt_rate_deg_s=6.0,
+             tilt_start_s=0.2, hold_s=0.2, noise_gyro=0.01, noise_force_frac=0.01)
+
+
+WALL_CLOCK = {"qp_time_mean_us"}       # the QP's measured solve time: a clock, not a result
+
+
+def _vec(n, env_id="hexatip_gym/HexapodTip-v0", **kw):
+    return gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", **kw)
+
+
+def _same(x, y, path="", mask=None):
+    """Vector infos equal: keys and their order, dtypes, shapes, masks, and the values the masks set."""
+    if isinstance(x, dict):
+        assert isinstance(y, dict) and list(x) == list(y), (path, list(x), list(y))
+        for key in x:
+            if key not in WALL_CLOCK:
+                _same(x[key], y[key], f"{path}/{key}", x.get("_" + key))
+        return
+    assert x.dtype == y.dtype and x.shape == y.shape, path
+    if x.dtype == object:
+        for k, (p, q) in enumerate(zip(x, y)):
+            if mask is None or mask[k]:
+                assert (p is q) or (type(p) is type(q) and np.array_equal(p, q)), (path, k, p, q)
+    else:
+        assert x.tobytes() == y.tobytes(), path
+
+
+def _actions(n, t, rng):
+    acts = {k: np.stack([np.asarray(NOOP[k])] * n) for k in NOOP}
+    k = t % 23                                   # a recovery command now and then, robot by robot
+    if k < n and t % 7 == 0:
+        acts["recover"][k], acts["leg"][k] = 1, 1 + k % 6
+        acts["foothold"][k] = rng.uniform(-1, 1, 2)
+        acts["swing_time"][k] = 0.5
+    return acts
+
+
+@pytest.mark.parametrize("workers", [2, 3])
+def test_workers_step_the_one_process_vector_env_bit_for_bit(workers):
+    """Robot k of N = 5 robots in 2 or 3 processes (blocks 3+2, 2+2+1) is robot k of the one-process
+    vector env (tested against single envs seeded s + k): obs bytes, rewards, flags and every info array,
+    mask and key order, over whole episodes, the scores of their final steps and the autoresets after."""
+    n = 5
+    a = _vec(n, num_workers=workers, scenario=SHORT, counterfactual=True)
+    b = _vec(n, scenario=SHORT, counterfactual=True)
+    assert a.num_envs == n and a.single_observation_space == b.single_observation_space
+    assert a.single_action_space == b.single_action_space and a.observation_space == b.observation_space
+    oa, ia = a.reset(seed=11)
+    ob, ib = b.reset(seed=11)
+    assert oa.tobytes() == ob.tobytes()
+    _same(ia, ib)
+    rng_a, rng_b = np.random.default_rng(0), np.random.default_rng(0)
+    ends = scored = 0
+    for t in range(260):
+        ra, rb = a.step(_actions(n, t, rng_a)), b.step(_actions(n, t, rng_b))
+        assert ra[0].tobytes() == rb[0].tobytes(), t
+        for x, y in zip(ra[1:4], rb[1:4]):
+            assert np.array_equal(x, y), t
+        _same(ra[4], rb[4])
+        ends += int((ra[2] | ra[3]).sum())
+        scored += "scores" in ra[4]
+    assert ends >= 2 * n and scored >= 2             # whole episodes, their scores and the resets after
+    a.close()
+    b.close()
+
+
+def test_walk_env_with_workers_is_the_one_process_walk_vector_env():
+    kw = dict(scenario="walk-straight")
+    a = _vec(3, "hexatip_gym/HexapodWalk-v0", num_workers=2, **kw)
+    b = _vec(3, "hexatip_gym/HexapodWalk-v0", **kw)
+    oa, _ = a.reset(seed=4)
+    ob, _ = b.reset(seed=4)
+    act = {k: np.stack([np.asarray(NOOP[k])] * 3) for k in NOOP}
+    for _ in range(40):
+        oa, ra, *_ = a.step(act)
+        ob, rb, *_ = b.step(act)
+        assert oa.tobytes() == ob.tobytes() and np.array_equal(ra, rb)
+    a.close()
+    b.close()
+
+
+def test_a_killed_worker_truncates_its_robots_and_the_vector_goes_on():
+    """SIGKILL one of two workers mid-episode: its robots' episodes end on that step, truncated and flagged
+    (``info["worker_lost"]``), with their last observation; the other robots go on exactly as before; a
+    new worker starts and its robots begin new episodes on the next step (NEXT_STEP autoreset)."""
+    n = 4
+    a = _vec(n, num_workers=2, scenario=SHORT)
+    ref = _vec(n, scenario=SHORT)
+    a.reset(seed=2)
+    ref.reset(seed=2)
+    act = {k: np.stack([np.asarray(NOOP[k])] * n) for k in NOOP}
+    for _ in range(5):
+        last, *_ = a.step(act)
+        ref.step(act)
+    pids = a.worker_pids
+    os.kill(pids[1], signal.SIGKILL)
+    time.sleep(0.2)
+    obs, r, term, trunc, info = a.step(act)
+    ro, rr, rte, rtr, _ = ref.step(act)
+    assert obs[:2].tobytes() == ro[:2].tobytes() and np.array_equal(r[:2], rr[:2])
+    assert np.array_equal(trunc, [False, False, True, True]) and not term.any()
+    assert obs[2:].tobytes() == last[2:].tobytes() and np.array_equal(r[2:], [0.0, 0.0])
+    assert np.array_equal(info["_worker_lost"], [False, False, True, True])
+    assert all("exited" in s for s in info["worker_lost"][2:])
+    assert a.worker_pids[0] == pids[0] and a.worker_pids[1] != pids[1]
+    obs, r, term, trunc, info = a.step(act)            # robots 2, 3: the new episodes' first observation
+    ro, *_ = ref.step(act)
+    assert obs[:2].tobytes() == ro[:2].tobytes()
+    assert not (term | trunc).any() and np.array_equal(r[2:], [0.0, 0.0]) and info["_time"].all()
+    assert obs in a.observation_space
+    for _ in range(5):                                  # and every robot steps on
+        obs, r, term, trunc, _ = a.step(act)
+        ro, rr, *_ = ref.step(act)
+        assert obs[:2].tobytes() == ro[:2].tobytes() and np.isfinite(obs).all()
+    a.close()
+    ref.close()
+
+
+def test_worker_errors_reach_the_caller_and_close_ends_the_workers():
+    with pytest.raises(ValueError, match="num_workers"):
+        _vec(2, num_workers=0, scenario=SHORT)
+    with pytest.raises(ValueError, match="rho"):            # the env's own check, raised in its worker
+        _vec(2, num_workers=2, scenario=SHORT, rho="0.9")
+    a = _vec(3, num_workers=2, scenario=SHORT)
+    a.reset(seed=0)
+    bad = {k: np.stack([np.asarray(NOOP[k])] * 3) for k in NOOP}
+    bad["leg"] = np.array([0, 0, 6])
+    with pytest.raises(ValueError):                         # parse_action's error, as in one process
+        a.step(bad)
+    with pytest.raises(ValueError, match="one row per env"):
+        a.step({k: v[:2] for k, v in bad.items()})
+    with pytest.raises(TypeError, match="cannot be copied"):
+        copy.deepcopy(a)
+    pids = a.worker_pids
+    a.close()
+    a.close()
+    for pid in pids:
+        with pytest.raises(ProcessLookupError):
+            os.kill(pid, 0)
