@@ -132,6 +132,27 @@ def test_a_killed_worker_truncates_its_robots_and_the_vector_goes_on():
     ref.close()
 
 
+def test_a_worker_that_stops_answering_is_lost_after_the_timeout_not_a_hang():
+    a = _vec(2, num_workers=2, scenario=SHORT, worker_timeout_s=2.0)
+    a.reset(seed=0)
+    act = {k: np.stack([np.asarray(NOOP[k])] * 2) for k in NOOP}
+    a.step(act)
+    stopped = a.worker_pids[0]
+    os.kill(stopped, signal.SIGSTOP)                   # alive, never answers
+    t = time.perf_counter()
+    _, _, term, trunc, info = a.step(act)
+    assert time.perf_counter() - t < 30
+    assert np.array_equal(trunc, [True, False]) and not term.any()
+    assert "did not answer within 2 s" in info["worker_lost"][0]
+    assert a.worker_pids[0] != stopped
+    with pytest.raises(ProcessLookupError):            # the stopped worker was killed, not left behind
+        for _ in range(50):
+            os.kill(stopped, 0)
+            time.sleep(0.1)
+    a.step(act)
+    a.close()
+
+
 def test_worker_errors_reach_the_caller_and_close_ends_the_workers():
     with pytest.raises(ValueError, match="num_workers"):
         _vec(2, num_workers=0, scenario=SHORT)
@@ -153,3 +174,5 @@ def test_worker_errors_reach_the_caller_and_close_ends_the_workers():
     for pid in pids:
         with pytest.raises(ProcessLookupError):
             os.kill(pid, 0)
+    with pytest.raises(RuntimeError, match="closed"):
+        a.step(bad)

@@ -163,6 +163,7 @@ class HexapodShardedVectorEnv(VectorEnv):
 
     # ------------------------------------------------------------------ gym.vector API
     def reset(self, *, seed: int | list | None = None, options: dict | None = None):
+        self._check_open()
         seeds = robot_seeds(seed, self.num_envs)
         self._seeds = seeds
         for j, (a, b) in enumerate(self._blocks):
@@ -184,6 +185,7 @@ class HexapodShardedVectorEnv(VectorEnv):
         return self._obs.copy(), infos
 
     def step(self, actions):
+        self._check_open()
         parts = self._split(actions)
         n = self.num_envs
         for j, part in enumerate(parts):
@@ -232,6 +234,10 @@ class HexapodShardedVectorEnv(VectorEnv):
                         "(make a new one with the same kwargs and seed)")
 
     # ------------------------------------------------------------------ workers
+    def _check_open(self) -> None:
+        if self._closed_workers:
+            raise RuntimeError("this vector env is closed (its worker processes have ended)")
+
     def _start(self, j: int) -> None:
         parent, child = self._ctx.Pipe()
         a, b = self._blocks[j]
