@@ -95,6 +95,25 @@ def test_walk_env_with_workers_is_the_one_process_walk_vector_env():
     b.close()
 
 
+def _kill_worker_at_step_5(seed):
+    a = _vec(2, num_workers=2, scenario=SHORT)
+    a.reset(seed=seed)
+    act = {k: np.stack([np.asarray(NOOP[k])] * 2) for k in NOOP}
+    for _ in range(5):
+        a.step(act)
+    os.kill(a.worker_pids[1], signal.SIGKILL)
+    time.sleep(0.2)
+    out = [a.step(act)[0] for _ in range(6)]
+    a.close()
+    return np.array(out)
+
+
+def test_the_episodes_after_a_lost_worker_repeat_with_the_seed():
+    """The restarted robots' new episodes are seeded from their last reset seeds and the restart count:
+    the same loss at the same step gives the same episodes."""
+    assert _kill_worker_at_step_5(8).tobytes() == _kill_worker_at_step_5(8).tobytes()
+
+
 def test_a_killed_worker_truncates_its_robots_and_the_vector_goes_on():
     """SIGKILL one of two workers mid-episode: its robots' episodes end on that step, truncated and flagged
     (``info["worker_lost"]``), with their last observation; the other robots go on exactly as before; a

@@ -178,6 +178,7 @@ class HexapodShardedVectorEnv(VectorEnv):
                 try:
                     obs, info = self._reply(j)
                 except _Lost:
+                    self._shutdown()                # the other workers' replies would be out of step: end them
                     raise RuntimeError(f"vector-env worker {j} was lost twice in reset: {e}") from None
             self._obs[a:b] = obs
             infos = _merge_info(infos, info, a, self.num_envs)
@@ -284,6 +285,7 @@ class HexapodShardedVectorEnv(VectorEnv):
         try:
             self._reply(j)
         except _Lost as e:
+            self._shutdown()                # the other workers' replies would be out of step: end them
             raise RuntimeError(f"vector-env worker {j} could not be restarted: {e}") from None
 
     def _reset_restarted(self, j: int):
@@ -295,6 +297,7 @@ class HexapodShardedVectorEnv(VectorEnv):
         try:
             return self._reply(j)
         except _Lost as e:
+            self._shutdown()                # the other workers' replies would be out of step: end them
             raise RuntimeError(f"vector-env worker {j} was lost again right after its restart: {e}") from None
 
     def _shutdown(self) -> None:
