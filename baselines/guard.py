@@ -78,7 +78,7 @@ class MissedTouchdownRule:
             return cmd
         if self._commanded:
             return NOOP
-        leg = self._missed(gait, t, view)
+        leg = missed_touchdown(gait, t, view.stance, self.grace_s)
         if leg is None:
             return NOOP
         self._commanded = True
@@ -88,11 +88,6 @@ class MissedTouchdownRule:
             out.update(posture_keys(away_from_foot(view.feet_body, view.stance, leg), LOWER_MAX, POSTURE_S))
         self.log.append({"t": round(t, 4), "rule": "missed_touchdown", "leg": leg})
         return out
-
-    def _missed(self, gait, t: float, view) -> int | None:
-        """The first leg planned in stance for ≥ grace_s since its planned touchdown that carries no load
-        (:func:`hexatip_gym.control.gait.missed_touchdown`)."""
-        return missed_touchdown(gait, t, view.stance, self.grace_s)
 
 
 def rule_for(env, **kw) -> MissedTouchdownRule:

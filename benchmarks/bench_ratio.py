@@ -103,25 +103,9 @@ def main():
         w1, c1 = clocks()
         return (w1 - w0) / steps, (c1 - c0) / steps
 
-    def vec(n, steps=1600, workers=1):
+    def vec(n, steps=1600, workers=1, mode="vector_entry_point"):
         from bench_speed import vector_tick         # bench_speed's vector row, both clocks
-        return vector_tick(n, steps, cpu=True, workers=workers)
-
-    def async_tick(n, steps=800):
-        from bench_speed import VEC_SCEN
-        v = gym.make_vec("hexatip_gym/HexapodTip-v0", num_envs=n, vectorization_mode="async",
-                         vector_kwargs={"context": "spawn"}, scenario=VEC_SCEN, counterfactual=False, info_level="lean")
-        v.reset(seed=0)
-        act = {k: np.stack([np.asarray(NOOP[k])] * n) for k in NOOP}
-        for _ in range(5):
-            v.step(act)
-        ticks = max(steps // n, 10)
-        w0, c0 = clocks()
-        for _ in range(ticks):
-            v.step(act)
-        w1, c1 = clocks()
-        v.close()
-        return (w1 - w0) / (ticks * n), (c1 - c0) / (ticks * n)
+        return vector_tick(n, steps, cpu=True, workers=workers, mode=mode)
 
     def dec(n=16):
         from bench_train import make_warm, valid_action
@@ -144,7 +128,7 @@ def main():
     jobs = {"tick": [("full", lambda: tick("full")), ("lean", lambda: tick("lean"))],
             "vec": [(f"N{n}", (lambda n=n: vec(n))) for n in (1, 4, 16, 64)],
             # Gymnasium's own async vector env (one process and one message per robot), for comparison
-            "veca": [(f"N{n}", (lambda n=n: async_tick(n))) for n in (2, 16)],
+            "veca": [(f"N{n}", (lambda n=n: vec(n, steps=800, mode="async"))) for n in (2, 16)],
             # W worker processes (num_workers): wall time only (the CPU column is this process's alone)
             "vecw": [(f"N{n}", (lambda n=n: vec(n, workers=int(sys.argv[2]) if len(sys.argv) > 2 else 2)))
                      for n in (2, 4, 16, 64)],

@@ -45,11 +45,13 @@ def single_tick(steps: int, info_level: str) -> float:
     return (time.perf_counter() - t0) / steps
 
 
-def vector_tick(n: int, steps: int, cpu: bool = False, workers: int = 1):
+def vector_tick(n: int, steps: int, cpu: bool = False, workers: int = 1, mode: str = "vector_entry_point"):
     """Wall seconds per robot-tick of the vector env with n robots (``cpu=True``: (wall, CPU) seconds; the
-    CPU of this process only, so with ``workers`` > 1 processes it leaves out the workers' own)."""
-    v = gym.make_vec("hexatip_gym/HexapodTip-v0", num_envs=n, vectorization_mode="vector_entry_point",
-                     scenario=VEC_SCEN, counterfactual=False, info_level="lean", num_workers=workers)
+    CPU of this process only, so with ``workers`` > 1 processes, or ``mode="async"`` (Gymnasium's own async
+    vector env, one process per robot, for comparison), it leaves out the workers' own)."""
+    kw = dict(num_workers=workers) if mode == "vector_entry_point" else dict(vector_kwargs={"context": "spawn"})
+    v = gym.make_vec("hexatip_gym/HexapodTip-v0", num_envs=n, vectorization_mode=mode,
+                     scenario=VEC_SCEN, counterfactual=False, info_level="lean", **kw)
     v.reset(seed=0)
     act = {k: np.stack([np.asarray(NOOP[k])] * n) for k in NOOP}
     for _ in range(5):

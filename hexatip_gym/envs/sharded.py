@@ -122,8 +122,7 @@ class HexapodShardedVectorEnv(VectorEnv):
         for name, v in (("num_envs", num_envs), ("num_workers", num_workers)):
             if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
                 raise ValueError(f"{name} must be a positive integer, got {v!r}")
-        if kind not in ("tip", "walk"):
-            raise ValueError(f"kind must be 'tip' or 'walk', got {kind!r}")
+        env_class(kind)                                 # 'tip' or 'walk', checked here rather than in every worker
         if not (isinstance(worker_timeout_s, (int, float)) and worker_timeout_s > 0):
             raise ValueError(f"worker_timeout_s must be a positive number of seconds, got {worker_timeout_s!r}")
         if kwargs.get("render_mode") is not None:
