@@ -17,6 +17,7 @@ import numpy as np
 from hexatip_gym.envs.decision_features import DecisionFeaturizer
 
 from hexatip_gym.commands import NOOP
+from hexatip_gym.params import resolve_model_path
 
 
 class UntrustedModelError(ValueError):
@@ -28,7 +29,7 @@ def read_meta(path: str | Path) -> dict:
 
     SB3's ``data`` entry also carries cloudpickled objects (``:serialized:``); loading those would run
     code from the file, so they are never touched: only the JSON fields below are read."""
-    p = Path(path)
+    p = resolve_model_path(path)
     if not p.is_file() or not zipfile.is_zipfile(p):
         raise FileNotFoundError(f"ppo:{p}: not a saved SB3 model (.zip written by train.py)")
     with zipfile.ZipFile(p) as z:
@@ -62,7 +63,7 @@ def read_weights(path: str | Path, entry: str = "policy.pth") -> dict:
     import io
 
     import torch
-    with zipfile.ZipFile(path) as z:
+    with zipfile.ZipFile(resolve_model_path(path)) as z:
         raw = z.read(entry)
     try:
         return torch.load(io.BytesIO(raw), map_location="cpu", weights_only=True)

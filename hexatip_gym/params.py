@@ -21,7 +21,20 @@ from hexatip_gym.validation import coerce_fields
 
 # the shipped YAML (package data: the repository's configs/ installed as hexatip_gym.configs)
 CONFIG_DIR = Path(str(importlib.resources.files("hexatip_gym.configs")))
+# the shipped model files (package data: the repository's models/ installed as hexatip_gym.models)
+MODELS_DIR = Path(str(importlib.resources.files("hexatip_gym.models")))
 G = 9.81
+
+
+def resolve_model_path(path: str | Path) -> Path:
+    """A model file named on the command line: the path itself where it exists, else ``models/NAME`` from
+    the installed package data (so ``ppo:models/ppo_v3_s0.zip`` works from any directory, wheel included)."""
+    p = Path(path)
+    if p.exists() or p.is_absolute():
+        return p
+    parts = p.parts
+    shipped = MODELS_DIR.joinpath(*parts[1:]) if parts and parts[0] == "models" else MODELS_DIR / p
+    return shipped if shipped.exists() else p
 
 LEG_NAMES = ("1 left-front", "2 left-middle", "3 left-rear", "4 right-front", "5 right-middle", "6 right-rear")
 STANCE_SETS = {"135": (1, 3, 5), "246": (2, 4, 6), "all": (1, 2, 3, 4, 5, 6)}

@@ -35,9 +35,8 @@ import torch
 from torch import nn
 
 from hexatip_gym.detectors.builtin import CopDetector, NesmDetector, _Base, up_in_body
-from hexatip_gym.params import G, RobotParams
+from hexatip_gym.params import MODELS_DIR, G, RobotParams  # noqa: F401  (MODELS_DIR: train_learned)
 
-MODELS_DIR = Path(__file__).resolve().parents[2] / "models"
 N_FEATURES = 37
 
 
