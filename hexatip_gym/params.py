@@ -24,6 +24,9 @@ CONFIG_DIR = Path(str(importlib.resources.files("hexatip_gym.configs")))
 # the shipped model files (package data: the repository's models/ installed as hexatip_gym.models)
 MODELS_DIR = Path(str(importlib.resources.files("hexatip_gym.models")))
 G = 9.81
+# the version of the per-tick arithmetic: within one version (and one install) the same seed gives the same
+# episode bit for bit; records carry it, and comparisons across versions are not bit-for-bit
+NUMERICS_VERSION = 1
 
 
 def resolve_model_path(path: str | Path) -> Path:

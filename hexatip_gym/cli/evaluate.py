@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hexatip_gym.params import resolve_model_path
+from hexatip_gym.params import NUMERICS_VERSION, resolve_model_path
 from hexatip_gym.scenarios import available_suites, load_suite_file, suite_label, suite_scenarios, suite_seed
 
 SUMMARY_COLS = ["suite", "policy", "episodes", "errors", "success_rate", "success_ci95_lo", "success_ci95_hi",
@@ -90,7 +90,8 @@ def _episode(job: dict) -> tuple[dict, dict | None]:
     env.close()
     rec = {"policy": job["policy"], "rollouts": getattr(policy, "rollouts", 0), "suite": job["label"],
            "scenario": scenario.name, "seed": seed, "stance_legs": list(scenario.stance_legs), **info["scores"],
-           "steps": steps, "wall_s": wall, "counterfactual": job["env_kwargs"]["counterfactual"], "error": None}
+           "steps": steps, "wall_s": wall, "counterfactual": job["env_kwargs"]["counterfactual"],
+           "numerics": NUMERICS_VERSION, "error": None}
     if isinstance(getattr(policy, "log", None), list):      # a policy's own decision record (ppo v2)
         rec["policy_log"] = [{k: v for k, v in e.items() if k != "candidates"} for e in policy.log]
     return rec, trace
