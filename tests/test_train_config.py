@@ -8,7 +8,7 @@ import yaml
 
 import train
 
-BASE = yaml.safe_load(open(train.ROOT / "configs" / "ppo.yaml"))
+BASE = yaml.safe_load(open(train.CONFIG_DIR / "ppo.yaml"))
 
 
 def test_the_shipped_config_is_valid():

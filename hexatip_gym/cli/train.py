@@ -418,6 +418,71 @@ def train_seeds(argv: list[str], seeds: list[int], out: str, backend: str = "pro
     return worst
 
 
+def ppo_parser() -> argparse.ArgumentParser:
+    """The options of a PPO run (``hexatip-train --help``)."""
+    ap = argparse.ArgumentParser(
+        description=__doc__.split("\n")[0],
+        epilog="also: --task {ppo,detector} (detector: the learned tip-over detector, its own options with "
+               "--task detector --help); --seeds 0,1,2 (one run per seed in OUT/sSEED); --backend {process,ray} "
+               "and --address ADDR (seeds as Ray tasks)")
+    ap.add_argument("--config", default=str(CONFIG_DIR / "ppo.yaml"))
+    ap.add_argument("--seed", type=int, default=None, help="override the config's seed")
+    ap.add_argument("--total-steps", type=int, default=None, help="override total_steps (decisions; with --resume: decisions MORE, SB3 semantics)")
+    ap.add_argument("--n-envs", type=int, default=None, help="override n_envs")
+    ap.add_argument("--eval-episodes", type=int, default=None, help="held-out: only the first N suite scenarios")
+    ap.add_argument("--out", default="runs/ppo", help="output directory")
+    ap.add_argument("--resume", default=None, help="checkpoint .zip to continue from")
+    ap.add_argument("--no-paper-ref", action="store_true", help="skip the paper baseline on the held-out set")
+    ap.add_argument("--max-minutes", type=float, default=None, help="override max_minutes: stop learning after this wall time")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="override any config entry, dotted keys, YAML values: --set env.pool_size=8 --set ppo.n_epochs=5")
+    ap.add_argument("--no-progress", action="store_true")
+    return ap
+
+
+def _learn_single(cfg, args, out, model, venv, eval_venv, n_eval, n_envs, t_start, maskable) -> int:
+    """Learning v1 (mdp: single): held-out evaluation, checkpoints, learn, save."""
+    from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback
+    if maskable:
+        from sb3_contrib.common.maskable.callbacks import MaskableEvalCallback as EvalCallback
+    else:
+        from stable_baselines3.common.callbacks import EvalCallback
+    # 5. callbacks: held-out eval (best model), periodic checkpoints
+    eval_cb = EvalCallback(eval_venv, n_eval_episodes=n_eval, eval_freq=max(int(cfg["eval"]["freq"]) // n_envs, 1),
+                           best_model_save_path=str(out / "best"), log_path=str(out / "eval"), deterministic=True)
+    ckpt_cb = CheckpointCallback(save_freq=max(int(cfg["checkpoint_freq"]) // n_envs, 1),
+                                 save_path=str(out / "checkpoints"), name_prefix="ppo")
+    wall_cb = WallClockLimit(cfg.get("max_minutes"), t_start)
+
+    # 6. learn
+    t0, n0 = time.perf_counter(), model.num_timesteps
+    try:
+        model.learn(total_timesteps=int(cfg["total_steps"]), callback=CallbackList([eval_cb, ckpt_cb, wall_cb]),
+                    progress_bar=not args.no_progress, reset_num_timesteps=not args.resume, tb_log_name="ppo")
+    except (EOFError, BrokenPipeError, ConnectionResetError) as e:   # a SubprocVecEnv worker died
+        raise ConfigError(f"a training env worker died ({type(e).__name__}); its traceback is above. If it says "
+                          f"'no decision in N tries', raise env.pool_size or env.max_tries") from e
+    wall = time.perf_counter() - t0
+    model.save(out / "final_model.zip")
+    done = model.num_timesteps - n0
+    summary = {"decisions": int(done), "learn_wall_s": wall, "total_wall_s": time.perf_counter() - t_start,
+               "decisions_per_s": done / wall, "stopped_by_wall_clock": wall_cb.stopped, "n_envs": n_envs,
+               "num_timesteps": int(model.num_timesteps),
+               "best_heldout_mean_reward": (float(eval_cb.best_mean_reward)             # None: no evaluation ran
+                                            if np.isfinite(eval_cb.best_mean_reward) else None)}
+    (out / "train_summary.json").write_text(json.dumps(summary, indent=1))
+    print(f"{done} decisions in {wall:.1f} s = {done / wall:.2f} decisions/s (including evaluation); "
+          f"best held-out mean reward {eval_cb.best_mean_reward:.3f}; saved {out / 'final_model.zip'}")
+    venv.close()
+    eval_venv.close()
+    try:
+        plot_learning_curve(out, out / "learning_curve.png")
+        print(f"wrote {out / 'learning_curve.png'}")
+    except (OSError, ValueError) as e:      # no evaluation happened yet (a very short run)
+        print(f"no learning curve: {e}")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     task = argparse.ArgumentParser(add_help=False, allow_abbrev=False)   # "--seed" is not "--seeds"
     task.add_argument("--task", choices=("ppo", "detector"), default="ppo")
@@ -441,24 +506,7 @@ def main(argv: list[str] | None = None) -> int:
         return train_seeds(rest, seeds, t.out or "runs/ppo", t.backend, t.address, cpus_per_run=max(1, int(n_envs)))
     if t.backend != "process":
         raise SystemExit("error: --backend ray runs several seeds as Ray tasks: give --seeds")
-    ap = argparse.ArgumentParser(
-        description=__doc__.split("\n")[0],
-        epilog="also: --task {ppo,detector} (detector: the learned tip-over detector, its own options with "
-               "--task detector --help); --seeds 0,1,2 (one run per seed in OUT/sSEED); --backend {process,ray} "
-               "and --address ADDR (seeds as Ray tasks)")
-    ap.add_argument("--config", default=str(CONFIG_DIR / "ppo.yaml"))
-    ap.add_argument("--seed", type=int, default=None, help="override the config's seed")
-    ap.add_argument("--total-steps", type=int, default=None, help="override total_steps (decisions; with --resume: decisions MORE, SB3 semantics)")
-    ap.add_argument("--n-envs", type=int, default=None, help="override n_envs")
-    ap.add_argument("--eval-episodes", type=int, default=None, help="held-out: only the first N suite scenarios")
-    ap.add_argument("--out", default="runs/ppo", help="output directory")
-    ap.add_argument("--resume", default=None, help="checkpoint .zip to continue from")
-    ap.add_argument("--no-paper-ref", action="store_true", help="skip the paper baseline on the held-out set")
-    ap.add_argument("--max-minutes", type=float, default=None, help="override max_minutes: stop learning after this wall time")
-    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                    help="override any config entry, dotted keys, YAML values: --set env.pool_size=8 --set ppo.n_epochs=5")
-    ap.add_argument("--no-progress", action="store_true")
-    args = ap.parse_args(argv)
+    args = ppo_parser().parse_args(argv)
 
     cfg = load_config(args.config)
     if args.seed is not None:
@@ -483,12 +531,7 @@ def main(argv: list[str] | None = None) -> int:
 
     # 1. algorithm (SB3 imports only from here on)
     algo_cls, maskable = pick_algo(cfg.get("algo", "maskable_ppo"))
-    from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
-    if maskable:
-        from sb3_contrib.common.maskable.callbacks import MaskableEvalCallback as EvalCallback
-    else:
-        from stable_baselines3.common.callbacks import EvalCallback
 
     # 2. training envs: fresh scenarios from the random distribution, seed stream train_seed_base + 1000*seed + rank
     n_envs = int(cfg["n_envs"])
@@ -526,40 +569,7 @@ def main(argv: list[str] | None = None) -> int:
         model.set_random_seed(seed + model.num_timesteps)   # fresh scenarios, not a replay of the first run's
         print(f"resumed {args.resume} at {model.num_timesteps} decisions")
 
-    # 5. callbacks: held-out eval (best model), periodic checkpoints
-    eval_cb = EvalCallback(eval_venv, n_eval_episodes=len(indices), eval_freq=max(int(cfg["eval"]["freq"]) // n_envs, 1),
-                           best_model_save_path=str(out / "best"), log_path=str(out / "eval"), deterministic=True)
-    ckpt_cb = CheckpointCallback(save_freq=max(int(cfg["checkpoint_freq"]) // n_envs, 1),
-                                 save_path=str(out / "checkpoints"), name_prefix="ppo")
-    wall_cb = WallClockLimit(cfg.get("max_minutes"), t_start)
-
-    # 6. learn
-    t0, n0 = time.perf_counter(), model.num_timesteps
-    try:
-        model.learn(total_timesteps=int(cfg["total_steps"]), callback=CallbackList([eval_cb, ckpt_cb, wall_cb]),
-                    progress_bar=not args.no_progress, reset_num_timesteps=not args.resume, tb_log_name="ppo")
-    except (EOFError, BrokenPipeError, ConnectionResetError) as e:   # a SubprocVecEnv worker died
-        raise ConfigError(f"a training env worker died ({type(e).__name__}); its traceback is above. If it says "
-                          f"'no decision in N tries', raise env.pool_size or env.max_tries") from e
-    wall = time.perf_counter() - t0
-    model.save(out / "final_model.zip")
-    done = model.num_timesteps - n0
-    summary = {"decisions": int(done), "learn_wall_s": wall, "total_wall_s": time.perf_counter() - t_start,
-               "decisions_per_s": done / wall, "stopped_by_wall_clock": wall_cb.stopped, "n_envs": n_envs,
-               "num_timesteps": int(model.num_timesteps),
-               "best_heldout_mean_reward": (float(eval_cb.best_mean_reward)             # None: no evaluation ran
-                                            if np.isfinite(eval_cb.best_mean_reward) else None)}
-    (out / "train_summary.json").write_text(json.dumps(summary, indent=1))
-    print(f"{done} decisions in {wall:.1f} s = {done / wall:.2f} decisions/s (including evaluation); "
-          f"best held-out mean reward {eval_cb.best_mean_reward:.3f}; saved {out / 'final_model.zip'}")
-    venv.close()
-    eval_venv.close()
-    try:
-        plot_learning_curve(out, out / "learning_curve.png")
-        print(f"wrote {out / 'learning_curve.png'}")
-    except (OSError, ValueError) as e:      # no evaluation happened yet (a very short run)
-        print(f"no learning curve: {e}")
-    return 0
+    return _learn_single(cfg, args, out, model, venv, eval_venv, len(indices), n_envs, t_start, maskable)
 
 
 def entry() -> None:
