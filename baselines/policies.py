@@ -26,6 +26,13 @@ def _guard(env, **kw):
     return PaperGuardPolicy(u.obs_names, u.robot, env_rho=u.rho, dt=u.dt, rule=rule_for(env), **kw)
 
 
+def _oracle_any(env, **kw):
+    """oracle-any (issue #22): acts at any time — stop, crouch, resume, the scripted methods — searched
+    by exact rollouts under the job score (baselines/oracle_any.py; privileged)."""
+    from .oracle_any import OracleAnyPolicy
+    return OracleAnyPolicy(env.unwrapped.obs_names, env, **kw)
+
+
 def _oracle_seq(env, **kw):
     from .oracle_seq import OracleSeqPolicy
     return OracleSeqPolicy(env.unwrapped.obs_names, env, **kw)
@@ -45,8 +52,20 @@ ORACLE_SEQ_EARLY = {**ORACLE_SEQ_WIDE, "lead_s": 0.5, "name": "oracle-seq-early"
 # search 0.5 s before it (foresight: every oracle here knows the future through its rollouts)
 ORACLE_SEQ_AHEAD = {**ORACLE_SEQ_EARLY, "lead_fallback": True, "name": "oracle-seq-ahead"}
 
+def _trivial(mode: str):
+    def make(env, **kw):
+        from .trivial import TrivialRule
+        return TrivialRule(env.unwrapped.obs_names, mode, **kw)
+    return make
+
+
 POLICIES = {
     "none": lambda env, **kw: NonePolicy(env.unwrapped.obs_names, **kw),
+    # issue #22's trivial rules (baselines/trivial.py): they act at the first tick, detecting nothing
+    "crouch-t0": _trivial("crouch"),
+    "legs-down-t0": _trivial("legs"),
+    "crouch-legs-t0": _trivial("crouch-legs"),
+    "stop-walking": _trivial("stop"),
     "random": lambda env, **kw: RandomPolicy(env.unwrapped.obs_names, **kw),
     "threshold": lambda env, **kw: ThresholdPolicy(env.unwrapped.obs_names, **kw),
     "paper": _paper,
@@ -60,6 +79,7 @@ POLICIES = {
     "oracle-seq-wide": lambda env, **kw: _oracle_seq(env, **{**ORACLE_SEQ_WIDE, **kw}),
     "oracle-seq-early": lambda env, **kw: _oracle_seq(env, **{**ORACLE_SEQ_EARLY, **kw}),
     "oracle-seq-ahead": lambda env, **kw: _oracle_seq(env, **{**ORACLE_SEQ_AHEAD, **kw}),
+    "oracle-any": _oracle_any,
 }
 
 

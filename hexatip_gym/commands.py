@@ -17,6 +17,14 @@ Posture extension (optional keys, issue #13; ``action_space(posture=True)`` adve
 
 A posture command may come alone (``recover = 0, posture = 1``) or with a leg move (both); the env
 scales the offset down to the largest fraction that keeps every stance foot reachable.
+
+Gait extension (optional key, issue #22; ``action_space(gait=True)`` advertises it, :func:`parse_action`
+accepts it in either space): ``gait = Discrete(3)``: 0 carries on, 1 (:data:`GAIT_STOP`) stops the
+robot's gait where it stands (a command: it counts against ``max_recoveries`` and is the episode's
+trigger if it comes first; swinging legs hold where they are), 2 (:data:`GAIT_RESUME`) restarts a
+stopped gait from the stance the robot stands in (not a command against tipping: counted apart, as
+``n_resumes``).  A leg command stops the gait too.  Where the robot has no gait (``job: hold``) both are
+refused (``info["action_rejected"]``).
 """
 from __future__ import annotations
 
@@ -32,7 +40,9 @@ SHIFT_MAX = 0.5        # m; assumed: within the feet's ±0.6 m x travel (qx_rang
 LOWER_MAX = 0.3        # m; assumed: held swing feet (0.5 m above the ground) keep 0.2 m of clearance
 POSTURE_TIME_RANGE = (0.2, 4.0)
 POSTURE_KEYS = frozenset({"posture", "shift", "lower", "posture_time"})
-_ALL_KEYS = ACTION_KEYS | POSTURE_KEYS
+GAIT_KEY = "gait"
+GAIT_KEEP, GAIT_STOP, GAIT_RESUME = 0, 1, 2
+_ALL_KEYS = ACTION_KEYS | POSTURE_KEYS | {GAIT_KEY}
 
 
 def posture_defaults() -> dict:
@@ -43,7 +53,7 @@ def posture_defaults() -> dict:
 POSTURE_DEFAULTS = posture_defaults()
 
 
-def action_space(posture: bool = False) -> spaces.Dict:
+def action_space(posture: bool = False, gait: bool = False) -> spaces.Dict:
     d = {
         "recover": spaces.Discrete(2),
         "leg": spaces.Discrete(6),
@@ -55,6 +65,8 @@ def action_space(posture: bool = False) -> spaces.Dict:
                   "shift": spaces.Box(-SHIFT_MAX, SHIFT_MAX, (2,), dtype=np.float32),
                   "lower": spaces.Box(0.0, LOWER_MAX, (1,), dtype=np.float32),
                   "posture_time": spaces.Box(*POSTURE_TIME_RANGE, (1,), dtype=np.float32)})
+    if gait:
+        d[GAIT_KEY] = spaces.Discrete(3)
     return spaces.Dict(d)
 
 
@@ -75,6 +87,7 @@ class RecoveryCommand:
     clipped: tuple[str, ...] = ()  # Box fields that were out of range and clipped (Gymnasium's Box convention)
     posture: np.ndarray | None = None   # (3,) body offset over the feet (dx, dy, dz = −lower), m; None: unchanged
     posture_time: float = 1.0     # s
+    gait: int = GAIT_KEEP         # GAIT_STOP / GAIT_RESUME (issue #22)
 
 
 def _index(name: str, x, n: int) -> int:
@@ -127,7 +140,7 @@ def parse_action(action) -> RecoveryCommand | None:
     keys = set(action) if isinstance(action, dict) else None
     if keys is None or not ACTION_KEYS <= keys <= _ALL_KEYS:
         raise ValueError(f"action must be a dict with keys {sorted(ACTION_KEYS)} (and optionally "
-                         f"{sorted(POSTURE_KEYS)}), got {action!r}")
+                         f"{sorted(POSTURE_KEYS)}, {GAIT_KEY!r}), got {action!r}")
     rec = _index("recover", action["recover"], 2)
     leg = _index("leg", action["leg"], 6)
     if rec == 0 and len(keys) == 4:
@@ -147,7 +160,8 @@ def parse_action(action) -> RecoveryCommand | None:
             tp, c5 = _box("posture_time", a["posture_time"], (1,), *POSTURE_TIME_RANGE)
             posture, pt = np.array([sh[0], sh[1], -lo[0]]), float(tp[0])
             flags += [("shift", c3), ("lower", c4), ("posture_time", c5)]
-    if rec == 0 and posture is None:
+    gait = _index(GAIT_KEY, action[GAIT_KEY], 3) if GAIT_KEY in keys else GAIT_KEEP
+    if rec == 0 and posture is None and gait == GAIT_KEEP:
         return None
     clipped = tuple(n for n, c in flags if c)
-    return RecoveryCommand(leg if rec else None, uv, float(ts[0]), clipped, posture, pt)
+    return RecoveryCommand(leg if rec else None, uv, float(ts[0]), clipped, posture, pt, gait)

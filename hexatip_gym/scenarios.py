@@ -27,6 +27,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import math
+import re
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any, ClassVar
@@ -109,6 +110,12 @@ class Scenario(ScenarioBase):
         "noise_accel", "noise_joint", "noise_force_frac")
 
     stance: str = "135"
+    # the robot's job on the deck (issue #22): "hold" — the paper's §5.2 experiment, the stance tripod
+    # holds and the lifted legs hang until a command puts them down (paper6, random, detect); "gait" —
+    # the robot is stepping in place with the §5.1 tripod gait (β, T, lift height: TripodGait's paper
+    # values, step length 0), the scenario's lifted legs being its first swing group, so the §5.2 tripod
+    # is a snapshot of a walking robot; the job's progress is the steps it completes (scoring.py)
+    job: str = "hold"
     tilt_azimuth_deg: float = 90.0
     tilt_rate_deg_s: float = 1.5
     tilt_peak_deg: float = -30.0
@@ -155,6 +162,8 @@ class Scenario(ScenarioBase):
         object.__setattr__(self, "random_motion_seed", int(self.random_motion_seed))   # a drawn float → int
         if self.stance not in STANCE_SETS:
             raise ValueError(f"Scenario.stance must be one of {sorted(STANCE_SETS)}, got {self.stance!r}")
+        if self.job not in DECK_JOBS:
+            raise ValueError(f"Scenario.job must be one of {DECK_JOBS}, got {self.job!r}")
         super().__post_init__()
         if self.tilt_rate_deg_s <= 0 or self.tilt_start_s < 0 or self.hold_s < 0 or self.tilt_ramp_s < 0:
             raise ValueError("Scenario: tilt_rate_deg_s must be > 0; tilt_start_s, tilt_ramp_s, hold_s >= 0")
@@ -202,6 +211,20 @@ class Scenario(ScenarioBase):
 
     def duration_s(self) -> float:
         return self.profile().end_time() + self.hold_s
+
+    def deck_gait(self, t0: float) -> TripodGait | None:
+        """The gait of ``job: gait`` (None for ``hold``): stepping in place, its first swing group the
+        scenario's lifted legs (all six standing: legs 1-3-5 first), lifting off at ``t0`` (the episode's
+        first step)."""
+        if self.job != "gait":
+            return None
+        g = TripodGait(step_length=0.0)
+        lifted = tuple(n for n in range(1, 7) if n not in self.stance_legs)
+        groups = (lifted, self.stance_legs) if lifted else g.groups
+        return dataclasses.replace(g, stand_s=max(t0 - g.six_leg_s, 0.0), groups=groups)
+
+
+DECK_JOBS = ("hold", "gait")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -336,8 +359,10 @@ def sample_scenario(dist: dict, rng: np.random.Generator, name: str, cls: type[S
 
 
 # ------------------------------------------------------------------------------------------------ suites
+# ``saturated`` (issue #22): families reported but left out of a suite's aggregate score, fixed from its
+# development draws (the suite file says by which rule)
 SUITE_KEYS = frozenset({"seed", "episodes", "env", "env_kwargs", "unreachable", "beyond_friction", "defaults",
-                        "distribution", "families", "scenarios"})
+                        "distribution", "families", "scenarios", "saturated"})
 FAMILY_KEYS = frozenset({"name", "episodes", "distribution", "env", "defaults"})
 REDRAW_RULES = ("unreachable", "beyond_friction")       # draw rules: absent, or "redraw"
 
@@ -353,6 +378,10 @@ def check_suite_spec(spec: dict, name: str = "suite") -> dict:
     bad = sorted(set(spec) - SUITE_KEYS)
     if bad:
         raise ValueError(f"{name}: unknown suite key(s) {bad}; allowed: {sorted(SUITE_KEYS)}")
+    sat = spec.get("saturated", [])
+    names = [f.get("name") for f in spec.get("families", []) if isinstance(f, dict)]
+    if not isinstance(sat, list) or any(x not in names for x in sat):
+        raise ValueError(f"{name}: saturated must list family names of the suite ({names}), got {sat!r}")
     for rule in REDRAW_RULES:
         if spec.get(rule, "redraw") != "redraw":
             raise ValueError(f"{name}: {rule} must be 'redraw' (or absent), got {spec[rule]!r}")
@@ -497,6 +526,13 @@ def sample_suite_episode(name: str, rng: np.random.Generator, kind: type[Scenari
     glabel, dist, _, cls, defaults, plate = groups[int(rng.choice(len(groups), p=w / w.sum()))]
     stewart, friction_rule = _draw_rules(spec) if plate else (None, False)
     return _draw_episode(dist, cls, defaults, glabel, int(rng.integers(2**31 - 1)), stewart, friction_rule)
+
+
+def family_of(scenario_name: str) -> str:
+    """The family of a drawn scenario (``<suite>-<family>-<i>``, ``<suite>@<seed>-<family>-<i>``), or
+    the name itself where it has none (a named scenario such as ``climb-135``)."""
+    m = re.fullmatch(r".+?-([A-Za-z0-9_]+)-\d{3}", scenario_name)
+    return m.group(1) if m else scenario_name
 
 
 def suite_scenarios(name: str, seed: int | None = None, episodes: int | None = None) -> list[ScenarioBase]:

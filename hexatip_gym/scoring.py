@@ -222,3 +222,11 @@ class EpisodeScorer:
                        final_margin=_nan_if_none(self.final_margin),
                        min_margin_after_trigger=_nan_if_none(self.min_after_trigger))
         return {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in out.items()}
+
+
+def job_score(job_progress: float, success: bool) -> float:
+    """Issue #22's per-episode score in [0, 1]: the fraction of the robot's job done (steps completed of
+    those scheduled, or the course walked), counted only when the robot ends standing where it stood
+    (``success``: not fallen, not slid, no simulation error, statically stable on the last tick) — 0
+    after a fall or a slide, whatever was done before it."""
+    return float(job_progress) if success else 0.0

@@ -32,17 +32,19 @@ from pathlib import Path
 import numpy as np
 
 from hexatip_gym.params import NUMERICS_VERSION, resolve_model_path
-from hexatip_gym.scenarios import available_suites, load_suite_file, suite_label, suite_scenarios, suite_seed
+from hexatip_gym.scenarios import available_suites, family_of, load_suite_file, suite_label, suite_scenarios, suite_seed
 
-SUMMARY_COLS = ["suite", "policy", "episodes", "errors", "success_rate", "success_ci95_lo", "success_ci95_hi",
+SUMMARY_COLS = ["suite", "policy", "episodes", "errors", "score_mean", "score_mean_lo", "score_mean_hi", "score_iqm",
+                "score_iqm_lo", "score_iqm_hi", "job_progress_mean", "n_commands_mean", "t_first_command_median",
+                "rescue_rate", "needless_rate", "harm_rate", "success_rate", "success_ci95_lo", "success_ci95_hi",
                 "fallen_rate", "slid_rate", "would_fall_rate", "recovered_rate", "false_alarm_rate", "latency_median_s", "latency_p95_s",
                 "lead_time_median_s", "post_margin_mean_deg", "post_margin_min_deg", "adjust_time_mean_s",
                 "peak_foot_force_kN", "qp_failures", "cone_drops", "qp_time_us", "max_slip_m", "counterfactual"]
 # the terminal table (fits 120 columns); summary.csv has every column
-TABLE_COLS = [("policy", "policy"), ("episodes", "eps"), ("errors", "err"), ("success", "success [95% CI]"),
-              ("slid_rate", "slid"), ("would_fall_rate", "would_fall"), ("recovered_rate", "recovered"), ("false_alarm_rate", "false_alarm"),
-              ("lead_time_median_s", "lead_s"), ("post_margin_mean_deg", "post_mean°"),
-              ("post_margin_min_deg", "post_min°"), ("peak_foot_force_kN", "peak_kN"), ("cone_drops", "cone_drops")]
+TABLE_COLS = [("policy", "policy"), ("episodes", "eps"), ("errors", "err"), ("score", "score [95% CI]"),
+              ("rescue_rate", "rescue"), ("needless_rate", "needless"), ("harm_rate", "harm"),
+              ("success", "success [95% CI]"), ("would_fall_rate", "would_fall"), ("recovered_rate", "recovered"),
+              ("false_alarm_rate", "false_alarm"), ("lead_time_median_s", "lead_s")]
 TIMING_FIELDS = ("wall_s", "qp_time_mean_us")
 MAX_ATTEMPTS = 2          # a job whose worker died is re-run once, then recorded as an error
 
@@ -89,7 +91,7 @@ def _episode(job: dict) -> tuple[dict, dict | None]:
     wall = time.perf_counter() - t0
     env.close()
     rec = {"policy": job["policy"], "rollouts": getattr(policy, "rollouts", 0), "suite": job["label"],
-           "scenario": scenario.name, "seed": seed, "stance_legs": list(scenario.stance_legs), **info["scores"],
+           "scenario": scenario.name, "family": job.get("family") or family_of(scenario.name), "seed": seed, "stance_legs": list(scenario.stance_legs), **info["scores"],
            "steps": steps, "wall_s": wall, "counterfactual": job["env_kwargs"]["counterfactual"],
            "numerics": NUMERICS_VERSION, "error": None}
     if isinstance(getattr(policy, "log", None), list):      # a policy's own decision record (ppo v2)
@@ -126,7 +128,16 @@ def bootstrap_ci(vals, n: int = 2000, level: float = 0.95, seed: int = 0) -> tup
     return float(np.quantile(means, a)), float(np.quantile(means, 1 - a))
 
 
-def summarize(records: list[dict]) -> list[dict]:
+def summarize(records: list[dict], saturated: dict | None = None) -> list[dict]:
+    """One row per (suite, policy): the job score (hexatip_gym.stats: mean and IQM over the suite's
+    non-saturated families with stratified-bootstrap intervals; rescue / needless / harm against ``none``
+    where it ran on the same episodes) beside the success and the recovery track's older columns."""
+    from hexatip_gym.stats import job_summary
+    job = {}
+    for suite in dict.fromkeys(r["suite"] for r in records):
+        rs = [r for r in records if r["suite"] == suite and not r.get("error") and "score" in r]
+        for row in job_summary(rs, saturated=(saturated or {}).get(suite, ())):
+            job[(suite, row["policy"])] = row
     rows = []
     for suite, pol in dict.fromkeys((r["suite"], r["policy"]) for r in records):
         allr = [r for r in records if r["policy"] == pol and r["suite"] == suite]
@@ -134,8 +145,12 @@ def summarize(records: list[dict]) -> list[dict]:
         trig = [r for r in rs if r["triggered"]]
         succ = [float(r["success"]) for r in rs]
         lo, hi = bootstrap_ci(succ)
+        j = job.get((suite, pol), {})
         rows.append({
             "suite": suite, "policy": pol, "episodes": len(allr), "errors": len(allr) - len(rs),
+            **{c: j.get(c, float("nan")) for c in ("score_mean", "score_mean_lo", "score_mean_hi", "score_iqm",
+                                                  "score_iqm_lo", "score_iqm_hi", "job_progress_mean", "n_commands_mean",
+                                                  "t_first_command_median", "rescue_rate", "needless_rate", "harm_rate")},
             "success_rate": _mean(succ), "success_ci95_lo": lo, "success_ci95_hi": hi,
             "fallen_rate": _mean([float(r["fallen"]) for r in rs]),
             "slid_rate": _mean([float(r.get("slid", False)) for r in rs]),
@@ -172,7 +187,9 @@ def format_table(rows: list[dict], fmt: str = "text") -> str:
     cells = []
     for r in rows:
         ci = "" if math.isnan(r["success_ci95_lo"]) else f" [{r['success_ci95_lo']:.2f}, {r['success_ci95_hi']:.2f}]"
-        cells.append([_fmt(r["success_rate"]) + ci if k == "success" else _fmt(r[k]) for k, _ in TABLE_COLS])
+        sci = "" if math.isnan(r["score_mean_lo"]) else f" [{r['score_mean_lo']:.2f}, {r['score_mean_hi']:.2f}]"
+        cells.append([_fmt(r["success_rate"]) + ci if k == "success" else _fmt(r["score_mean"]) + sci if k == "score"
+                      else _fmt(r[k]) for k, _ in TABLE_COLS])
     heads = [h for _, h in TABLE_COLS]
     out = []
     if not all(r["counterfactual"] for r in rows):
@@ -435,6 +452,15 @@ def parse_args(argv=None) -> argparse.Namespace:
     return args
 
 
+def saturated_families(args) -> dict[str, list[str]]:
+    """{suite label: its saturated families} (the suite files' ``saturated:``, issue #22)."""
+    out = {}
+    for suite in args.suites:
+        label = suite_label(suite) if args.seed is None else f"{suite_label(suite)}@{args.seed}"
+        out[label] = list(load_suite_file(suite).get("saturated", []))
+    return out
+
+
 def make_jobs(args) -> list[dict]:
     jobs = []
     for suite in args.suites:
@@ -515,7 +541,7 @@ def main(argv=None) -> int:
             stream.close()
     wall = time.perf_counter() - t0
     records = [finished[job_key(j)][0] for j in jobs if job_key(j) in finished]   # suite order
-    rows = summarize(records)
+    rows = summarize(records, saturated_families(args))
     print()
     print(format_table(rows, args.format))
     errors = [r for r in records if r.get("error")]

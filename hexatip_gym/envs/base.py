@@ -31,7 +31,7 @@ from hexatip_gym.envs.obs import observation_layout
 from hexatip_gym.envs.recovery import CommandBook, SwingState, advance_posture
 from hexatip_gym.envs.snapshots import SnapshotMixin
 from hexatip_gym.params import FIELD_SECTION, G, NoiseParams, build_params
-from hexatip_gym.scoring import EpisodeScorer
+from hexatip_gym.scoring import EpisodeScorer, job_score
 from hexatip_gym.sim.sensors import Reading, SensorSnapshot, SensorSuite
 from hexatip_gym.sim.simulator import HexapodSim, SimState, SimulationDiverged
 
@@ -75,8 +75,18 @@ class GroundDriver(Protocol):
     def after_control(self, t: float, rd: Reading, stance: np.ndarray, controller: StanceController,
                       motor: np.ndarray, servo: np.ndarray) -> None: ...
 
-    def on_recovery(self, leg: int, t: float, controller: StanceController) -> None:
-        """A recovery command for ``leg`` (0..5) was accepted at ``t``."""
+    def on_recovery(self, leg: int | None, t: float, controller: StanceController) -> None:
+        """A recovery command for ``leg`` (0..5; None: a plain stop, ``gait = 1``) was accepted at ``t``."""
+
+    @property
+    def gait_running(self) -> bool:
+        """The robot's gait (its job, issue #22) is running: a stop or a posture change would interrupt it."""
+
+    def on_resume(self, t: float, rd: Reading, stance: np.ndarray) -> str | None:
+        """Restart the stopped gait (None), or why it cannot restart."""
+
+    def job_scores(self, t_end: float, sim: HexapodSim) -> dict:
+        """The job's scores (``job``, ``job_progress`` in [0, 1], …) for an episode that ends at ``t_end``."""
 
     def swinging(self) -> np.ndarray:
         """(6,) bool: legs the driver moves through the air (the observation's ``swinging`` flags)."""
@@ -164,7 +174,7 @@ class HexapodEnv(RecoveryCommandMixin, SnapshotMixin, gym.Env):
                  cone_lambda: float = 0.5, cone_per_edge: bool = False, w_margin: float = 0.02,
                  w_fall: float = 10.0, w_command: float = 1.0, max_duration_s: float = 120.0,
                  info_level: str = "full", max_recoveries: int = 1, posture_action: bool = False,
-                 known_payload: bool = False, **kwargs: Any):
+                 known_payload: bool = False, gait_action: bool = False, **kwargs: Any):
         param_kw = {k: v for k, v in kwargs.items() if k in FIELD_SECTION}
         scen_kw = {k: v for k, v in kwargs.items() if k in driver.scenario_fields}
         unknown = set(kwargs) - set(param_kw) - set(scen_kw)
@@ -180,6 +190,7 @@ class HexapodEnv(RecoveryCommandMixin, SnapshotMixin, gym.Env):
                           cone_lambda=cone_lambda, w_margin=w_margin, w_fall=w_fall, w_command=w_command,
                           max_duration_s=max_duration_s, width=width, height=height,
                           flags=dict(privileged=privileged, counterfactual=counterfactual, known_payload=known_payload,
+                                     gait_action=gait_action,
                                      stability_cone=stability_cone, cone_per_edge=cone_per_edge))
         self.robot, self.contact, self.control = build_params(param_kw, yaml_path=robot_config)
         self.legs = LegGeometry.of(self.robot)
@@ -207,7 +218,9 @@ class HexapodEnv(RecoveryCommandMixin, SnapshotMixin, gym.Env):
         self.frame_skip = self.sim.frame_skip
         self.dt = self.control.control_dt
         self.weight = self.robot.total_mass * G
-        self.action_space = action_space(posture=self.posture_action)
+        # issue #22: the action advertises the gait key (stop / resume); parse_action accepts it either way
+        self.gait_action = bool(gait_action)
+        self.action_space = action_space(posture=self.posture_action, gait=self.gait_action)
         self.layout = observation_layout(privileged)
         self.obs_names = self.layout.names
         self._obs_slices = self.layout.slices()     # _obs looks its blocks up in a plain dict (every tick)
@@ -483,7 +496,13 @@ class HexapodEnv(RecoveryCommandMixin, SnapshotMixin, gym.Env):
             raise RuntimeError("call reset() first")
         self._resolve_counterfactual()
         self.scorer.on_cone_drops(self.controller.cone_drops)
-        return self.scorer.summary(fallen_at_end=self.fallen)
+        s = self.scorer.summary(fallen_at_end=self.fallen)
+        # issue #22: the job (scoring.job_score: the fraction of it done, counted only standing where it stood)
+        s.update(self.driver.job_scores(self.t_end, self.sim))
+        s["n_commands"] = self.book.n_commands
+        s["t_first_command"] = s["t_detect"]
+        s["score"] = job_score(s["job_progress"], s["success"])
+        return s
 
     def _resolve_counterfactual(self) -> None:
         """Run the pending no-intervention rollout, if any (lazy: see :mod:`hexatip_gym.envs.counterfactual`)."""

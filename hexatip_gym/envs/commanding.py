@@ -3,7 +3,7 @@ a command (leg move and/or posture), the touchdown search and the §4.3 stabilit
 of the env: it uses the env's simulator, sensors, controller, scorer and bookkeeping."""
 from __future__ import annotations
 
-from hexatip_gym.commands import RecoveryCommand
+from hexatip_gym.commands import GAIT_RESUME, GAIT_STOP, RecoveryCommand
 from hexatip_gym.envs.recovery import command_gate, plan_foothold, plan_posture, start_swing
 
 
@@ -12,10 +12,20 @@ class RecoveryCommandMixin:
     def _command(self, cmd: RecoveryCommand) -> dict:
         """Accept, reject or ignore a command (issue #13's rules, documented in tip_env.py)."""
         leg, book = cmd.leg, self.book
+        if cmd.gait == GAIT_RESUME:
+            return self._resume(cmd)
         if ignored := command_gate(book, self.max_recoveries, self.swing, self.sim.time, self.control):
             return {"command": ignored}
         if leg is not None and self.stance[leg]:
             return {"command": "rejected", "action_rejected": f"leg {leg + 1} is a stance leg"}
+        running = self.driver.gait_running
+        if cmd.gait == GAIT_STOP and leg is None and not running:
+            return {"command": "rejected", "action_rejected": "no running gait to stop (job: hold, or stopped already)"}
+        if cmd.posture is not None and running and leg is None and cmd.gait != GAIT_STOP:
+            # the gait's swing plan is for the body's nominal height and place: a real controller re-plans
+            # it for a new posture; this one does not, so the posture waits for the gait to stop
+            return {"command": "rejected", "action_rejected": "a posture change needs the gait stopped "
+                                                              "(give it with a leg command or gait = 1)"}
         feet = self.sensors.last.feet
         delta, events = plan_posture(book, self.legs, self.controller.p_ref, self.stance, cmd.posture)
         target = None
@@ -44,10 +54,32 @@ class RecoveryCommandMixin:
             self.swing = start_swing(leg, t, cmd.swing_time, feet[leg].copy(), target, normal)
             self.driver.on_recovery(leg, t, self.controller)
             events["target_foothold_body"] = target.tolist()
+        elif cmd.gait == GAIT_STOP:
+            self.driver.on_recovery(None, t, self.controller)
+            events["gait"] = "stopped"
         events["command"] = "accepted"
         if self.extended:
             events["commands_left"] = self.max_recoveries - book.n_commands
         return events
+
+    def _resume(self, cmd: RecoveryCommand) -> dict:
+        """Issue #22: restart the stopped gait (alone: not with a leg or posture command; not while a
+        recovery leg is in the air or the posture is moving)."""
+        def no(why):
+            return {"resume": "rejected", "action_rejected": why}
+        if cmd.leg is not None or cmd.posture is not None:
+            return no("a resume comes alone (no leg or posture command with it)")
+        if self.swing is not None and self.swing.in_air and not self.swing.search_failed(self.sim.time, self.control):
+            return no(f"leg {self.swing.leg + 1} has not touched down yet")
+        if self.book.posture.moving:
+            return no("the posture change is still under way")
+        why = self.driver.on_resume(self.sim.time, self.sensors.last, self.stance)
+        if why is not None:
+            return no(why)
+        if self.swing is not None and not self.swing.in_air:
+            self.swing = None        # the landed recovery leg is one of the gait's stance legs again
+        self.controller.set_cone(False)
+        return {"resume": "accepted"}
 
     def _update_swing(self, events: dict) -> None:
         sw, c, t = self.swing, self.controller, self.sim.time

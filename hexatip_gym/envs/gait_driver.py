@@ -9,11 +9,12 @@ downwards for ground and joins the stance set on contact; a foot that finds none
 from __future__ import annotations
 
 import math
+import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from hexatip_gym.control.gait import TripodGait
+from hexatip_gym.control.gait import MISSED_TOUCHDOWN_GRACE_S, TripodGait
 from hexatip_gym.params import ContactParams, ControlParams, RobotParams
 from hexatip_gym.scenarios import load_suite_file
 from hexatip_gym.sim.render import render_frame
@@ -39,15 +40,22 @@ class WalkState:
     frozen_at: float | None = None          # when a recovery command stopped the gait
     void_steps: list = field(default_factory=list)   # [(t, leg 1..6)] touchdown searches begun over the void
     events: list = field(default_factory=list)       # [(kind, leg 1..6, t)] of the current step
+    gait: TripodGait | None = None          # the schedule now (a resume restarts it: a new time origin)
+    steps_done: int = 0                     # the job: swing phases whose every leg landed (a step completed)
+    counted: tuple = (math.nan, math.nan)   # per group, the lift-off time of its latest counted step
+    resumes: list = field(default_factory=list)      # times the gait was restarted
+    ref_offset: np.ndarray | None = None    # (6,3) stance feet off the plan after a resume (until they step)
 
     @classmethod
-    def standing(cls, nominal_feet: np.ndarray) -> WalkState:
+    def standing(cls, nominal_feet: np.ndarray, gait: TripodGait | None = None) -> WalkState:
         return cls(mode=np.full(6, STANCE), liftoff_t=np.full(6, np.nan), liftoff_feet=nominal_feet.copy(),
-                   search_t0=np.full(6, np.nan), dz=np.zeros(6))
+                   search_t0=np.full(6, np.nan), dz=np.zeros(6), gait=gait)
 
     def copy(self) -> WalkState:
         return WalkState(self.mode.copy(), self.liftoff_t.copy(), self.liftoff_feet.copy(), self.search_t0.copy(),
-                         self.dz.copy(), self.frozen_at, list(self.void_steps), list(self.events))
+                         self.dz.copy(), self.frozen_at, list(self.void_steps), list(self.events), self.gait,
+                         self.steps_done, self.counted, list(self.resumes),
+                         None if self.ref_offset is None else self.ref_offset.copy())
 
     @property
     def moving(self) -> np.ndarray:
@@ -55,70 +63,34 @@ class WalkState:
         return (self.mode == SWING) | (self.mode == SEARCH)
 
 
-class GaitDriver:
-    """Scenario resolution and sampling for walking scenarios, and the gait's part of every tick."""
+class GaitRunner:
+    """The §5.1 tripod gait's part of every tick: the robot's *job* (walking a course on fixed ground, or
+    stepping in place on the deck), shared by :class:`GaitDriver` and the platform's ``job: gait``.
 
-    env_name = "HexapodWalk-v0"
-    scenario_fields = WALK_FIELDS
+    Every control tick the planned stance legs are force-controlled by the env's stance controller with
+    the gait's foot references, and the swing legs are position-servoed along the gait's swing
+    trajectories; at its planned touchdown a leg searches downwards for ground and joins the stance set
+    on contact; a foot that finds none holds.  A recovery command or a stop freezes it; a resume
+    restarts it (:meth:`resume`).  ``terrain``: the fixed ground (its void is checked at each touchdown
+    search; None: the deck, no void); ``measure_steps``: measure ground steps under landed feet along
+    gravity (fixed ground; on a tilted deck "along gravity" is not the deck's normal, and the deck is flat)."""
 
-    def __init__(self, scenario: WalkScenario | dict | str | None, scen_kw: dict, *, robot: RobotParams,
-                 contact: ContactParams, control: ControlParams, legs: LegGeometry):
-        self.robot, self.contact, self.control, self.legs = robot, contact, control, legs
+    def __init__(self, gait: TripodGait, control: ControlParams, legs: LegGeometry, terrain: Terrain | None,
+                 measure_steps: bool, start_xy: np.ndarray, stance: np.ndarray | None = None):
+        self.control, self.legs, self.terrain, self.measure_steps = control, legs, terrain, measure_steps
         self.nominal_feet = legs.nominal_feet
         # the swing servo kp (q* − q) − kv q̇ lags a moving target by kv/kp · q̇ (s, per joint)
         self._servo_lead = np.array(control.swing_kv) / np.array(control.swing_kp)
         self._kv_stance = np.array(control.stance_kv)
-        self._random: tuple | None = None     # (distribution, defaults, suite name, overrides)
-        self.scenario = self._resolve(scenario, scen_kw)
-        self.gait: TripodGait | None = None
-        self.terrain: Terrain | None = None
-        self.state: WalkState | None = None
-
-    def _resolve(self, scenario, scen_kw: dict) -> WalkScenario:
-        """A walking scenario (a name, dict or WalkScenario), or a randomized walking suite's name."""
-        if isinstance(scenario, str):
-            try:
-                spec = load_suite_file(scenario)
-            except ValueError:
-                spec = None
-            if spec is not None and "distribution" in spec:
-                if spec.get("env") != "walk":
-                    raise ValueError(f"suite {scenario!r} is not a walking suite (no 'env: walk')")
-                # scenario-field kwargs apply to every draw (they replace the drawn values)
-                defaults = {**spec.get("defaults", {}), **scen_kw}
-                self._random = (spec["distribution"], defaults, scenario, dict(scen_kw))
-                return self.make_scenario(defaults, {})
-        return self.make_scenario(scenario, scen_kw)
-
-    # the calls into hexatip_gym.scenarios, one place each
-    @staticmethod
-    def make_scenario(spec, overrides: dict | None = None) -> WalkScenario:
-        return make_walk_scenario(spec, **(overrides or {}))
-
-    def sample_scenario(self, rng: np.random.Generator) -> WalkScenario:
-        dist, defaults, name, overrides = self._random
-        sc = sample_walk_scenario(dist, defaults, rng, name)
-        return self.make_scenario(sc, overrides) if overrides else sc
+        self.planned = gait                  # the job as scheduled at the start (progress counts against it)
+        self.start_xy = np.asarray(start_xy, dtype=float)[:2].copy()
+        self.state = WalkState.standing(self.nominal_feet, gait)
+        if stance is not None:               # the deck's §5.2 snapshot: the lifted legs hang until they step
+            self.state.mode[:] = np.where(stance, STANCE, HOLD)
 
     @property
-    def randomized(self) -> bool:
-        """The constructor named a randomized suite: every reset draws a scenario."""
-        return self._random is not None
-
-    # ------------------------------------------------------------------ per episode
-    def make_sim(self, terrain: Terrain | None = None) -> HexapodSim:
-        # the gait's swing servo holds a loaded foot (issue #11 item 2: a lifting tripod is not a soft spring)
-        return HexapodSim(self.robot, self.contact, self.control, None, swing_loaded_gain=self.control.swing_loaded_gain,
-                          terrain=terrain if terrain is not None else self.scenario.terrain_spec())
-
-    def begin(self, sc: WalkScenario, sim: HexapodSim) -> HexapodSim:
-        """The episode's gait and ground; a new ground needs a new model (≈ 0.1 s)."""
-        self.gait = sc.gait()
-        self.terrain = sc.terrain_spec()
-        if self.terrain != sim.terrain:
-            sim = self.make_sim(self.terrain)
-        self.state = WalkState.standing(self.nominal_feet)
-        return sim
+    def gait(self) -> TripodGait:
+        return self.state.gait
 
     # ------------------------------------------------------------------ every tick
     def before_control(self, t: float, sim: HexapodSim, rd: Reading, stance: np.ndarray, controller) -> None:
@@ -145,6 +117,8 @@ class GaitDriver:
                 mode[i] = SWING
                 w.liftoff_t[i] = iv[0]
                 w.liftoff_feet[i] = rd.feet[i]
+                if w.ref_offset is not None:
+                    w.ref_offset[i] = 0.0
                 if stance[i]:
                     stance[i] = False
                     changed = True
@@ -153,7 +127,7 @@ class GaitDriver:
                 mode[i] = SEARCH
                 w.search_t0[i] = t
                 p = sim.torso_pos() + sim.torso_rot() @ rd.feet[i]
-                if self.terrain.in_void(float(p[0]), float(p[1])):
+                if self.terrain is not None and self.terrain.in_void(float(p[0]), float(p[1])):
                     w.void_steps.append((t, i + 1))      # withdrawn below if the foot still finds the edge
                     w.events.append(("void_step", i + 1, t))
             if mode[i] == SEARCH:
@@ -161,9 +135,11 @@ class GaitDriver:
                     mode[i] = STANCE
                     stance[i] = True
                     changed = True
-                    self._measure_step(i, rd, stance)
+                    if self.measure_steps:
+                        self._measure_step(i, rd, stance)
                     w.events.append(("touchdown", i + 1, t))
                     self._check_edge(i, sim, rd, t)
+                    self._count_step(i)
                 elif t - w.search_t0[i] > ctl.press_depth / ctl.press_speed:
                     mode[i] = HOLD
                     w.events.append(("touchdown_failed", i + 1, t))
@@ -171,6 +147,8 @@ class GaitDriver:
             sim.set_stance(stance)
         pos, vel = g.foot_reference(t, self.nominal_feet)
         pos[:, 2] += w.dz
+        if w.ref_offset is not None:      # after a resume: stance feet stay where they stood until they step
+            pos += w.ref_offset
         controller.set_references(pos, vel)
 
     def _measure_step(self, i: int, rd: Reading, stance: np.ndarray) -> None:
@@ -242,16 +220,186 @@ class GaitDriver:
                 q = q + self._servo_lead * qd
             servo[i] = legs.clip(q)
 
-    def on_recovery(self, leg: int, t: float, controller) -> None:
-        """Stop the gait: stance references fixed where they are now, other swing legs hold."""
+    def on_recovery(self, leg: int | None, t: float, controller) -> None:
+        """Stop the gait: stance references fixed where they are now, other swing legs hold; ``leg``
+        (None: a plain stop) is the recovery command's."""
         w = self.state
         pos, _ = self.gait.foot_reference(t, self.nominal_feet)
         pos[:, 2] += w.dz
+        if w.ref_offset is not None:
+            pos += w.ref_offset
         controller.set_references(pos, None)
         w.frozen_at = t
         w.mode[w.moving] = HOLD
-        w.mode[leg] = RECOVERY
-        w.events.append(("gait_frozen", leg + 1, t))
+        if leg is not None:
+            w.mode[leg] = RECOVERY
+        w.events.append(("gait_frozen", None if leg is None else leg + 1, t))
+
+    def _count_step(self, i: int) -> None:
+        """The job's progress: a swing phase counts once every leg of its group landed from it."""
+        w, g = self.state, self.gait
+        grp = g.group_of(i + 1)
+        lo = w.liftoff_t[i]
+        if lo == w.counted[grp]:
+            return
+        legs = [n - 1 for n in g.groups[grp]]
+        if all(w.mode[k] == STANCE and w.liftoff_t[k] == lo for k in legs):
+            w.steps_done += 1
+            c = list(w.counted)
+            c[grp] = lo
+            w.counted = tuple(c)
+
+    def resume(self, t: float, rd: Reading, stance: np.ndarray) -> str | None:
+        """Restart a stopped gait from the stance it stands in (None), or why not.
+
+        The schedule restarts at ``t`` as a fresh start (a six-leg window, then the first group lifts off;
+        walking, the body starts moving at that group's touchdown).  The group that lifts first is the one
+        whose legs hang in the air (held by the stop), so the other group carries the robot meanwhile;
+        legs hanging in both groups cannot restart.  Stance feet keep their references where they stand
+        (off the plan after a recovery step) until they next step."""
+        w = self.state
+        if w.frozen_at is None:
+            return "the gait is not stopped"
+        hanging = [i + 1 for i in range(6) if not stance[i]]
+        g = w.gait
+        groups = g.groups
+        if hanging:
+            first = [k for k, grp in enumerate(groups) if set(hanging) <= set(grp)]
+            if not first:
+                return f"legs {hanging} hang in both tripods: no group can carry the robot while they step"
+            groups = (groups[first[0]], groups[1 - first[0]])
+        w.gait = dataclasses.replace(g, stand_s=t, groups=groups)
+        w.mode[:] = np.where(stance, STANCE, HOLD)
+        w.liftoff_t[:] = np.nan
+        plan, _ = w.gait.foot_reference(t, self.nominal_feet)
+        plan[:, 2] += w.dz
+        w.ref_offset = np.where(stance[:, None], rd.feet - plan, 0.0)
+        w.counted = (math.nan, math.nan)
+        w.frozen_at = None
+        w.resumes.append(t)
+        w.events.append(("gait_resumed", None, t))
+        return None
+
+    def job_scores(self, t_end: float, sim: HexapodSim, course: bool) -> dict:
+        """The job's scores: steps completed of those the original schedule plans before ``t_end`` (a
+        planned touchdown later than ``t_end`` − the touchdown search's usual loading time cannot
+        complete); on a course, the distance walked along the planned direction over the distance the
+        schedule covers by ``t_end``."""
+        g0, w = self.planned, self.state
+        n_planned = sum(1 for k in range(2) for td in _touchdowns(g0, k, t_end - MISSED_TOUCHDOWN_GRACE_S))
+        out = {"job_steps_done": w.steps_done, "job_steps_planned": n_planned, "n_resumes": len(w.resumes),
+               "t_resumes": list(w.resumes)}
+        if course:
+            length = float(np.linalg.norm(g0.body_displacement(t_end)))
+            along = float((sim.torso_pos()[:2] - self.start_xy) @ g0.direction[:2])
+            out.update(course_length_m=length, course_done_m=along,
+                       job_progress=min(max(along / length, 0.0), 1.0) if length > 0 else 1.0)
+        else:
+            out["job_progress"] = min(w.steps_done / n_planned, 1.0) if n_planned else 1.0
+        return out
+
+    def swinging(self) -> np.ndarray:
+        return self.state.moving
+
+
+def _touchdowns(g: TripodGait, group: int, t_max: float):
+    """Planned touchdown times of ``group`` (0, 1) up to ``t_max``."""
+    td = g.first_liftoff_s(g.groups[group][0]) + g.swing_s
+    while td <= t_max + 1e-9:
+        yield td
+        td += g.cycle_s
+
+
+class GaitDriver:
+    """Scenario resolution and sampling for walking scenarios, and the gait's part of every tick."""
+
+    env_name = "HexapodWalk-v0"
+    scenario_fields = WALK_FIELDS
+
+    def __init__(self, scenario: WalkScenario | dict | str | None, scen_kw: dict, *, robot: RobotParams,
+                 contact: ContactParams, control: ControlParams, legs: LegGeometry):
+        self.robot, self.contact, self.control, self.legs = robot, contact, control, legs
+        self.nominal_feet = legs.nominal_feet
+        self._random: tuple | None = None     # (distribution, defaults, suite name, overrides)
+        self.scenario = self._resolve(scenario, scen_kw)
+        self.terrain: Terrain | None = None
+        self.runner: GaitRunner | None = None
+
+    def _resolve(self, scenario, scen_kw: dict) -> WalkScenario:
+        """A walking scenario (a name, dict or WalkScenario), or a randomized walking suite's name."""
+        if isinstance(scenario, str):
+            try:
+                spec = load_suite_file(scenario)
+            except ValueError:
+                spec = None
+            if spec is not None and "distribution" in spec:
+                if spec.get("env") != "walk":
+                    raise ValueError(f"suite {scenario!r} is not a walking suite (no 'env: walk')")
+                # scenario-field kwargs apply to every draw (they replace the drawn values)
+                defaults = {**spec.get("defaults", {}), **scen_kw}
+                self._random = (spec["distribution"], defaults, scenario, dict(scen_kw))
+                return self.make_scenario(defaults, {})
+        return self.make_scenario(scenario, scen_kw)
+
+    # the calls into hexatip_gym.scenarios, one place each
+    @staticmethod
+    def make_scenario(spec, overrides: dict | None = None) -> WalkScenario:
+        return make_walk_scenario(spec, **(overrides or {}))
+
+    def sample_scenario(self, rng: np.random.Generator) -> WalkScenario:
+        dist, defaults, name, overrides = self._random
+        sc = sample_walk_scenario(dist, defaults, rng, name)
+        return self.make_scenario(sc, overrides) if overrides else sc
+
+    @property
+    def randomized(self) -> bool:
+        """The constructor named a randomized suite: every reset draws a scenario."""
+        return self._random is not None
+
+    # ------------------------------------------------------------------ per episode
+    def make_sim(self, terrain: Terrain | None = None) -> HexapodSim:
+        # the gait's swing servo holds a loaded foot (issue #11 item 2: a lifting tripod is not a soft spring)
+        return HexapodSim(self.robot, self.contact, self.control, None, swing_loaded_gain=self.control.swing_loaded_gain,
+                          terrain=terrain if terrain is not None else self.scenario.terrain_spec())
+
+    def begin(self, sc: WalkScenario, sim: HexapodSim) -> HexapodSim:
+        """The episode's gait and ground; a new ground needs a new model (≈ 0.1 s)."""
+        self.terrain = sc.terrain_spec()
+        if self.terrain != sim.terrain:
+            sim = self.make_sim(self.terrain)
+        self.runner = GaitRunner(sc.gait(), self.control, self.legs, self.terrain, measure_steps=True,
+                                 start_xy=np.zeros(2))
+        return sim
+
+    @property
+    def gait(self) -> TripodGait | None:
+        """The robot's own gait schedule now (read by paper-guard's rule and the decider)."""
+        return None if self.runner is None else self.runner.gait
+
+    @property
+    def state(self) -> WalkState | None:
+        return None if self.runner is None else self.runner.state
+
+    # ------------------------------------------------------------------ every tick: the gait's
+    def before_control(self, t, sim, rd, stance, controller) -> None:
+        self.runner.before_control(t, sim, rd, stance, controller)
+
+    def after_control(self, t, rd, stance, controller, motor, servo) -> None:
+        self.runner.after_control(t, rd, stance, controller, motor, servo)
+
+    def on_recovery(self, leg: int | None, t: float, controller) -> str | None:
+        self.runner.on_recovery(leg, t, controller)
+        return None
+
+    def on_resume(self, t: float, rd: Reading, stance: np.ndarray) -> str | None:
+        return self.runner.resume(t, rd, stance)
+
+    @property
+    def gait_running(self) -> bool:
+        return self.state.frozen_at is None
+
+    def job_scores(self, t_end: float, sim: HexapodSim) -> dict:
+        return {"job": "course", **self.runner.job_scores(t_end, sim, course=True)}
 
     def swinging(self) -> np.ndarray:
         return self.state.moving
@@ -281,7 +429,7 @@ class GaitDriver:
         return self.state.copy()
 
     def restore(self, snap: WalkState) -> None:
-        self.state = snap.copy()
+        self.runner.state = snap.copy()
 
     def render(self, renderer, sim: HexapodSim, camera: str) -> np.ndarray:
         return render_frame(renderer, sim, None, camera)      # fixed ground: no Stewart actuators to draw

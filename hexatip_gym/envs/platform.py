@@ -8,7 +8,9 @@ from hexatip_gym.scenarios import SCENARIO_FIELDS, Scenario, load_suite_file, ma
 from hexatip_gym.sim.render import render_frame
 from hexatip_gym.sim.simulator import HexapodSim, check_cargo
 from hexatip_gym.sim.stewart import StewartGeometry, TiltProfile
+from hexatip_gym.envs.gait_driver import MODE_NAMES, GaitRunner
 from hexatip_gym.envs.legs import LegGeometry
+from hexatip_gym.control.gait import reset_observation_time
 
 _NO_LEGS = np.zeros(6, dtype=bool)
 _NO_LEGS.setflags(write=False)
@@ -37,7 +39,8 @@ class PlatformDriver:
 
     def __init__(self, scenario: Scenario | dict | str | None, scen_kw: dict, *, robot: RobotParams,
                  contact: ContactParams, control: ControlParams, legs: LegGeometry):
-        self.robot, self.contact, self.control = robot, contact, control
+        self.robot, self.contact, self.control, self.legs = robot, contact, control, legs
+        self.runner: GaitRunner | None = None     # the deck's job "gait" (None: "hold")
         self.stewart = StewartGeometry()
         self._random: tuple | None = None      # (suite name, overrides) of a randomized suite
         spec = _randomized_suite(scenario)
@@ -91,6 +94,12 @@ class PlatformDriver:
         if sc.has_cargo != sim.has_cargo:
             sim = HexapodSim(self.robot, self.contact, self.control, self.stewart, cargo=sc.has_cargo)
         self._release = self._shift = None
+        self.runner = None
+        gait = sc.deck_gait(reset_observation_time(self.control.settle_s, self.control.control_dt))
+        if gait is not None:
+            stance = np.isin(np.arange(1, 7), sc.stance_legs)
+            self.runner = GaitRunner(gait, self.control, self.legs, None, measure_steps=False,
+                                     start_xy=np.zeros(2), stance=stance)
         if sc.has_cargo:
             self._check_cargo(sc)
             shift = sc.cargo_shift_duration_s > 0
@@ -113,35 +122,70 @@ class PlatformDriver:
             sim.hold_cargo_at(s * dx, s * dy)
         if self._release is not None and t >= self._release - 1e-9:
             sim.release_cargo()       # idempotent; the lashing's state is the physics' (snapshots keep it)
+        if self.runner is not None:
+            self.runner.before_control(t, sim, rd, stance, controller)
 
     def after_control(self, t: float, rd, stance: np.ndarray, controller, motor: np.ndarray, servo: np.ndarray) -> None:
-        """Nothing to add: the stance legs hold their footholds on the plate."""
+        """Holding, nothing to add (the stance legs hold their footholds on the plate); stepping, the gait's."""
+        if self.runner is not None:
+            self.runner.after_control(t, rd, stance, controller, motor, servo)
 
-    def on_recovery(self, leg: int, t: float, controller) -> None:
-        """Nothing to stop: the stance set is the scenario's until the recovery leg lands."""
+    def on_recovery(self, leg: int | None, t: float, controller) -> str | None:
+        """Holding, nothing to stop (the stance set is the scenario's until the recovery leg lands; a plain
+        stop is refused); stepping, the gait stops."""
+        if self.runner is None:
+            return None if leg is not None else "the robot holds its stance (job: hold): there is no gait to stop"
+        self.runner.on_recovery(leg, t, controller)
+        return None
+
+    def on_resume(self, t: float, rd, stance: np.ndarray) -> str | None:
+        if self.runner is None:
+            return "the robot holds its stance (job: hold): there is no gait to resume"
+        return self.runner.resume(t, rd, stance)
+
+    @property
+    def gait(self):
+        """The robot's own gait schedule now (None when holding)."""
+        return None if self.runner is None else self.runner.gait
+
+    @property
+    def gait_running(self) -> bool:
+        return self.runner is not None and self.runner.state.frozen_at is None
+
+    def job_scores(self, t_end: float, sim: HexapodSim) -> dict:
+        if self.runner is None:      # holding still is the whole job: its progress is complete
+            return {"job": "hold", "job_progress": 1.0}
+        return {"job": "gait", **self.runner.job_scores(t_end, sim, course=False)}
 
     def swinging(self) -> np.ndarray:
-        return _NO_LEGS
+        return _NO_LEGS if self.runner is None else self.runner.state.moving
 
     # ------------------------------------------------------------------ info, state, rendering
     def begin_step(self) -> None:
-        pass
+        if self.runner is not None:
+            self.runner.state.events = []
 
     def add_info(self, info: dict, sim: HexapodSim) -> None:
+        if self.runner is not None:
+            info["gait_modes"] = [MODE_NAMES[m] for m in self.runner.state.mode]
+            info["gait_frozen"] = self.runner.state.frozen_at is not None
         if sim.has_cargo:     # issue #13: the crate's true place (ground truth; the robot is not told it)
             info["cargo_offset_m"] = sim.cargo_offset().copy()
             info["cargo_lashed"] = bool(sim.data.eq_active[sim.lash_ids].any())
 
     def end_step(self, info: dict, sim: HexapodSim) -> None:
+        if self.runner is not None and self.runner.state.events:
+            info["gait_events"] = list(self.runner.state.events)
         if sim.has_cargo and "scores" in info:
             # how far the crate slid on the deck over the episode (m, horizontal, torso frame)
             info["scores"]["cargo_shift_m"] = float(np.hypot(*(sim.cargo_offset() - sim.cargo_start)[:2]))
 
-    def snapshot(self) -> None:
-        return None
+    def snapshot(self):
+        return None if self.runner is None else self.runner.state.copy()
 
-    def restore(self, snap: None) -> None:
-        pass
+    def restore(self, snap) -> None:
+        if snap is not None:
+            self.runner.state = snap.copy()
 
     def render(self, renderer, sim: HexapodSim, camera: str) -> np.ndarray:
         return render_frame(renderer, sim, self.stewart, camera)
