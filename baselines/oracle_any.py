@@ -52,8 +52,10 @@ RESUME = {**NOOP, "gait": GAIT_RESUME}
 class OracleAnyPolicy:
     name = "oracle-any"
 
-    def __init__(self, obs_names, env, scripted=SCRIPTED, max_resumes: int = 12):
+    def __init__(self, obs_names, env, make_policy=None, scripted=SCRIPTED, max_resumes: int = 12):
+        """``make_policy(name, env)``: how the scripted methods are built (the registry's, passed in)."""
         self.env = env.unwrapped
+        self.make_policy = make_policy
         if not getattr(self.env, "gait_action", False):
             raise ValueError("oracle-any needs the gait action (gait_action=True: the hard-job suite's env_kwargs)")
         self.scripted, self.max_resumes = tuple(scripted), int(max_resumes)
@@ -131,10 +133,9 @@ class OracleAnyPolicy:
             # 3. stop then resume, by bound
             best, best_plan = self._resumes(saved, best, best_plan)
             # 4. the scripted methods, whole
-            if best[0] < 1.0:
-                from hexatip_gym.baselines import make_policy
+            if best[0] < 1.0 and self.make_policy is not None:
                 for name in self.scripted:
-                    pol = make_policy(name, env)
+                    pol = self.make_policy(name, env)
                     pol.reset(self.seed)
                     key, plan, _ = self._run(root, 0, {}, policy=pol, obs=obs)
                     if key > best:

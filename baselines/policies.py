@@ -30,7 +30,7 @@ def _oracle_any(env, **kw):
     """oracle-any (issue #22): acts at any time — stop, crouch, resume, the scripted methods — searched
     by exact rollouts under the job score (baselines/oracle_any.py; privileged)."""
     from .oracle_any import OracleAnyPolicy
-    return OracleAnyPolicy(env.unwrapped.obs_names, env, **kw)
+    return OracleAnyPolicy(env.unwrapped.obs_names, env, make_policy=make_policy, **kw)
 
 
 def _oracle_seq(env, **kw):

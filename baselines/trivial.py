@@ -45,26 +45,31 @@ class TrivialRule:
         self.name = {"crouch": "crouch-t0", "legs": "legs-down-t0", "crouch-legs": "crouch-legs-t0",
                      "stop": "stop-walking"}[mode]
         self.i_stance = np.array([obs_names.index(f"stance{n}") for n in range(1, 7)])
+        self.i_swinging = np.array([obs_names.index(f"swinging{n}") for n in range(1, 7)])
         self.reset()
 
     def reset(self, seed: int | None = None) -> None:
         self.ticks = 0
         self.done: set[int] = set()       # legs commanded and landed (or given up on)
         self.current: int | None = None   # the leg commanded last, until it lands
-        self.since = 0                    # ticks since it was commanded
+        self.accepted = False             # seen swinging since it was commanded
+        self.since = 0                    # ticks since it was first commanded
 
     def act(self, obs) -> dict:
         self.ticks += 1
+        obs = np.asarray(obs)
         if self.mode == "crouch":
             return {**_leg_down(0, True), "recover": 0} if self.ticks == 1 else NOOP
-        lifted = [int(i) for i in np.flatnonzero(np.asarray(obs)[self.i_stance] < 0.5)]
+        lifted = [int(i) for i in np.flatnonzero(obs[self.i_stance] < 0.5)]
         if self.current is not None:
             self.since += 1
-            # a new command waits for the previous leg's touchdown (the env's rule); a leg whose search
-            # failed is given up after its swing and the search's longest time
-            if self.current in lifted and self.since * 0.02 < SWING_S + 1.0:
-                return NOOP
-            self.done.add(self.current)
+            leg = self.current
+            if leg in lifted and self.since * 0.02 < SWING_S + POSTURE_S + 1.0:
+                # re-sent until the env takes it (a new command waits for the previous leg's touchdown and
+                # the posture ramp's end; an ignored one is not counted), then left to land
+                self.accepted = self.accepted or bool(obs[self.i_swinging[leg]] > 0.5)
+                return NOOP if self.accepted else _leg_down(leg, False)
+            self.done.add(leg)            # landed, or given up on (its touchdown search failed)
             self.current = None
             if self.mode == "stop":
                 return NOOP
@@ -73,5 +78,5 @@ class TrivialRule:
         todo = [i for i in lifted if i not in self.done]
         if not todo:
             return NOOP
-        self.current, self.since = todo[0], 0
+        self.current, self.since, self.accepted = todo[0], 0, False
         return _leg_down(todo[0], self.mode == "crouch-legs" and not self.done)

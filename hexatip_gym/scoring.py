@@ -230,3 +230,13 @@ def job_score(job_progress: float, success: bool) -> float:
     (``success``: not fallen, not slid, no simulation error, statically stable on the last tick) — 0
     after a fall or a slide, whatever was done before it."""
     return float(job_progress) if success else 0.0
+
+
+def with_job(scores: dict, job: dict, n_commands: int) -> dict:
+    """An episode's scores with its job's (issue #22): ``job``, ``job_progress`` and the ground's own
+    (steps or course), ``n_commands``, ``t_first_command`` and the ``score`` (:func:`job_score`)."""
+    scores.update(job)
+    scores["n_commands"] = n_commands
+    scores["t_first_command"] = scores["t_detect"]
+    scores["score"] = job_score(scores["job_progress"], scores["success"])
+    return scores

@@ -13,8 +13,8 @@ seed: 20261223
 env_kwargs: {max_recoveries: 3, posture_action: true, gait_action: true}
 unreachable: redraw
 beyond_friction: redraw
-# a family in which no two reference methods (none, legs-down-t0, paper, paper-guard, oracle-any) differ in
-# score on every development episode is reported but left out of the aggregate; the list is fixed from the
+# a family in which no two reference methods (none, paper, paper-posture, paper-guard, oracle-any) differ in
+# score on any development episode (scripts/saturation.py) is reported but left out of the aggregate; fixed from the
 # development draw (docs/job/dev/) before any test draw is run
 saturated: []
 defaults: {tilt_ramp_s: 0.5, hold_s: 3.0, payload_offset: [0.0, 0.0, 0.3], job: gait}

@@ -31,7 +31,7 @@ from hexatip_gym.envs.obs import observation_layout
 from hexatip_gym.envs.recovery import CommandBook, SwingState, advance_posture
 from hexatip_gym.envs.snapshots import SnapshotMixin
 from hexatip_gym.params import FIELD_SECTION, G, NoiseParams, build_params
-from hexatip_gym.scoring import EpisodeScorer, job_score
+from hexatip_gym.scoring import EpisodeScorer, with_job
 from hexatip_gym.sim.sensors import Reading, SensorSnapshot, SensorSuite
 from hexatip_gym.sim.simulator import HexapodSim, SimState, SimulationDiverged
 
@@ -218,8 +218,7 @@ class HexapodEnv(RecoveryCommandMixin, SnapshotMixin, gym.Env):
         self.frame_skip = self.sim.frame_skip
         self.dt = self.control.control_dt
         self.weight = self.robot.total_mass * G
-        # issue #22: the action advertises the gait key (stop / resume); parse_action accepts it either way
-        self.gait_action = bool(gait_action)
+        self.gait_action = bool(gait_action)     # issue #22: the action advertises the gait key (stop / resume)
         self.action_space = action_space(posture=self.posture_action, gait=self.gait_action)
         self.layout = observation_layout(privileged)
         self.obs_names = self.layout.names
@@ -451,7 +450,6 @@ class HexapodEnv(RecoveryCommandMixin, SnapshotMixin, gym.Env):
         except gym.error.Error:
             return None
 
-
     # ============================================================================== one tick
     def _advance(self, rng: np.random.Generator, swing_active: bool) -> None:
         """Ground and gait → stance control → swing targets → one control tick → new sensor reading."""
@@ -496,13 +494,8 @@ class HexapodEnv(RecoveryCommandMixin, SnapshotMixin, gym.Env):
             raise RuntimeError("call reset() first")
         self._resolve_counterfactual()
         self.scorer.on_cone_drops(self.controller.cone_drops)
-        s = self.scorer.summary(fallen_at_end=self.fallen)
-        # issue #22: the job (scoring.job_score: the fraction of it done, counted only standing where it stood)
-        s.update(self.driver.job_scores(self.t_end, self.sim))
-        s["n_commands"] = self.book.n_commands
-        s["t_first_command"] = s["t_detect"]
-        s["score"] = job_score(s["job_progress"], s["success"])
-        return s
+        return with_job(self.scorer.summary(fallen_at_end=self.fallen), self.driver.job_scores(self.t_end, self.sim),
+                        self.book.n_commands)
 
     def _resolve_counterfactual(self) -> None:
         """Run the pending no-intervention rollout, if any (lazy: see :mod:`hexatip_gym.envs.counterfactual`)."""

@@ -1,0 +1,76 @@
+"""Re-run, from scratch, every evaluation that feeds docs/leaderboard.md and the README's tables, then
+regenerate them (scripts/leaderboard.py).
+
+    python scripts/reproduce.py --list            # the runs and their commands
+    python scripts/reproduce.py                   # all of them (hours on 2 cores: see each run's wall_s)
+    python scripts/reproduce.py --only job-test   # one run (names from --list)
+
+The runs are docs/leaderboard.yaml's ``runs:``: a name, the ``hexatip-evaluate`` arguments and the
+output directory (``--out`` and ``--overwrite`` are added here).  Each run directory gets ``run.json``:
+the command, the commit (``git rev-parse HEAD``, with ``-dirty`` for uncommitted changes), the numerics
+version and the wall time — the leaderboard prints the commit beside its table.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import shlex
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import yaml
+
+from hexatip_gym.params import NUMERICS_VERSION
+
+ROOT = Path(__file__).resolve().parents[1]
+MANIFEST = ROOT / "docs" / "leaderboard.yaml"
+
+
+def commit() -> str:
+    try:
+        c = subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True, text=True, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=ROOT,
+                               capture_output=True, text=True).stdout.strip()
+        return c + ("-dirty" if dirty else "")
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--only", default=None, help="comma-separated run names")
+    ap.add_argument("--list", action="store_true", help="print the runs and exit")
+    args = ap.parse_args(argv)
+    runs = yaml.safe_load(MANIFEST.read_text())["runs"]
+    names = [r["name"] for r in runs]
+    if args.only:
+        want = [x.strip() for x in args.only.split(",") if x.strip()]
+        bad = [x for x in want if x not in names]
+        if bad:
+            ap.error(f"unknown run(s) {bad}; available: {names}")
+        runs = [r for r in runs if r["name"] in want]
+    for r in runs:
+        cmd = ["hexatip-evaluate", *shlex.split(r["args"]), "--out", r["out"], "--overwrite"]
+        if args.list:
+            print(f"{r['name']}: {shlex.join(cmd)}")
+            continue
+        print(f"== {r['name']}: {shlex.join(cmd)}", flush=True)
+        t0 = time.perf_counter()
+        rc = subprocess.run([sys.executable, "-m", "hexatip_gym.cli.evaluate", *cmd[1:]], cwd=ROOT).returncode
+        out = ROOT / r["out"]
+        (out / "run.json").write_text(json.dumps({"name": r["name"], "command": shlex.join(cmd), "commit": commit(),
+                                                  "numerics": NUMERICS_VERSION, "exit": rc,
+                                                  "wall_s": round(time.perf_counter() - t0, 1)}, indent=1) + "\n")
+        if rc not in (0, 1):       # 1: some episodes recorded errors (kept in the records); else stop
+            return rc
+    if not args.list:
+        from leaderboard import main as board      # scripts/leaderboard.py, beside this file
+        return board([])
+    return 0
+
+
+if __name__ == "__main__":
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    sys.exit(main())
