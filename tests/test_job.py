@@ -169,3 +169,22 @@ def test_rescue_needless_harm_by_hand():
     # a saturated family leaves the aggregate, not the per-family table
     m2 = {r["policy"]: r for r in stats.job_summary(recs, saturated=("b",))}["m"]
     assert m2["score_mean"] == pytest.approx(0.45) and m2["score_b"] == 0.0 and m2["saturated"] == ["b"]
+
+
+def test_a_stop_parks_the_legs_it_leaves_hanging():
+    """Stopped mid-swing, the hanging legs rise to the parked pose (q_hold) within PARK_S instead of
+    staying where the stop caught them (held low, a crouch would drive them into the deck)."""
+    env = _env()
+    obs, _ = env.reset(seed=0)
+    u = env.unwrapped
+    names = u.obs_names
+    iq = np.array([[names.index(f"q_{j}{n}") for j in ("theta", "x", "z")] for n in range(1, 7)])
+    for k in range(100):                       # legs 2, 4, 6 swing down from 0.5 s; at 2.5 s they are low
+        obs, *_ = env.step(noop())
+    low = np.asarray(obs)[iq][[1, 3, 5]]
+    obs, _, _, _, info = env.step({**noop(), "gait": GAIT_STOP})
+    assert info["gait"] == "stopped"
+    assert np.abs(low - u.legs.q_hold[[1, 3, 5]]).max() > 0.05      # not parked when stopped
+    for k in range(50):                        # 1 s: the 0.5 s park and the servo's settling
+        obs, *_ = env.step(noop())
+    assert np.abs(np.asarray(obs)[iq][[1, 3, 5]] - u.legs.q_hold[[1, 3, 5]]).max() < 0.02

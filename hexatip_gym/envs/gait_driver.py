@@ -25,6 +25,7 @@ from hexatip_gym.scenarios import WALK_FIELDS, WalkScenario, make_walk_scenario,
 from hexatip_gym.envs.legs import LegGeometry
 
 STANCE, SWING, SEARCH, HOLD, RECOVERY = range(5)
+PARK_S = 0.5          # s; assumed: a stop raises the legs it leaves hanging to the parked pose in half a second
 MODE_NAMES = ("stance", "swing", "search", "hold", "recovery")
 
 
@@ -45,6 +46,7 @@ class WalkState:
     counted: tuple = (math.nan, math.nan)   # per group, the lift-off time of its latest counted step
     resumes: list = field(default_factory=list)      # times the gait was restarted
     ref_offset: np.ndarray | None = None    # (6,3) stance feet off the plan after a resume (until they step)
+    park_from: np.ndarray | None = None     # (6,3) servo targets of the legs left hanging by a stop, at the stop
 
     @classmethod
     def standing(cls, nominal_feet: np.ndarray, gait: TripodGait | None = None) -> WalkState:
@@ -55,7 +57,8 @@ class WalkState:
         return WalkState(self.mode.copy(), self.liftoff_t.copy(), self.liftoff_feet.copy(), self.search_t0.copy(),
                          self.dz.copy(), self.frozen_at, list(self.void_steps), list(self.events), self.gait,
                          self.steps_done, self.counted, list(self.resumes),
-                         None if self.ref_offset is None else self.ref_offset.copy())
+                         None if self.ref_offset is None else self.ref_offset.copy(),
+                         None if self.park_from is None else self.park_from.copy())
 
     @property
     def moving(self) -> np.ndarray:
@@ -102,6 +105,22 @@ class GaitRunner:
         if self.state.frozen_at is None:
             self._damping_feedforward(rd, stance, controller, motor)
             self._gait_servo(t + self.control.control_dt, servo)
+        else:
+            self._park(t + self.control.control_dt, servo)
+
+    def _park(self, t: float, servo: np.ndarray) -> None:
+        """After a stop, the legs it left hanging (mid-swing, maybe just above the ground) are raised to
+        the parked pose ``q_hold`` along a joint-space quintic over ``PARK_S``, as a stopped gait parks its
+        swing legs: held low, a posture change (lowering the body) would drive them into the ground."""
+        w = self.state
+        hold = np.flatnonzero(w.mode == HOLD)
+        if not len(hold):
+            return
+        if w.park_from is None:
+            w.park_from = servo.copy()
+        sig = min(max((t - w.frozen_at) / PARK_S, 0.0), 1.0)
+        b = sig**3 * (10 - 15 * sig + 6 * sig * sig)
+        servo[hold] = w.park_from[hold] + b * (self.legs.q_hold[hold] - w.park_from[hold])
 
     def _gait_update(self, t: float, sim: HexapodSim, rd: Reading, stance: np.ndarray, controller) -> None:
         """Lift-offs, touchdowns and touchdown searches at time t; then the moving stance references."""
@@ -274,6 +293,7 @@ class GaitRunner:
         plan, _ = w.gait.foot_reference(t, self.nominal_feet)
         plan[:, 2] += w.dz
         w.ref_offset = np.where(stance[:, None], rd.feet - plan, 0.0)
+        w.park_from = None
         w.counted = (math.nan, math.nan)
         w.frozen_at = None
         w.resumes.append(t)
