@@ -16,7 +16,7 @@ beyond_friction: redraw
 # a family in which no two reference methods (none, paper, paper-posture, paper-guard, oracle-any) differ in
 # score on any development episode (scripts/saturation.py) is reported but left out of the aggregate; fixed from the
 # development draw (docs/job/dev/) before any test draw is run
-saturated: []
+saturated: []                              # applied to docs/job/dev (--seed 101, 10 methods): every family separates methods
 defaults: {tilt_ramp_s: 0.5, hold_s: 3.0, payload_offset: [0.0, 0.0, 0.3], job: gait}
 distribution:                              # shared by every family unless a family overrides it
   tilt_start_s: [1.0, 2.0]                 # assumed: short run-up (the settle is done by then)

@@ -1,0 +1,55 @@
+# The leaderboard's manifest: the runs that feed it (scripts/reproduce.py runs each as
+# `hexatip-evaluate ARGS --out OUT --overwrite` and writes OUT/run.json with the commit) and the tracks
+# docs/leaderboard.md shows (hexatip_gym/leaderboard.py renders them; scripts/leaderboard.py writes it).
+runs:
+  - name: job-dev
+    out: docs/job/dev
+    args: >-
+      --suite hard-job --seed 101 --workers 2 --no-counterfactual
+      --policy none,crouch-t0,legs-down-t0,crouch-legs-t0,stop-walking,paper,paper-repeat,paper-posture,paper-guard,oracle-any
+  - name: job-test
+    out: docs/job/test
+    args: >-
+      --suite hard-job --workers 2 --no-counterfactual
+      --policy none,crouch-t0,legs-down-t0,crouch-legs-t0,stop-walking,paper,paper-repeat,paper-posture,paper-guard,detect:learned+paper,oracle-any
+  - name: job-test2
+    out: docs/job/test2
+    args: >-
+      --suite hard-job --seed 2 --workers 2 --no-counterfactual
+      --policy none,crouch-t0,legs-down-t0,crouch-legs-t0,stop-walking,paper,paper-repeat,paper-posture,paper-guard,detect:learned+paper,oracle-any
+  - name: paper6
+    out: docs/paper6
+    args: --suite paper6 --workers 2 --policy none,random,table-nearest,paper,oracle
+recovery:
+  - title: the robot has a job (hard-job, v4)
+    about: >
+      56 episodes in 7 families (configs/scenarios/hard-job.yaml): on the deck the robot steps in place
+      with the §5.1 tripod gait, walking (cliff) it walks a course. Score per episode = the fraction of
+      the job done, counted only when it ends standing where it stood (0 after a fall or a slide); mean
+      and IQM over families with stratified-bootstrap 95 % intervals (rliable); rescue / needless / harm
+      against `none` on the same episodes; per-family means on the right. Test draws: the suite's seed
+      and --seed 2 (the development draw --seed 101 chose every design, docs/job/README.md).
+    saturated: []
+    policies: [none, crouch-t0, legs-down-t0, crouch-legs-t0, stop-walking, paper, paper-repeat, paper-posture,
+               paper-guard, "detect:learned+paper", oracle-any]
+    paired:
+      - [paper-guard, paper]
+      - [paper, none]
+      - [crouch-t0, paper]
+      - [legs-down-t0, paper]
+      - [crouch-legs-t0, paper]
+      - [stop-walking, paper]
+      - [oracle-any, none]
+    draws:
+      - {draw: hard-job, records: docs/job/test/episodes.jsonl, command: "hexatip-evaluate --suite hard-job --no-counterfactual --policy ... (scripts/reproduce.py --only job-test)"}
+      - {draw: hard-job --seed 2, records: docs/job/test2/episodes.jsonl, command: "hexatip-evaluate --suite hard-job --seed 2 --no-counterfactual --policy ... (scripts/reproduce.py --only job-test2)"}
+detection:
+  - title: tip-over detection (detect, numerics 1)
+    about: >
+      One no-intervention rollout per episode; a detection is timely if it fires at or before t_last on a
+      recoverable fall, a false alarm if it fires on an episode that would not fall (docs/detection/track.md).
+      These records predate run.json's commit field (made before this round; the physics they use is
+      unchanged: the detect suites hold the paper's tripod).
+    draws:
+      - {draw: detect, csv: docs/detection/detect/detection.csv, command: "hexatip-evaluate --detectors all --suite detect"}
+      - {draw: detect --seed 1, csv: docs/detection/detect-seed1/detection.csv, command: "hexatip-evaluate --detectors all --suite detect --seed 1"}
