@@ -21,9 +21,11 @@ class RecoveryCommandMixin:
         running = self.driver.gait_running
         if cmd.gait == GAIT_STOP and leg is None and not running:
             return {"command": "rejected", "action_rejected": "no running gait to stop (job: hold, or stopped already)"}
-        if cmd.posture is not None and running and leg is None and cmd.gait != GAIT_STOP:
+        if cmd.posture is not None and running and leg is None and cmd.gait != GAIT_STOP and self.gait_action:
             # the gait's swing plan is for the body's nominal height and place: a real controller re-plans
-            # it for a new posture; this one does not, so the posture waits for the gait to stop
+            # it for a new posture; this one does not, so the posture waits for the gait to stop.  Without
+            # the gait action (the suites before issue #22) such a posture is accepted as it was, though the
+            # running gait overwrites the references it shifts (so it does nearly nothing): the v3 records
             return {"command": "rejected", "action_rejected": "a posture change needs the gait stopped "
                                                               "(give it with a leg command or gait = 1)"}
         feet = self.sensors.last.feet
