@@ -1,6 +1,7 @@
 """evaluate.py end to end: table, episodes.jsonl, summary.csv, plots; results independent of --workers."""
 import csv
 import json
+import os
 
 import pytest
 
@@ -125,10 +126,12 @@ def test_a_raising_episode_is_recorded_and_the_run_finishes(bad_suite, tmp_path,
 
 def test_existing_out_is_refused_and_resume_continues(suite, tmp_path, capsys):
     out = tmp_path / "run"
-    assert evaluate.main(["--policy", "none", "--suite", suite, "--workers", "1", "--episodes", "1", "--out", str(out)]) == 0
+    assert evaluate.main(["--policy", "none", "--suite", suite, "--workers", "1", "--out", str(out)]) == 0
     with pytest.raises(SystemExit, match="exists"):
         evaluate.main(["--policy", "none", "--suite", suite, "--workers", "1", "--out", str(out)])
     capsys.readouterr()
+    path = out / "episodes.jsonl"
+    path.write_text(path.read_text().splitlines()[0] + "\n")      # as if killed after the first episode
     # --resume runs only the missing episode and ends with both, in suite order
     assert evaluate.main(["--policy", "none", "--suite", suite, "--workers", "1", "--out", str(out), "--resume"]) == 0
     assert "(1 run now)" in capsys.readouterr().out
@@ -139,14 +142,88 @@ def test_existing_out_is_refused_and_resume_continues(suite, tmp_path, capsys):
     assert evaluate.main(["--policy", "none", "--suite", suite, "--workers", "1", "--episodes", "1", "--out", str(out),
                           "--overwrite"]) == 0
     assert not (out / "confusion.csv").exists()
+    assert json.loads((out / evaluate.SETTINGS_FILE).read_text())["episodes"] == 1      # the new run's settings
     assert len(open(out / "episodes.jsonl").readlines()) == 1
 
 
-def test_unwritable_out_fails_before_the_run(suite, tmp_path):
+@pytest.mark.parametrize("sub", ["", "sub"])
+def test_unwritable_out_fails_before_the_run(suite, tmp_path, capsys, sub):
+    """--out onto a file (or below one): one line, exit 2, not a traceback after the run."""
     blocker = tmp_path / "file"
     blocker.write_text("")
-    with pytest.raises((OSError, SystemExit)):
-        evaluate.main(["--policy", "none", "--suite", suite, "--workers", "1", "--out", str(blocker / "sub")])
+    with pytest.raises(SystemExit) as e:
+        evaluate.main(["--policy", "none", "--suite", suite, "--workers", "1", "--out", str(blocker / sub)])
+    assert e.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--out" in err[0] and "Traceback" not in err[0]
+    assert blocker.read_text() == ""
+
+
+def test_a_second_run_into_a_locked_out_is_refused(suite, tmp_path, capsys):
+    """Issue #26.2: while one run holds --out, another (even --resume) exits 2 at once, changing nothing."""
+    out = tmp_path / "run"
+    with evaluate.hold_out(out):                # what the first run holds for its whole life
+        (out / "episodes.jsonl").write_text('{"first": 1}\n')
+        for extra in ([], ["--resume"], ["--overwrite"]):
+            with pytest.raises(SystemExit) as e:
+                evaluate.main(["--policy", "random", "--suite", suite, "--workers", "1", "--out", str(out), *extra])
+            assert e.value.code == 2
+            err = capsys.readouterr().err.strip().splitlines()
+            assert len(err) == 1 and "in use by another evaluate run" in err[0] and str(os.getpid()) in err[0]
+        assert (out / "episodes.jsonl").read_text() == '{"first": 1}\n'
+    assert evaluate.main(["--policy", "none", "--suite", suite, "--workers", "1", "--episodes", "1",
+                          "--out", str(out), "--overwrite"]) == 0                 # released when the run ends
+
+
+def test_a_second_process_is_refused_while_the_first_runs(suite, tmp_path):
+    """The lock is the kernel's (flock): a second evaluate process is refused, and the first one's records
+    are all there when it ends."""
+    import subprocess
+    import sys
+    out = tmp_path / "run"
+    with evaluate.hold_out(out):
+        r = subprocess.run([sys.executable, "-m", "hexatip_gym.cli.evaluate", "--policy", "random", "--suite", suite,
+                            "--out", str(out), "--resume"], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2, r.stderr
+    assert r.stderr.count("\n") == 1 and "in use" in r.stderr
+
+
+def test_resume_with_other_settings_is_refused(suite, tmp_path, capsys):
+    """Issue #26.3: --resume with other policies / episodes / counterfactual / seed is refused (exit 2) and
+    the finished records stay as they were."""
+    out = tmp_path / "run"
+    assert evaluate.main(["--policy", "none,threshold", "--suite", suite, "--workers", "1", "--out", str(out)]) == 0
+    before = (out / "episodes.jsonl").read_text()
+    assert before.count("\n") == 4
+    for changed in (["--policy", "none"], ["--policy", "none,threshold", "--episodes", "1"],
+                    ["--policy", "none,threshold", "--no-counterfactual"], ["--policy", "none,threshold", "--seed", "3"]):
+        capsys.readouterr()
+        with pytest.raises(SystemExit) as e:
+            evaluate.main(["--suite", suite, "--workers", "1", "--out", str(out), "--resume", *changed])
+        assert e.value.code == 2, changed
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and "other settings" in err[0], (changed, err)
+        assert (out / "episodes.jsonl").read_text() == before
+    # the same settings: nothing to run, every record kept
+    assert evaluate.main(["--policy", "none,threshold", "--suite", suite, "--workers", "1", "--out", str(out),
+                          "--resume"]) == 0
+    assert (out / "episodes.jsonl").read_text() == before
+
+
+def test_resume_of_a_run_without_recorded_settings_checks_its_records(suite, tmp_path, capsys):
+    """A run from before run_settings.json: --resume refuses records that are not episodes of this run."""
+    out = tmp_path / "run"
+    assert evaluate.main(["--policy", "none,threshold", "--suite", suite, "--workers", "1", "--out", str(out)]) == 0
+    (out / evaluate.SETTINGS_FILE).unlink()
+    before = (out / "episodes.jsonl").read_text()
+    with pytest.raises(SystemExit) as e:
+        evaluate.main(["--policy", "none", "--suite", suite, "--workers", "1", "--out", str(out), "--resume"])
+    assert e.value.code == 2 and "not episodes of this run" in capsys.readouterr().err
+    assert (out / "episodes.jsonl").read_text() == before
+    assert evaluate.main(["--policy", "none,threshold", "--suite", suite, "--workers", "1", "--out", str(out),
+                          "--resume"]) == 0
+    assert (out / "episodes.jsonl").read_text() == before
+    assert json.loads((out / evaluate.SETTINGS_FILE).read_text())["policies"] == ["none", "threshold"]
 
 
 def test_plots_for_a_ppo_policy_name_are_plain_file_names():

@@ -18,6 +18,7 @@ errors.  ``--plots DIR`` draws per-episode figures like the paper's Fig. 6.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import csv
 import json
 import math
@@ -341,8 +342,84 @@ def run_jobs_ray(jobs: list[dict], workers: int, on_result, address: str | None 
 
 
 # ============================================================================== output directory
-def prepare_out(out: Path, resume: bool, overwrite: bool) -> list[dict]:
-    """Check ``out`` is writable now (not after the run); return the records of a run to resume."""
+SETTINGS_FILE = "run_settings.json"      # beside episodes.jsonl: what the records were made with (--resume checks it)
+LOCK_FILE = ".lock"                      # held (flock) by the one run writing into the directory
+
+
+def _refuse(msg: str):
+    """One line on stderr and exit status 2 (a usage error, like argparse's): nothing was run or changed."""
+    print(f"error: {msg}", file=sys.stderr)
+    raise SystemExit(2)
+
+
+@contextlib.contextmanager
+def hold_out(out: Path | None):
+    """Hold an exclusive lock on ``out`` for the whole run: a second run into the same directory would
+    interleave its records with this one's and its final rewrite would drop them, so it is refused.
+    The lock file stays (removing it would let a third run lock a different inode); the kernel releases
+    the lock when this process ends, however it ends."""
+    if out is None:
+        yield
+        return
+    import fcntl
+    if out.exists() and not out.is_dir():
+        _refuse(f"--out {out} is a file, not a directory")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        fd = os.open(out / LOCK_FILE, os.O_RDWR | os.O_CREAT, 0o644)
+    except OSError as e:
+        _refuse(f"--out {out}: cannot write there ({e.strerror or e})")
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.pread(fd, 32, 0).decode(errors="replace").strip() or "?"
+            _refuse(f"--out {out} is in use by another evaluate run (pid {holder}); wait for it or use another --out")
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+        yield
+    finally:
+        os.close(fd)                        # releases the lock
+
+
+def run_settings(args) -> dict:
+    """What a run's records depend on (not --workers / --backend: the records do not), as JSON values."""
+    env_kwargs = {s: load_suite_file(s).get("env_kwargs", {}) for s in args.suites}
+    return json.loads(json.dumps({"suites": args.suites, "seed": args.seed, "policies": args.policies,
+                                  "episodes": args.episodes, "counterfactual": not args.no_counterfactual,
+                                  "env_kwargs": env_kwargs, "numerics": NUMERICS_VERSION}))
+
+
+def check_settings(out: Path, settings: dict, done: list[dict], jobs: list[dict]) -> None:
+    """--resume: refuse to continue a run made with other settings (its records would be mixed with, or
+    replaced by, records of another experiment)."""
+    path = out / SETTINGS_FILE
+    if path.exists():
+        try:
+            recorded = json.loads(path.read_text())
+        except json.JSONDecodeError as e:
+            _refuse(f"--resume: {path} is not JSON ({e}); use --overwrite to start again")
+        diff = [f"{k} {recorded.get(k)!r} → {v!r}" for k, v in settings.items() if recorded.get(k) != v]
+        if diff:
+            _refuse(f"--resume: the run in {out} was made with other settings ({'; '.join(diff)}); "
+                    "rerun with its arguments, or use --overwrite or another --out")
+        return
+    # a run from before the settings were recorded: its records must all be episodes of this run
+    keys = {job_key(j) for j in jobs}
+    cf = settings["counterfactual"]
+    stray = [r for r in done if job_key(r) not in keys or r.get("counterfactual", True) != cf
+             or r.get("numerics") != NUMERICS_VERSION]
+    if stray:
+        _refuse(f"--resume: {len(stray)} record(s) in {out} are not episodes of this run (first: {job_key(stray[0])}, "
+                f"counterfactual {stray[0].get('counterfactual')}, numerics {stray[0].get('numerics')}); "
+                "rerun with that run's arguments, or use --overwrite or another --out")
+
+
+def prepare_out(out: Path, resume: bool, overwrite: bool, settings: dict | None = None,
+                jobs: list[dict] | None = None) -> list[dict]:
+    """Check ``out`` is writable now (not after the run); return the records of a run to resume.
+    Call it under :func:`hold_out`.  With ``settings``, a resumed run must have been made with them
+    (:func:`check_settings`) and they are written beside the records."""
     out.mkdir(parents=True, exist_ok=True)
     path = out / "episodes.jsonl"
     if path.exists() and not (resume or overwrite):
@@ -356,9 +433,15 @@ def prepare_out(out: Path, resume: bool, overwrite: bool) -> list[dict]:
                 continue
             if not rec.get("error"):
                 done.append(rec)
+    if resume and settings is not None and (done or (out / SETTINGS_FILE).exists()):
+        check_settings(out, settings, done, jobs or [])
     if overwrite or not resume:
-        for stale in ("episodes.jsonl", "summary.csv", "confusion.csv"):
+        for stale in ("episodes.jsonl", "summary.csv", "confusion.csv", SETTINGS_FILE):
             (out / stale).unlink(missing_ok=True)
+    if settings is not None and not (out / SETTINGS_FILE).exists():
+        tmp = out / (SETTINGS_FILE + ".tmp")
+        tmp.write_text(json.dumps(settings, indent=1) + "\n")
+        tmp.replace(out / SETTINGS_FILE)
     with open(path, "w") as f:                 # proves the directory is writable before any episode runs
         for rec in done:
             f.write(json.dumps(rec) + "\n")
@@ -477,12 +560,17 @@ def run_detection_track(args) -> int:
 
 def main(argv=None) -> int:
     args = parse_args(argv)
-    if args.detectors is not None:
-        return run_detection_track(args)
+    with hold_out(args.out):                   # one run at a time writes into --out
+        if args.detectors is not None:
+            return run_detection_track(args)
+        return _run_policies(args)
+
+
+def _run_policies(args) -> int:
     from tqdm import tqdm
 
     jobs = make_jobs(args)
-    done = prepare_out(args.out, args.resume, args.overwrite) if args.out else []
+    done = prepare_out(args.out, args.resume, args.overwrite, run_settings(args), jobs) if args.out else []
     finished = {job_key(r): (r, None) for r in done}
     todo = [j for j in jobs if job_key(j) not in finished]
     if args.plots:
@@ -515,6 +603,8 @@ def main(argv=None) -> int:
             stream.close()
     wall = time.perf_counter() - t0
     records = [finished[job_key(j)][0] for j in jobs if job_key(j) in finished]   # suite order
+    keys = {job_key(j) for j in jobs}
+    records += [r for r in done if job_key(r) not in keys]     # never drop a finished record (none, if checked)
     rows = summarize(records)
     print()
     print(format_table(rows, args.format))
