@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 import hexatip_gym  # noqa: F401
+import hexatip_gym.envs.vector_entry  # noqa: F401  (imported here: see the dropped-env test)
 from hexatip_gym.commands import NOOP
 
 SHORT = dict(name="short", stance="135", tilt_azimuth_deg=90.0, tilt_peak_deg=-6.0, tilt_rate_deg_s=6.0,
@@ -195,3 +196,129 @@ def test_worker_errors_reach_the_caller_and_close_ends_the_workers():
             os.kill(pid, 0)
     with pytest.raises(RuntimeError, match="closed"):
         a.step(bad)
+
+
+def _plain(scores: dict) -> str:
+    """An episode's scores as one comparable string: numpy scalars as Python values, the clock left out."""
+    val = lambda v: v.tolist() if isinstance(v, (np.ndarray, np.generic)) else v  # noqa: E731
+    return repr(sorted((k, val(v)) for k, v in scores.items() if k not in WALL_CLOCK))
+
+
+def _rejected_run(n, workers, steps=140):
+    """A vector run of n robots where some steps are rejected (a NaN or an out-of-range leg in one
+    robot's action): per robot, the (obs bytes, reward, terminated, truncated, scores) of each accepted
+    step, and the number of rejected steps (each must raise ValueError)."""
+    env = _vec(n, num_workers=workers, scenario=SHORT, counterfactual=False)
+    env.reset(seed=5)
+    rng = np.random.default_rng(1)
+    out, rejected = [[] for _ in range(n)], 0
+    for t in range(steps):
+        acts = _actions(n, t, rng)
+        if t % 9 == 4:                               # robot t % n sends a bad action: the whole step is refused
+            bad = {k: v.copy() for k, v in acts.items()}
+            if t % 2:
+                bad["foothold"] = bad["foothold"].astype(float)
+                bad["foothold"][t % n] = np.nan
+            else:
+                bad["leg"][t % n] = 6
+            with pytest.raises(ValueError):
+                env.step(bad)
+            rejected += 1
+        obs, r, te, tr, info = env.step(acts)
+        for k in range(n):
+            sc = info.get("scores", {})
+            scores = {key: v[k] for key, v in sc.items() if not key.startswith("_") and sc["_" + key][k]}
+            out[k].append((obs[k].tobytes(), float(r[k]), bool(te[k]), bool(tr[k]), _plain(scores)))
+    env.close()
+    return out, rejected
+
+
+def _single_runs(n, steps=140):
+    """The same accepted actions played by single envs seeded 5 + k, with the vector's NEXT_STEP autoreset."""
+    rng = np.random.default_rng(1)
+    envs = [gym.make("hexatip_gym/HexapodTip-v0", scenario=SHORT, counterfactual=False, info_level="lean")
+            for _ in range(n)]
+    for k, e in enumerate(envs):
+        e.reset(seed=5 + k)
+    ended = [False] * n
+    out = [[] for _ in range(n)]
+    for t in range(steps):
+        acts = _actions(n, t, rng)
+        for k, e in enumerate(envs):
+            if ended[k]:
+                obs, _ = e.reset()
+                r, te, tr, scores = 0.0, False, False, {}
+            else:
+                obs, r, te, tr, info = e.step({key: v[k] for key, v in acts.items()})
+                scores = info.get("scores", {}) if (te or tr) else {}
+            ended[k] = te or tr
+            out[k].append((obs.tobytes(), float(r), bool(te), bool(tr), _plain(scores)))
+    for e in envs:
+        e.close()
+    return out
+
+
+def test_a_rejected_step_changes_nothing_in_any_worker():
+    """Issue #26.1: a bad action in one robot is refused before any worker steps, with 1, 2 or 3 workers
+    (blocks 3, 2+1, 1+1+1): every robot's accepted steps are its single env's, byte for byte, including
+    the scores of the episodes that end and the autoresets after."""
+    n = 3
+    want = _single_runs(n)
+    assert sum(step[2] or step[3] for robot in want for step in robot) >= n     # episodes end in the run
+    for workers in (1, 2, 3):
+        got, rejected = _rejected_run(n, workers)
+        assert rejected >= 10
+        for k in range(n):
+            for t, (g, w) in enumerate(zip(got[k], want[k])):
+                assert g == w, (workers, k, t)
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_a_bad_seed_is_refused_before_any_robot_resets(workers):
+    """Issue #26.8: seed=True was taken as 1 (bool is an int to Python); now one ValueError, for any workers."""
+    env = _vec(2, num_workers=workers, scenario=SHORT)
+    try:
+        for seed in (True, np.bool_(False), -1, 1.5, "7", [0, True], [0, 2.0], [0, -3]):
+            with pytest.raises(ValueError, match="seed"):
+                env.reset(seed=seed)
+        env.reset(seed=[3, None])                   # a good one still works
+    finally:
+        env.close()
+
+
+def test_a_dropped_sharded_env_ends_its_workers():
+    """Issue #26.6: a sharded vector env garbage-collected without close() ends its worker processes
+    (as Gymnasium's AsyncVectorEnv does), and its finalizer does not keep it alive.  (The entry-point
+    module is imported at the top of this file: the first import of it loads PyOpenGL, which keeps its
+    ImportError for OpenGL_accelerate, and with it the frames of that first make_vec and the env in them.)"""
+    import gc
+    import weakref
+    env = _vec(2, num_workers=2, scenario=SHORT)
+    pids, ref = env.worker_pids, weakref.ref(env)
+    fds = len(os.listdir("/proc/self/fd"))
+    del env
+    gc.collect()
+    assert ref() is None
+    deadline = time.time() + 15
+    alive = list(pids)
+    while alive and time.time() < deadline:
+        alive = [p for p in alive if _alive(p)]
+        time.sleep(0.05)
+    assert not alive
+    assert len(os.listdir("/proc/self/fd")) <= fds - 2          # its two pipes are closed
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    return True
+
+
+def test_the_default_worker_timeout_is_minutes_not_a_quarter_hour():
+    """Issue #26.8: a hung worker is given up on after 120 s by default (was 900 s)."""
+    import inspect
+
+    from hexatip_gym.envs.sharded import HexapodShardedVectorEnv
+    assert inspect.signature(HexapodShardedVectorEnv).parameters["worker_timeout_s"].default == 120.0

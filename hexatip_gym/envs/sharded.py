@@ -28,13 +28,14 @@ from __future__ import annotations
 import multiprocessing as mp
 import pickle
 import traceback
+import weakref
 from typing import Any
 
 import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from hexatip_gym.envs.vector import HexapodVectorEnv, env_class, put_info_value, robot_seeds
+from hexatip_gym.envs.vector import HexapodVectorEnv, env_class, parse_actions, put_info_value, robot_seeds
 
 
 def _portable(exc: BaseException) -> BaseException:
@@ -81,6 +82,26 @@ def _worker(conn, kind: str, n: int, kwargs: dict) -> None:
     conn.close()
 
 
+def _end_workers(procs: list, conns: list) -> None:
+    """Ask each worker to close, kill the ones that do not end, close the pipes (close(), or the env's
+    finalizer when it is dropped unclosed or at interpreter exit)."""
+    for conn in conns:
+        if conn is not None:
+            try:
+                conn.send(("close", None))
+            except (OSError, ValueError):
+                pass
+    for p in procs:
+        if p is not None:
+            p.join(5.0)
+            if p.is_alive():
+                p.kill()
+                p.join(5.0)
+    for conn in conns:
+        if conn is not None:
+            conn.close()
+
+
 class _Lost(Exception):
     """A worker died or did not answer in time (internal: turned into truncated, flagged episodes)."""
 
@@ -118,7 +139,7 @@ class HexapodShardedVectorEnv(VectorEnv):
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
 
     def __init__(self, kind: str, num_envs: int, num_workers: int, *, context: str = "spawn",
-                 worker_timeout_s: float = 900.0, **kwargs: Any):
+                 worker_timeout_s: float = 120.0, **kwargs: Any):
         for name, v in (("num_envs", num_envs), ("num_workers", num_workers)):
             if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
                 raise ValueError(f"{name} must be a positive integer, got {v!r}")
@@ -143,7 +164,11 @@ class HexapodShardedVectorEnv(VectorEnv):
         self._fresh: list = [None] * w        # a restarted worker's reset (obs, info), returned on the next step
         self._restarts = [0] * w
         self._seeds: list = [None] * self.num_envs
+        self._ended = np.zeros(self.num_envs, dtype=bool)   # robots that autoreset on the next step
         self._closed_workers = False
+        # a vector dropped without close() (or still open at interpreter exit) ends its workers and
+        # pipes all the same; the finalizer holds the lists, not self, so it does not keep self alive
+        self._finalizer = weakref.finalize(self, _end_workers, self._procs, self._conns)
         try:
             for j in range(w):
                 self._start(j)
@@ -182,12 +207,16 @@ class HexapodShardedVectorEnv(VectorEnv):
             self._obs[a:b] = obs
             infos = _merge_info(infos, info, a, self.num_envs)
         self._fresh = [None] * self.num_workers
+        self._ended[:] = False
         return self._obs.copy(), infos
 
     def step(self, actions):
         self._check_open()
         parts = self._split(actions)
         n = self.num_envs
+        # every robot's action is checked here, before any worker steps: a rejected batch raises with
+        # all robots where they were (a worker's own check would come after the others had stepped)
+        parse_actions(actions, n, self._ended)
         for j, part in enumerate(parts):
             if self._fresh[j] is None:
                 self._send(j, ("step", part), restart=False)
@@ -219,6 +248,7 @@ class HexapodShardedVectorEnv(VectorEnv):
             infos = _merge_info(infos, info, a, n)
         if error is not None:
             raise error
+        self._ended = terminated | truncated
         return self._obs.copy(), rewards, terminated, truncated, infos
 
     @property
@@ -303,21 +333,7 @@ class HexapodShardedVectorEnv(VectorEnv):
         if getattr(self, "_closed_workers", True):
             return
         self._closed_workers = True
-        for conn in self._conns:
-            if conn is not None:
-                try:
-                    conn.send(("close", None))
-                except (OSError, ValueError):
-                    pass
-        for p in self._procs:
-            if p is not None:
-                p.join(5.0)
-                if p.is_alive():
-                    p.kill()
-                    p.join(5.0)
-        for conn in self._conns:
-            if conn is not None:
-                conn.close()
+        self._finalizer()
 
     def _split(self, actions) -> list:
         """Per-worker slices of a batched Dict action (dict of arrays) or of a sequence of single actions;

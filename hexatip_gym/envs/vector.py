@@ -32,7 +32,7 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from hexatip_gym.commands import ACTION_KEYS
+from hexatip_gym.commands import ACTION_KEYS, parse_action
 from hexatip_gym.sim.simulator import SimulationDiverged
 
 
@@ -45,14 +45,26 @@ def _physics(sims: list) -> None:
         sim.physics()
 
 
+def _is_seed(s) -> bool:
+    return isinstance(s, (int, np.integer)) and not isinstance(s, (bool, np.bool_)) and s >= 0
+
+
 def robot_seeds(seed, n: int) -> list:
     """The robots' reset seeds: ``s + k`` for a vector seeded ``s`` (robot k is then the single env seeded
     s + k), None for all if unseeded, or a list of n seeds as given."""
-    if seed is None or isinstance(seed, (int, np.integer)):
+    # checked here, for all robots, before any resets (True is an int to Python, 1.5 would fail in one robot)
+    if seed is None or _is_seed(seed):
         return [None if seed is None else int(seed) + k for k in range(n)]
-    seeds = list(seed)
+    try:
+        seeds = list(seed)
+    except TypeError:
+        raise ValueError(f"seed must be a non-negative int, a list of {n} such ints (or None) or None, "
+                         f"got {seed!r}") from None
     if len(seeds) != n:
         raise ValueError(f"got {len(seeds)} seeds for {n} envs")
+    bad = [s for s in seeds if not (s is None or _is_seed(s))]
+    if bad:
+        raise ValueError(f"seeds must be non-negative ints or None, got {bad[0]!r}")
     return seeds
 
 
@@ -121,12 +133,8 @@ class HexapodVectorEnv(VectorEnv):
         return self._obs.copy(), infos
 
     def step(self, actions):
-        noop = self._noop_mask(actions)
-        if noop is None:
-            actions = self._split(actions)
-        else:                                   # a batched no-op is None (parse_action's result) per robot
-            batch, keys = actions, list(actions)
-            actions = [None if noop[k] else {key: batch[key][k] for key in keys} for k in range(self.num_envs)]
+        # every robot's action is checked before any robot begins its step: a rejected one changes nothing
+        cmds = parse_actions(actions, self.num_envs, self._autoreset)
         n = self.num_envs
         rewards = np.zeros(n)
         terminated = np.zeros(n, dtype=bool)
@@ -139,7 +147,7 @@ class HexapodVectorEnv(VectorEnv):
                 self._obs[k], info = env.reset()
                 infos = self._add_info(infos, info, k)
                 continue
-            rw, ev = env._begin_step(actions[k], parsed=actions[k] is None)
+            rw, ev = env._begin_step(cmds[k], parsed=True)
             if env.sim_error is None:           # (a divergence in reset is flagged: no physics then)
                 try:
                     env.sim.apply(env._control(swing_active=True), env.servo)
@@ -215,40 +223,55 @@ class HexapodVectorEnv(VectorEnv):
         for f in futures:
             f.result()
 
-    def _noop_mask(self, actions) -> np.ndarray | None:
-        """For a batched Dict action of the four plain keys: the robots whose action is a valid no-op
-        (recover 0, leg in 0..5, finite Box values of the right shape and a real dtype), for which
-        ``parse_action`` returns None — found for the whole batch in a few numpy calls instead of a
-        parse per robot; the other robots are parsed alone (same commands, same errors in the same
-        order).  None for any other form of ``actions`` (every robot is then parsed alone)."""
-        if not isinstance(actions, dict) or actions.keys() != ACTION_KEYS:
-            return None
-        n = self.num_envs
-        rec, leg, fh, st = actions["recover"], actions["leg"], actions["foothold"], actions["swing_time"]
-        if not (type(rec) is np.ndarray and type(leg) is np.ndarray and type(fh) is np.ndarray
-                and type(st) is np.ndarray):
-            return None
-        if rec.shape != (n,) or leg.shape != (n,) or fh.shape != (n, 2) or st.shape != (n, 1):
-            return None
-        if rec.dtype.kind not in "iu" or leg.dtype.kind not in "iu" or fh.dtype.kind not in "iuf" \
-                or st.dtype.kind not in "iuf":
-            return None
-        ok = (rec == 0) & (leg >= 0) & (leg < 6)
-        if fh.dtype.kind == "f":
-            ok &= np.isfinite(fh).all(axis=1)
-        if st.dtype.kind == "f":
-            ok &= np.isfinite(st).all(axis=1)
-        return ok
 
-    def _split(self, actions) -> list:
-        """Per-robot actions from a batched Dict action (dict of arrays), or a sequence of single actions."""
-        if isinstance(actions, dict):
-            keys = list(actions)
-            return [{key: actions[key][k] for key in keys} for k in range(self.num_envs)]
-        actions = list(actions)
-        if len(actions) != self.num_envs:
-            raise ValueError(f"got {len(actions)} actions for {self.num_envs} envs")
-        return actions
+def noop_mask(actions, n: int) -> np.ndarray | None:
+    """For a batched Dict action of the four plain keys: the robots whose action is a valid no-op
+    (recover 0, leg in 0..5, finite Box values of the right shape and a real dtype), for which
+    ``parse_action`` returns None — found for the whole batch in a few numpy calls instead of a
+    parse per robot; the other robots are parsed alone (same commands, same errors in the same
+    order).  None for any other form of ``actions`` (every robot is then parsed alone)."""
+    if not isinstance(actions, dict) or actions.keys() != ACTION_KEYS:
+        return None
+    rec, leg, fh, st = actions["recover"], actions["leg"], actions["foothold"], actions["swing_time"]
+    if not (type(rec) is np.ndarray and type(leg) is np.ndarray and type(fh) is np.ndarray
+            and type(st) is np.ndarray):
+        return None
+    if rec.shape != (n,) or leg.shape != (n,) or fh.shape != (n, 2) or st.shape != (n, 1):
+        return None
+    if rec.dtype.kind not in "iu" or leg.dtype.kind not in "iu" or fh.dtype.kind not in "iuf" \
+            or st.dtype.kind not in "iuf":
+        return None
+    ok = (rec == 0) & (leg >= 0) & (leg < 6)
+    if fh.dtype.kind == "f":
+        ok &= np.isfinite(fh).all(axis=1)
+    if st.dtype.kind == "f":
+        ok &= np.isfinite(st).all(axis=1)
+    return ok
+
+
+def split_actions(actions, n: int) -> list:
+    """Per-robot actions from a batched Dict action (dict of arrays), or a sequence of single actions."""
+    if isinstance(actions, dict):
+        keys = list(actions)
+        return [{key: actions[key][k] for key in keys} for k in range(n)]
+    actions = list(actions)
+    if len(actions) != n:
+        raise ValueError(f"got {len(actions)} actions for {n} envs")
+    return actions
+
+
+def parse_actions(actions, n: int, skip: np.ndarray | None = None) -> list:
+    """Every robot's command (:func:`parse_action`'s result, None for a no-op and for the robots in
+    ``skip``, whose action is ignored: they autoreset on this step), all parsed before any robot steps,
+    so that a rejected action raises with nothing changed in any robot (the sharded env checks the batch
+    this way in its main process before any worker steps).  The first rejected robot's error is raised."""
+    noop = noop_mask(actions, n)
+    if noop is None:
+        per = split_actions(actions, n)
+        return [None if skip is not None and skip[k] else parse_action(a) for k, a in enumerate(per)]
+    keys = list(actions)
+    return [None if noop[k] or (skip is not None and skip[k]) else parse_action({key: actions[key][k] for key in keys})
+            for k in range(n)]
 
 
 def env_class(kind: str) -> type:
@@ -261,4 +284,4 @@ def env_class(kind: str) -> type:
     raise ValueError(f"kind must be 'tip' or 'walk', got {kind!r}")
 
 
-__all__ = ["HexapodVectorEnv", "env_class", "put_info_value", "robot_seeds"]
+__all__ = ["HexapodVectorEnv", "env_class", "noop_mask", "parse_actions", "put_info_value", "robot_seeds", "split_actions"]
