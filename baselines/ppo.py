@@ -9,6 +9,7 @@ features (deterministic: the most likely action under the action mask), the swin
 from __future__ import annotations
 
 import json
+import math
 import zipfile
 from pathlib import Path
 
@@ -24,6 +25,86 @@ class UntrustedModelError(ValueError):
     """A model file that does not hold what a weights-only load needs (or holds more than data)."""
 
 
+# The budget a model file must fit before anything in it is unpacked or built.  The shipped models are
+# under 1 MB (the largest member 0.6 MB, at most 38 members); these limits are ~50x that, and keep the
+# peak memory of refusing a crafted file (a 3 MB zip of a 3 GiB policy.pth, a 1e9-wide layer) far below
+# what loading it would take.
+MAX_FILE_BYTES = 32 << 20           # the archive on disk
+MAX_MEMBER_BYTES = 32 << 20         # one member, unpacked (the central directory's size; zipfile reads no more)
+MAX_TOTAL_BYTES = 64 << 20          # all members, unpacked
+MAX_META_BYTES = 4 << 20            # SB3's JSON 'data' entry (the shipped ones: ~20 kB)
+MAX_MEMBERS = 1024                  # each costs a ZipInfo before any check could see it
+MAX_PARAMETERS = 8_000_000          # the network built from the metadata (float32: 32 MB)
+MAX_WIDTH = 8192                    # any one dimension (observation size, layer width, action choices)
+
+
+def check_archive(path: str | Path) -> list[str]:
+    """The member names of the zip archive ``path`` (an SB3 model or a torch ``.pt`` file), after checking
+    its size, member count and every member's unpacked size against the budget above — from the end
+    record and the central directory, before any member is read.  One-line UntrustedModelError if not."""
+    p = Path(path)
+    size = p.stat().st_size
+    if size > MAX_FILE_BYTES:
+        raise UntrustedModelError(f"{p}: {size / 2**20:.0f} MB, over the {MAX_FILE_BYTES >> 20} MB a model file may have")
+    if not zipfile.is_zipfile(p):
+        raise UntrustedModelError(f"{p}: not a zip archive (an SB3 model or a torch weights file)")
+    with open(p, "rb") as f:
+        end = zipfile._EndRecData(f)            # the entry count, read before zipfile builds its ZipInfos
+    if end is None or end[zipfile._ECD_ENTRIES_TOTAL] > MAX_MEMBERS:
+        raise UntrustedModelError(f"{p}: more than {MAX_MEMBERS} members (or no end record)")
+    try:
+        with zipfile.ZipFile(p) as z:
+            infos = z.infolist()
+    except (zipfile.BadZipFile, OSError, ValueError) as e:
+        raise UntrustedModelError(f"{p}: not a readable zip archive: {e}") from None
+    big = max(infos, key=lambda i: i.file_size, default=None)
+    if big is not None and big.file_size > MAX_MEMBER_BYTES:
+        raise UntrustedModelError(f"{p}: member {big.filename!r} unpacks to {big.file_size / 2**20:.0f} MB, over the "
+                                  f"{MAX_MEMBER_BYTES >> 20} MB budget (refused before unpacking)")
+    total = sum(i.file_size for i in infos)
+    if total > MAX_TOTAL_BYTES:
+        raise UntrustedModelError(f"{p}: unpacks to {total / 2**20:.0f} MB, over the {MAX_TOTAL_BYTES >> 20} MB budget")
+    return [i.filename for i in infos]
+
+
+def check_finite(obj, what: str, key: str = "") -> None:
+    """Refuse (one-line UntrustedModelError) NaN or inf anywhere in a loaded state dict (tensors, and the
+    floats of an optimizer's state): a NaN weight would not fail at load but give NaN actions, or a
+    detector that never fires."""
+    import torch
+    if isinstance(obj, torch.Tensor):
+        if (obj.is_floating_point() or obj.is_complex()) and not bool(torch.isfinite(obj).all()):
+            raise UntrustedModelError(f"{what}: non-finite values (NaN or inf) in {key or 'the weights'}")
+    elif isinstance(obj, float):
+        if not math.isfinite(obj):
+            raise UntrustedModelError(f"{what}: non-finite value {obj} in {key}")
+    elif isinstance(obj, dict):
+        for k, v in obj.items():
+            check_finite(v, what, f"{key}.{k}" if key else str(k))
+    elif isinstance(obj, (list, tuple)):
+        for i, v in enumerate(obj):
+            check_finite(v, what, f"{key}[{i}]")
+
+
+def check_budget(meta: dict, path) -> None:
+    """The network the metadata describes must fit the budget before it is built (a 1e9-wide observation
+    would allocate tens of GB in its first layer)."""
+    dims = [meta["obs_dim"], *meta["nvec"]]
+    arch = meta["net_arch"] or [64, 64]                    # SB3's default
+    layers = [arch] if isinstance(arch, list) else list(arch.values())
+    if len(meta["nvec"]) > 16 or any(len(a) > 16 for a in layers):
+        raise UntrustedModelError(f"{path}: more than 16 action parts or layers")
+    if any(not 0 < d <= MAX_WIDTH for d in dims + [w for a in layers for w in a]):
+        raise UntrustedModelError(f"{path}: a dimension outside 1..{MAX_WIDTH} (observation {meta['obs_dim']}, "
+                                  f"actions {meta['nvec']}, layers {meta['net_arch']})")
+    n = 0
+    for a in layers:                                       # each head: obs → layers → output
+        sizes = [meta["obs_dim"], *a]
+        n += sum((i + 1) * o for i, o in zip(sizes, sizes[1:])) + (sizes[-1] + 1) * (sum(meta["nvec"]) + 1)
+    if n > MAX_PARAMETERS:
+        raise UntrustedModelError(f"{path}: the network would have ~{n:,} parameters, over the {MAX_PARAMETERS:,} budget")
+
+
 def read_meta(path: str | Path) -> dict:
     """What the policy network needs from an SB3 archive, read as plain JSON (nothing deserialized).
 
@@ -32,10 +113,12 @@ def read_meta(path: str | Path) -> dict:
     p = resolve_model_path(path)
     if not p.is_file() or not zipfile.is_zipfile(p):
         raise FileNotFoundError(f"ppo:{p}: not a saved SB3 model (.zip written by train.py)")
+    names = set(check_archive(p))
     with zipfile.ZipFile(p) as z:
-        names = set(z.namelist())
         if "data" not in names or "policy.pth" not in names:
             raise UntrustedModelError(f"{p}: lacks SB3's 'data'/'policy.pth' entries (found {sorted(names)[:6]})")
+        if z.getinfo("data").file_size > MAX_META_BYTES:       # parsed JSON takes many times its text
+            raise UntrustedModelError(f"{p}: its 'data' metadata is over {MAX_META_BYTES >> 20} MB")
         try:
             data = json.loads(z.read("data"))
         except (json.JSONDecodeError, UnicodeDecodeError) as e:
@@ -53,8 +136,10 @@ def read_meta(path: str | Path) -> dict:
     if not (net_arch is None or sizes(net_arch)
             or (isinstance(net_arch, dict) and set(net_arch) <= {"pi", "vf"} and all(map(sizes, net_arch.values())))):
         raise UntrustedModelError(f"{p}: policy_kwargs.net_arch must be layer sizes, got {net_arch!r}")
-    return {"maskable": "maskable" in module, "net_arch": net_arch, "obs_dim": obs_dim, "nvec": nvec,
+    meta = {"maskable": "maskable" in module, "net_arch": net_arch, "obs_dim": obs_dim, "nvec": nvec,
             "num_timesteps": num_timesteps}
+    check_budget(meta, p)
+    return meta
 
 
 def read_weights(path: str | Path, entry: str = "policy.pth") -> dict:
@@ -63,12 +148,16 @@ def read_weights(path: str | Path, entry: str = "policy.pth") -> dict:
     import io
 
     import torch
-    with zipfile.ZipFile(resolve_model_path(path)) as z:
+    p = resolve_model_path(path)
+    check_archive(p)
+    with zipfile.ZipFile(p) as z:
         raw = z.read(entry)
     try:
-        return torch.load(io.BytesIO(raw), map_location="cpu", weights_only=True)
+        state = torch.load(io.BytesIO(raw), map_location="cpu", weights_only=True)
     except Exception as e:                  # noqa: BLE001 — torch raises UnpicklingError and others
         raise UntrustedModelError(f"{path}: {entry} is not a plain weights file: {type(e).__name__}: {e}") from None
+    check_finite(state, f"{path}: {entry}")
+    return state
 
 
 def build_policy(obs_dim: int, nvec: list[int], net_arch: list[int], maskable: bool):
@@ -83,14 +172,18 @@ def build_policy(obs_dim: int, nvec: list[int], net_arch: list[int], maskable: b
     return cls(obs_space, act_space, lr_schedule=lambda _: 0.0, net_arch=net_arch)
 
 
-def load_model(path: str | Path):
-    """(policy network, maskable?) from an archive saved by train.py, loading the weights only."""
+def load_model(path: str | Path, obs_dims: tuple[int, ...] | None = None):
+    """(policy network, maskable?) from an archive saved by train.py, loading the weights only.
+    ``obs_dims``: the observation sizes the caller can feed; another is refused before anything is built."""
     try:
         import torch
         torch.set_num_threads(1)            # one decision at a time; evaluate.py parallelises episodes
     except ImportError as e:
         raise ImportError("ppo:PATH needs the train extra: pip install -e '.[train]'") from e
     meta = read_meta(path)
+    if obs_dims is not None and meta["obs_dim"] not in obs_dims:
+        raise ValueError(f"model {path} expects observations of shape ({meta['obs_dim']},), the decision "
+                         f"features have {' or '.join(f'({d},)' for d in obs_dims)}")
     maskable = meta["maskable"]
     if maskable:
         try:
@@ -111,8 +204,8 @@ class PPOPolicy:
 
     def __init__(self, env, path: str | Path, n_u: int = 5, n_v: int = 5, rate_ticks: int = 5, model=None):
         u = env.unwrapped
-        self.model, self.maskable = model if model is not None else load_model(path)
         self.featurizer = DecisionFeaturizer(u, rate_ticks)
+        self.model, self.maskable = model if model is not None else load_model(path, (len(self.featurizer.obs_names),))
         want = (len(self.featurizer.obs_names),)
         got = tuple(self.model.observation_space.shape)
         if got != want:
@@ -171,9 +264,9 @@ class PPOPolicyV2:
 
     def __init__(self, env, path: str | Path, rate_ticks: int = 5, model=None):
         from hexatip_gym.envs.multi_decision import MultiDecider
-        self.model, self.maskable = model if model is not None else load_model(path)
         self.decider = MultiDecider(env.unwrapped, rate_ticks)
         want = (len(self.decider.obs_names),)
+        self.model, self.maskable = model if model is not None else load_model(path, (want[0], want[0] + 1))
         got = tuple(self.model.observation_space.shape)
         if got == (want[0] + 1,):            # a learning-v4 model: the guard decisions' feature appended
             self.decider = MultiDecider(env.unwrapped, rate_ticks, guard_decisions=True)

@@ -291,3 +291,51 @@ def test_learned_cross_fitted_training_from_draws(tmp_path, level):
     assert rec2["threshold"] == rec["threshold"]
     state2 = torch.load(tmp_path / "m2.pt", weights_only=True)
     assert all(torch.equal(state[k], state2[k]) for k in state)
+
+
+def _ensemble_file(tmp_path, **cfg_over):
+    """A 3-member detector file, its JSON changed by ``cfg_over`` (None: the key removed)."""
+    torch = pytest.importorskip("torch")
+    from hexatip_gym.detectors import learned
+    cfg = {"window": 25, "channels": 8, "kernel": 5, "dilations": [1, 2], "features": learned.N_FEATURES,
+           "members": 3, "mean": [0.0] * learned.N_FEATURES, "std": [1.0] * learned.N_FEATURES,
+           "threshold": 0.0}
+    torch.manual_seed(0)
+    nets = [learned.build_net(cfg) for _ in range(3)]
+    state = {f"m{i}.{k}": v for i, n in enumerate(nets) for k, v in n.state_dict().items()}
+    path = tmp_path / "ens.pt"
+    if cfg_over.pop("nan_weight", False):
+        state["m1.0.weight"][0, 0, 0] = float("nan")
+    torch.save(state, path)
+    cfg.update(cfg_over)
+    for k in [k for k, v in cfg.items() if v is None]:
+        del cfg[k]
+    path.with_suffix(".json").write_text(json.dumps(cfg))
+    return path
+
+
+@pytest.mark.parametrize("change, match", [
+    ({"nan_weight": True}, "non-finite"), ({"threshold": float("nan")}, "threshold"),
+    ({"threshold": None}, "threshold"), ({"mean": [float("nan")] + [0.0] * 36}, "mean"),
+    ({"std": [0.0] * 37}, "std"), ({"std": [1.0] * 36}, "std"), ({"members": 2}, "members 2 but .* holds 3"),
+    ({"members": None}, "holds 3"), ({"members": 0}, "members"), ({"window": 0}, "window"),
+    ({"window": 4}, "receptive field"), ({"channels": 10 ** 7}, "channels"), ({"dilations": []}, "dilations"),
+])
+def test_learned_detector_files_are_validated_at_load(tmp_path, change, match):
+    """Issue #26.5: NaN weights / threshold / statistics (a detector that never fires), a members count
+    other than the file's (another model), members 0 / window 0 (an IndexError at first use) are refused
+    at load with one line."""
+    pytest.importorskip("torch")
+    from hexatip_gym.baselines.ppo import UntrustedModelError
+    from hexatip_gym.detectors import learned
+    learned.load_model(_ensemble_file(tmp_path))                # the unchanged file loads
+    with pytest.raises(UntrustedModelError, match=match) as e:
+        learned.load_model(_ensemble_file(tmp_path, **change))
+    assert "\n" not in str(e.value)
+
+
+def test_learned_detector_threshold_override_must_be_finite(tmp_path, level):
+    pytest.importorskip("torch")
+    names, robot, _, _ = level
+    with pytest.raises(ValueError, match="finite"):
+        make_detector("learned", names, robot, 0.02, weights=str(_ensemble_file(tmp_path)), threshold=float("nan"))

@@ -96,3 +96,116 @@ def test_resume_reads_weights_optimizer_and_steps_only(tmp_path):
     with pytest.raises(train.CheckpointError, match="not a plain weights file"):
         train.load_checkpoint(bad, b)
     assert not marker.exists()
+
+
+# ---------------------------------------------------------------------------------------------- issue #26.4 / .5
+def _bomb(tmp_path: Path, member: str = "policy.pth", unpacked: int = 96 << 20) -> Path:
+    """The committed model with ``member`` replaced by ``unpacked`` zero bytes, deflated (a few hundred kB)."""
+    out = tmp_path / "bomb.zip"
+    with zipfile.ZipFile(MODEL) as src, zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as dst:
+        for name in src.namelist():
+            if name == member:
+                with dst.open(name, "w", force_zip64=True) as f:
+                    chunk = bytes(1 << 20)
+                    for _ in range(unpacked >> 20):
+                        f.write(chunk)
+            else:
+                dst.writestr(name, src.read(name))
+    return out
+
+
+@pytest.mark.parametrize("member", ["policy.pth", "data"])
+def test_a_zip_bomb_is_refused_before_it_is_unpacked(tmp_path, member):
+    """A small archive whose member unpacks past the budget is refused from the central directory alone."""
+    import tracemalloc
+    path = _bomb(tmp_path, member)
+    assert path.stat().st_size < 2 << 20
+    tracemalloc.start()
+    with pytest.raises(UntrustedModelError, match="budget"):
+        load_model(path)
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    assert peak < 16 << 20                      # nothing of the 96 MB was read
+
+
+def test_too_many_members_are_refused(tmp_path):
+    from hexatip_gym.baselines import ppo
+    path = tmp_path / "many.zip"
+    with zipfile.ZipFile(path, "w") as z:
+        for i in range(ppo.MAX_MEMBERS + 1):
+            z.writestr(f"m{i}", b"")
+    with pytest.raises(UntrustedModelError, match="members"):
+        ppo.check_archive(path)
+
+
+@pytest.mark.parametrize("obs_dim, net_arch", [(10 ** 9, None), (157, [10 ** 6, 10 ** 6]), (157, [4096] * 8),
+                                               (0, None)])
+def test_metadata_outside_the_shape_budget_is_refused_before_building(tmp_path, obs_dim, net_arch):
+    """An observation size of 1e9 used to allocate ~10 GB for the first layer, then fail in torch."""
+    data = json.loads(zipfile.ZipFile(MODEL).read("data"))
+    data["observation_space"]["_shape"] = [obs_dim]
+    if net_arch is not None:
+        data["policy_kwargs"] = {"net_arch": net_arch}
+    with pytest.raises(UntrustedModelError, match="budget|dimension"):
+        load_model(_crafted(tmp_path, data=data))
+
+
+def test_a_model_for_other_observations_is_refused_before_building(tmp_path):
+    """evaluate's ppo:PATH: the metadata's observation size is checked against the env's decision features."""
+    import gymnasium as gym
+
+    import hexatip_gym  # noqa: F401
+    from hexatip_gym.baselines.ppo import make_ppo_policy
+    data = json.loads(zipfile.ZipFile(MODEL).read("data"))
+    data["observation_space"]["_shape"] = [158]
+    env = gym.make("hexatip_gym/HexapodTip-v0", scenario="climb-135")
+    with pytest.raises(ValueError, match=r"\(158,\).*\(157,\)"):
+        make_ppo_policy(env, _crafted(tmp_path, data=data))
+    env.close()
+
+
+def _nan_state(raw: bytes, key: str | None = None) -> bytes:
+    import io
+    state = torch.load(io.BytesIO(raw), weights_only=True)
+    k = key or next(k for k, v in state.items() if torch.is_tensor(v) and v.is_floating_point())
+    state[k] = state[k].clone()
+    state[k].view(-1)[0] = float("nan")
+    buf = io.BytesIO()
+    torch.save(state, buf)
+    return buf.getvalue()
+
+
+def test_nan_weights_are_refused_at_load(tmp_path):
+    raw = zipfile.ZipFile(MODEL).read("policy.pth")
+    with pytest.raises(UntrustedModelError, match="non-finite"):
+        load_model(_crafted(tmp_path, policy_bytes=_nan_state(raw)))
+
+
+def test_resume_refuses_a_checkpoint_with_nan_weights_or_optimizer_state(tmp_path):
+    """Issue #26.8: train.py --resume took NaN weights and failed at the first rollout."""
+    pytest.importorskip("sb3_contrib")
+    import io
+
+    import train
+    from sb3_contrib import MaskablePPO
+    from test_decision_env import fast_env
+
+    env = fast_env()
+    a = MaskablePPO("MlpPolicy", env, seed=0, n_steps=8, batch_size=8, policy_kwargs={"net_arch": [16]})
+    a.save(tmp_path / "ckpt.zip")
+    for entry in ("policy.pth", "policy.optimizer.pth"):
+        bad = tmp_path / f"nan_{entry}.zip"
+        with zipfile.ZipFile(tmp_path / "ckpt.zip") as zs, zipfile.ZipFile(bad, "w") as zd:
+            for name in zs.namelist():
+                raw = zs.read(name)
+                if name == entry == "policy.pth":
+                    raw = _nan_state(raw)
+                elif name == entry:                  # the optimizer's learning rate
+                    opt = torch.load(io.BytesIO(raw), weights_only=True)
+                    opt["param_groups"][0]["lr"] = float("nan")
+                    buf = io.BytesIO()
+                    torch.save(opt, buf)
+                    raw = buf.getvalue()
+                zd.writestr(name, raw)
+        with pytest.raises(train.CheckpointError, match="non-finite"):
+            train.load_checkpoint(bad, a)

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from collections import deque
 from pathlib import Path
 
@@ -101,19 +102,87 @@ def merge_members(nets: list[nn.Module], cfg: dict) -> nn.Module:
     return nn.Sequential(*layers, nn.AdaptiveAvgPool1d(1), nn.Flatten(), lin).eval()
 
 
+MAX_CONFIG_BYTES = 1 << 20        # the shipped JSON: 6 kB
+MAX_WINDOW = 10_000               # ticks (the shipped model: 50)
+MAX_CHANNELS = 1024               # per conv layer (the shipped model: 32)
+
+
+def check_config(cfg, where) -> None:
+    """The detector JSON must describe a network that can run and a score that can fire: positive sizes
+    within the budget, a window that covers the convs' receptive field, a finite threshold, finite
+    normalisation with a positive std per feature.  One-line UntrustedModelError otherwise."""
+    from hexatip_gym.baselines.ppo import UntrustedModelError
+
+    def bad(msg):
+        raise UntrustedModelError(f"{where}: {msg}")
+
+    def posint(key, hi, default=None):
+        v = cfg.get(key, default)
+        if isinstance(v, bool) or not isinstance(v, int) or not 0 < v <= hi:
+            bad(f"{key} must be an integer in 1..{hi}, got {v!r}")
+        return v
+
+    if not isinstance(cfg, dict):
+        bad("not a JSON object")
+    if cfg.get("features", N_FEATURES) != N_FEATURES:
+        bad(f"a model over {cfg.get('features')} features; this code makes {N_FEATURES} — retrain it")
+    window, k = posint("window", MAX_WINDOW), posint("kernel", 64)
+    posint("channels", MAX_CHANNELS)
+    if "members" in cfg:
+        posint("members", 64)
+    dil = cfg.get("dilations", [1, 2])
+    if not isinstance(dil, list) or not 0 < len(dil) <= 16 or any(
+            isinstance(d, bool) or not isinstance(d, int) or not 0 < d <= MAX_WINDOW for d in dil):
+        bad(f"dilations must be 1 to 16 positive integers, got {dil!r}")
+    reach = (k - 1) * sum(dil) + 1
+    if reach > window:
+        bad(f"window {window} is shorter than the convs' receptive field ({reach} ticks)")
+    thr = cfg.get("threshold")
+    if isinstance(thr, bool) or not isinstance(thr, (int, float)) or not math.isfinite(thr):
+        bad(f"threshold must be a finite number, got {thr!r}")
+    drop = cfg.get("dropout", 0.0)
+    if isinstance(drop, bool) or not isinstance(drop, (int, float)) or not 0.0 <= drop < 1.0:
+        bad(f"dropout must be in [0, 1), got {drop!r}")
+    for key in ("mean", "std"):
+        v = cfg.get(key)
+        if not (isinstance(v, list) and len(v) == N_FEATURES and all(
+                isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in v)):
+            bad(f"{key} must be {N_FEATURES} finite numbers")
+    if min(cfg["std"]) <= 0:
+        bad("std must be positive for every feature")
+
+
 def load_model(weights: str | Path) -> tuple[nn.Module, dict]:
     """(network, config) from ``<name>.pt`` (state_dict, ``weights_only=True``) and ``<name>.json``.
 
     With ``members: K`` in the JSON the state_dict holds K networks (keys ``m<i>.<key>``) and the score is
     the mean of their logits (:func:`merge_members`)."""
+    from hexatip_gym.baselines.ppo import UntrustedModelError, check_archive, check_finite
     p = Path(weights)
     if not p.is_absolute() and not p.exists():
         p = MODELS_DIR / p
-    cfg = json.loads(p.with_suffix(".json").read_text())
-    if int(cfg.get("features", N_FEATURES)) != N_FEATURES:
-        raise ValueError(f"{p}: a model over {cfg.get('features')} features; this code makes {N_FEATURES} — retrain it")
-    state = torch.load(p, weights_only=True, map_location="cpu")
+    check_archive(p)                             # size budget, before torch unpacks anything
+    j = p.with_suffix(".json")
+    if j.stat().st_size > MAX_CONFIG_BYTES:
+        raise UntrustedModelError(f"{j}: over {MAX_CONFIG_BYTES >> 10} kB")
+    try:
+        cfg = json.loads(j.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+        raise UntrustedModelError(f"{j}: not JSON: {e}") from None
+    check_config(cfg, j)
+    try:
+        state = torch.load(p, weights_only=True, map_location="cpu")
+    except Exception as e:                       # noqa: BLE001 — torch raises UnpicklingError and others
+        raise UntrustedModelError(f"{p}: not a plain weights file: {type(e).__name__}: {e}") from None
+    if not isinstance(state, dict):
+        raise UntrustedModelError(f"{p}: not a state_dict")
+    check_finite(state, str(p))
     K = int(cfg.get("members", 1))
+    prefixes = {k.split(".", 1)[0] for k in state}
+    found = len(prefixes) if prefixes and all(re.fullmatch(r"m\d+", x) for x in prefixes) else None
+    if "members" in cfg and found != K or "members" not in cfg and found is not None:
+        raise UntrustedModelError(f"{j}: members {cfg.get('members', '(absent: one network)')} but {p} holds "
+                                  f"{found or 'one network'}" + (f" ({', '.join(sorted(prefixes))})" if found else ""))
     if K == 1 and "members" not in cfg:
         net = build_net(cfg)
         net.load_state_dict(state)
@@ -134,6 +203,8 @@ class LearnedDetector(_Base):
         # processes (2 workers × 2 threads on 2 cores ran ≈ 20× slower); as baselines/ppo.py
         torch.set_num_threads(1)
         self.net, self.cfg = load_model(weights)
+        if threshold is not None and not math.isfinite(threshold):       # NaN would never fire
+            raise ValueError(f"threshold must be finite, got {threshold!r}")
         super().__init__(obs_names, robot, dt, self.cfg["threshold"] if threshold is None else threshold)
         self.features = FeatureMap(obs_names, robot, dt)
         self.mean = np.asarray(self.cfg["mean"], dtype=np.float32)
