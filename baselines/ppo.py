@@ -190,9 +190,10 @@ def load_model(path: str | Path, obs_dims: tuple[int, ...] | None = None):
             import sb3_contrib  # noqa: F401
         except ImportError:
             maskable = False                # same network; the action mask is then applied by PPOPolicy
+    state = read_weights(path)              # refused (budget, NaN) before a network is built for it
     policy = build_policy(meta["obs_dim"], meta["nvec"], meta["net_arch"], maskable)
     try:
-        policy.load_state_dict(read_weights(path))
+        policy.load_state_dict(state)
     except RuntimeError as e:
         raise UntrustedModelError(f"{path}: weights do not fit the network {meta['net_arch']}: {e}") from None
     policy.set_training_mode(False)

@@ -107,6 +107,16 @@ def validate_config(cfg) -> None:
             raise ConfigError(f"config key 'env.suite': {cfg['env']['suite']!r} is not a randomized suite")
 
 
+def check_env_kwargs(cfg: dict) -> None:
+    """Build the config's training env once here, before any worker starts: a bad ``env.*`` key or value
+    is then one ConfigError naming it, not a worker's traceback and a ConnectionResetError in the main
+    process (the env's own constructor is the check, so it cannot drift from the env's kwargs)."""
+    try:
+        make_env(cfg["env"], None, cfg.get("mdp") or "single", monitor=False)().close()
+    except (TypeError, ValueError, KeyError) as e:
+        raise ConfigError(f"config section 'env': {type(e).__name__}: {e}") from None
+
+
 # ---------------------------------------------------------------------------------------------- config
 def load_config(path: str | Path) -> dict:
     p = Path(path)
@@ -186,17 +196,44 @@ MULTI_KEYWORDS = ("success", "final_margin", "n_decisions", "n_commands", "n_pap
                   "family")
 
 
-def make_env(env_kwargs: dict, monitor_path: str | None = None, mdp: str = "single"):
+def make_env(env_kwargs: dict, monitor_path: str | None = None, mdp: str = "single", monitor: bool = True):
     def _thunk():
-        import hexatip_gym  # noqa: F401
-        from stable_baselines3.common.monitor import Monitor
+        import multiprocessing as mp
+        import signal
 
+        import hexatip_gym  # noqa: F401
+        if mp.parent_process() is not None:     # a SubprocVecEnv worker: Ctrl-C is the main process's to handle
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
         if mdp == "multi":
             from hexatip_gym.envs.multi_decision_env import HexapodTipMultiDecisionEnv
-            return Monitor(HexapodTipMultiDecisionEnv(**env_kwargs), monitor_path, info_keywords=MULTI_KEYWORDS)
-        from hexatip_gym.envs.decision_env import HexapodTipDecisionEnv
-        return Monitor(HexapodTipDecisionEnv(**env_kwargs), monitor_path, info_keywords=("success", "leg"))
+            env, keys = HexapodTipMultiDecisionEnv(**env_kwargs), MULTI_KEYWORDS
+        else:
+            from hexatip_gym.envs.decision_env import HexapodTipDecisionEnv
+            env, keys = HexapodTipDecisionEnv(**env_kwargs), ("success", "leg")
+        if not monitor:
+            return env
+        from stable_baselines3.common.monitor import Monitor
+        return Monitor(env, monitor_path, info_keywords=keys)
     return _thunk
+
+
+def learn_or_save(model, out: Path, **learn_kwargs) -> bool:
+    """``model.learn(**learn_kwargs)``; True when it ran to its end.  On Ctrl-C (SIGINT) the model as it is
+    is saved where ``--resume`` takes it (checkpoints/ppo_<steps>_steps.zip), the place printed, and False
+    returned (the caller exits 130).  A training worker that died is a ConfigError naming the likely cause."""
+    try:
+        model.learn(**learn_kwargs)
+        return True
+    except KeyboardInterrupt:
+        path = out / "checkpoints" / f"ppo_{model.num_timesteps}_steps.zip"
+        path.parent.mkdir(parents=True, exist_ok=True)
+        model.save(path)
+        print(f"\ninterrupted at {model.num_timesteps} decisions: saved {path}; continue with --resume {path}",
+              file=sys.stderr, flush=True)
+        return False
+    except (EOFError, BrokenPipeError, ConnectionResetError) as e:   # a SubprocVecEnv worker died
+        raise ConfigError(f"a training env worker died ({type(e).__name__}); its traceback is above. If it says "
+                          f"'no decision in N tries', raise env.pool_size or env.max_tries") from e
 
 
 def eval_env_kwargs(cfg: dict) -> dict:
@@ -327,8 +364,10 @@ def _learn_multi(cfg, args, out, algo_cls, venv, seed, n_envs, t_start) -> int:
                                  save_path=str(out / "checkpoints"), name_prefix="ppo")
     wall_cb = WallClockLimit(cfg.get("max_minutes"), t_start)
     t0, n0 = time.perf_counter(), model.num_timesteps
-    model.learn(total_timesteps=int(cfg["total_steps"]), callback=CallbackList([ckpt_cb, wall_cb]),
-                progress_bar=not args.no_progress, reset_num_timesteps=not args.resume, tb_log_name="ppo")
+    if not learn_or_save(model, out, total_timesteps=int(cfg["total_steps"]), callback=CallbackList([ckpt_cb, wall_cb]),
+                         progress_bar=not args.no_progress, reset_num_timesteps=not args.resume, tb_log_name="ppo"):
+        venv.close()
+        return 130
     wall = time.perf_counter() - t0
     model.save(out / "final_model.zip")
     venv.close()
@@ -456,12 +495,12 @@ def _learn_single(cfg, args, out, model, venv, eval_venv, n_eval, n_envs, t_star
 
     # 6. learn
     t0, n0 = time.perf_counter(), model.num_timesteps
-    try:
-        model.learn(total_timesteps=int(cfg["total_steps"]), callback=CallbackList([eval_cb, ckpt_cb, wall_cb]),
-                    progress_bar=not args.no_progress, reset_num_timesteps=not args.resume, tb_log_name="ppo")
-    except (EOFError, BrokenPipeError, ConnectionResetError) as e:   # a SubprocVecEnv worker died
-        raise ConfigError(f"a training env worker died ({type(e).__name__}); its traceback is above. If it says "
-                          f"'no decision in N tries', raise env.pool_size or env.max_tries") from e
+    if not learn_or_save(model, out, total_timesteps=int(cfg["total_steps"]),
+                         callback=CallbackList([eval_cb, ckpt_cb, wall_cb]), progress_bar=not args.no_progress,
+                         reset_num_timesteps=not args.resume, tb_log_name="ppo"):
+        venv.close()
+        eval_venv.close()
+        return 130
     wall = time.perf_counter() - t0
     model.save(out / "final_model.zip")
     done = model.num_timesteps - n0
@@ -522,6 +561,7 @@ def main(argv: list[str] | None = None) -> int:
     for item in args.set:
         apply_override(cfg, item)
     validate_config(cfg)
+    check_env_kwargs(cfg)                   # in this process, before any training worker starts
     if args.resume is not None:
         check_checkpoint(args.resume)       # before anything slow
     t_start = time.perf_counter()
@@ -579,6 +619,9 @@ def entry() -> None:
     except (CheckpointError, ConfigError, FileNotFoundError) as e:
         print(f"error: {e}", file=sys.stderr)
         sys.exit(2)
+    except KeyboardInterrupt:           # before learning started (or while saving): nothing to save yet
+        print("\ninterrupted before training had a model to save; nothing written but the config", file=sys.stderr)
+        sys.exit(130)
 
 
 if __name__ == "__main__":
