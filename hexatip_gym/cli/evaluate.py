@@ -11,7 +11,10 @@ Every episode is seeded from (suite, scenario index), so results do not depend o
 ``--out DIR`` appends one JSON record per episode to DIR/episodes.jsonl as episodes finish (so an
 interrupted run keeps what it finished; ``--resume`` continues it), then rewrites it in suite order and
 writes DIR/summary.csv.  An existing DIR/episodes.jsonl is refused unless ``--resume`` or
-``--overwrite`` is given.  An episode that raises is recorded with its ``error`` and the run goes on
+``--overwrite`` is given.  One run at a time writes into DIR (a lock, DIR/.lock; a second run exits 2);
+DIR/run_settings.json records what the records depend on (suites, seed, policies, episodes,
+counterfactual, env kwargs, numerics) and ``--resume`` with other settings is refused (exit 2), so a
+resumed run never mixes in, rewrites or drops the finished records.  An episode that raises is recorded with its ``error`` and the run goes on
 (exit status 1); a worker that dies is replaced and its episodes are re-run once, then recorded as
 errors.  ``--plots DIR`` draws per-episode figures like the paper's Fig. 6.
 """

@@ -14,7 +14,9 @@ Every robot runs the same code as in one process, so robot ``k`` of a vector see
 episode of ``gymnasium.make(...).reset(seed=s + k)``, bit for bit, for any ``num_workers`` (tested
 against the one-process vector env, which is tested against single envs).  Autoreset, the vector info
 (arrays with ``"_key"`` masks, ``info["scores"]`` on a robot's final step) and the errors of a bad
-action are the one-process env's.
+action are the one-process env's: every robot's action is checked here before any worker steps, so a
+rejected batch raises with no robot moved (as in one process).  A vector dropped without ``close()``
+ends its workers when it is garbage-collected or at interpreter exit.
 
 A worker that dies (killed, out of memory) or does not answer within ``worker_timeout_s`` does not take
 the vector down: its robots' episodes end on that step, truncated, with ``info["worker_lost"]`` (a
