@@ -204,6 +204,17 @@ def test_resume_with_other_settings_is_refused(suite, tmp_path, capsys):
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and "other settings" in err[0], (changed, err)
         assert (out / "episodes.jsonl").read_text() == before
+    # the suite file edited in between: the same job keys would name other episodes
+    capsys.readouterr()
+    original = open(suite).read()
+    try:
+        open(suite, "w").write(original.replace("tilt_peak_deg: 6.0", "tilt_peak_deg: 7.0"))
+        with pytest.raises(SystemExit) as e:
+            evaluate.main(["--policy", "none,threshold", "--suite", suite, "--workers", "1", "--out", str(out), "--resume"])
+        assert e.value.code == 2 and "scenarios" in capsys.readouterr().err
+    finally:
+        open(suite, "w").write(original)
+    assert (out / "episodes.jsonl").read_text() == before
     # the same settings: nothing to run, every record kept
     assert evaluate.main(["--policy", "none,threshold", "--suite", suite, "--workers", "1", "--out", str(out),
                           "--resume"]) == 0

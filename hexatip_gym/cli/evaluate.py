@@ -13,7 +13,7 @@ interrupted run keeps what it finished; ``--resume`` continues it), then rewrite
 writes DIR/summary.csv.  An existing DIR/episodes.jsonl is refused unless ``--resume`` or
 ``--overwrite`` is given.  One run at a time writes into DIR (a lock, DIR/.lock; a second run exits 2);
 DIR/run_settings.json records what the records depend on (suites, seed, policies, episodes,
-counterfactual, env kwargs, numerics) and ``--resume`` with other settings is refused (exit 2), so a
+counterfactual, env kwargs, numerics, a digest of the scenarios) and ``--resume`` with other settings is refused (exit 2), so a
 resumed run never mixes in, rewrites or drops the finished records.  An episode that raises is recorded with its ``error`` and the run goes on
 (exit status 1); a worker that dies is replaced and its episodes are re-run once, then recorded as
 errors.  ``--plots DIR`` draws per-episode figures like the paper's Fig. 6.
@@ -385,12 +385,17 @@ def hold_out(out: Path | None):
         os.close(fd)                        # releases the lock
 
 
-def run_settings(args) -> dict:
-    """What a run's records depend on (not --workers / --backend: the records do not), as JSON values."""
+def run_settings(args, jobs: list[dict]) -> dict:
+    """What a run's records depend on (not --workers / --backend: the records do not), as JSON values.
+    ``scenarios`` is a digest of every job's (suite, scenario, seed): a suite file edited between a run
+    and its --resume gives the same job keys for other episodes, and would mix them in unnoticed."""
+    import hashlib
     env_kwargs = {s: load_suite_file(s).get("env_kwargs", {}) for s in args.suites}
+    episodes = "\n".join(repr((j["label"], j["scenario"], j["seed"])) for j in jobs)
     return json.loads(json.dumps({"suites": args.suites, "seed": args.seed, "policies": args.policies,
                                   "episodes": args.episodes, "counterfactual": not args.no_counterfactual,
-                                  "env_kwargs": env_kwargs, "numerics": NUMERICS_VERSION}))
+                                  "env_kwargs": env_kwargs, "numerics": NUMERICS_VERSION,
+                                  "scenarios": hashlib.sha256(episodes.encode()).hexdigest()}))
 
 
 def check_settings(out: Path, settings: dict, done: list[dict], jobs: list[dict]) -> None:
@@ -573,7 +578,7 @@ def _run_policies(args) -> int:
     from tqdm import tqdm
 
     jobs = make_jobs(args)
-    done = prepare_out(args.out, args.resume, args.overwrite, run_settings(args), jobs) if args.out else []
+    done = prepare_out(args.out, args.resume, args.overwrite, run_settings(args, jobs), jobs) if args.out else []
     finished = {job_key(r): (r, None) for r in done}
     todo = [j for j in jobs if job_key(j) not in finished]
     if args.plots:
@@ -606,8 +611,6 @@ def _run_policies(args) -> int:
             stream.close()
     wall = time.perf_counter() - t0
     records = [finished[job_key(j)][0] for j in jobs if job_key(j) in finished]   # suite order
-    keys = {job_key(j) for j in jobs}
-    records += [r for r in done if job_key(r) not in keys]     # never drop a finished record (none, if checked)
     rows = summarize(records)
     print()
     print(format_table(rows, args.format))
