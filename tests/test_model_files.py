@@ -114,6 +114,14 @@ def _bomb(tmp_path: Path, member: str = "policy.pth", unpacked: int = 96 << 20) 
     return out
 
 
+def test_resume_refuses_a_zip_bomb_before_testing_its_members(tmp_path):
+    """train.py --resume's CRC check (testzip) unpacked every member (20 s for a 3 GiB one): the budget
+    comes first (without it this bomb passes testzip and is not refused here at all)."""
+    import train
+    with pytest.raises(train.CheckpointError, match="budget"):
+        train.check_checkpoint(_bomb(tmp_path, "policy.optimizer.pth"))
+
+
 @pytest.mark.parametrize("member", ["policy.pth", "data"])
 def test_a_zip_bomb_is_refused_before_it_is_unpacked(tmp_path, member):
     """A small archive whose member unpacks past the budget is refused from the central directory alone."""

@@ -149,6 +149,11 @@ def check_checkpoint(path: str | Path) -> Path:
         raise CheckpointError(f"--resume: {p} is not a file (give the .zip written by CheckpointCallback)")
     if not zipfile.is_zipfile(p):
         raise CheckpointError(f"--resume: {p} is not an SB3 checkpoint (not a zip archive; truncated or corrupt?)")
+    from hexatip_gym.baselines.ppo import UntrustedModelError, check_archive
+    try:
+        check_archive(p)                    # the size budget before testzip() unpacks every member
+    except UntrustedModelError as e:
+        raise CheckpointError(f"--resume: {e}") from None
     with zipfile.ZipFile(p) as z:
         names = set(z.namelist())
         if "data" not in names or "policy.pth" not in names:
