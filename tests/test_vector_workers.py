@@ -322,3 +322,13 @@ def test_the_default_worker_timeout_is_minutes_not_a_quarter_hour():
 
     from hexatip_gym.envs.sharded import HexapodShardedVectorEnv
     assert inspect.signature(HexapodShardedVectorEnv).parameters["worker_timeout_s"].default == 120.0
+
+
+def test_a_short_step_timeout_does_not_fail_a_slow_worker_start():
+    """A worker's start (spawn, imports, robots) takes seconds; with a 2 s step timeout a loaded machine
+    made that 'a worker did not start'.  Starts get at least START_TIMEOUT_S, steps their own timeout."""
+    from hexatip_gym.envs.sharded import START_TIMEOUT_S
+    assert START_TIMEOUT_S >= 30
+    a = _vec(2, num_workers=2, scenario=SHORT, worker_timeout_s=0.05)     # no start takes only 50 ms
+    assert len(a.worker_pids) == 2
+    a.close()

@@ -104,6 +104,9 @@ def _end_workers(procs: list, conns: list) -> None:
             conn.close()
 
 
+START_TIMEOUT_S = 60.0
+
+
 class _Lost(Exception):
     """A worker died or did not answer in time (internal: turned into truncated, flagged episodes)."""
 
@@ -160,6 +163,9 @@ class HexapodShardedVectorEnv(VectorEnv):
         starts = np.cumsum([0] + sizes).tolist()
         self._blocks = [(starts[j], starts[j + 1]) for j in range(w)]
         self._kind, self._kwargs, self._timeout = kind, kwargs, float(worker_timeout_s)
+        # a start (spawn, imports, building the robots) takes seconds on a loaded machine: a short step
+        # timeout would call a slow start a lost worker (and end the vector), so a start gets at least this
+        self._start_timeout = max(self._timeout, START_TIMEOUT_S)
         self._ctx = mp.get_context(context)
         self._procs: list = [None] * w
         self._conns: list = [None] * w
@@ -174,7 +180,7 @@ class HexapodShardedVectorEnv(VectorEnv):
         try:
             for j in range(w):
                 self._start(j)
-            hello = [self._reply(j) for j in range(w)]
+            hello = [self._reply(j, self._start_timeout) for j in range(w)]
         except _Lost as e:
             self._shutdown()
             raise RuntimeError(f"a vector-env worker did not start: {e}") from None
@@ -279,13 +285,14 @@ class HexapodShardedVectorEnv(VectorEnv):
         child.close()
         self._procs[j], self._conns[j] = p, parent
 
-    def _reply(self, j: int):
+    def _reply(self, j: int, timeout: float | None = None):
         """The reply of worker j: its value, or its exception raised here; _Lost if it is gone."""
         conn, p = self._conns[j], self._procs[j]
+        timeout = self._timeout if timeout is None else timeout
         try:
-            if not conn.poll(self._timeout):
+            if not conn.poll(timeout):
                 raise _Lost(f"worker {j} (robots {self._blocks[j][0]}..{self._blocks[j][1] - 1}) did not answer "
-                            f"within {self._timeout:g} s")
+                            f"within {timeout:g} s")
             tag, val = conn.recv()
         except (EOFError, OSError):
             p.join(1.0)
@@ -314,7 +321,7 @@ class HexapodShardedVectorEnv(VectorEnv):
         self._restarts[j] += 1
         self._start(j)
         try:
-            self._reply(j)
+            self._reply(j, self._start_timeout)
         except _Lost as e:
             self._shutdown()                # the other workers' replies would be out of step: end them
             raise RuntimeError(f"vector-env worker {j} could not be restarted: {e}") from None
