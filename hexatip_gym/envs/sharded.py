@@ -14,7 +14,9 @@ Every robot runs the same code as in one process, so robot ``k`` of a vector see
 episode of ``gymnasium.make(...).reset(seed=s + k)``, bit for bit, for any ``num_workers`` (tested
 against the one-process vector env, which is tested against single envs).  Autoreset, the vector info
 (arrays with ``"_key"`` masks, ``info["scores"]`` on a robot's final step) and the errors of a bad
-action are the one-process env's.
+action are the one-process env's: every robot's action is checked here before any worker steps, so a
+rejected batch raises with no robot moved (as in one process).  A vector dropped without ``close()``
+ends its workers when it is garbage-collected or at interpreter exit.
 
 A worker that dies (killed, out of memory) or does not answer within ``worker_timeout_s`` does not take
 the vector down: its robots' episodes end on that step, truncated, with ``info["worker_lost"]`` (a
@@ -28,13 +30,14 @@ from __future__ import annotations
 import multiprocessing as mp
 import pickle
 import traceback
+import weakref
 from typing import Any
 
 import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from hexatip_gym.envs.vector import HexapodVectorEnv, env_class, put_info_value, robot_seeds
+from hexatip_gym.envs.vector import HexapodVectorEnv, env_class, parse_actions, put_info_value, robot_seeds
 
 
 def _portable(exc: BaseException) -> BaseException:
@@ -81,6 +84,29 @@ def _worker(conn, kind: str, n: int, kwargs: dict) -> None:
     conn.close()
 
 
+def _end_workers(procs: list, conns: list) -> None:
+    """Ask each worker to close, kill the ones that do not end, close the pipes (close(), or the env's
+    finalizer when it is dropped unclosed or at interpreter exit)."""
+    for conn in conns:
+        if conn is not None:
+            try:
+                conn.send(("close", None))
+            except (OSError, ValueError):
+                pass
+    for p in procs:
+        if p is not None:
+            p.join(5.0)
+            if p.is_alive():
+                p.kill()
+                p.join(5.0)
+    for conn in conns:
+        if conn is not None:
+            conn.close()
+
+
+START_TIMEOUT_S = 60.0
+
+
 class _Lost(Exception):
     """A worker died or did not answer in time (internal: turned into truncated, flagged episodes)."""
 
@@ -118,7 +144,7 @@ class HexapodShardedVectorEnv(VectorEnv):
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
 
     def __init__(self, kind: str, num_envs: int, num_workers: int, *, context: str = "spawn",
-                 worker_timeout_s: float = 900.0, **kwargs: Any):
+                 worker_timeout_s: float = 120.0, **kwargs: Any):
         for name, v in (("num_envs", num_envs), ("num_workers", num_workers)):
             if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
                 raise ValueError(f"{name} must be a positive integer, got {v!r}")
@@ -137,17 +163,24 @@ class HexapodShardedVectorEnv(VectorEnv):
         starts = np.cumsum([0] + sizes).tolist()
         self._blocks = [(starts[j], starts[j + 1]) for j in range(w)]
         self._kind, self._kwargs, self._timeout = kind, kwargs, float(worker_timeout_s)
+        # a start (spawn, imports, building the robots) takes seconds on a loaded machine: a short step
+        # timeout would call a slow start a lost worker (and end the vector), so a start gets at least this
+        self._start_timeout = max(self._timeout, START_TIMEOUT_S)
         self._ctx = mp.get_context(context)
         self._procs: list = [None] * w
         self._conns: list = [None] * w
         self._fresh: list = [None] * w        # a restarted worker's reset (obs, info), returned on the next step
         self._restarts = [0] * w
         self._seeds: list = [None] * self.num_envs
+        self._ended = np.zeros(self.num_envs, dtype=bool)   # robots that autoreset on the next step
         self._closed_workers = False
+        # a vector dropped without close() (or still open at interpreter exit) ends its workers and
+        # pipes all the same; the finalizer holds the lists, not self, so it does not keep self alive
+        self._finalizer = weakref.finalize(self, _end_workers, self._procs, self._conns)
         try:
             for j in range(w):
                 self._start(j)
-            hello = [self._reply(j) for j in range(w)]
+            hello = [self._reply(j, self._start_timeout) for j in range(w)]
         except _Lost as e:
             self._shutdown()
             raise RuntimeError(f"a vector-env worker did not start: {e}") from None
@@ -182,12 +215,16 @@ class HexapodShardedVectorEnv(VectorEnv):
             self._obs[a:b] = obs
             infos = _merge_info(infos, info, a, self.num_envs)
         self._fresh = [None] * self.num_workers
+        self._ended[:] = False
         return self._obs.copy(), infos
 
     def step(self, actions):
         self._check_open()
         parts = self._split(actions)
         n = self.num_envs
+        # every robot's action is checked here, before any worker steps: a rejected batch raises with
+        # all robots where they were (a worker's own check would come after the others had stepped)
+        parse_actions(actions, n, self._ended)
         for j, part in enumerate(parts):
             if self._fresh[j] is None:
                 self._send(j, ("step", part), restart=False)
@@ -219,6 +256,7 @@ class HexapodShardedVectorEnv(VectorEnv):
             infos = _merge_info(infos, info, a, n)
         if error is not None:
             raise error
+        self._ended = terminated | truncated
         return self._obs.copy(), rewards, terminated, truncated, infos
 
     @property
@@ -247,13 +285,14 @@ class HexapodShardedVectorEnv(VectorEnv):
         child.close()
         self._procs[j], self._conns[j] = p, parent
 
-    def _reply(self, j: int):
+    def _reply(self, j: int, timeout: float | None = None):
         """The reply of worker j: its value, or its exception raised here; _Lost if it is gone."""
         conn, p = self._conns[j], self._procs[j]
+        timeout = self._timeout if timeout is None else timeout
         try:
-            if not conn.poll(self._timeout):
+            if not conn.poll(timeout):
                 raise _Lost(f"worker {j} (robots {self._blocks[j][0]}..{self._blocks[j][1] - 1}) did not answer "
-                            f"within {self._timeout:g} s")
+                            f"within {timeout:g} s")
             tag, val = conn.recv()
         except (EOFError, OSError):
             p.join(1.0)
@@ -282,7 +321,7 @@ class HexapodShardedVectorEnv(VectorEnv):
         self._restarts[j] += 1
         self._start(j)
         try:
-            self._reply(j)
+            self._reply(j, self._start_timeout)
         except _Lost as e:
             self._shutdown()                # the other workers' replies would be out of step: end them
             raise RuntimeError(f"vector-env worker {j} could not be restarted: {e}") from None
@@ -303,21 +342,7 @@ class HexapodShardedVectorEnv(VectorEnv):
         if getattr(self, "_closed_workers", True):
             return
         self._closed_workers = True
-        for conn in self._conns:
-            if conn is not None:
-                try:
-                    conn.send(("close", None))
-                except (OSError, ValueError):
-                    pass
-        for p in self._procs:
-            if p is not None:
-                p.join(5.0)
-                if p.is_alive():
-                    p.kill()
-                    p.join(5.0)
-        for conn in self._conns:
-            if conn is not None:
-                conn.close()
+        self._finalizer()
 
     def _split(self, actions) -> list:
         """Per-worker slices of a batched Dict action (dict of arrays) or of a sequence of single actions;
