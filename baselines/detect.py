@@ -18,13 +18,18 @@ RECOVERIES = ("paper",)
 
 
 def parse(name: str) -> tuple[str, str]:
-    """``detect:learned+paper`` → ("learned", "paper"); ValueError for anything else."""
+    """``detect:learned+paper`` → ("learned", "paper"), ``detect:pkg.mod:make+paper`` → ("pkg.mod:make", "paper");
+    ValueError for anything else."""
     body = name[len("detect:"):] if name.startswith("detect:") else ""
     det, _, rec = body.partition("+")
-    from hexatip_gym.detectors import available_detectors
-    if det not in available_detectors() or rec not in RECOVERIES:
+    from hexatip_gym.detectors import available_detectors, check_detector
+    try:
+        if rec not in RECOVERIES:
+            raise ValueError(f"recovery {rec!r}")
+        check_detector(det)                  # a built-in, installed or MODULE:FACTORY detector
+    except ValueError as e:
         raise ValueError(f"{name!r}: expected detect:DETECTOR+RECOVERY with DETECTOR in {available_detectors()} "
-                         f"and RECOVERY in {list(RECOVERIES)}")
+                         f"or MODULE:FACTORY and RECOVERY in {list(RECOVERIES)} ({e})") from None
     return det, rec
 
 

@@ -1,8 +1,11 @@
 """The policy registry: ``make_policy(name, env)`` for every baseline (``none``, ``random``,
 ``threshold``, ``table-nearest``, ``paper``, ``oracle``, and issue #13's ``paper-repeat``, ``paper-posture``,
 ``oracle-seq``, ``oracle-seq-first``, ``oracle-seq-wide``, ``oracle-seq-early``, ``oracle-seq-ahead``), ``paper-guard``
-(paper-posture + a missed-touchdown rule for walking, baselines/guard.py) and ``ppo:PATH`` (a model saved by
-train.py)."""
+(paper-posture + a missed-touchdown rule for walking, baselines/guard.py), ``ppo:PATH`` (a model saved by
+train.py), ``sb3:PATH`` (a per-tick SB3 PPO/SAC agent on BoxAction, baselines/sb3.py), and plug-ins
+(:mod:`hexatip_gym.plugins`): ``pkg.mod:factory``, ``path/to/file.py:factory`` or a name installed in the
+entry-point group ``hexatip_gym.policies``; ``factory(env, **kw)`` returns an object with
+``reset(seed=None)`` and ``act(obs) -> action``, like every built-in here."""
 from __future__ import annotations
 
 from .simple import NonePolicy, RandomPolicy, ThresholdPolicy
@@ -68,26 +71,67 @@ def _ppo(env, path: str, **kw):
     return make_ppo_policy(env, path, **kw)
 
 
-def is_known(name: str) -> bool:
-    """A built-in policy name, ``ppo:PATH`` (a model saved by train.py), ``detect:DETECTOR+paper`` or
-    ``guard:NAME`` (any of these with the missed-touchdown rule of baselines/guard.py)."""
+def _sb3(env, path: str, **kw):
+    from .sb3 import SB3Policy
+    return SB3Policy(env, path, **kw)
+
+
+PREFIXED = {"ppo:": _ppo, "sb3:": _sb3}      # a model file after the prefix
+POLICY_METHODS = ("reset", "act")
+
+
+def _plugin_factory(name: str):
+    """The factory of a plug-in name (spec or installed entry point), or None for a name that is neither."""
+    from hexatip_gym import plugins
+    if plugins.is_spec(name):
+        return plugins.load_spec(name, "policy")
+    return plugins.load_installed(plugins.POLICY_GROUP, name, POLICIES)
+
+
+def check_policy(name: str) -> None:
+    """ValueError (one line, naming ``name``) unless ``name`` is a policy :func:`make_policy` can build:
+    a built-in name, ``ppo:PATH``/``sb3:PATH``, ``detect:DETECTOR+paper``, ``guard:NAME`` or a plug-in
+    (whose module is imported here, so an import error shows before any episode runs)."""
+    if name in POLICIES:
+        return
+    if any(name.startswith(p) for p in PREFIXED):
+        if len(name) <= 4:
+            raise ValueError(f"{name!r}: a model path must follow the prefix")
+        return
     if name.startswith("detect:"):
         from .detect import parse
-        try:
-            parse(name)
-        except ValueError:
-            return False
-        return True
+        parse(name)
+        return
     if name.startswith("guard:"):
-        return is_known(name[6:])
-    return name in POLICIES or (name.startswith("ppo:") and len(name) > 4)
+        check_policy(name[6:])
+        return
+    if _plugin_factory(name) is None:
+        raise ValueError(f"unknown policy {name!r}; available: {available_policies()}, ppo:PATH, sb3:PATH, "
+                         "detect:DETECTOR+paper, guard:NAME or MODULE:FACTORY")
+
+
+def is_known(name: str) -> bool:
+    """True when :func:`check_policy` accepts ``name``."""
+    try:
+        check_policy(name)
+    except ValueError:
+        return False
+    return True
+
+
+def available_policies() -> list[str]:
+    """The built-in names and those installed through the ``hexatip_gym.policies`` entry points."""
+    from hexatip_gym import plugins
+    return sorted(POLICIES) + sorted(plugins.installed(plugins.POLICY_GROUP, POLICIES))
 
 
 def make_policy(name: str, env, **kwargs):
     """A policy for ``env`` (it reads the observation layout; the oracle also the simulator).
-    ``ppo:PATH`` loads a decision model saved by train.py (needs the ``train`` extra)."""
-    if name.startswith("ppo:") and len(name) > 4:
-        return _ppo(env, name[4:], **kwargs)
+    ``ppo:PATH`` loads a decision model saved by train.py, ``sb3:PATH`` a per-tick SB3 agent (both need
+    the ``train`` extra); a plug-in name calls its factory ``(env, **kwargs)``."""
+    for prefix, make in PREFIXED.items():
+        if name.startswith(prefix) and len(name) > len(prefix):
+            return make(env, name[len(prefix):], **kwargs)
     if name.startswith("detect:"):
         from .detect import DetectPolicy
         return DetectPolicy(env, name, **kwargs)
@@ -95,6 +139,10 @@ def make_policy(name: str, env, **kwargs):
         from .guard import GuardedPolicy, rule_for
         u = env.unwrapped
         return GuardedPolicy(make_policy(name[6:], env, **kwargs), rule_for(env), u.obs_names, u.robot)
-    if name not in POLICIES:
-        raise ValueError(f"unknown policy {name!r}; available: {sorted(POLICIES)} or ppo:PATH")
-    return POLICIES[name](env, **kwargs)
+    if name in POLICIES:
+        return POLICIES[name](env, **kwargs)
+    factory = _plugin_factory(name)
+    if factory is None:
+        check_policy(name)                   # raises the one-line "unknown policy" error
+    from hexatip_gym.plugins import check_interface
+    return check_interface(factory(env, **kwargs), POLICY_METHODS, name, "policy")

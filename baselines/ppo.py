@@ -24,22 +24,28 @@ class UntrustedModelError(ValueError):
     """A model file that does not hold what a weights-only load needs (or holds more than data)."""
 
 
-def read_meta(path: str | Path) -> dict:
-    """What the policy network needs from an SB3 archive, read as plain JSON (nothing deserialized).
-
-    SB3's ``data`` entry also carries cloudpickled objects (``:serialized:``); loading those would run
-    code from the file, so they are never touched: only the JSON fields below are read."""
+def read_archive(path: str | Path, prefix: str = "ppo") -> tuple[Path, dict]:
+    """(resolved path, SB3's ``data`` entry as plain JSON) — the one place ``ppo:`` and ``sb3:`` archives are
+    opened, so a check of the archive itself belongs here."""
     p = resolve_model_path(path)
     if not p.is_file() or not zipfile.is_zipfile(p):
-        raise FileNotFoundError(f"ppo:{p}: not a saved SB3 model (.zip written by train.py)")
+        raise FileNotFoundError(f"{prefix}:{p}: not a saved SB3 model (.zip written by train.py or model.save())")
     with zipfile.ZipFile(p) as z:
         names = set(z.namelist())
         if "data" not in names or "policy.pth" not in names:
             raise UntrustedModelError(f"{p}: lacks SB3's 'data'/'policy.pth' entries (found {sorted(names)[:6]})")
         try:
-            data = json.loads(z.read("data"))
+            return p, json.loads(z.read("data"))
         except (json.JSONDecodeError, UnicodeDecodeError) as e:
             raise UntrustedModelError(f"{p}: 'data' is not JSON: {e}") from None
+
+
+def read_meta(path: str | Path) -> dict:
+    """What the policy network needs from an SB3 archive, read as plain JSON (nothing deserialized).
+
+    SB3's ``data`` entry also carries cloudpickled objects (``:serialized:``); loading those would run
+    code from the file, so they are never touched: only the JSON fields below are read."""
+    p, data = read_archive(path)
     try:
         module = data["policy_class"]["__module__"]
         net_arch = data.get("policy_kwargs", {}).get("net_arch")      # None: SB3's default

@@ -81,6 +81,14 @@ def recovery_saves(env, snap, obs, margin_hist, method) -> bool:
     return not (info["fallen"] or info.get("sim_error"))
 
 
+def detector_of(name: str) -> str:
+    """The detector a column name builds: ``tilt:tight`` (a built-in with a label for its kwargs) → ``tilt``;
+    a plug-in ``pkg.mod:make`` is its own name."""
+    from hexatip_gym.detectors import BUILTIN_NAMES
+    head = name.partition(":")[0]
+    return head if head in BUILTIN_NAMES else name
+
+
 def run_episode(job: tuple) -> dict:
     """One episode → its record (labels, per-detector first-fire times and ROC summaries).
 
@@ -96,7 +104,7 @@ def run_episode(job: tuple) -> dict:
     env = _make_env(scenario)
     u = env.unwrapped
     obs, info = env.reset(seed=env_seed, options={"scenario": scenario})
-    dets = {name: make_detector(name.split(":")[0], u.obs_names, u.robot, u.dt, **kw) for name, kw in det_specs}
+    dets = {name: make_detector(detector_of(name), u.obs_names, u.robot, u.dt, **kw) for name, kw in det_specs}
     for d in dets.values():
         d.reset()
     snaps, observations, times, s_true, s_est = [], [], [], [], []

@@ -367,16 +367,25 @@ def prepare_out(out: Path, resume: bool, overwrite: bool) -> list[dict]:
 
 # ============================================================================== CLI
 def parse_args(argv=None) -> argparse.Namespace:
-    from hexatip_gym.baselines import POLICIES, is_known
+    from hexatip_gym.baselines.policies import available_policies, check_policy
+    from hexatip_gym.detectors import available_detectors, check_detector
+    from hexatip_gym.plugins import PluginError
 
+    try:
+        policy_names, detector_names = available_policies(), available_detectors()
+    except PluginError as e:                   # a broken installed entry point: say which, then stop
+        raise SystemExit(f"error: {e}") from None
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--policy", default="none,random,table-nearest,paper,oracle",
-                    help="comma-separated: " + ", ".join(sorted(POLICIES)) + ", ppo:PATH (a model from train.py), "
-                         "detect:DETECTOR+paper (a detector triggers the paper's recovery), guard:NAME (the missed-touchdown "
-                         "rule in front of policy NAME) (default: %(default)s)")
+                    help="comma-separated: " + ", ".join(policy_names) + ", ppo:PATH (a model from train.py), "
+                         "sb3:PATH (a per-tick SB3 PPO/SAC agent on BoxAction), detect:DETECTOR+paper (a detector "
+                         "triggers the paper's recovery), guard:NAME (the missed-touchdown rule in front of policy NAME), "
+                         "MODULE:FACTORY or path/to/file.py:FACTORY (a plug-in: FACTORY(env) returns an object with "
+                         "reset(seed) and act(obs); docs/plugins.md) (default: %(default)s)")
     ap.add_argument("--detectors", default=None,
                     help="run the DETECTION track instead of policies: 'all' or comma-separated detector names "
-                         "(fasm, fasm-ttf, tilt, zmp, nesm, learned); one no-intervention rollout per episode, "
+                         "(" + ", ".join(detector_names) + ", or a plug-in MODULE:FACTORY / file.py:FACTORY); "
+                         "one no-intervention rollout per episode, "
                          "writes DIR/detection.csv, DIR/roc.png, DIR/detection_episodes.jsonl")
     ap.add_argument("--suite", default="paper6",
                     help="comma-separated suite names or YAML paths; available: " + ", ".join(available_suites())
@@ -400,20 +409,28 @@ def parse_args(argv=None) -> argparse.Namespace:
                          "from the episode itself; the table says so)")
     args = ap.parse_args(argv)
     if args.detectors is not None:
-        from hexatip_gym.detectors import available_detectors
-        names = available_detectors() if args.detectors == "all" else [d.strip() for d in args.detectors.split(",") if d.strip()]
-        bad = [d for d in names if d not in available_detectors()]
-        if not names or bad:
-            ap.error(f"--detectors: unknown {bad or args.detectors!r}; available: {available_detectors()} or 'all'")
+        names = detector_names if args.detectors == "all" else [d.strip() for d in args.detectors.split(",") if d.strip()]
+        if not names:
+            ap.error(f"--detectors names no detector; available: {detector_names} or 'all'")
+        for d in names:
+            try:
+                check_detector(d)
+            except ValueError as e:             # PluginError included: one line naming the spec
+                ap.error(f"--detectors: {e}")
         args.detector_names = names
     args.policies = [p.strip() for p in args.policy.split(",") if p.strip()]
     if not args.policies:
         ap.error("--policy names no policy")
     for p in args.policies:
-        if not is_known(p):
-            ap.error(f"unknown policy {p!r}; available: {sorted(POLICIES)} or ppo:PATH (a model saved by train.py)")
-        if p.startswith("ppo:") and not resolve_model_path(p[4:]).is_file():
-            ap.error(f"{p}: no such model file")
+        try:
+            check_policy(p)
+        except ValueError as e:
+            ap.error(f"--policy: {e}")
+        for prefix in ("ppo:", "sb3:"):
+            if p.startswith(prefix) and not resolve_model_path(p[4:]).is_file():
+                ap.error(f"{p}: no such model file")
+    if args.out is not None and args.out.exists() and not args.out.is_dir():
+        ap.error(f"--out {args.out}: exists and is not a directory")
     args.suites = [s.strip() for s in args.suite.split(",") if s.strip()]
     if not args.suites:
         ap.error("--suite names no suite")
