@@ -204,10 +204,8 @@ class PPOPolicyV2:
         kw = {"action_masks": mask} if self.maskable else {}
         self.last_features = p.features
         a, _ = self.model.predict(p.features, deterministic=True, **kw)
-        a = np.asarray(a).reshape(-1).astype(int)
-        if not p.valid(a):                   # plain PPO ignores the mask: the invalid parts fall back
-            a = np.array([a[0] if mask[a[0]] else 0, a[1], a[2] if p.posture_on else 0])
-        return d.command(a)
+        a = tuple(int(x) for x in np.asarray(a).reshape(-1))
+        return d.command(p.fallback(a))      # plain PPO ignores the mask: the env's fallback for masked parts
 
 
 def make_ppo_policy(env, path: str | Path, **kw):

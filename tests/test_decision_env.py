@@ -89,17 +89,21 @@ def test_step_reward_terms_and_episode_end():
         env.step(np.array([0, 0, 0]))                   # one decision per episode
 
 
-def test_masked_or_invalid_leg_raises():
-    env = fast_env()
+def test_invalid_leg_raises_and_a_masked_one_falls_back_flagged():
+    env, twin = fast_env(), fast_env()
     env.reset(seed=0)
-    env._mask[1] = False                                # as if leg 4 had no reachable ground
-    assert not env.action_masks()[1]
-    with pytest.raises(ValueError, match="masked"):
-        env.step(np.array([1, 2, 2]))
     for bad in ([3, 0, 0], [0, 5, 0], [0, 0, -1], [0.5, 0, 0], [0, 0]):
         with pytest.raises(ValueError):
             env.step(np.array(bad))
-    assert env.paper_action()[0] != 1 or env._mask[1]
+    env._mask[1] = False                                # as if leg 4 had no reachable ground
+    assert not env.action_masks()[1]
+    assert env.paper_action()[0] != 1
+    first = int(np.flatnonzero(env._mask)[0])
+    _, r, *_, info = env.step(np.array([1, 2, 2]))      # masked: the first valid candidate, same foothold
+    assert info["action_masked"] == {"requested": [1, 2, 2], "applied": [first, 2, 2]}
+    twin.reset(seed=0)
+    _, r_twin, *_, info_twin = twin.step(np.array([first, 2, 2]))
+    assert r == r_twin and info["leg"] == info_twin["leg"] and "action_masked" not in info_twin
 
 
 def test_resume_missing_or_corrupt_checkpoint(tmp_path):

@@ -39,6 +39,42 @@ def test_env_checker(env_id):
 
 
 @pytest.mark.parametrize("env_id", IDS)
+def test_env_checker_with_the_registered_defaults(env_id):
+    """gym.make(id) with no kwargs, as a newcomer makes it (the decision envs then draw their pools; the
+    default HexapodTipDecision-v0 takes ~1 min here: every seeded reset builds a new pool)."""
+    env = gym.make(env_id)
+    check_env(env.unwrapped, skip_render_check=True)
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_sampled_actions_are_valid_actions(env_id):
+    """action_space.sample() never raises: a masked decision choice falls back and is flagged."""
+    env = make(env_id)
+    env.reset(seed=0)
+    env.action_space.seed(0)
+    flagged = 0
+    for _ in range(12 if env_id.endswith("Decision-v0") else 40):
+        *_, term, trunc, info = env.step(env.action_space.sample())
+        flagged += "action_masked" in info
+        if term or trunc:
+            env.reset()
+    if env_id.endswith("MultiDecision-v0"):
+        assert flagged                                # hard-small's decisions mask the paper move or legs
+
+
+@pytest.mark.parametrize("env_id", IDS)
+@pytest.mark.parametrize("options", [{"scenario": "no-such-scenario"}, {"no_such_option": 1}, "index"])
+def test_unknown_reset_options_raise(env_id, options):
+    env = make(env_id)
+    if env_id.endswith("Decision-v0") or options != {"scenario": "no-such-scenario"}:
+        with pytest.raises(ValueError, match="unknown reset option|must be a dict"):
+            env.reset(seed=0, options=options)
+    else:                                             # the tick envs know the option: the name is refused
+        with pytest.raises(ValueError, match="no-such-scenario"):
+            env.reset(seed=0, options=options)
+
+
+@pytest.mark.parametrize("env_id", IDS)
 def test_determinism_rollout(env_id):
     a, b = make(env_id), make(env_id)
     oa, ia = a.reset(seed=3)

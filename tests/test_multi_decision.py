@@ -58,6 +58,22 @@ def test_spaces_masks_and_masked_actions(env):
         env.step([0, 0, 0])
 
 
+def test_a_masked_part_falls_back_and_is_flagged():
+    """Without the posture action, posture 1 is masked: (2, 0, 1) runs as (2, 0, 0), flagged; a twin given
+    (2, 0, 0) runs the same decision to the same next state."""
+    a, b = (HexapodTipMultiDecisionEnv(scenarios=SUITE, posture_action=False) for _ in range(2))
+    a.reset(options={"index": OBLIQUE})
+    b.reset(options={"index": OBLIQUE})
+    assert not a.action_masks()[NVEC[0] + NVEC[1] + 1]
+    oa, ra, ta, _, ia = a.step([2, 0, 1])
+    ob, rb, tb, _, ib = b.step([2, 0, 0])
+    assert ia["action_masked"] == {"requested": [2, 0, 1], "applied": [2, 0, 0]} and "action_masked" not in ib
+    assert np.array_equal(oa, ob) and (ra, ta, ia["time"]) == (rb, tb, ib["time"])
+    b.reset(options={"index": OBLIQUE})
+    with pytest.raises(ValueError, match="out of MultiDiscrete"):       # out of the space still raises
+        b.step([0, 0, 3])
+
+
 def test_six_leg_stance_gets_a_posture_decision(env):
     env.reset(options={"index": SIXLEG})
     m = env.action_masks()
@@ -116,6 +132,7 @@ def test_cached_decision_replays_the_uncached_episode():
 
     def episode(e, rng):
         obs, info = e.reset(options={"index": OBLIQUE})
+        was_cached = info["cached"]                  # a reset's info only: the step infos leave it out
         out = [(obs.tobytes(), info["time"])]
         while True:
             m = e.action_masks()
@@ -123,7 +140,8 @@ def test_cached_decision_replays_the_uncached_episode():
             obs, r, term, _, info = e.step(a)
             out.append((obs.tobytes(), r, term, info.get("scores"), info["time"]))
             if term:
-                return info["cached"], out
+                assert "cached" not in info
+                return was_cached, out
     for visit in range(2):
         cflag, a = episode(cached, rng_a)
         pflag, b = episode(plain, rng_b)
@@ -148,9 +166,9 @@ def test_pool_never_draws_the_test_seeds():
 def test_v2_model_round_trip_through_ppo_path(tmp_path, env):
     """An (untrained) v2 model saved as train.py saves it acts through ``ppo:PATH`` on HexapodTip-v0 at the
     same ticks with the same actions as in the decision env."""
-    import torch
+    torch = pytest.importorskip("torch")            # the train extra; the test extra alone skips this
     torch.set_num_threads(1)
-    from sb3_contrib import MaskablePPO
+    MaskablePPO = pytest.importorskip("sb3_contrib").MaskablePPO
     model = MaskablePPO("MlpPolicy", env, seed=0, n_steps=8, batch_size=8, policy_kwargs={"net_arch": [16]})
     path = tmp_path / "v2.zip"
     model.save(path)
@@ -302,6 +320,8 @@ def _first_model_decision(model: str, ticks: int):
     """A saved v2-style model acting on cliff-paper through make_ppo_policy: (policy, its log) at its
     first decision (or after ``ticks``)."""
     import gymnasium as gym
+    pytest.importorskip("torch")                     # a saved model needs the train extra
+    pytest.importorskip("stable_baselines3")
 
     from hexatip_gym.baselines.ppo import make_ppo_policy
     root = Path(__file__).resolve().parents[1]

@@ -126,6 +126,29 @@ def test_oracle_seq_beats_or_equals_paper_on_a_mini_suite():
     assert pol.best_score[0] == seq["success"]                   # the replay reaches what the search found
 
 
+# Records committed to tests/data/ were written on another machine: its numpy/BLAS/MuJoCo build may round a
+# sum or a norm one ulp differently, and that ulp shows in the last digit of a float (a fresh install here
+# differs by 1 ulp in one field).  A change of behaviour moves these scores by far more than 1e-9 relative,
+# so that is the tolerance for committed data; bit-identity is asserted only between runs of one process
+# and machine (test_multi_decision's same-seed tests, test_vector_workers).  Everything that is not a float
+# (legs, flags, counts, names) must still be equal.
+COMMITTED_REL = 1e-9
+
+
+def _close(got, want) -> bool:
+    if isinstance(want, float) and isinstance(got, (int, float)) and not isinstance(got, bool):
+        return got == pytest.approx(want, rel=COMMITTED_REL, abs=1e-12, nan_ok=True)
+    if isinstance(want, list) and isinstance(got, (list, tuple)):
+        return len(got) == len(want) and all(_close(g, w) for g, w in zip(got, want))
+    return got == want
+
+
+def test_committed_record_tolerance_sees_a_real_change_and_nothing_smaller():
+    assert _close(0.1 + 0.2, 0.3) and _close([1, [2.0, 0.30000000000000004]], [1, [2.0, 0.3]])
+    assert not _close(1.0 + 1e-7, 1.0) and not _close([1.0], [1.0, 2.0]) and not _close(float("nan"), 1.0)
+    assert not _close("135", "246") and not _close(None, 0.0)
+
+
 def test_max_recoveries_1_reproduces_the_records_from_before_issue_13():
     """tests/data/random_small_paper_pre13.json: evaluate.py records of `paper` on random-small made by the
     code just before the multi-recovery merge (same physics; the controller was then told the true mass,
@@ -137,7 +160,7 @@ def test_max_recoveries_1_reproduces_the_records_from_before_issue_13():
                                                                                 "known_payload": True})
         for k, v in r.items():
             if k in scores:
-                assert scores[k] == v, (r["scenario"], k, v, scores[k])
+                assert _close(scores[k], v), (r["scenario"], k, v, scores[k])
         assert "n_commands" not in scores and r["success"] == scores["success"]
 
 

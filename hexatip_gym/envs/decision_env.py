@@ -30,8 +30,11 @@ Action: ``MultiDiscrete([3, n_u, n_v])`` = (k, i, j): the k-th of the current sw
 ascending (tripods: always 3 candidates), foothold ``u = -1 + 2 i/(n_u-1)``, ``v = -1 + 2 j/(n_v-1)`` of
 the leg's reachable region on the fitted ground (HexapodTip-v0's (u, v): u −1 rear … +1 front, v −1
 the −y side … +1 the +y side).  :meth:`action_masks` (sb3-contrib ``MaskablePPO``) marks the valid
-candidates: k < number of swing legs and the leg has reachable ground.  A masked or out-of-space
-action raises ``ValueError``.
+candidates: k < number of swing legs and the leg has reachable ground.  An out-of-space or malformed
+action raises ``ValueError``; a masked leg candidate (any ``action_space.sample()`` may be one) is replaced
+by the first valid candidate, the foothold kept — the fallback ``ppo:PATH`` applies to a plain PPO's
+choice — and flagged in ``info["action_masked"] = {"requested": [k, i, j], "applied": [k', i, j]}``, as
+HexapodTip-v0 flags a clipped Box in ``info["action_clipped"]``.
 
 Reward (each term ``info["reward_<name>"]``, summing to the reward; weights are kwargs):
 
@@ -125,6 +128,26 @@ def _peak(f: np.ndarray) -> float:
     return float(MAX(np.sqrt(np.add.reduce(f * f, axis=1))))
 
 
+DECISION_RESET_OPTIONS = ("index",)
+
+
+def check_reset_options(env, options) -> dict:
+    """The decision envs' reset options (only ``index``, with a fixed scenario list) as a dict; anything
+    else raises ``ValueError`` — an option that is silently ignored would run another episode than asked."""
+    name = type(env).__name__
+    if options is None:
+        return {}
+    if not isinstance(options, dict):
+        raise ValueError(f"{name}.reset(options=...) must be a dict (keys {list(DECISION_RESET_OPTIONS)}) or None, got {options!r}")
+    unknown = sorted(set(options) - set(DECISION_RESET_OPTIONS))
+    if unknown:
+        raise ValueError(f"{name}: unknown reset option(s) {unknown}; valid: {list(DECISION_RESET_OPTIONS)} "
+                         "(a scenario is chosen with the constructor's scenarios=/suite=)")
+    if "index" in options and getattr(env, "fixed", None) is None:
+        raise ValueError(f"{name}: reset(options={{'index': ...}}) needs a fixed scenario list (scenarios=...)")
+    return options
+
+
 def pool_seed(base: int, entry: int) -> int:
     """Inner-env seed of pool entry ``entry`` of the pool started by ``reset(seed=base)``."""
     return int(np.random.SeedSequence([int(base), int(entry)]).generate_state(1)[0])
@@ -184,8 +207,8 @@ class HexapodTipDecisionEnv(gym.Env):
 
     # ============================================================================== gym API
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        options = check_reset_options(self, options)
         super().reset(seed=seed)
-        options = options or {}
         self._ready = False
         if self.fixed is not None:
             if "index" in options:
@@ -240,8 +263,13 @@ class HexapodTipDecisionEnv(gym.Env):
         if not self._ready:
             raise RuntimeError("call reset() before step() (one decision per episode)")
         k, i, j = self._parse(action)
+        masked = not self._mask[k]
+        if masked:
+            k_req, k = k, int(np.flatnonzero(self._mask)[0])      # a decision always has a valid candidate
         self._ready = False
         terms, info = self._rollout(k, i, j)
+        if masked:
+            info["action_masked"] = {"requested": [k_req, i, j], "applied": [k, i, j]}
         info.update({f"reward_{n}": v for n, v in terms.items()})
         return self._obs.copy(), float(sum(terms.values())), True, False, info
 
@@ -352,10 +380,6 @@ class HexapodTipDecisionEnv(gym.Env):
         k, i, j = integer_triple(action, "leg candidate, u index, v index")
         if not (0 <= k < N_CAND and 0 <= i < self.n_u and 0 <= j < self.n_v):
             raise ValueError(f"action {[k, i, j]} out of MultiDiscrete([{N_CAND}, {self.n_u}, {self.n_v}])")
-        if not self._mask[k]:
-            why = "no such swing leg" if k >= len(self.candidates) else "no reachable ground"
-            raise ValueError(f"leg candidate {k} is masked ({why}); swing legs {self.candidates}, "
-                             f"mask {self._mask.tolist()} — see action_masks()")
         return k, i, j
 
     def _rollout(self, k: int, i: int, j: int) -> tuple[dict, dict]:

@@ -34,7 +34,10 @@ is ``paper-posture``'s rule, and a learned policy is a refinement of the scripte
 Masks (:meth:`Pending.action_masks`, sb3-contrib's flat per-dimension layout): move 0 always; move 1 when
 the paper's method found a leg among the valid candidates; move 2 + k when the k-th swing leg exists and has
 reachable ground; every foothold; postures 1–2 when the env has the posture action.  A decision with
-nothing but "stop" valid is not offered (the decider stops).
+nothing but "stop" valid is not offered (the decider stops).  A masked part of an action (any
+``action_space.sample()`` may hold one) falls back (:meth:`Pending.fallback`): a masked move to 0 (no leg
+move), a masked posture to 0 (unchanged) — so a fully masked choice is stop (wait at a guard decision);
+the env flags it in ``info["action_masked"] = {"requested": [...], "applied": [...]}``.
 
 Features: the v1 decision features (:class:`~hexatip_gym.envs.decision_features.DecisionFeaturizer`,
 computed also with no swing leg) and :data:`EXTRA_NAMES`: commands left, decisions so far, the current
@@ -134,6 +137,12 @@ class Pending:
     def action_masks(self) -> np.ndarray:
         move = np.concatenate([[True, self.paper is not None], self.leg_mask])
         return np.concatenate([move, np.ones(NVEC[1], bool), [True] + [self.posture_on] * len(POSTURE_LEVELS)])
+
+    def fallback(self, a) -> tuple[int, int, int]:
+        """``a`` with each masked part replaced by 0 (move: none, posture: unchanged; footholds are never masked)."""
+        m, f, p = a
+        mm = self.action_masks()
+        return (m if mm[m] else MOVE_NONE, f, p if mm[NVEC[0] + NVEC[1] + p] else 0)
 
     def valid(self, a) -> bool:
         m, f, p = a

@@ -23,7 +23,9 @@ Training seeds s (``train_seed_base + 1000·seed + rank``) therefore never give 
 own seed, ``evaluate.py --seed N`` for small N: refused as pool seeds).  ``scenarios=`` (a suite name)
 walks that fixed list in order, each episode seeded as evaluate.py seeds it (held-out checks, tests);
 ``options={"index": i}`` picks one.  The state at the first decision of each entry is cached (``cache``,
-default on): a revisit restores it exactly and costs only the rollouts after it.  An entry that reaches no
+default on): a revisit restores it exactly and costs only the rollouts after it (the reset's
+``info["cached"]`` says which; the step infos leave it out, since it tells the env's history, not the
+episode, and Gymnasium's determinism check wants equal step infos for equal seeds).  An entry that reaches no
 decision (no trigger, nothing valid) is remembered and skipped; after ``max_tries`` such draws in a row
 ``RuntimeError``.  The suite's ``env_kwargs`` (hard: ``max_recoveries=3, posture_action=True``) are passed
 to the inner env unless overridden.
@@ -43,9 +45,9 @@ import numpy as np
 from gymnasium import spaces
 
 from hexatip_gym.commands import NOOP
-from hexatip_gym.envs.decision_env import fixed_scenarios, pool_seed, standing_only
+from hexatip_gym.envs.decision_env import check_reset_options, fixed_scenarios, pool_seed, standing_only
 from hexatip_gym.envs.decision_features import check_weights
-from hexatip_gym.envs.multi_decision import MOVE_NONE, MOVE_PAPER, NVEC, MultiDecider
+from hexatip_gym.envs.multi_decision import MOVE_NONE, MOVE_PAPER, NVEC, MultiDecider, parse_action
 from hexatip_gym.envs.tip_env import HexapodTipEnv
 from hexatip_gym.envs.walk_env import HexapodWalkEnv
 from hexatip_gym.scenarios import Scenario, load_suite_file, suite_label, suite_scenarios, suite_seed
@@ -125,8 +127,8 @@ class HexapodTipMultiDecisionEnv(gym.Env):
 
     # ============================================================================== gym API
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        options = check_reset_options(self, options)
         super().reset(seed=seed)
-        options = options or {}
         self._ready = False
         if self.fixed is not None:
             if "index" in options:
@@ -166,9 +168,9 @@ class HexapodTipMultiDecisionEnv(gym.Env):
             if why is None:
                 self._ready = True
                 self._ep = {"key": key, "scenario_name": sc.name, "seed": ep_seed, "tries": tries,
-                            "cached": cached is not None, "family": sc.name.split("-")[-2] if sc.name.count("-") >= 2 else sc.name}
+                            "family": sc.name.split("-")[-2] if sc.name.count("-") >= 2 else sc.name}
                 return self._obs(), {**self._ep, "action_mask": self.action_masks(), "skipped": skipped,
-                                     "time": self.inner.sim.time}
+                                     "cached": cached is not None, "time": self.inner.sim.time}
             skipped.append((key, why))
         raise RuntimeError(f"HexapodTipMultiDecisionEnv: no decision in {self.max_tries} tries ({skipped[-10:]})")
 
@@ -176,7 +178,10 @@ class HexapodTipMultiDecisionEnv(gym.Env):
         if not self._ready:
             raise RuntimeError("call reset() before step()")
         d = self.decider
-        cmd = d.command(action)              # raises on a malformed / masked action (state unchanged)
+        requested = parse_action(action)     # raises on a malformed / out-of-space action (state unchanged)
+        applied = d.pending.fallback(requested)
+        cmd = d.command(applied)
+        masked = {"action_masked": {"requested": list(requested), "applied": list(applied)}} if applied != requested else {}
         self._ready = False
         terms = dict.fromkeys(self.w, 0.0)
         inner = self.inner
@@ -194,7 +199,7 @@ class HexapodTipMultiDecisionEnv(gym.Env):
                 continue
             if d.observe(obs):
                 self._ready = True
-                out = {**self._ep, "action_mask": self.action_masks(), "time": inner.sim.time}
+                out = {**self._ep, "action_mask": self.action_masks(), "time": inner.sim.time, **masked}
                 out.update({f"reward_{n}": v for n, v in terms.items()})
                 return self._obs(), float(sum(terms.values())), False, False, out
             if d.stopped:
@@ -215,7 +220,7 @@ class HexapodTipMultiDecisionEnv(gym.Env):
                "n_commands": int(scores.get("n_commands", 0)), "stopped": bool(log and log[-1]["kind"] == "stop"),
                "n_paper": sum(e["kind"] == "paper" for e in log), "n_leg": sum(e["kind"] == "leg" for e in log),
                "n_posture": sum(e["posture"] > 0 for e in log), "decisions": [dict(e) for e in log],
-               "scores": scores, "time": inner.sim.time}
+               "scores": scores, "time": inner.sim.time, **masked}
         out.update({f"reward_{n}": v for n, v in terms.items()})
         return self._obs(), float(sum(terms.values())), True, False, out
 

@@ -37,6 +37,9 @@ from hexatip_gym.sim.simulator import SimulationDiverged
 
 
 _MISSING = object()
+# what step() takes (the batched form is action_space.sample()'s)
+VECTOR_LAYOUT = ("a dict of arrays recover ({n},), leg ({n},), foothold ({n}, 2), swing_time ({n}, 1), "
+                 "or a sequence of {n} single-robot actions")
 _SCALARS = (int, float, bool)
 
 
@@ -242,12 +245,20 @@ class HexapodVectorEnv(VectorEnv):
 
     def _split(self, actions) -> list:
         """Per-robot actions from a batched Dict action (dict of arrays), or a sequence of single actions."""
+        n = self.num_envs
         if isinstance(actions, dict):
-            keys = list(actions)
-            return [{key: actions[key][k] for key in keys} for k in range(self.num_envs)]
+            # each key batched on a leading axis of num_envs; a single robot's action (NOOP) has none
+            for key, v in actions.items():
+                shape = np.shape(v)
+                if shape[:1] != (n,):
+                    raise ValueError(f"vector action: {key!r} has shape {shape}, expected a leading axis of num_envs={n} "
+                                     f"({VECTOR_LAYOUT.format(n=n)})")
+            return [{key: actions[key][k] for key in actions} for k in range(n)]
+        if isinstance(actions, (str, bytes)) or not hasattr(actions, "__len__"):
+            raise ValueError(f"vector action: got {type(actions).__name__}, expected {VECTOR_LAYOUT.format(n=n)}")
         actions = list(actions)
-        if len(actions) != self.num_envs:
-            raise ValueError(f"got {len(actions)} actions for {self.num_envs} envs")
+        if len(actions) != n:
+            raise ValueError(f"got {len(actions)} actions for {n} envs ({VECTOR_LAYOUT.format(n=n)})")
         return actions
 
 
