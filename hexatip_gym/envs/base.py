@@ -154,7 +154,7 @@ def _check_recoveries(n) -> int:
 
 
 class HexapodEnv(RecoveryCommandMixin, SnapshotMixin, gym.Env):
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 50}
     state_type = EnvState
 
     def __init__(self, driver: type, scenario: Any, privileged: bool = False,
@@ -174,8 +174,8 @@ class HexapodEnv(RecoveryCommandMixin, SnapshotMixin, gym.Env):
         if info_level not in INFO_LEVELS:
             raise ValueError(f"info_level must be one of {INFO_LEVELS}, got {info_level!r}")
         self.info_level = info_level
-        if render_mode not in (None, "rgb_array"):
-            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        if render_mode not in (None, "rgb_array", "human"):
+            raise ValueError(f"render_mode must be None, 'rgb_array' or 'human', got {render_mode!r}")
         _check_env_kwargs(rho=rho, post_window_s=post_window_s, reset_noise_scale=reset_noise_scale,
                           cone_lambda=cone_lambda, w_margin=w_margin, w_fall=w_fall, w_command=w_command,
                           max_duration_s=max_duration_s, width=width, height=height,
@@ -213,6 +213,7 @@ class HexapodEnv(RecoveryCommandMixin, SnapshotMixin, gym.Env):
         self._obs_slices = self.layout.slices()     # _obs looks its blocks up in a plain dict (every tick)
         self.observation_space = spaces.Box(-np.inf, np.inf, (len(self.layout),), dtype=np.float32)
         self._renderer = None
+        self._viewer = None                 # render_mode="human": MuJoCo's passive viewer, opened on first render
 
     @property
     def reading(self) -> Reading | None:
@@ -259,6 +260,8 @@ class HexapodEnv(RecoveryCommandMixin, SnapshotMixin, gym.Env):
         if self.sim_error:
             info["sim_error"] = self.sim_error
             obs = np.nan_to_num(obs, nan=0.0, posinf=0.0, neginf=0.0)   # the state is garbage: no NaN leaks
+        if self.render_mode == "human":     # Gymnasium's convention: human mode draws itself every step
+            self.render()
         return obs, info
 
     def _reset_begin(self, seed: int | None, options: dict | None):
@@ -321,7 +324,10 @@ class HexapodEnv(RecoveryCommandMixin, SnapshotMixin, gym.Env):
                 self._advance(self.np_random, swing_active=True)
             except SimulationDiverged as e:
                 self.sim_error = str(e)
-        return self._end_step(rewards, events)
+        out = self._end_step(rewards, events)
+        if self.render_mode == "human":
+            self.render()
+        return out
 
     def step_unobserved(self, action=None, scored: bool = False) -> tuple[bool, bool, dict]:
         """``step(action)`` (``None``: the no-op) for a rollout that reads neither the observation nor the
@@ -534,6 +540,15 @@ class HexapodEnv(RecoveryCommandMixin, SnapshotMixin, gym.Env):
 
     # ============================================================================== rendering, copies
     def render(self):
+        if self.render_mode == "human":
+            from hexatip_gym.sim.render import HumanViewer
+            if self._viewer is not None and (not self._viewer.is_running() or self._viewer.data is not self.sim.data):
+                self._viewer.close()         # closed by the user, or the sim was rebuilt (a walking terrain)
+                self._viewer = None
+            if self._viewer is None:
+                self._viewer = HumanViewer(self.sim.model, self.sim.data, self.camera)
+            self._viewer.sync(self.sim, getattr(self.driver, "stewart", None))
+            return None
         if self.render_mode != "rgb_array":
             return None
         if self._renderer is None:
@@ -542,6 +557,9 @@ class HexapodEnv(RecoveryCommandMixin, SnapshotMixin, gym.Env):
         return self.driver.render(self._renderer, self.sim, self.camera)
 
     def close(self):
+        if self._viewer is not None:
+            self._viewer.close()
+            self._viewer = None
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
@@ -549,5 +567,5 @@ class HexapodEnv(RecoveryCommandMixin, SnapshotMixin, gym.Env):
     def __getstate__(self) -> dict:
         # an OpenGL context cannot be copied: the copy makes its own on its first render()
         state = self.__dict__.copy()
-        state["_renderer"] = None
+        state["_renderer"] = state["_viewer"] = None
         return state
