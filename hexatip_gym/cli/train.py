@@ -21,6 +21,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import textwrap
 import time
 import zipfile
 from pathlib import Path
@@ -418,19 +419,48 @@ def train_seeds(argv: list[str], seeds: list[int], out: str, backend: str = "pro
     return worst
 
 
+def add_task_options(ap) -> None:
+    """The options main() reads before the PPO run's own (one definition for both and for --help)."""
+    ap.add_argument("--task", choices=("ppo", "detector"), default="ppo",
+                    help="ppo: the recovery-decision agent (these options); detector: the learned tip-over "
+                         "detector (its own options: --task detector --help) (default: %(default)s)")
+    ap.add_argument("--seeds", default=None, metavar="S0,S1,...",
+                    help="comma-separated seeds: one run each, in OUT/sSEED (excludes --seed and --resume)")
+    ap.add_argument("--backend", choices=("process", "ray"), default="process",
+                    help="with --seeds: process (one after another here) or ray (seeds as Ray tasks, dist extra) "
+                         "(default: %(default)s)")
+    ap.add_argument("--address", default=None, help="Ray cluster address for --backend ray (e.g. ray://head:10001, auto)")
+
+
+def config_summary(path: str | Path) -> str:
+    """One line per top-level entry of a training config (``hexatip-train --help`` shows the default's)."""
+    try:
+        cfg = load_config(path)
+    except (OSError, yaml.YAMLError) as e:
+        return f"  (cannot read it: {e})"
+    lines = []
+    for k, v in cfg.items():
+        if isinstance(v, dict):
+            v = ", ".join(f"{kk}={vv}" for kk, vv in v.items())
+        lines.append("  " + textwrap.shorten(f"{k}: {v}", width=98, placeholder=" …"))
+    return "\n".join(lines)
+
+
 def ppo_parser() -> argparse.ArgumentParser:
-    """The options of a PPO run (``hexatip-train --help``)."""
+    """The options of a PPO run (``hexatip-train --help``): every option main() accepts, and the default
+    config with a summary of what it sets."""
+    default = CONFIG_DIR / "ppo.yaml"
     ap = argparse.ArgumentParser(
-        description=__doc__.split("\n")[0],
-        epilog="also: --task {ppo,detector} (detector: the learned tip-over detector, its own options with "
-               "--task detector --help); --seeds 0,1,2 (one run per seed in OUT/sSEED); --backend {process,ray} "
-               "and --address ADDR (seeds as Ray tasks)")
-    ap.add_argument("--config", default=str(CONFIG_DIR / "ppo.yaml"))
+        prog="hexatip-train", description=__doc__.split("\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog=f"default config ({default}):\n{config_summary(default)}\n\nOther configs: "
+               + ", ".join(sorted(p.name for p in CONFIG_DIR.glob("ppo*.yaml"))) + f" in {CONFIG_DIR}")
+    add_task_options(ap)
+    ap.add_argument("--config", default=str(default), help="training config YAML (default: the one below)")
     ap.add_argument("--seed", type=int, default=None, help="override the config's seed")
     ap.add_argument("--total-steps", type=int, default=None, help="override total_steps (decisions; with --resume: decisions MORE, SB3 semantics)")
     ap.add_argument("--n-envs", type=int, default=None, help="override n_envs")
     ap.add_argument("--eval-episodes", type=int, default=None, help="held-out: only the first N suite scenarios")
-    ap.add_argument("--out", default="runs/ppo", help="output directory")
+    ap.add_argument("--out", default="runs/ppo", help="output directory (default: %(default)s)")
     ap.add_argument("--resume", default=None, help="checkpoint .zip to continue from")
     ap.add_argument("--no-paper-ref", action="store_true", help="skip the paper baseline on the held-out set")
     ap.add_argument("--max-minutes", type=float, default=None, help="override max_minutes: stop learning after this wall time")
@@ -485,10 +515,7 @@ def _learn_single(cfg, args, out, model, venv, eval_venv, n_eval, n_envs, t_star
 
 def main(argv: list[str] | None = None) -> int:
     task = argparse.ArgumentParser(add_help=False, allow_abbrev=False)   # "--seed" is not "--seeds"
-    task.add_argument("--task", choices=("ppo", "detector"), default="ppo")
-    task.add_argument("--seeds", default=None, help="comma-separated seeds: one run each, in OUT/sSEED")
-    task.add_argument("--backend", choices=("process", "ray"), default="process")
-    task.add_argument("--address", default=None, help="Ray cluster address for --backend ray")
+    add_task_options(task)
     task.add_argument("--out", default=None)
     t, rest = task.parse_known_args(sys.argv[1:] if argv is None else argv)
     argv = [*rest, "--out", t.out] if t.out is not None else rest
