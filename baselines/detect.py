@@ -21,7 +21,7 @@ def parse(name: str) -> tuple[str, str]:
     """``detect:learned+paper`` → ("learned", "paper"), ``detect:pkg.mod:make+paper`` → ("pkg.mod:make", "paper");
     ValueError for anything else."""
     body = name[len("detect:"):] if name.startswith("detect:") else ""
-    det, _, rec = body.partition("+")
+    det, _, rec = body.rpartition("+")          # a plug-in path may hold a "+" itself
     from hexatip_gym.detectors import available_detectors, check_detector
     try:
         if rec not in RECOVERIES:
