@@ -29,6 +29,7 @@ from hexatip_gym.envs.info import full_info
 from hexatip_gym.envs.legs import LegGeometry
 from hexatip_gym.envs.obs import observation_layout
 from hexatip_gym.envs.recovery import CommandBook, SwingState, advance_posture
+from hexatip_gym.envs.rendering import RenderMixin
 from hexatip_gym.envs.snapshots import SnapshotMixin
 from hexatip_gym.params import FIELD_SECTION, G, NoiseParams, build_params
 from hexatip_gym.scoring import EpisodeScorer
@@ -153,7 +154,7 @@ def _check_recoveries(n) -> int:
     return int(n)
 
 
-class HexapodEnv(RecoveryCommandMixin, SnapshotMixin, gym.Env):
+class HexapodEnv(RecoveryCommandMixin, SnapshotMixin, RenderMixin, gym.Env):
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 50}
     state_type = EnvState
 
@@ -538,32 +539,7 @@ class HexapodEnv(RecoveryCommandMixin, SnapshotMixin, gym.Env):
         self.driver.add_info(info, self.sim)
         return info
 
-    # ============================================================================== rendering, copies
-    def render(self):
-        if self.render_mode == "human":
-            from hexatip_gym.sim.render import HumanViewer
-            if self._viewer is not None and (not self._viewer.is_running() or self._viewer.data is not self.sim.data):
-                self._viewer.close()         # closed by the user, or the sim was rebuilt (a walking terrain)
-                self._viewer = None
-            if self._viewer is None:
-                self._viewer = HumanViewer(self.sim.model, self.sim.data, self.camera)
-            self._viewer.sync(self.sim, getattr(self.driver, "stewart", None))
-            return None
-        if self.render_mode != "rgb_array":
-            return None
-        if self._renderer is None:
-            from hexatip_gym.sim.render import make_renderer
-            self._renderer = make_renderer(self.sim.model, self.height, self.width)
-        return self.driver.render(self._renderer, self.sim, self.camera)
-
-    def close(self):
-        if self._viewer is not None:
-            self._viewer.close()
-            self._viewer = None
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
-
+    # ============================================================================== copies (rendering: RenderMixin)
     def __getstate__(self) -> dict:
         # an OpenGL context cannot be copied: the copy makes its own on its first render()
         state = self.__dict__.copy()
