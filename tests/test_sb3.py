@@ -75,6 +75,14 @@ def test_sb3_refuses_a_multidiscrete_ppo_model_and_code_in_the_file(tmp_path):
         z.writestr("policy.pth", b"")
     with pytest.raises(UntrustedModelError, match="not PPO's or SAC's"):
         make_policy(f"sb3:{bad}", env)
+    other = tmp_path / "four.zip"                                      # a Box agent of another action shape
+    with zipfile.ZipFile(other, "w") as z:
+        z.writestr("data", json.dumps({"policy_class": {"__module__": "stable_baselines3.common.policies"},
+                                       "observation_space": {"_shape": [89]},
+                                       "action_space": {"_shape": [4], ":type:": "<class 'gymnasium.spaces.box.Box'>"}}))
+        z.writestr("policy.pth", b"")
+    with pytest.raises(ValueError, match=r"acts in shape \(4,\), BoxAction needs \(5,\)"):
+        make_policy(f"sb3:{other}", env)
 
 
 def test_the_train_sb3_agent_example_trains_saves_and_evaluates(tmp_path, capsys):
