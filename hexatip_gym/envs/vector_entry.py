@@ -31,7 +31,7 @@ def _make(kind: str, num_envs: int, num_workers: int, kwargs: dict) -> VectorEnv
                 # we are a spawned worker re-running an unguarded main script: one line instead of
                 # multiprocessing's page-long traceback in every worker (exit status 1)
                 raise SystemExit(f"hexatip_gym: {MAIN_GUARD} (this worker process re-ran the script's make_vec)") from None
-            if "did not start" in str(e):
+            if "did not start" in str(e) and "exited" in str(e):   # not a timeout: a worker that died at start
                 raise RuntimeError(f"{e}; a script must create it under if __name__ == '__main__': "
                                    "(see the workers' messages above)") from None
             raise
