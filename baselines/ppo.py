@@ -105,14 +105,12 @@ def check_budget(meta: dict, path) -> None:
         raise UntrustedModelError(f"{path}: the network would have ~{n:,} parameters, over the {MAX_PARAMETERS:,} budget")
 
 
-def read_meta(path: str | Path) -> dict:
-    """What the policy network needs from an SB3 archive, read as plain JSON (nothing deserialized).
-
-    SB3's ``data`` entry also carries cloudpickled objects (``:serialized:``); loading those would run
-    code from the file, so they are never touched: only the JSON fields below are read."""
+def read_archive(path: str | Path, prefix: str = "ppo") -> tuple[Path, dict]:
+    """(resolved path, SB3's ``data`` entry as plain JSON) — the one place ``ppo:`` and ``sb3:`` archives are
+    opened, after the archive's budget (:func:`check_archive`) and before anything is unpacked."""
     p = resolve_model_path(path)
     if not p.is_file() or not zipfile.is_zipfile(p):
-        raise FileNotFoundError(f"ppo:{p}: not a saved SB3 model (.zip written by train.py)")
+        raise FileNotFoundError(f"{prefix}:{p}: not a saved SB3 model (.zip written by train.py or model.save())")
     names = set(check_archive(p))
     with zipfile.ZipFile(p) as z:
         if "data" not in names or "policy.pth" not in names:
@@ -120,9 +118,17 @@ def read_meta(path: str | Path) -> dict:
         if z.getinfo("data").file_size > MAX_META_BYTES:       # parsed JSON takes many times its text
             raise UntrustedModelError(f"{p}: its 'data' metadata is over {MAX_META_BYTES >> 20} MB")
         try:
-            data = json.loads(z.read("data"))
+            return p, json.loads(z.read("data"))
         except (json.JSONDecodeError, UnicodeDecodeError) as e:
             raise UntrustedModelError(f"{p}: 'data' is not JSON: {e}") from None
+
+
+def read_meta(path: str | Path) -> dict:
+    """What the policy network needs from an SB3 archive, read as plain JSON (nothing deserialized).
+
+    SB3's ``data`` entry also carries cloudpickled objects (``:serialized:``); loading those would run
+    code from the file, so they are never touched: only the JSON fields below are read."""
+    p, data = read_archive(path)
     try:
         module = data["policy_class"]["__module__"]
         net_arch = data.get("policy_kwargs", {}).get("net_arch")      # None: SB3's default
@@ -292,10 +298,8 @@ class PPOPolicyV2:
         kw = {"action_masks": mask} if self.maskable else {}
         self.last_features = p.features
         a, _ = self.model.predict(p.features, deterministic=True, **kw)
-        a = np.asarray(a).reshape(-1).astype(int)
-        if not p.valid(a):                   # plain PPO ignores the mask: the invalid parts fall back
-            a = np.array([a[0] if mask[a[0]] else 0, a[1], a[2] if p.posture_on else 0])
-        return d.command(a)
+        a = tuple(int(x) for x in np.asarray(a).reshape(-1))
+        return d.command(p.fallback(a))      # plain PPO ignores the mask: the env's fallback for masked parts
 
 
 def make_ppo_policy(env, path: str | Path, **kw):

@@ -29,6 +29,7 @@ from hexatip_gym.envs.info import full_info
 from hexatip_gym.envs.legs import LegGeometry
 from hexatip_gym.envs.obs import observation_layout
 from hexatip_gym.envs.recovery import CommandBook, SwingState, advance_posture
+from hexatip_gym.envs.rendering import RenderMixin
 from hexatip_gym.envs.snapshots import SnapshotMixin
 from hexatip_gym.params import FIELD_SECTION, G, NoiseParams, build_params
 from hexatip_gym.scoring import EpisodeScorer, with_job
@@ -163,8 +164,8 @@ def _check_recoveries(n) -> int:
     return int(n)
 
 
-class HexapodEnv(RecoveryCommandMixin, SnapshotMixin, gym.Env):
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
+class HexapodEnv(RecoveryCommandMixin, SnapshotMixin, RenderMixin, gym.Env):
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 50}
     state_type = EnvState
 
     def __init__(self, driver: type, scenario: Any, privileged: bool = False,
@@ -184,8 +185,8 @@ class HexapodEnv(RecoveryCommandMixin, SnapshotMixin, gym.Env):
         if info_level not in INFO_LEVELS:
             raise ValueError(f"info_level must be one of {INFO_LEVELS}, got {info_level!r}")
         self.info_level = info_level
-        if render_mode not in (None, "rgb_array"):
-            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        if render_mode not in (None, "rgb_array", "human"):
+            raise ValueError(f"render_mode must be None, 'rgb_array' or 'human', got {render_mode!r}")
         _check_env_kwargs(rho=rho, post_window_s=post_window_s, reset_noise_scale=reset_noise_scale,
                           cone_lambda=cone_lambda, w_margin=w_margin, w_fall=w_fall, w_command=w_command,
                           max_duration_s=max_duration_s, width=width, height=height,
@@ -225,6 +226,7 @@ class HexapodEnv(RecoveryCommandMixin, SnapshotMixin, gym.Env):
         self._obs_slices = self.layout.slices()     # _obs looks its blocks up in a plain dict (every tick)
         self.observation_space = spaces.Box(-np.inf, np.inf, (len(self.layout),), dtype=np.float32)
         self._renderer = None
+        self._viewer = None                 # render_mode="human": MuJoCo's passive viewer, opened on first render
 
     @property
     def reading(self) -> Reading | None:
@@ -271,6 +273,8 @@ class HexapodEnv(RecoveryCommandMixin, SnapshotMixin, gym.Env):
         if self.sim_error:
             info["sim_error"] = self.sim_error
             obs = np.nan_to_num(obs, nan=0.0, posinf=0.0, neginf=0.0)   # the state is garbage: no NaN leaks
+        if self.render_mode == "human":     # Gymnasium's convention: human mode draws itself every step
+            self.render()
         return obs, info
 
     def _reset_begin(self, seed: int | None, options: dict | None):
@@ -333,7 +337,10 @@ class HexapodEnv(RecoveryCommandMixin, SnapshotMixin, gym.Env):
                 self._advance(self.np_random, swing_active=True)
             except SimulationDiverged as e:
                 self.sim_error = str(e)
-        return self._end_step(rewards, events)
+        out = self._end_step(rewards, events)
+        if self.render_mode == "human":
+            self.render()
+        return out
 
     def step_unobserved(self, action=None, scored: bool = False) -> tuple[bool, bool, dict]:
         """``step(action)`` (``None``: the no-op) for a rollout that reads neither the observation nor the
@@ -544,22 +551,9 @@ class HexapodEnv(RecoveryCommandMixin, SnapshotMixin, gym.Env):
         self.driver.add_info(info, self.sim)
         return info
 
-    # ============================================================================== rendering, copies
-    def render(self):
-        if self.render_mode != "rgb_array":
-            return None
-        if self._renderer is None:
-            from hexatip_gym.sim.render import make_renderer
-            self._renderer = make_renderer(self.sim.model, self.height, self.width)
-        return self.driver.render(self._renderer, self.sim, self.camera)
-
-    def close(self):
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
-
+    # ============================================================================== copies (rendering: RenderMixin)
     def __getstate__(self) -> dict:
         # an OpenGL context cannot be copied: the copy makes its own on its first render()
         state = self.__dict__.copy()
-        state["_renderer"] = None
+        state["_renderer"] = state["_viewer"] = None
         return state

@@ -37,6 +37,9 @@ from hexatip_gym.sim.simulator import SimulationDiverged
 
 
 _MISSING = object()
+# what step() takes (the batched form is action_space.sample()'s)
+VECTOR_LAYOUT = ("a dict of arrays recover ({n},), leg ({n},), foothold ({n}, 2), swing_time ({n}, 1), "
+                 "or a sequence of {n} single-robot actions")
 _SCALARS = (int, float, bool)
 
 
@@ -250,13 +253,22 @@ def noop_mask(actions, n: int) -> np.ndarray | None:
 
 
 def split_actions(actions, n: int) -> list:
-    """Per-robot actions from a batched Dict action (dict of arrays), or a sequence of single actions."""
+    """Per-robot actions from a batched Dict action (dict of arrays), or a sequence of single actions;
+    a wrongly shaped batch raises ``ValueError`` naming the expected layout."""
     if isinstance(actions, dict):
+        # each key batched on a leading axis of num_envs; a single robot's action (NOOP) has none
+        for key, v in actions.items():
+            shape = np.shape(v)
+            if shape[:1] != (n,):
+                raise ValueError(f"vector action: {key!r} has shape {shape}, expected a leading axis of num_envs={n} "
+                                 f"({VECTOR_LAYOUT.format(n=n)})")
         keys = list(actions)
         return [{key: actions[key][k] for key in keys} for k in range(n)]
+    if isinstance(actions, (str, bytes)) or not hasattr(actions, "__len__"):
+        raise ValueError(f"vector action: got {type(actions).__name__}, expected {VECTOR_LAYOUT.format(n=n)}")
     actions = list(actions)
     if len(actions) != n:
-        raise ValueError(f"got {len(actions)} actions for {n} envs")
+        raise ValueError(f"got {len(actions)} actions for {n} envs ({VECTOR_LAYOUT.format(n=n)})")
     return actions
 
 
