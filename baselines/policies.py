@@ -89,7 +89,8 @@ def _ppo(env, path: str, **kw):
 
 
 def is_known(name: str) -> bool:
-    """A built-in policy name, ``ppo:PATH`` (a model saved by train.py), ``detect:DETECTOR+paper`` or
+    """A built-in policy name, ``ppo:PATH`` (a model saved by train.py), ``job-ppo:PATH`` (issue #22's job
+    agent, configs/ppo_job.yaml), ``detect:DETECTOR+paper`` or
     ``guard:NAME`` (any of these with the missed-touchdown rule of baselines/guard.py)."""
     if name.startswith("detect:"):
         from .detect import parse
@@ -100,7 +101,7 @@ def is_known(name: str) -> bool:
         return True
     if name.startswith("guard:"):
         return is_known(name[6:])
-    return name in POLICIES or (name.startswith("ppo:") and len(name) > 4)
+    return name in POLICIES or (name.startswith(("ppo:", "job-ppo:")) and len(name.partition(":")[2]) > 0)
 
 
 def make_policy(name: str, env, **kwargs):
@@ -108,6 +109,10 @@ def make_policy(name: str, env, **kwargs):
     ``ppo:PATH`` loads a decision model saved by train.py (needs the ``train`` extra)."""
     if name.startswith("ppo:") and len(name) > 4:
         return _ppo(env, name[4:], **kwargs)
+    if name.startswith("job-ppo:") and len(name) > 8:
+        # issue #22's learned "when to act" agent (baselines/job_ppo.py): a model trained by configs/ppo_job.yaml
+        from .job_ppo import JobPPOPolicy
+        return JobPPOPolicy(env, name[8:], **kwargs)
     if name.startswith("detect:"):
         from .detect import DetectPolicy
         return DetectPolicy(env, name, **kwargs)
@@ -116,5 +121,5 @@ def make_policy(name: str, env, **kwargs):
         u = env.unwrapped
         return GuardedPolicy(make_policy(name[6:], env, **kwargs), rule_for(env), u.obs_names, u.robot)
     if name not in POLICIES:
-        raise ValueError(f"unknown policy {name!r}; available: {sorted(POLICIES)} or ppo:PATH")
+        raise ValueError(f"unknown policy {name!r}; available: {sorted(POLICIES)}, ppo:PATH or job-ppo:PATH")
     return POLICIES[name](env, **kwargs)

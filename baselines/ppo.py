@@ -44,7 +44,10 @@ def read_meta(path: str | Path) -> dict:
         module = data["policy_class"]["__module__"]
         net_arch = data.get("policy_kwargs", {}).get("net_arch")      # None: SB3's default
         obs_dim = int(data["observation_space"]["_shape"][0])
-        nvec = [int(x) for x in str(data["action_space"]["nvec"]).strip("[]").split()]
+        act = data["action_space"]
+        # MultiDiscrete (ppo:PATH's decision envs) or Discrete (job-ppo:PATH's, issue #22): sizes only
+        discrete = "nvec" not in act
+        nvec = [int(str(act["n"]))] if discrete else [int(x) for x in str(act["nvec"]).strip("[]").split()]
         num_timesteps = int(data.get("num_timesteps", 0))
     except (KeyError, TypeError, ValueError, IndexError) as e:
         raise UntrustedModelError(f"{p}: missing or malformed model metadata ({type(e).__name__}: {e})") from None
@@ -54,7 +57,7 @@ def read_meta(path: str | Path) -> dict:
             or (isinstance(net_arch, dict) and set(net_arch) <= {"pi", "vf"} and all(map(sizes, net_arch.values())))):
         raise UntrustedModelError(f"{p}: policy_kwargs.net_arch must be layer sizes, got {net_arch!r}")
     return {"maskable": "maskable" in module, "net_arch": net_arch, "obs_dim": obs_dim, "nvec": nvec,
-            "num_timesteps": num_timesteps}
+            "discrete": discrete, "num_timesteps": num_timesteps}
 
 
 def read_weights(path: str | Path, entry: str = "policy.pth") -> dict:
@@ -71,11 +74,12 @@ def read_weights(path: str | Path, entry: str = "policy.pth") -> dict:
         raise UntrustedModelError(f"{path}: {entry} is not a plain weights file: {type(e).__name__}: {e}") from None
 
 
-def build_policy(obs_dim: int, nvec: list[int], net_arch: list[int], maskable: bool):
-    """The actor-critic network train.py trains, built from the known spaces (no code from the file)."""
+def build_policy(obs_dim: int, nvec: list[int], net_arch: list[int], maskable: bool, discrete: bool = False):
+    """The actor-critic network train.py trains, built from the known spaces (no code from the file);
+    ``discrete``: a ``Discrete(nvec[0])`` action (the job agent's) instead of ``MultiDiscrete(nvec)``."""
     from gymnasium import spaces
     obs_space = spaces.Box(-np.inf, np.inf, (obs_dim,), dtype=np.float32)
-    act_space = spaces.MultiDiscrete(nvec)
+    act_space = spaces.Discrete(nvec[0]) if discrete else spaces.MultiDiscrete(nvec)
     if maskable:
         from sb3_contrib.common.maskable.policies import MaskableActorCriticPolicy as cls
     else:
@@ -97,7 +101,7 @@ def load_model(path: str | Path):
             import sb3_contrib  # noqa: F401
         except ImportError:
             maskable = False                # same network; the action mask is then applied by PPOPolicy
-    policy = build_policy(meta["obs_dim"], meta["nvec"], meta["net_arch"], maskable)
+    policy = build_policy(meta["obs_dim"], meta["nvec"], meta["net_arch"], maskable, meta["discrete"])
     try:
         policy.load_state_dict(read_weights(path))
     except RuntimeError as e:
@@ -207,6 +211,8 @@ class PPOPolicyV2:
 def make_ppo_policy(env, path: str | Path, **kw):
     """``ppo:PATH``: a v1 (one decision) or v2 (multi-step, issue #13) model, told apart by its action space."""
     meta = read_meta(path)
+    if meta["discrete"]:
+        raise ValueError(f"{path}: a Discrete-action model is a job agent (issue #22): give it as job-ppo:{path}")
     if is_v2(meta["nvec"]):
         return PPOPolicyV2(env, path, **{k: v for k, v in kw.items() if k == "rate_ticks"})
     return PPOPolicy(env, path, **kw)

@@ -25,3 +25,5 @@ register(id="hexatip_gym/HexapodTipDecision-v0", entry_point="hexatip_gym.envs.d
 register(id="hexatip_gym/HexapodTipMultiDecision-v0",
          entry_point="hexatip_gym.envs.multi_decision_env:HexapodTipMultiDecisionEnv",
          max_episode_steps=16)     # learning v2 (issue #13): one step = one decision, <= 2·max_recoveries
+register(id="hexatip_gym/HexapodJobDecision-v0", entry_point="hexatip_gym.envs.job_decision:HexapodJobDecisionEnv",
+         max_episode_steps=64)     # issue #22: one step = one decision tick (every 3 s; episodes <= 120 s -> <= 41)

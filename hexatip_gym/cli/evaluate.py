@@ -388,7 +388,7 @@ def parse_args(argv=None) -> argparse.Namespace:
 
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--policy", default="none,random,table-nearest,paper,oracle",
-                    help="comma-separated: " + ", ".join(sorted(POLICIES)) + ", ppo:PATH (a model from train.py), "
+                    help="comma-separated: " + ", ".join(sorted(POLICIES)) + ", ppo:PATH (a model from train.py), job-ppo:PATH (issue #22's job agent), "
                          "detect:DETECTOR+paper (a detector triggers the paper's recovery), guard:NAME (the missed-touchdown "
                          "rule in front of policy NAME) (default: %(default)s)")
     ap.add_argument("--detectors", default=None,
@@ -429,7 +429,7 @@ def parse_args(argv=None) -> argparse.Namespace:
     for p in args.policies:
         if not is_known(p):
             ap.error(f"unknown policy {p!r}; available: {sorted(POLICIES)} or ppo:PATH (a model saved by train.py)")
-        if p.startswith("ppo:") and not resolve_model_path(p[4:]).is_file():
+        if p.startswith(("ppo:", "job-ppo:")) and not resolve_model_path(p.partition(":")[2]).is_file():
             ap.error(f"{p}: no such model file")
     args.suites = [s.strip() for s in args.suite.split(",") if s.strip()]
     if not args.suites:

@@ -43,7 +43,8 @@ MIN_POOL_SIZE = 8    # scenario seeds per env: ≈ 60 % of random-suite episodes
                      # of 8 has no decision episode with probability 0.4⁸ < 1e-3 (smaller pools stall)
 _TOP_KEYS = {"algo", "seed", "train_seed_base", "total_steps", "max_minutes", "n_envs", "env", "eval",
              "checkpoint_freq", "ppo", "mdp", "action_bias"}
-MDPS = ("single", "multi")   # mdp: single = HexapodTipDecisionEnv (v1), multi = HexapodTipMultiDecisionEnv (v2, issue #13)
+MDPS = ("single", "multi", "job")   # mdp: single = HexapodTipDecisionEnv (v1), multi = HexapodTipMultiDecisionEnv
+                                    # (v2, issue #13), job = HexapodJobDecisionEnv (issue #22's "when to act" agent)
 
 
 def _need(cfg: dict, key: str, kind, check=None, what: str = "", optional: bool = False):
@@ -81,7 +82,7 @@ def validate_config(cfg) -> None:
     _need(cfg, "mdp", str, lambda v: v in MDPS, f"one of {MDPS}", optional=True)
     _need(cfg, "action_bias", list, lambda v: all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v),
           "a list of numbers (one per action logit) or null", optional=True)
-    multi = cfg.get("mdp") == "multi"
+    multi = cfg.get("mdp") in ("multi", "job")          # the decision-episode learners (no held-out callback)
     _need(cfg, "env", dict, what="a mapping of HexapodTipDecisionEnv kwargs")
     _need(cfg, "env.suite", str, what="a randomized suite name")
     _need(cfg, "env.pool_size", int, lambda v: v >= MIN_POOL_SIZE, f"an integer >= {MIN_POOL_SIZE} or null",
@@ -182,6 +183,7 @@ def pick_algo(name: str):
 
 
 # ---------------------------------------------------------------------------------------------- envs
+JOB_KEYWORDS = ("score", "success", "job_progress", "n_commands", "n_resumes", "family")
 MULTI_KEYWORDS = ("success", "final_margin", "n_decisions", "n_commands", "n_paper", "n_leg", "n_posture", "stopped",
                   "family")
 
@@ -191,6 +193,9 @@ def make_env(env_kwargs: dict, monitor_path: str | None = None, mdp: str = "sing
         import hexatip_gym  # noqa: F401
         from stable_baselines3.common.monitor import Monitor
 
+        if mdp == "job":
+            from hexatip_gym.envs.job_decision import HexapodJobDecisionEnv
+            return Monitor(HexapodJobDecisionEnv(**env_kwargs), monitor_path, info_keywords=JOB_KEYWORDS)
         if mdp == "multi":
             from hexatip_gym.envs.multi_decision_env import HexapodTipMultiDecisionEnv
             return Monitor(HexapodTipMultiDecisionEnv(**env_kwargs), monitor_path, info_keywords=MULTI_KEYWORDS)
@@ -334,12 +339,15 @@ def _learn_multi(cfg, args, out, algo_cls, venv, seed, n_envs, t_start) -> int:
     venv.close()
     done = model.num_timesteps - n0
     eps = training_episodes(out)
-    summary = {"mdp": "multi", "decisions": int(done), "episodes": len(eps), "learn_wall_s": wall,
+    summary = {"mdp": cfg.get("mdp"), "decisions": int(done), "episodes": len(eps), "learn_wall_s": wall,
                "total_wall_s": time.perf_counter() - t_start, "decisions_per_s": done / wall,
                "episodes_per_s": len(eps) / wall, "stopped_by_wall_clock": wall_cb.stopped, "n_envs": n_envs,
                "num_timesteps": int(model.num_timesteps),
                "train_success_first_quarter": float(np.mean([e["success"] for e in eps[:max(len(eps) // 4, 1)]])) if eps else None,
-               "train_success_last_quarter": float(np.mean([e["success"] for e in eps[-max(len(eps) // 4, 1):]])) if eps else None}
+               "train_success_last_quarter": float(np.mean([e["success"] for e in eps[-max(len(eps) // 4, 1):]])) if eps else None,
+               # the reward is the episode's job score for mdp: job (configs/ppo_job.yaml)
+               "train_reward_first_quarter": float(np.mean([e["r"] for e in eps[:max(len(eps) // 4, 1)]])) if eps else None,
+               "train_reward_last_quarter": float(np.mean([e["r"] for e in eps[-max(len(eps) // 4, 1):]])) if eps else None}
     (out / "train_summary.json").write_text(json.dumps(summary, indent=1))
     print(f"{done} decisions ({len(eps)} episodes) in {wall:.1f} s = {done / wall:.2f} decisions/s; "
           f"saved {out / 'final_model.zip'}")
@@ -347,7 +355,8 @@ def _learn_multi(cfg, args, out, algo_cls, venv, seed, n_envs, t_start) -> int:
 
 
 def training_episodes(run: Path) -> list[dict]:
-    """Every training episode of a v2 run (monitor CSVs) in wall-clock order: t (s), r, success, ..."""
+    """Every training episode of a v2 / job run (monitor CSVs) in wall-clock order: t (s), r, success, and
+    the run's info keywords (MULTI_KEYWORDS / JOB_KEYWORDS) as written (strings)."""
     import csv
     rows = []
     for f in sorted((run / "monitor").glob("train_*.monitor.csv")):
@@ -355,7 +364,8 @@ def training_episodes(run: Path) -> list[dict]:
         for row in csv.DictReader(lines):
             rows.append({"t": float(row["t"]), "r": float(row["r"]), "l": int(row["l"]),
                          "success": row.get("success") == "True",
-                         **{k: row.get(k) for k in MULTI_KEYWORDS if k != "success"}})
+                         **{k: row.get(k) for k in MULTI_KEYWORDS if k != "success"},
+                         **{k: v for k, v in row.items() if k in JOB_KEYWORDS and k != "success"}})
     rows.sort(key=lambda x: x["t"])
     return rows
 
@@ -542,7 +552,7 @@ def main(argv: list[str] | None = None) -> int:
     venv = SubprocVecEnv(fns) if n_envs > 1 else DummyVecEnv(fns)
 
     # 3. held-out evaluation env: the random suite's fixed episodes that reach a decision
-    if mdp == "multi":
+    if mdp in ("multi", "job"):
         return _learn_multi(cfg, args, out, algo_cls, venv, seed, n_envs, t_start)
     t0 = time.perf_counter()
     held, indices = heldout_env(cfg, out)
