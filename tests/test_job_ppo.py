@@ -166,3 +166,20 @@ def test_training_seeds_never_meet_the_held_out_draws():
     with pytest.raises(ValueError, match="held-out draw"):
         e.reset(seed=TRAIN_SEED, options={"scenario": sc})
     e.close()
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_committed_job_models_are_weights_only_and_small(seed):
+    import zipfile
+    from hexatip_gym.baselines.ppo import load_model, read_meta
+    from hexatip_gym.params import resolve_model_path
+    path = f"models/job_ppo_s{seed}.zip"
+    p = resolve_model_path(path)
+    assert p.stat().st_size < 1_000_000
+    assert "policy.optimizer.pth" not in zipfile.ZipFile(p).namelist()
+    meta = read_meta(path)
+    assert meta["discrete"] and meta["nvec"] == [len(ACTIONS)] and meta["obs_dim"] == len(FEATURES) and meta["maskable"]
+    policy, maskable = load_model(path)
+    a, _ = policy.predict(np.zeros(len(FEATURES), np.float32), deterministic=True,
+                          action_masks=np.array([True, True, True, False]))
+    assert int(a) in (0, 1, 2)
