@@ -3,7 +3,7 @@ development-draw comparison with the reference methods.
 
     python scripts/job_ppo_report.py curve runs/jobppo-s0 runs/jobppo-s1 runs/jobppo-s2 --out docs/ppo/job
     python scripts/job_ppo_report.py compare docs/job/dev-jobppo/episodes.jsonl docs/job/dev/episodes.jsonl \
-        --out docs/ppo/job/dev_scores.md
+        --policies none,paper,paper-posture,paper-guard,oracle-any,job-ppo:models/job_ppo_s0.zip,... --out docs/ppo/job/dev_scores.md
 
 ``curve``: per seed, the training episodes in bins of ``--bin`` episodes: mean score (= the reward), success,
 job progress, commands and resumes per episode → ``OUT/curve.csv``, ``OUT/curve.png`` and the runs' train
