@@ -91,13 +91,18 @@ def _ppo(env, path: str, **kw):
     return make_ppo_policy(env, path, **kw)
 
 
-<<<<<<< HEAD
 def _sb3(env, path: str, **kw):
     from .sb3 import SB3Policy
     return SB3Policy(env, path, **kw)
 
 
-PREFIXED = {"ppo:": _ppo, "sb3:": _sb3}      # a model file after the prefix
+def _job_ppo(env, path: str, **kw):
+    """issue #22's learned "when to act" agent (baselines/job_ppo.py): a model trained by configs/ppo_job.yaml."""
+    from .job_ppo import JobPPOPolicy
+    return JobPPOPolicy(env, path, **kw)
+
+
+PREFIXED = {"ppo:": _ppo, "sb3:": _sb3, "job-ppo:": _job_ppo}      # a model file after the prefix
 POLICY_METHODS = ("reset", "act")
 
 
@@ -116,25 +121,18 @@ def check_policy(name: str) -> None:
     if name in POLICIES:
         return
     if any(name.startswith(p) for p in PREFIXED):
-        if len(name) <= 4:
+        if not name.partition(":")[2]:
             raise ValueError(f"{name!r}: a model path must follow the prefix")
         return
-=======
-def is_known(name: str) -> bool:
-    """A built-in policy name, ``ppo:PATH`` (a model saved by train.py), ``job-ppo:PATH`` (issue #22's job
-    agent, configs/ppo_job.yaml), ``detect:DETECTOR+paper`` or
-    ``guard:NAME`` (any of these with the missed-touchdown rule of baselines/guard.py)."""
->>>>>>> jobppo
     if name.startswith("detect:"):
         from .detect import parse
         parse(name)
         return
     if name.startswith("guard:"):
-<<<<<<< HEAD
         check_policy(name[6:])
         return
     if _plugin_factory(name) is None:
-        raise ValueError(f"unknown policy {name!r}; available: {available_policies()}, ppo:PATH, sb3:PATH, "
+        raise ValueError(f"unknown policy {name!r}; available: {available_policies()}, ppo:PATH, sb3:PATH, job-ppo:PATH, "
                          "detect:DETECTOR+paper, guard:NAME or MODULE:FACTORY")
 
 
@@ -151,29 +149,15 @@ def available_policies() -> list[str]:
     """The built-in names and those installed through the ``hexatip_gym.policies`` entry points."""
     from hexatip_gym import plugins
     return sorted(POLICIES) + sorted(plugins.installed(plugins.POLICY_GROUP, POLICIES))
-=======
-        return is_known(name[6:])
-    return name in POLICIES or (name.startswith(("ppo:", "job-ppo:")) and len(name.partition(":")[2]) > 0)
->>>>>>> jobppo
 
 
 def make_policy(name: str, env, **kwargs):
     """A policy for ``env`` (it reads the observation layout; the oracle also the simulator).
-<<<<<<< HEAD
     ``ppo:PATH`` loads a decision model saved by train.py, ``sb3:PATH`` a per-tick SB3 agent (both need
     the ``train`` extra); a plug-in name calls its factory ``(env, **kwargs)``."""
     for prefix, make in PREFIXED.items():
         if name.startswith(prefix) and len(name) > len(prefix):
             return make(env, name[len(prefix):], **kwargs)
-=======
-    ``ppo:PATH`` loads a decision model saved by train.py (needs the ``train`` extra)."""
-    if name.startswith("ppo:") and len(name) > 4:
-        return _ppo(env, name[4:], **kwargs)
-    if name.startswith("job-ppo:") and len(name) > 8:
-        # issue #22's learned "when to act" agent (baselines/job_ppo.py): a model trained by configs/ppo_job.yaml
-        from .job_ppo import JobPPOPolicy
-        return JobPPOPolicy(env, name[8:], **kwargs)
->>>>>>> jobppo
     if name.startswith("detect:"):
         from .detect import DetectPolicy
         return DetectPolicy(env, name, **kwargs)
@@ -181,7 +165,6 @@ def make_policy(name: str, env, **kwargs):
         from .guard import GuardedPolicy, rule_for
         u = env.unwrapped
         return GuardedPolicy(make_policy(name[6:], env, **kwargs), rule_for(env), u.obs_names, u.robot)
-<<<<<<< HEAD
     if name in POLICIES:
         return POLICIES[name](env, **kwargs)
     factory = _plugin_factory(name)
@@ -189,8 +172,3 @@ def make_policy(name: str, env, **kwargs):
         check_policy(name)                   # raises the one-line "unknown policy" error
     from hexatip_gym.plugins import check_interface
     return check_interface(factory(env, **kwargs), POLICY_METHODS, name, "policy")
-=======
-    if name not in POLICIES:
-        raise ValueError(f"unknown policy {name!r}; available: {sorted(POLICIES)}, ppo:PATH or job-ppo:PATH")
-    return POLICIES[name](env, **kwargs)
->>>>>>> jobppo

@@ -145,15 +145,10 @@ def read_meta(path: str | Path) -> dict:
     if not (net_arch is None or sizes(net_arch)
             or (isinstance(net_arch, dict) and set(net_arch) <= {"pi", "vf"} and all(map(sizes, net_arch.values())))):
         raise UntrustedModelError(f"{p}: policy_kwargs.net_arch must be layer sizes, got {net_arch!r}")
-<<<<<<< HEAD
     meta = {"maskable": "maskable" in module, "net_arch": net_arch, "obs_dim": obs_dim, "nvec": nvec,
-            "num_timesteps": num_timesteps}
+            "discrete": discrete, "num_timesteps": num_timesteps}
     check_budget(meta, p)
     return meta
-=======
-    return {"maskable": "maskable" in module, "net_arch": net_arch, "obs_dim": obs_dim, "nvec": nvec,
-            "discrete": discrete, "num_timesteps": num_timesteps}
->>>>>>> jobppo
 
 
 def read_weights(path: str | Path, entry: str = "policy.pth") -> dict:
@@ -205,12 +200,8 @@ def load_model(path: str | Path, obs_dims: tuple[int, ...] | None = None):
             import sb3_contrib  # noqa: F401
         except ImportError:
             maskable = False                # same network; the action mask is then applied by PPOPolicy
-<<<<<<< HEAD
     state = read_weights(path)              # refused (budget, NaN) before a network is built for it
-    policy = build_policy(meta["obs_dim"], meta["nvec"], meta["net_arch"], maskable)
-=======
     policy = build_policy(meta["obs_dim"], meta["nvec"], meta["net_arch"], maskable, meta["discrete"])
->>>>>>> jobppo
     try:
         policy.load_state_dict(state)
     except RuntimeError as e:

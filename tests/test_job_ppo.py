@@ -11,7 +11,7 @@ import hexatip_gym  # noqa: F401
 from hexatip_gym.baselines import is_known, make_policy
 from hexatip_gym.envs.job_decision import (ACTIONS, FEATURES, HELD_OUT_DRAWS, HexapodJobDecisionEnv, JobFeaturizer,
                                            held_out_seeds)
-from hexatip_gym.scenarios import WalkScenario, load_suite_file, sample_suite_episode, suite_scenarios
+from hexatip_gym.scenarios import WalkScenario, load_suite_file, suite_scenarios
 
 SUITE = "hard-job"
 TRAIN_SEED = 300000          # configs/ppo_job.yaml's train_seed_base (seed 0, rank 0)

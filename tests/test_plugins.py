@@ -1,7 +1,6 @@
 """Plug-in policies and detectors (hexatip_gym.plugins): MODULE:FACTORY, path/file.py:FACTORY, entry points."""
 import json
 import shutil
-import sys
 from pathlib import Path
 
 import gymnasium as gym

@@ -485,17 +485,11 @@ def parse_args(argv=None) -> argparse.Namespace:
         raise SystemExit(f"error: {e}") from None
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--policy", default="none,random,table-nearest,paper,oracle",
-<<<<<<< HEAD
                     help="comma-separated: " + ", ".join(policy_names) + ", ppo:PATH (a model from train.py), "
-                         "sb3:PATH (a per-tick SB3 PPO/SAC agent on BoxAction), detect:DETECTOR+paper (a detector "
+                         "sb3:PATH (a per-tick SB3 PPO/SAC agent on BoxAction), job-ppo:PATH (issue #22's job agent), detect:DETECTOR+paper (a detector "
                          "triggers the paper's recovery), guard:NAME (the missed-touchdown rule in front of policy NAME), "
                          "MODULE:FACTORY or path/to/file.py:FACTORY (a plug-in: FACTORY(env) returns an object with "
                          "reset(seed) and act(obs); docs/plugins.md) (default: %(default)s)")
-=======
-                    help="comma-separated: " + ", ".join(sorted(POLICIES)) + ", ppo:PATH (a model from train.py), job-ppo:PATH (issue #22's job agent), "
-                         "detect:DETECTOR+paper (a detector triggers the paper's recovery), guard:NAME (the missed-touchdown "
-                         "rule in front of policy NAME) (default: %(default)s)")
->>>>>>> jobppo
     ap.add_argument("--detectors", default=None,
                     help="run the DETECTION track instead of policies: 'all' or comma-separated detector names "
                          "(" + ", ".join(detector_names) + ", or a plug-in MODULE:FACTORY / file.py:FACTORY); "
@@ -536,22 +530,15 @@ def parse_args(argv=None) -> argparse.Namespace:
     if not args.policies:
         ap.error("--policy names no policy")
     for p in args.policies:
-<<<<<<< HEAD
         try:
             check_policy(p)
         except ValueError as e:
             ap.error(f"--policy: {e}")
-        for prefix in ("ppo:", "sb3:"):
-            if p.startswith(prefix) and not resolve_model_path(p[4:]).is_file():
+        for prefix in ("ppo:", "sb3:", "job-ppo:"):
+            if p.startswith(prefix) and not resolve_model_path(p[len(prefix):]).is_file():
                 ap.error(f"{p}: no such model file")
     if args.out is not None and args.out.exists() and not args.out.is_dir():
         ap.error(f"--out {args.out}: exists and is not a directory")
-=======
-        if not is_known(p):
-            ap.error(f"unknown policy {p!r}; available: {sorted(POLICIES)} or ppo:PATH (a model saved by train.py)")
-        if p.startswith(("ppo:", "job-ppo:")) and not resolve_model_path(p.partition(":")[2]).is_file():
-            ap.error(f"{p}: no such model file")
->>>>>>> jobppo
     args.suites = [s.strip() for s in args.suite.split(",") if s.strip()]
     if not args.suites:
         ap.error("--suite names no suite")
