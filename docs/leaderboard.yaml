@@ -17,6 +17,16 @@ runs:
     args: >-
       --suite hard-job --seed 2 --workers 2 --no-counterfactual
       --policy none,crouch-t0,legs-down-t0,crouch-legs-t0,stop-walking,paper,paper-repeat,paper-posture,paper-guard,detect:learned+paper,oracle-any
+  - name: job-test-jobppo
+    out: docs/job/test-jobppo
+    args: >-
+      --suite hard-job --workers 2 --no-counterfactual
+      --policy job-ppo:models/job_ppo_s0.zip,job-ppo:models/job_ppo_s1.zip,job-ppo:models/job_ppo_s2.zip
+  - name: job-test2-jobppo
+    out: docs/job/test2-jobppo
+    args: >-
+      --suite hard-job --seed 2 --workers 2 --no-counterfactual
+      --policy job-ppo:models/job_ppo_s0.zip,job-ppo:models/job_ppo_s1.zip,job-ppo:models/job_ppo_s2.zip
   - name: paper6
     out: docs/paper6
     args: --suite paper6 --workers 2 --policy none,random,table-nearest,paper,oracle
@@ -31,7 +41,8 @@ recovery:
       and --seed 2 (the development draw --seed 101 chose every design, docs/job/README.md).
     saturated: []
     policies: [none, crouch-t0, legs-down-t0, crouch-legs-t0, stop-walking, paper, paper-repeat, paper-posture,
-               paper-guard, "detect:learned+paper", oracle-any]
+               paper-guard, "detect:learned+paper", "job-ppo:models/job_ppo_s0.zip", "job-ppo:models/job_ppo_s1.zip",
+               "job-ppo:models/job_ppo_s2.zip", oracle-any]
     paired:
       - [paper-guard, paper]
       - [paper, none]
@@ -39,10 +50,13 @@ recovery:
       - [legs-down-t0, paper]
       - [crouch-legs-t0, paper]
       - [stop-walking, paper]
+      - ["job-ppo:models/job_ppo_s1.zip", paper-guard]
+      - ["job-ppo:models/job_ppo_s1.zip", none]
       - [oracle-any, none]
+      - [oracle-any, "job-ppo:models/job_ppo_s1.zip"]
     draws:
-      - {draw: hard-job, records: docs/job/test/episodes.jsonl, command: "hexatip-evaluate --suite hard-job --no-counterfactual --policy ... (scripts/reproduce.py --only job-test)"}
-      - {draw: hard-job --seed 2, records: docs/job/test2/episodes.jsonl, command: "hexatip-evaluate --suite hard-job --seed 2 --no-counterfactual --policy ... (scripts/reproduce.py --only job-test2)"}
+      - {draw: hard-job, records: [docs/job/test/episodes.jsonl, docs/job/test-jobppo/episodes.jsonl], command: "hexatip-evaluate --suite hard-job --no-counterfactual --policy ... (scripts/reproduce.py --only job-test)"}
+      - {draw: hard-job --seed 2, records: [docs/job/test2/episodes.jsonl, docs/job/test2-jobppo/episodes.jsonl], command: "hexatip-evaluate --suite hard-job --seed 2 --no-counterfactual --policy ... (scripts/reproduce.py --only job-test2)"}
 detection:
   - title: tip-over detection (detect, numerics 1)
     about: >

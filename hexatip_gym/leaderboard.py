@@ -105,11 +105,12 @@ def render(manifest_path: Path, root: Path | None = None) -> str:
     for t in m.get("recovery", []):
         out += [f"## Recovery: {t['title']}", "", t.get("about", "").strip(), ""]
         for d in t["draws"]:
-            run = root / d["records"]
-            recs = [r for r in read_records(run) if r.get("policy") in t["policies"]]
+            paths = d["records"] if isinstance(d["records"], list) else [d["records"]]
+            recs = [r for path in paths for r in read_records(root / path) if r.get("policy") in t["policies"]]
             head, rows, _ = recovery_rows(recs, saturated=t.get("saturated", ()), policies=t["policies"])
             n = len({(r["suite"], r["scenario"]) for r in recs})
-            out += [f"### Draw `{d['draw']}` ({n} episodes; commit {_commit(run.parent)})", "",
+            commits = ", ".join(dict.fromkeys(_commit((root / path).parent) for path in paths))
+            out += [f"### Draw `{d['draw']}` ({n} episodes; commit {commits})", "",
                     f"`{d['command']}`", ""] + _md(head, rows) + [""]
             for a, b in t.get("paired", []):
                 pr = stats.paired(recs, a, b, saturated=t.get("saturated", ()))

@@ -1,9 +1,9 @@
-"""The commands' argument handling a newcomer meets first: hexatip-train --help, hexatip-evaluate --out."""
+"""The commands' argument handling a newcomer meets first: hexatip-train --help (evaluate's --out onto a file:
+tests/test_evaluate.py::test_unwritable_out_fails_before_the_run)."""
 import re
 
 import pytest
 
-import evaluate
 import train
 
 
@@ -25,14 +25,3 @@ def test_task_options_reach_the_run(tmp_path):
     """--seeds is still read before the PPO options (a bad value is refused at once)."""
     with pytest.raises(SystemExit, match="--seeds needs comma-separated integers"):
         train.main(["--seeds", "a,b", "--out", str(tmp_path)])
-
-
-def test_evaluate_out_onto_a_file_is_one_argparse_line(tmp_path, capsys):
-    f = tmp_path / "results.txt"
-    f.write_text("not a directory\n")
-    with pytest.raises(SystemExit) as e:
-        evaluate.main(["--policy", "none", "--out", str(f)])
-    assert e.value.code == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert err[-1].endswith(f"error: --out {f}: exists and is not a directory")
-    assert f.read_text() == "not a directory\n"                              # untouched

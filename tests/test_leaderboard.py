@@ -25,7 +25,8 @@ def test_every_leaderboard_draw_is_a_reproduce_run():
     outs = {r["out"] for r in m["runs"]}
     for track in m["recovery"]:
         for d in track["draws"]:
-            assert str(Path(d["records"]).parent) in outs, d
+            for path in d["records"] if isinstance(d["records"], list) else [d["records"]]:
+                assert str(Path(path).parent) in outs, d
     r = subprocess.run([sys.executable, str(ROOT / "scripts" / "reproduce.py"), "--list"], capture_output=True,
                        text=True, cwd=ROOT)
     assert r.returncode == 0 and all(x["name"] in r.stdout for x in m["runs"]), r.stdout + r.stderr

@@ -161,7 +161,8 @@ def test_max_recoveries_1_reproduces_the_records_from_before_issue_13():
         for k, v in r.items():
             if k in scores:
                 assert _close(scores[k], v), (r["scenario"], k, v, scores[k])
-        assert "n_commands" not in scores and r["success"] == scores["success"]
+        # issue #13's extended fields stay out (n_commands is issue #22's job field, in every record now)
+        assert "commands" not in scores and "final_margin" not in scores and r["success"] == scores["success"]
 
 
 def test_oracle_seq_first_success_equals_the_full_search_success_with_fewer_rollouts():

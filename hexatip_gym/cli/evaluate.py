@@ -537,8 +537,6 @@ def parse_args(argv=None) -> argparse.Namespace:
         for prefix in ("ppo:", "sb3:", "job-ppo:"):
             if p.startswith(prefix) and not resolve_model_path(p[len(prefix):]).is_file():
                 ap.error(f"{p}: no such model file")
-    if args.out is not None and args.out.exists() and not args.out.is_dir():
-        ap.error(f"--out {args.out}: exists and is not a directory")
     args.suites = [s.strip() for s in args.suite.split(",") if s.strip()]
     if not args.suites:
         ap.error("--suite names no suite")
