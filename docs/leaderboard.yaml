@@ -43,6 +43,7 @@ recovery:
     policies: [none, crouch-t0, legs-down-t0, crouch-legs-t0, stop-walking, paper, paper-repeat, paper-posture,
                paper-guard, "detect:learned+paper", "job-ppo:models/job_ppo_s0.zip", "job-ppo:models/job_ppo_s1.zip",
                "job-ppo:models/job_ppo_s2.zip", oracle-any]
+    # job-ppo s1: the best of the three seeds on the development draw (docs/ppo/job/dev_scores.md), chosen there
     paired:
       - [paper-guard, paper]
       - [paper, none]
@@ -50,6 +51,9 @@ recovery:
       - [legs-down-t0, paper]
       - [crouch-legs-t0, paper]
       - [stop-walking, paper]
+      - ["detect:learned+paper", none]
+      - ["detect:learned+paper", crouch-t0]
+      - ["detect:learned+paper", paper]
       - ["job-ppo:models/job_ppo_s1.zip", paper-guard]
       - ["job-ppo:models/job_ppo_s1.zip", none]
       - [oracle-any, none]

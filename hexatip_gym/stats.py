@@ -52,8 +52,20 @@ def score_matrix(recs: dict[tuple, dict], keys: list[tuple], fams: list[str], fi
 
 
 def _interval(mats: dict[str, np.ndarray], agg) -> tuple[dict, dict]:
+    """rliable's stratified-bootstrap intervals, seeded.  With arch 7 (the last that rliable 1.2 admits)
+    a ``random_state`` passed through rliable is not used — the resamples come from numpy's global
+    generator, so the same records gave other intervals on each call — hence the global generator is
+    seeded for the call and put back after it."""
+    import warnings
     rly, _ = _rliable()
-    return rly.get_interval_estimates(mats, agg, reps=REPS, random_state=np.random.RandomState(SEED))
+    saved = np.random.get_state()
+    try:
+        np.random.seed(SEED)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", FutureWarning)
+            return rly.get_interval_estimates(mats, agg, reps=REPS)
+    finally:
+        np.random.set_state(saved)
 
 
 def aggregate(mats: dict[str, np.ndarray]) -> dict[str, dict]:
@@ -62,7 +74,10 @@ def aggregate(mats: dict[str, np.ndarray]) -> dict[str, dict]:
     if not mats:
         return {}
     agg = lambda x: np.array([metrics.aggregate_mean(x), metrics.aggregate_iqm(x)])   # noqa: E731
-    pe, ci = _interval(mats, agg)
+    pe, ci = {}, {}
+    for k, m in mats.items():         # each with its own seeded resamples: a method's interval does not
+        p1, c1 = _interval({k: m}, agg)   # depend on which other methods share the records
+        pe[k], ci[k] = p1[k], c1[k]
     return {k: {"mean": float(pe[k][0]), "mean_lo": float(ci[k][0, 0]), "mean_hi": float(ci[k][1, 0]),
                 "iqm": float(pe[k][1]), "iqm_lo": float(ci[k][0, 1]), "iqm_hi": float(ci[k][1, 1])} for k in mats}
 

@@ -23,7 +23,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--suite", default="hard-job")
     ap.add_argument("--seed", type=int, default=101)
-    ap.add_argument("--scenario", default=None, help="a scenario name of the draw (default: the first that none loses)")
+    ap.add_argument("--scenario", default=None, help="a scenario name of the draw (default: the first that none "
+                                                     "loses where a late stop fails too)")
     ap.add_argument("--out", default="docs/job/tradeoff.png")
     args = ap.parse_args(argv)
     label = f"{suite_label(args.suite)}@{args.seed}"
@@ -54,6 +55,8 @@ def main(argv=None) -> int:
         for k, (pt, progress) in sorted(saved.items()):
             best = max(oracle._run(pt, k, {k: _stop(c)})[0][0] for c in (False, True))
             pts.append((k, progress, best))
+        if args.scenario is None and all(b >= p - 1e-9 for _, p, b in pts):
+            continue                    # the figure wants an episode where a late stop no longer saves it
         xs = [t_root + k * u.dt for k, _, _ in pts]
         import matplotlib
         matplotlib.use("Agg")

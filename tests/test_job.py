@@ -188,3 +188,13 @@ def test_a_stop_parks_the_legs_it_leaves_hanging():
     for k in range(50):                        # 1 s: the 0.5 s park and the servo's settling
         obs, *_ = env.step(noop())
     assert np.abs(np.asarray(obs)[iq][[1, 3, 5]] - u.legs.q_hold[[1, 3, 5]]).max() < 0.02
+
+
+def test_intervals_are_seeded_and_do_not_depend_on_the_other_methods():
+    rng = np.random.default_rng(3)
+    recs = [_rec(p, f, i, float(rng.random()), True) for p in ("none", "a", "b") for f in ("x", "y") for i in range(6)]
+    one = {r["policy"]: r for r in stats.job_summary(recs)}
+    again = {r["policy"]: r for r in stats.job_summary(recs)}
+    alone = {r["policy"]: r for r in stats.job_summary([r for r in recs if r["policy"] == "a"])}
+    for k in ("score_mean_lo", "score_mean_hi", "score_iqm_lo", "score_iqm_hi"):
+        assert one["a"][k] == again["a"][k] == alone["a"][k], k
