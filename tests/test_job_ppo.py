@@ -126,7 +126,8 @@ def test_decision_ticks_are_oracle_anys(env):
 
 
 def test_job_ppo_loads_weights_only_and_plays_a_hard_job_episode(tmp_path, env):
-    import torch
+    torch = pytest.importorskip("torch")          # the train extra
+    pytest.importorskip("sb3_contrib")
     torch.set_num_threads(1)
     from sb3_contrib import MaskablePPO
     from hexatip_gym.cli.evaluate import _episode
@@ -170,6 +171,8 @@ def test_training_seeds_never_meet_the_held_out_draws():
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_committed_job_models_are_weights_only_and_small(seed):
+    pytest.importorskip("torch")                  # the train extra (the weights load into torch)
+    pytest.importorskip("sb3_contrib")
     import zipfile
     from hexatip_gym.baselines.ppo import load_model, read_meta
     from hexatip_gym.params import resolve_model_path

@@ -64,6 +64,8 @@ def test_a_bad_env_entry_is_refused_before_any_worker_starts(tmp_path, env_edit,
 def test_sigint_saves_a_checkpoint_and_exits_130(tmp_path):
     """Issue #26.7: Ctrl-C during learning (two SubprocVecEnv workers) writes a checkpoint --resume takes,
     says where, and exits 130 without a traceback (the workers ignore SIGINT; the main process saves)."""
+    pytest.importorskip("stable_baselines3")      # the train extra
+    pytest.importorskip("sb3_contrib")
     import signal
     import subprocess
     import sys
