@@ -58,7 +58,7 @@ ORACLE_SEQ_AHEAD = {**ORACLE_SEQ_EARLY, "lead_fallback": True, "name": "oracle-s
 def _trivial(mode: str):
     def make(env, **kw):
         from .trivial import TrivialRule
-        return TrivialRule(env.unwrapped.obs_names, mode, **kw)
+        return TrivialRule(env.unwrapped.obs_names, mode, dt=env.unwrapped.dt, **kw)
     return make
 
 

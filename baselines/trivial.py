@@ -38,10 +38,10 @@ class TrivialRule:
 
     MODES = ("crouch", "legs", "crouch-legs", "stop")
 
-    def __init__(self, obs_names: list[str], mode: str):
+    def __init__(self, obs_names: list[str], mode: str, dt: float = 0.02):
         if mode not in self.MODES:
             raise ValueError(f"mode must be one of {self.MODES}, got {mode!r}")
-        self.mode = mode
+        self.mode, self.dt = mode, dt          # dt: the control period, the rules' clock
         self.name = {"crouch": "crouch-t0", "legs": "legs-down-t0", "crouch-legs": "crouch-legs-t0",
                      "stop": "stop-walking"}[mode]
         self.i_stance = np.array([obs_names.index(f"stance{n}") for n in range(1, 7)])
@@ -64,7 +64,7 @@ class TrivialRule:
         if self.current is not None:
             self.since += 1
             leg = self.current
-            if leg in lifted and self.since * 0.02 < SWING_S + POSTURE_S + 1.0:
+            if leg in lifted and self.since * self.dt < SWING_S + POSTURE_S + 1.0:
                 # re-sent until the env takes it (a new command waits for the previous leg's touchdown and
                 # the posture ramp's end; an ignored one is not counted), then left to land
                 self.accepted = self.accepted or bool(obs[self.i_swinging[leg]] > 0.5)
