@@ -1,7 +1,7 @@
 """Physical fidelity checks (issue #11): contact-force convergence, and how far a slow roll is held.
 
     python benchmarks/check_physics.py [--random 8] [--seed 123] [--max-s 60] [--baseline]
-    python benchmarks/check_physics.py --roll [--mu 0.8] [--gravity-comp]
+    python benchmarks/check_physics.py --roll [--mu 0.8] [--no-gravity-comp]
 
 **Residual** (default mode): the robot's free-joint equation-of-motion residual on every control tick.
 
@@ -181,8 +181,9 @@ def main(argv=None) -> int:
                     help="undo the solver-tolerance correction (sim.model.solver_tolerance_without_plate): "
                          "MuJoCo's compiled tolerance, as before issue #11")
     ap.add_argument("--roll", action="store_true", help="slow plate rolls: slide / tip angles")
-    ap.add_argument("--gravity-comp", action="store_true",
-                    help="--roll: with stance_gravity_comp=True (the stance legs' own weight in the joint forces)")
+    ap.add_argument("--no-gravity-comp", action="store_true",
+                    help="--roll: with stance_gravity_comp=False (the default, true, puts the stance legs' own weight "
+                         "in the joint forces)")
     ap.add_argument("--mu", type=float, default=0.8, help="--roll: plate friction")
     ap.add_argument("--only", default="", help="--roll: comma-separated subset of the roll names (prefix)")
     args = ap.parse_args(argv)
@@ -190,7 +191,7 @@ def main(argv=None) -> int:
         for name, sc in ROLLS.items():
             if args.only and not any(name.startswith(p) for p in args.only.split(",")):
                 continue
-            kw = {"stance_gravity_comp": True} if args.gravity_comp else {}
+            kw = {"stance_gravity_comp": False} if args.no_gravity_comp else {}
             print(roll_report(name, roll_episode(sc, args.mu, **kw), args.mu), flush=True)
         return 0
     from hexatip_gym.scenarios import suite_scenarios

@@ -26,7 +26,7 @@ MODELS_DIR = Path(str(importlib.resources.files("hexatip_gym.models")))
 G = 9.81
 # the version of the per-tick arithmetic: within one version (and one install) the same seed gives the same
 # episode bit for bit; records carry it, and comparisons across versions are not bit-for-bit
-NUMERICS_VERSION = 1
+NUMERICS_VERSION = 2   # 2: the compiled kernels (hexatip_gym/kernel), gravity compensation and the loaded swing servo on
 
 
 def resolve_model_path(path: str | Path) -> Path:

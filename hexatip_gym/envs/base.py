@@ -31,6 +31,7 @@ from hexatip_gym.envs.obs import observation_layout
 from hexatip_gym.envs.recovery import CommandBook, SwingState, advance_posture
 from hexatip_gym.envs.rendering import RenderMixin
 from hexatip_gym.envs.snapshots import SnapshotMixin
+from hexatip_gym.kernel import gravity
 from hexatip_gym.params import FIELD_SECTION, G, NoiseParams, build_params
 from hexatip_gym.scoring import EpisodeScorer, with_job
 from hexatip_gym.sim.sensors import Reading, SensorSnapshot, SensorSuite
@@ -196,6 +197,7 @@ class HexapodEnv(RecoveryCommandMixin, SnapshotMixin, RenderMixin, gym.Env):
         self.robot, self.contact, self.control = build_params(param_kw, yaml_path=robot_config)
         self.legs = LegGeometry.of(self.robot)
         self._gravity_comp = bool(self.control.stance_gravity_comp)
+        self._links = gravity.link_model(self.robot)
         self.driver: GroundDriver = driver(scenario, scen_kw, robot=self.robot, contact=self.contact,
                                            control=self.control, legs=self.legs)
         self.scenario = self.driver.scenario
@@ -470,11 +472,10 @@ class HexapodEnv(RecoveryCommandMixin, SnapshotMixin, RenderMixin, gym.Env):
         t = sim.time
         driver.before_control(t, sim, rd, self.stance, self.controller)
         motor, _ = self.controller.compute(rd, self.stance)
-        if self._gravity_comp and self.stance.any():
+        if self._gravity_comp:
             # the stance legs' own links: −Jᵀf alone leaves their weight to the feet, off the QP's plan
-            st = self.stance
-            motor[st] += sim.data.qfrc_bias[sim.leg_vadr[st]]
-            np.clip(motor, -self.controller.force_limit, self.controller.force_limit, out=motor)
+            # (from the IMU attitude and the encoders: kernel/gravity.py)
+            gravity.add_stance_gravity(motor, self.stance, rd.q, rd.quat, self._links, self.controller.force_limit)
         driver.after_control(t, rd, self.stance, self.controller, motor, self.servo)
         if swing_active and self.book.posture.moving:
             self._posture_done = advance_posture(self.book.posture, self.controller, t + self.dt)

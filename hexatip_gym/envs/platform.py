@@ -75,8 +75,11 @@ class PlatformDriver:
         return self._random is not None
 
     # ------------------------------------------------------------------ per episode
-    def make_sim(self) -> HexapodSim:
-        return HexapodSim(self.robot, self.contact, self.control, self.stewart)
+    def make_sim(self, cargo: bool = False) -> HexapodSim:
+        # the swing servo holds a loaded foot as the walking gait's does (numerics v2: a lifted leg that
+        # touches the plate, or a deck gait's swing leg, is a position drive, not a soft spring)
+        return HexapodSim(self.robot, self.contact, self.control, self.stewart, cargo=cargo,
+                          swing_loaded_gain=self.control.swing_loaded_gain)
 
     def _check_cargo(self, sc: Scenario) -> None:
         check_cargo(self.robot.body_size, sc.cargo_mass, (sc.cargo_x, sc.cargo_y, sc.cargo_z), sc.cargo_friction,
@@ -92,7 +95,7 @@ class PlatformDriver:
         self.profile = sc.profile()
         self.profile.validate(self.stewart)
         if sc.has_cargo != sim.has_cargo:
-            sim = HexapodSim(self.robot, self.contact, self.control, self.stewart, cargo=sc.has_cargo)
+            sim = self.make_sim(cargo=sc.has_cargo)
         self._release = self._shift = None
         self.runner = None
         gait = sc.deck_gait(reset_observation_time(self.control.settle_s, self.control.control_dt))
