@@ -30,6 +30,32 @@ runs:
   - name: paper6
     out: docs/paper6
     args: --suite paper6 --workers 2 --policy none,random,table-nearest,paper,oracle
+  # the standing tables beside the job (issue #24: re-run once under numerics 2)
+  - name: random
+    out: docs/standing/random
+    args: --suite random --episodes 40 --workers 2 --policy none,paper,paper-repeat,oracle
+  - name: walk-flat
+    out: docs/standing/walk-flat
+    args: --suite walk-flat --workers 2 --policy none,paper
+  - name: cliff
+    out: docs/standing/cliff
+    args: --suite cliff --workers 2 --policy none,paper,oracle
+  - name: cliff-paper
+    out: docs/standing/cliff-paper
+    args: --suite cliff-paper --workers 1 --policy none,paper,oracle
+  - name: detect
+    out: docs/detection/detect
+    args: --detectors all --suite detect --workers 2
+  - name: detect-seed1
+    out: docs/detection/detect-seed1
+    args: --detectors all --suite detect --seed 1 --workers 2
+  # the physics checks (a script, not hexatip-evaluate: its printed report is the record)
+  - name: physics-roll
+    out: docs/physics/roll
+    script: benchmarks/check_physics.py --roll --mu 0.8
+  - name: physics-residual
+    out: docs/physics/residual
+    script: benchmarks/check_physics.py --random 4 --seed 123
 recovery:
   - title: the robot has a job (hard-job, v4)
     about: >

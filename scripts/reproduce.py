@@ -6,7 +6,8 @@ regenerate them (scripts/leaderboard.py).
     python scripts/reproduce.py --only job-test   # one run (names from --list)
 
 The runs are docs/leaderboard.yaml's ``runs:``: a name, the ``hexatip-evaluate`` arguments and the
-output directory (``--out`` and ``--overwrite`` are added here).  Each run directory gets ``run.json``:
+output directory (``--out`` and ``--overwrite`` are added here) — or a ``script:`` (a repository script
+and its arguments, e.g. the physics checks), whose printed report is saved as ``OUT/report.txt``.  Each run directory gets ``run.json``:
 the command, the commit (``git rev-parse HEAD``, with ``-dirty`` for uncommitted changes), the numerics
 version and the wall time — the leaderboard prints the commit beside its table.
 """
@@ -52,14 +53,23 @@ def main(argv=None) -> int:
             ap.error(f"unknown run(s) {bad}; available: {names}")
         runs = [r for r in runs if r["name"] in want]
     for r in runs:
-        cmd = ["hexatip-evaluate", *shlex.split(r["args"]), "--out", r["out"], "--overwrite"]
+        script = r.get("script")
+        cmd = (["python", *shlex.split(script)] if script else
+               ["hexatip-evaluate", *shlex.split(r["args"]), "--out", r["out"], "--overwrite"])
         if args.list:
             print(f"{r['name']}: {shlex.join(cmd)}")
             continue
         print(f"== {r['name']}: {shlex.join(cmd)}", flush=True)
         t0 = time.perf_counter()
-        rc = subprocess.run([sys.executable, "-m", "hexatip_gym.cli.evaluate", *cmd[1:]], cwd=ROOT).returncode
         out = ROOT / r["out"]
+        if script:
+            out.mkdir(parents=True, exist_ok=True)
+            proc = subprocess.run([sys.executable, *cmd[1:]], cwd=ROOT, capture_output=True, text=True)
+            print(proc.stdout, end="", flush=True)
+            (out / "report.txt").write_text(f"$ {shlex.join(cmd)}\n{proc.stdout}{proc.stderr}")
+            rc = proc.returncode
+        else:
+            rc = subprocess.run([sys.executable, "-m", "hexatip_gym.cli.evaluate", *cmd[1:]], cwd=ROOT).returncode
         (out / "run.json").write_text(json.dumps({"name": r["name"], "command": shlex.join(cmd), "commit": commit(),
                                                   "numerics": NUMERICS_VERSION, "exit": rc,
                                                   "wall_s": round(time.perf_counter() - t0, 1)}, indent=1) + "\n")

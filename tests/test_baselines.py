@@ -8,6 +8,9 @@ from hexatip_gym.baselines import make_policy
 
 PAPER_TARGET = {6: (-2.390, -1.908, -1.741), 2: (0.0, 1.894, -1.783)}
 FAST = dict(tilt_rate_deg_s=4.0, tilt_ramp_s=0.3, tilt_start_s=1.0, hold_s=2.5)
+# past the 1-3-5 tripod's static tipping limit on a climb (36.8° with the stance legs' gravity
+# compensation, numerics v2: benchmarks/check_physics.py --roll) and short of sliding (atan 0.8 = 38.7°)
+CLIMB_PEAK = -38.0
 
 
 def episode(policy_name, scenario, **kw):
@@ -22,7 +25,7 @@ def episode(policy_name, scenario, **kw):
 
 
 def test_paper_policy_climbing_picks_leg_6_near_the_papers_foothold_and_recovers():
-    s, pol = episode("paper", dict(FAST, name="climb", stance="135", tilt_azimuth_deg=90.0, tilt_peak_deg=-35.0))
+    s, pol = episode("paper", dict(FAST, name="climb", stance="135", tilt_azimuth_deg=90.0, tilt_peak_deg=CLIMB_PEAK))
     assert s["chosen_leg"] == 6 and pol.decision.rule == "table"
     assert np.linalg.norm(np.array(s["target_foothold_body"]) - PAPER_TARGET[6]) < 0.15
     assert s["would_fall"] and s["success"] and s["recovered"] and not s["false_alarm"]
@@ -31,7 +34,7 @@ def test_paper_policy_climbing_picks_leg_6_near_the_papers_foothold_and_recovers
 
 
 def test_geometric_rule_and_table_nearest_pick_the_same_leg():
-    sc = dict(FAST, name="climb", stance="135", tilt_azimuth_deg=90.0, tilt_peak_deg=-35.0)
+    sc = dict(FAST, name="climb", stance="135", tilt_azimuth_deg=90.0, tilt_peak_deg=CLIMB_PEAK)
     s_geo, pol = episode("paper", sc, leg_rule="geometric")
     assert s_geo["chosen_leg"] == 6 and pol.decision.rule == "geometric"
     s_near, _ = episode("table-nearest", sc)
@@ -39,7 +42,7 @@ def test_geometric_rule_and_table_nearest_pick_the_same_leg():
 
 
 def test_oracle_tries_every_candidate_and_recovers():
-    sc = dict(FAST, name="climb", stance="135", tilt_azimuth_deg=90.0, tilt_peak_deg=-35.0)
+    sc = dict(FAST, name="climb", stance="135", tilt_azimuth_deg=90.0, tilt_peak_deg=CLIMB_PEAK)
     s, pol = episode("oracle", sc, grid=(-1.0, 1.0), swing_times=(0.6,))
     assert pol.rollouts == 3 * 2 * 2 * 1
     assert s["success"] and s["chosen_leg"] == 6
@@ -59,7 +62,7 @@ def test_bad_method_constants_are_refused(kw, match):
 def test_untrackable_stability_cone_is_dropped_counted_and_harmless():
     """λ → 0 shrinks the §4.3 cone to its axis: the QP cannot balance the body inside it, so each such
     tick is re-solved without the cone and counted; the recovery itself is unaffected."""
-    sc = dict(FAST, name="climb", stance="135", tilt_azimuth_deg=90.0, tilt_peak_deg=-35.0)
+    sc = dict(FAST, name="climb", stance="135", tilt_azimuth_deg=90.0, tilt_peak_deg=CLIMB_PEAK)
     env = gym.make("hexatip_gym/HexapodTip-v0", scenario=sc, cone_lambda=1e-3)
     obs, _ = env.reset(seed=0)
     pol = make_policy("paper", env)
