@@ -36,7 +36,8 @@ def test_check_env_passes():
 
 def test_level_ground_margins_and_estimate():
     """§5.1: ≈ 48° on six legs (hull, ERRATA E2), ≈ 30–31° on a tripod; estimate within 1° (no noise)."""
-    for stance, lo, hi in (("all", 46.5, 49.0), ("135", 29.5, 31.5), ("246", 29.5, 31.5)):
+    # six legs: 48.97° under numerics 1, 49.11° under 2 (the gravity-compensated stance legs stand 7 mm lower)
+    for stance, lo, hi in (("all", 46.5, 49.5), ("135", 29.5, 31.5), ("246", 29.5, 31.5)):
         env = make(dict(name="level", stance=stance, tilt_peak_deg=0.0, tilt_start_s=0.0, hold_s=1.0))
         obs, info = env.reset(seed=0)
         for _ in range(25):

@@ -135,6 +135,10 @@ def test_oracle_seq_beats_or_equals_paper_on_a_mini_suite():
 COMMITTED_REL = 1e-9
 
 
+# the physics settings of numerics 1 (the records made before numerics 2)
+NUMERICS1 = {"stance_gravity_comp": False, "swing_loaded_gain": 1.0}
+
+
 def _close(got, want) -> bool:
     if isinstance(want, float) and isinstance(got, (int, float)) and not isinstance(got, bool):
         return got == pytest.approx(want, rel=COMMITTED_REL, abs=1e-12, nan_ok=True)
@@ -152,12 +156,13 @@ def test_committed_record_tolerance_sees_a_real_change_and_nothing_smaller():
 def test_max_recoveries_1_reproduces_the_records_from_before_issue_13():
     """tests/data/random_small_paper_pre13.json: evaluate.py records of `paper` on random-small made by the
     code just before the multi-recovery merge (same physics; the controller was then told the true mass,
-    hence known_payload=True)."""
+    hence known_payload=True). Numerics 1's physics settings (no stance gravity compensation, the bare-PD
+    swing servo), the defaults before numerics 2, to the committed-record tolerance."""
     ref = json.loads((DATA / "random_small_paper_pre13.json").read_text())
     scs = suite_scenarios("random-small")
     for i, r in enumerate(ref):
         scores, _ = _episode("paper", scs[i], suite_seed("random-small", i), {"max_recoveries": 1,
-                                                                                "known_payload": True})
+                                                                                "known_payload": True, **NUMERICS1})
         for k, v in r.items():
             if k in scores:
                 assert _close(scores[k], v), (r["scenario"], k, v, scores[k])

@@ -43,8 +43,15 @@ def _residuals(env, steps=None):
     return np.array(out)
 
 
-def test_free_joint_residual_bound():
-    env = gym.make("hexatip_gym/HexapodTip-v0", scenario=FAST_CLIMB, **EXACT_MASS)
+# numerics 1's physics settings (no stance gravity compensation, bare-PD swing servo): the episode on which
+# the loose tolerance's residuals were measured (with numerics 2's defaults that episode's loose-tolerance
+# residual is 0.06 % of m g, under the bound, so it cannot serve as the negative control)
+NUMERICS1 = {"stance_gravity_comp": False, "swing_loaded_gain": 1.0}
+
+
+@pytest.mark.parametrize("physics", [{}, NUMERICS1], ids=["defaults", "numerics1"])
+def test_free_joint_residual_bound(physics):
+    env = gym.make("hexatip_gym/HexapodTip-v0", scenario=FAST_CLIMB, **EXACT_MASS, **physics)
     res = _residuals(env)
     assert len(res) > 400
     assert res[:, 0].max() < BOUND, f"free-joint force residual {100 * res[:, 0].max():.3f} % of m g"
@@ -54,7 +61,7 @@ def test_free_joint_residual_bound():
 def test_residual_is_the_solver_gradient():
     """The measured residual is what the solver leaves: with the plate-scaled (default) tolerance it is
     large on the same episode, so the test above tells the two apart."""
-    env = gym.make("hexatip_gym/HexapodTip-v0", scenario=FAST_CLIMB, **EXACT_MASS)
+    env = gym.make("hexatip_gym/HexapodTip-v0", scenario=FAST_CLIMB, **EXACT_MASS, **NUMERICS1)
     sim = env.unwrapped.sim
     sim.model.opt.tolerance = mujoco.MjModel.from_xml_string(sim.xml).opt.tolerance   # before issue #11
     assert _residuals(env)[:, 0].max() > BOUND
