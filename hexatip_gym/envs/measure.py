@@ -1,25 +1,30 @@
 """What the env measures each tick: the ground truth (world frame, from the simulator) and the robot's
-own estimate (body frame, from its sensor reading), both around the FASM of §2–3."""
+own estimate (body frame, from its sensor reading), both around the FASM of §2–3.
+
+Each is one compiled call (:func:`hexatip_gym.kernel.fasm.ground_truth`, :func:`~hexatip_gym.kernel.fasm.estimate`:
+the maths of :mod:`hexatip_gym.method.fasm`, numerics v2); what stays here is reading the simulator and
+wrapping the kernel's preallocated outputs as the dicts below."""
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from hexatip_gym._np import ANY, EINSUM, MAX
+from hexatip_gym.kernel import fasm as _kf
 from hexatip_gym.method import fasm as fasm_mod
-from hexatip_gym.params import ControlParams
+from hexatip_gym.params import G as _G, ControlParams
 from hexatip_gym.sim.sensors import Reading
 from hexatip_gym.sim.simulator import HexapodSim
 
-_Z_UP = np.array([0.0, 0.0, 1.0])
 NO_SUPPORT_DEG = -90.0  # reported margin when fewer than two feet touch
 
 
 @dataclass
 class SlipTracker:
-    """Foot slip: the horizontal drift (ground frame) of each contact point since it first touched."""
+    """Foot slip: the horizontal drift (ground frame) of each contact point since it first touched.
+
+    :func:`ground_truth` updates it every tick (in its kernel): a foot that touches down records its
+    point in ``ref``; ``on`` is then that tick's ``contact`` array."""
 
     ref: np.ndarray     # (6,3) contact point at touch, ground frame
     on: np.ndarray      # (6,) in contact at the last update
@@ -31,21 +36,6 @@ class SlipTracker:
     def copy(self) -> SlipTracker:
         return SlipTracker(self.ref.copy(), self.on.copy())
 
-    def update(self, local: np.ndarray, on: np.ndarray, idx: np.ndarray) -> float:
-        """Largest drift (m) of the feet ``idx`` now in contact; ``local`` their points, ground frame."""
-        new = on & ~self.on
-        if ANY(new):                    # (a touchdown: rare, so skip the masked copy otherwise)
-            self.ref[new] = local[new]
-        self.on = on
-        if not len(idx):
-            return 0.0
-        dxy = local[idx, :2] - self.ref[idx, :2]
-        return math.sqrt(float(MAX(EINSUM("ij,ij->i", dxy, dxy))))
-
-
-def _acos_deg(c: float) -> float:
-    return math.degrees(math.acos(max(-1.0, min(1.0, c))))
-
 
 def ground_truth(sim: HexapodSim, control: ControlParams, slip: SlipTracker, static: bool = True,
                  margin: bool = True) -> dict:
@@ -54,57 +44,52 @@ def ground_truth(sim: HexapodSim, control: ControlParams, slip: SlipTracker, sta
     ``margin=False`` (a tick whose true FASM nobody reads, :meth:`HexapodEnv.step_unobserved`'s
     ``scored``): the FASM (eqs. 4–9) is not computed; ``margin`` is NaN, ``edges`` empty, ``support``
     and ``support_legs`` the contacts in leg order, ``axis`` None, ``net_force``/``net_moment`` None.
-    Everything else is the same computation."""
+    Everything else is the same computation. ``static=False`` (a counterfactual rollout, which reads
+    only the margin and the fall) skips the static margin (the weight at the true CoG over the true
+    support, :func:`hexatip_gym.method.fasm.static_margin`: < 0 past the static tipping limit, where
+    the contact margin cannot go: its resultant passes through its own polygon). The arrays returned
+    are views of this call's new buffers (nothing is shared with the simulator or a later call)."""
     found, f, pos = sim.grf()
-    fn2 = EINSUM("ij,ij->i", f, f)
-    on = found & (fn2 > control.contact_threshold ** 2)
-    idx = on.nonzero()[0]
-    cog = sim.cog().copy()
-    up = sim.torso_rot()[:, 2].copy()
-    pts = pos[idx]          # the contact points, shared by eq. (4), the FASM and the static margin
-    if not margin:
-        fr = nr = None
-        order, margin, edges, axis = idx, math.nan, np.zeros(0), None
-    elif len(idx) >= 2:
-        fr, nr = fasm_mod.net_wrench_from_contacts(pts, f[idx], cog)
-        res = fasm_mod.fasm(pts, cog, fr, nr, up=up)
-        order = idx[res.order]
-        margin, edges = res.margin_deg, res.edges_deg
-        axis = (int(idx[res.min_edge[0]]) + 1, int(idx[res.min_edge[1]]) + 1)
-    else:
-        fr, nr = fasm_mod.net_wrench_from_contacts(pts, f[idx], cog)
-        order, margin, edges, axis = idx, NO_SUPPORT_DEG, np.zeros(0), None
+    n = found.shape[0]
+    on = np.empty(n, dtype=bool)
+    fb = np.empty((3 + 2 * n, 3))   # f_r, n_r, CoG, the n forces, the support polygon's points
+    eb = np.empty(n)                # edge angles
+    ib = np.empty(n, dtype=np.intp)  # support legs
     prot = sim.platform_rot()
-    pz = prot[:, 2]
-    # the static margin (weight at the true CoG over the true support): < 0 past the static tipping limit,
-    # where the contact margin above cannot go (its resultant passes through its own polygon)
-    # (``static=False``: a counterfactual rollout, which reads only the margin and the fall, skips it)
-    static_deg = (fasm_mod.static_margin(pts, cog, sim.total_mass(), up=pz).margin_deg
-                  if static and len(idx) >= 2 else NO_SUPPORT_DEG)
-    rel = _acos_deg(float(up @ pz))
+    st, k, m, a0, a1, mg, sd, rel, tilt, peak, sl = _kf.ground_truth(
+        found, f, pos, control.contact_threshold ** 2, sim.cog(), sim.torso_rot(), prot,
+        sim.data.xpos[sim.platform_id], sim.total_mass(), _G, margin, static, NO_SUPPORT_DEG,
+        slip.ref, slip.on, on, fb, eb, ib)
+    if st:
+        _fail(st, sim, prot)
+    slip.on = on
     torso_hit = bool(sim.body_platform_contact())
-    fallen = rel > control.fall_tilt_deg or torso_hit
-    local = (pos - sim.data.xpos[sim.platform_id]) @ prot
-    return {"margin": float(margin), "static": float(static_deg), "torso_hit": torso_hit, "edges": edges, "support": pos[order], "support_legs": order + 1,
-            "cog": cog, "net_force": fr, "net_moment": nr, "axis": axis, "fallen": bool(fallen),
-            "tilt": _acos_deg(float(pz[2])), "body_rel_tilt": rel, "forces": f.copy(), "contact": on,
-            "peak_force": math.sqrt(float(MAX(fn2))), "slip": slip.update(local, on, idx)}
+    return {"margin": mg, "static": sd, "torso_hit": torso_hit, "edges": eb[:m] if a0 else eb[:0],
+            "support": fb[3 + n:3 + n + m], "support_legs": ib[:m], "cog": fb[2],
+            "net_force": fb[0] if margin else None, "net_moment": fb[1] if margin else None,
+            "axis": (a0, a1) if a0 else None, "fallen": rel > control.fall_tilt_deg or torso_hit,
+            "tilt": tilt, "body_rel_tilt": rel, "forces": fb[3:3 + n], "contact": on,
+            "peak_force": peak, "slip": sl}
+
+
+def _fail(st: int, sim: HexapodSim, prot: np.ndarray) -> None:
+    """The ValueError of a failed ground truth: the FASM's (status < 10, up = torso z) or the static
+    margin's (status 10 + …, up = the plate normal)."""
+    if st >= 10:
+        fasm_mod._raise_status(st - 10, prot[:, 2], sim.total_mass(), _G)
+    fasm_mod._raise_status(st, sim.torso_rot()[:, 2])
 
 
 def estimate(rd: Reading, control: ControlParams, effective: bool = True) -> dict:
     """The robot's own FASM, tipping axis and effective support legs (§2.2) from one sensor reading.
 
     ``effective=False`` (a lean info, where nothing reads them): the effective support legs are None."""
-    on = rd.force[:, 2] > control.contact_threshold
-    idx = on.nonzero()[0]
-    if len(idx) >= 2:
-        feet, fb = rd.feet[idx], rd.force[idx]
-        fr, nr = fasm_mod.net_wrench_from_contacts(feet, fb, rd.cog)
-        res = fasm_mod.fasm(feet, rd.cog, fr, nr)
-        axis = (int(idx[res.min_edge[0]]) + 1, int(idx[res.min_edge[1]]) + 1)
-        margin = res.margin_deg
-        eff = (fasm_mod.effective_support_legs(fb, _Z_UP, tuple(int(i) + 1 for i in idx))   # §2.2
-               if effective else None)
-    else:
-        margin, axis, eff = NO_SUPPORT_DEG, None, None
-    return {"margin": float(margin), "axis": axis, "contact": on, "effective_support_legs": eff}
+    on = np.empty(rd.force.shape[0], dtype=bool)
+    st, k, mg, a0, a1, e0, e1 = _kf.estimate(rd.force, rd.feet, rd.cog, control.contact_threshold,
+                                              NO_SUPPORT_DEG, on)
+    if st:
+        fasm_mod._raise_status(st)
+    if k < 2:
+        return {"margin": mg, "axis": None, "contact": on, "effective_support_legs": None}
+    return {"margin": mg, "axis": (a0, a1), "contact": on,
+            "effective_support_legs": (e0, e1) if effective else None}

@@ -1,9 +1,10 @@
 """Force-Angle Stability Measure (FASM) — Zhang et al. 2024, §3, eqs. (4)–(9).
 
 FASM is from Papadopoulos & Rey (1996). It runs twice every 0.02 s control tick (once on the estimated
-state, once on ground truth) on k = 2..6 contacts, so the hot path is plain-Python float arithmetic over
-the few contacts and edges: at this size each numpy call's fixed overhead (0.5–2 µs) costs more than
-the arithmetic it would vectorise (see Timing at the end).
+state, once on ground truth) on k = 2..6 contacts. The arithmetic is compiled (numerics v2, issue #24):
+:mod:`hexatip_gym.kernel.fasm` holds the kernels, the same operations in the same order as the
+pure-Python floats of numerics 1 (tests/reference_fasm.py keeps those); the functions here check and
+convert their arguments, make one kernel call and wrap its output (see Timing at the end).
 
 Conventions (all vectors in one frame, any frame, e.g. the body frame {C}):
 
@@ -78,19 +79,12 @@ Guards (documented choices):
 Tipping axis: the minimum-angle edge (eq. 9), returned as the pair of input indices (i, j) in CCW
 order. Table II's a_ij labels mix orientations (ERRATA E8), so compare it as an unordered pair.
 
-Timing (``python benchmarks/bench_fasm.py --baseline OLD_fasm.py``: µs per call, median of 11 runs,
-hexapod stances with k = 3, 4, 6 contacts, nonzero force and moment, hull=True) on the dev container, a
-2-vCPU 2.1 GHz Xeon VM whose speed varies about 2× with its host's load (numpy 2.4, CPython 3.11). Two
-runs, a fast and a slow period, with the previous numpy-vectorised implementation of the same run in
-brackets:
-    fasm(), up = +z:                       11–21 µs [33–61]    slow: 16–26 µs [56–65]
-    fasm(), tilted ``up`` new every call:  17–23 µs [54–59]    slow: 20–32 µs [62–71]
-    net_wrench_from_contacts():            4–8 µs   [27–47]    slow: 7–9 µs   [46–51]
-Inside HexapodTip-v0 (caches cold after the physics step; slow periods) a fasm() call took 37–53 µs
-[98–178] and net_wrench_from_contacts 13–23 µs [76–107]. fasm(..., hull=False), the literal polygon, is
-a comparison option, not the hot path. What remains is CPython's cost per float operation (≈ 50 per
-edge, ≈ 8 per hull test, 18 per contact in net_wrench_from_contacts) plus ≈ 3 µs fixed (argument
-conversion, the result's small read-only arrays).
+Timing (``python benchmarks/bench_fasm.py --baseline tests/reference_fasm.py``, µs per call, k = 3, 4,
+6, on the shared 2-vCPU dev container, whose speed varies about 2× with its host's load): see the
+numbers of issue #24 in docs/speed.md. Per call what remains is Python: the argument checks, the
+kernel's dispatch (≈ 1 µs) and the result's small read-only arrays. The env's per-tick measurement does
+not go through these wrappers: :mod:`hexatip_gym.envs.measure` calls its own kernels, one per FASM
+evaluation site (ground truth with the static margin; the estimate).
 """
 
 from __future__ import annotations
@@ -100,6 +94,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hexatip_gym.kernel import fasm as _k
 from hexatip_gym.params import G as _G
 
 __all__ = [
@@ -112,18 +107,17 @@ __all__ = [
     "support_polygon",
 ]
 
+
 _Z_UP = np.array([0.0, 0.0, 1.0])
-_Z_UP.setflags(write=False)  # the default `up`, recognised by identity in _project
-_REL_TOL = 1e-9  # relative tolerance for "‖f*‖ ≈ 0"; see the module docstring (Guards)
-_DEG = 180.0 / math.pi  # the factor of np.degrees / math.degrees
-_NAN = float("nan")
+_Z_UP.setflags(write=False)  # the default `up`, recognised by identity: no projection at all
 _INF = math.inf
 _sqrt = math.sqrt
-_atan2 = math.atan2
-_hypot = math.hypot
-_isfinite = math.isfinite
 _ndarray = np.ndarray
 _F64 = np.dtype(np.float64)  # the (cached) native float64 dtype: `a.dtype is _F64` is a cheap test
+_ERRORS = {
+    _k.ERR_DISTINCT: "support polygon needs two distinct, finite contact points (projected along up)",
+    _k.ERR_FINITE: "support polygon needs finite contact points",
+}
 
 
 def _vec3(x) -> list:
@@ -142,208 +136,38 @@ def _array(x) -> np.ndarray:
     return np.asarray(x, dtype=float)
 
 
-def _points(P: np.ndarray, what: str = "points") -> list:
-    """(k, 3) float array, k >= 2, as a list of [x, y, z] Python-float lists."""
-    sh = P.shape
-    if len(sh) != 2 or sh[1] != 3 or sh[0] < 2:
-        raise ValueError(f"{what} must be (k, 3) with k >= 2, got shape {sh}")
-    return P.tolist()
+def _points(x, what: str = "points", k_min: int = 2) -> np.ndarray:
+    """(k, 3) float64, k >= k_min, C-contiguous and writable — the one array type the kernels are
+    compiled for (a copy only when ``x`` is not one already)."""
+    if not (type(x) is _ndarray and x.dtype is _F64 and x.flags.c_contiguous and x.flags.writeable):
+        x = np.array(x, dtype=float)
+    sh = x.shape
+    if len(sh) != 2 or sh[1] != 3 or sh[0] < k_min:
+        raise ValueError(f"{what} must be (k, 3) with k >= {k_min}, got shape {sh}")
+    return x
+
+
+def _up(up) -> list:
+    """u as three floats (``_Z_UP``, the default, without a conversion; the kernel projects nothing
+    for u = (0, 0, 1), as numerics 1 did for ``_Z_UP``)."""
+    return _Z_UP_LIST if up is _Z_UP else _vec3(up)
+
+
+_Z_UP_LIST = [0.0, 0.0, 1.0]
+
+
+def _raise_status(st: int, up=None, mass=None, g=None) -> None:
+    """The ValueError of a kernel's status (hexatip_gym.kernel.fasm.ERR_*); ``up`` for ERR_UP."""
+    if st == _k.ERR_UP:
+        raise ValueError(f"up must be a finite nonzero vector, got {tuple(_vec3(up))}")
+    if st == _k.ERR_LOAD:
+        raise ValueError(f"total_mass and g must be finite and > 0, got {mass!r}, {g!r}")
+    raise ValueError(_ERRORS[st])
 
 
 # --------------------------------------------------------------------------------------------------
 # Support polygon (eq. 9, ERRATA E2)
 # --------------------------------------------------------------------------------------------------
-
-
-def _plane_basis(ux: float, uy: float, uz: float) -> tuple | None:
-    """The right-handed rotation [e1 e2 û] (columns), so that CCW in (e1, e2) is CCW seen from +u, as
-    9 floats row by row; ``None`` when u is +z, where it is exactly the identity (no projection needed).
-
-    Pure-Python arithmetic (≈ 1 µs), no cache: the ground-truth ``up`` changes on every call.
-    """
-    nu = _sqrt(ux * ux + uy * uy + uz * uz)
-    if not 0.0 < nu < _INF:  # also catches NaN
-        raise ValueError(f"up must be a finite nonzero vector, got {(ux, uy, uz)}")
-    if ux == 0.0 and uy == 0.0 and uz > 0.0:
-        return None  # u = (0, 0, 1), e1 = (1, 0, 0), e2 = u × e1 = (0, 1, 0) exactly
-    ux, uy, uz = ux / nu, uy / nu, uz / nu
-    # e1: x axis (or y axis when u is near x) with its u component removed
-    if abs(ux) < 0.9:
-        e1x, e1y, e1z = 1.0 - ux * ux, -ux * uy, -ux * uz
-    else:
-        e1x, e1y, e1z = -uy * ux, 1.0 - uy * uy, -uy * uz
-    ne = _sqrt(e1x * e1x + e1y * e1y + e1z * e1z)
-    e1x, e1y, e1z = e1x / ne, e1y / ne, e1z / ne
-    # e2 = u × e1, so that e1 × e2 = u
-    e2x, e2y, e2z = uy * e1z - uz * e1y, uz * e1x - ux * e1z, ux * e1y - uy * e1x
-    return (e1x, e2x, ux, e1y, e2y, uy, e1z, e2z, uz)
-
-
-def _project(pts: list, up) -> list:
-    """pts (a list of [x, y, z]) in the basis of :func:`_plane_basis`: a list of [e1·p, e2·p, û·p].
-    (Python dot products: cheaper than building the basis as an array and one matmul for k <= ~8.)"""
-    if up is _Z_UP:
-        return pts
-    b = _plane_basis(*_vec3(up))
-    if b is None:
-        return pts
-    b00, b01, b02, b10, b11, b12, b20, b21, b22 = b
-    return [
-        [x * b00 + y * b10 + z * b20, x * b01 + y * b11 + z * b21, x * b02 + y * b12 + z * b22]
-        for x, y, z in pts
-    ]
-
-
-def _hull_2d(pts: list) -> list[int]:
-    """Convex hull (input indices, CCW) of ``pts``, a list of k [e1, e2, h] lists, with coincident
-    points merged: no edge is shorter than 1e-9 of the support's extent (module docstring, Guards).
-
-    The check costs one pass over the hull's edges; only a hull with a (nearly) zero-length edge, or
-    a line support of k >= 3 points, takes :func:`_degenerate_hull`.
-    """
-    h = _chains(pts)
-    m = len(h)
-    if m > 2:
-        p = pts[h[-1]]
-        px = p[0]
-        py = p[1]
-        lo = _INF  # shortest and longest edge², in the plane
-        hi = 0.0
-        for i in h:
-            p = pts[i]
-            x = p[0]
-            y = p[1]
-            d = (x - px) * (x - px) + (y - py) * (y - py)
-            if d < lo:
-                lo = d
-            if d > hi:
-                hi = d
-            px = x
-            py = y
-        # extent² <= (m/2)² hi (perimeter >= 2 × extent): this test sees every edge <= 1e-9 extent
-        if lo > 0.25e-18 * m * m * hi:
-            return h
-    elif len(pts) == 2:
-        return h
-    return _degenerate_hull(pts, h)
-
-
-def _degenerate_hull(pts: list, h: list[int]) -> list[int]:
-    """``h`` corrected for coincident points and line supports. Cold path.
-
-    Points closer than 1e-9 of the extent (max coordinate range in the plane, as the literal polygon's
-    de-duplication) are merged if they made an edge of ``h``, keeping the lexicographically first of
-    each group (so the result does not depend on the input order). A line support (2 vertices) is
-    then checked to span the farthest pair: the chains take the lexicographic extremes, which for a
-    nearly vertical line of nearly collinear points need not be its ends.
-    """
-    xs = [p[0] for p in pts]
-    ys = [p[1] for p in pts]
-    tol2 = (1e-9 * max(max(xs) - min(xs), max(ys) - min(ys))) ** 2
-    d2 = lambda i, j: (pts[i][0] - pts[j][0]) ** 2 + (pts[i][1] - pts[j][1]) ** 2  # noqa: E731
-    idx = sorted(range(len(pts)), key=pts.__getitem__)
-    if any(d2(i, j) <= tol2 for i, j in zip(h, h[1:] + h[:1])):
-        keep: list[int] = []
-        for i in idx:
-            if all(d2(i, j) > tol2 for j in keep):
-                keep.append(i)
-        h = [keep[i] for i in _chains([pts[i] for i in keep])]
-        idx = keep
-    if len(h) == 2:
-        far = max(((d2(i, j), i, j) for a, i in enumerate(idx) for j in idx[a + 1:]), key=lambda t: t[0])
-        if far[0] > d2(h[0], h[1]) + tol2:
-            h = [far[1], far[2]]
-    return h
-
-
-def _chains(pts: list) -> list[int]:
-    """Andrew's monotone chain, CCW, interior-collinear and duplicate points dropped.
-
-    ``pts`` is a list of k [e1, e2, h] lists: the two in-plane coordinates and the height along up. The
-    height only breaks ties between points with the same projection, so which copy survives depends on
-    the coordinates, not on the input order (permutation invariance). Returns input indices. For
-    all-collinear input it returns the two extreme points. Plain Python floats: at k <= ~10 this beats
-    any numpy formulation (this is a loop over contacts, not over edges).
-    """
-    k = len(pts)
-    idx = sorted(range(k), key=pts.__getitem__)
-    i0, i1 = idx[0], idx[-1]
-    x0, y0, _ = pts[i0]
-    x1, y1, _ = pts[i1]
-    scale2 = (x1 - x0) ** 2 + (y1 - y0) ** 2  # lexicographic extremes: 0 iff all points coincide
-    if not 0.0 < scale2 < _INF:  # also catches NaN
-        raise ValueError("support polygon needs two distinct, finite contact points (projected along up)")
-    tot = 0.0  # a NaN or inf elsewhere would silently break the sort
-    for x, y, z in pts:
-        tot += x
-        tot += y
-        tot += z
-    if not _isfinite(tot):  # an overflowing sum of finite values is no error: then check each
-        for p in pts:
-            if not (_isfinite(p[0]) and _isfinite(p[1]) and _isfinite(p[2])):
-                raise ValueError("support polygon needs finite contact points")
-    eps = 1e-10 * scale2  # cross-product (area) tolerance for "collinear"
-    if k == 3:  # what the two chains below give for a triangle, with one orientation test
-        im = idx[1]
-        xm, ym, _ = pts[im]
-        c = (xm - x0) * (y1 - y0) - (ym - y0) * (x1 - x0)  # > 0: i0 → im → i1 turns left
-        return [i0, im, i1] if c > eps else [i0, i1, im] if c < -eps else [i0, i1]
-    if k == 2:
-        return [i0, i1]
-    if k == 4:  # the two chains below, unrolled (same tests in the same order, same expressions)
-        pa, pb, pc, pd = [pts[i] for i in idx]
-        lower = [idx[j] for j in _chain4(pa, pb, pc, pd, eps)]
-        return lower + [idx[3 - j] for j in _chain4(pd, pc, pb, pa, eps)]
-
-    # Lower chain: left to right; upper chain: right to left. Each pops its top vertex while the turn
-    # top-2 → top → next is not a left turn by more than eps (right turn, collinear or duplicate: not a
-    # CCW hull vertex). The top two stack points are kept in locals (ox, oy), (ax, ay).
-    hull: list[int] = []
-    for seq in (idx, idx[::-1]):
-        cnt = 0  # points of this chain on the stack
-        ox = oy = ax = ay = 0.0
-        for i in seq:
-            p = pts[i]
-            px = p[0]
-            py = p[1]
-            while cnt >= 2:
-                if (ax - ox) * (py - oy) - (ay - oy) * (px - ox) > eps:
-                    break
-                hull.pop()
-                cnt -= 1
-                ax = ox
-                ay = oy
-                if cnt >= 2:
-                    q = pts[hull[-2]]
-                    ox = q[0]
-                    oy = q[1]
-            hull.append(i)
-            cnt += 1
-            ox = ax
-            oy = ay
-            ax = px
-            ay = py
-        hull.pop()  # each chain's last point is the other chain's first
-    return hull
-
-
-def _chain4(p0: list, p1: list, p2: list, p3: list, eps: float) -> tuple[int, ...]:
-    """One monotone chain of :func:`_chains` over four points in chain order, unrolled: the positions
-    (0..3) of the chain's vertices, without its last point (always p3). ``turn(o, a, p) > eps`` is
-    the left-turn test of the generic loop, with the same operands."""
-    x0, y0 = p0[0], p0[1]
-    x1, y1 = p1[0], p1[1]
-    x2, y2 = p2[0], p2[1]
-    x3, y3 = p3[0], p3[1]
-    if (x1 - x0) * (y2 - y0) - (y1 - y0) * (x2 - x0) > eps:  # turn(p0, p1, p2): keep p1
-        if (x2 - x1) * (y3 - y1) - (y2 - y1) * (x3 - x1) > eps:  # turn(p1, p2, p3): keep p2
-            return (0, 1, 2)
-        if (x1 - x0) * (y3 - y0) - (y1 - y0) * (x3 - x0) > eps:  # p2 popped; turn(p0, p1, p3)
-            return (0, 1)
-        return (0,)
-    if (x2 - x0) * (y3 - y0) - (y2 - y0) * (x3 - x0) > eps:  # p1 popped; turn(p0, p2, p3)
-        return (0, 2)
-    return (0,)
 
 
 def support_polygon(points: np.ndarray, up=_Z_UP, hull: bool = True) -> np.ndarray:
@@ -355,99 +179,55 @@ def support_polygon(points: np.ndarray, up=_Z_UP, hull: bool = True) -> np.ndarr
     If all points are collinear (always for k == 2) both modes return the two extreme points (2 edges).
     Raises ValueError for fewer than two distinct points.
     """
-    return np.array(_support_polygon(_points(_array(points)), up, hull), dtype=np.intp)
+    P = _points(points)
+    order = np.empty(2 * P.shape[0], np.intp)
+    m = _order(P, up, hull, order)
+    return order[:m].copy()
 
 
 def _support_polygon(pts: list, up, hull: bool) -> list[int]:
-    xyh = _project(pts, up)  # (in-plane e1, in-plane e2, height along up)
-    h = _hull_2d(xyh)
-    if hull or len(h) < 3:
-        return h
-    # Literal polygon (paper eq. 9): all distinct points sorted by angle about their centroid.
-    # Cold path (a comparison option), left in numpy; the projection as one matmul, as before (the sort
-    # by arctan2 can depend on the sign of a zero coordinate).
-    b = _plane_basis(*_vec3(up))
-    xy = (np.array(pts) @ (np.eye(3) if b is None else np.array(b).reshape(3, 3)))[:, :2]
-    k = xy.shape[0]
+    """:func:`support_polygon` of a list of [x, y, z] (k >= 1), as a list of ints."""
+    P = np.array(pts, dtype=float)
+    if P.ndim != 2 or P.shape[1] != 3:
+        raise ValueError(f"points must be (k, 3), got shape {P.shape}")
+    order = np.empty(2 * P.shape[0] + 2, np.intp)
+    return order[:_order(P, up, hull, order)].tolist()
+
+
+def _order(P: np.ndarray, up, hull: bool, order: np.ndarray) -> int:
+    """The support polygon of P into ``order[:m]``; returns m."""
+    ux, uy, uz = _up(up)
+    # the hull of the FASM kernel (its edge angles, for no load, are dropped)
+    st, m, _ = _k.fasm_points(P, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, ux, uy, uz, order,
+                              np.empty(P.shape[0]))
+    if st:
+        _raise_status(st, up)
+    if not hull and m >= 3:
+        lit = _literal_polygon(P, ux, uy, uz)
+        m = len(lit)
+        order[:m] = lit
+    return m
+
+
+def _literal_polygon(P: np.ndarray, ux: float, uy: float, uz: float) -> np.ndarray:
+    """The paper's literal eq. (9) polygon: all distinct points sorted by angle about their centroid.
+
+    Cold path (a comparison option), in numpy; the projection as one matmul, as in numerics 1 (the sort
+    by arctan2 can depend on the sign of a zero coordinate)."""
+    _, ident, *b = _k.plane_basis(ux, uy, uz)
+    xy = (P @ (np.eye(3) if ident else np.array(b).reshape(3, 3)))[:, :2]
     scale = float(np.ptp(xy, axis=0).max())
     d2 = ((xy[:, None, :] - xy[None, :, :]) ** 2).sum(-1)
     dup = np.triu(d2 <= (1e-9 * scale) ** 2, k=1).any(axis=0)  # j duplicates some i < j
     keep = np.flatnonzero(~dup)
     c = xy[keep].mean(axis=0)
     ang = np.arctan2(xy[keep, 1] - c[1], xy[keep, 0] - c[0])
-    order = keep[np.argsort(ang, kind="stable")]
-    assert order.size <= k
-    return order.tolist()
+    return keep[np.argsort(ang, kind="stable")]
 
 
 # --------------------------------------------------------------------------------------------------
 # Edge angles (eqs. 5–8, ERRATA E1)
 # --------------------------------------------------------------------------------------------------
-
-
-def _edge_angles_deg(pts: list, order: list, G: list, f: list, n: list) -> tuple[list[float], int]:
-    """Hot path: the polygon pts[order[0]] → pts[order[1]] → … (cyclic), m = len(order) >= 2 vertices;
-    pts a list of [x, y, z], G, f, n three floats each. Degrees.
-
-    Returns (θ per edge, index of the first minimum — of the first NaN if there is one, like
-    np.argmin). A zero-length edge gives NaN. The module docstring derives the dot products from
-    eqs. (5)–(8); per edge a_i = q_{i+1} - q_i, l_i = q_{i+1} - a_i t_i and
-        x = |l| f*·l̂ = f·l = q_{i+1}·f - (a·f) t         (eq. 7: f_ni ⟂ l̂ and (E-ââᵀ)f·l̂ = f·l̂)
-        y = |l| f*·b̂ = |l| f·b̂ - â·n, with |a||l| f·b̂ = q_i·(f × q_{i+1})
-            (eqs. 5–6: f_ni·b̂ = (l̂ × (ââᵀ)n)·(â × l̂)/|l| = -(â·n)/|l|)
-    both scaled by |l| > 0, which leaves θ = atan2(y, x) unchanged (eq. 8 + ERRATA E1).
-    """
-    gx, gy, gz = G
-    f0, f1, f2 = f
-    n0, n1, n2 = n
-    vx, vy, vz = pts[order[0]]
-    qx = vx - gx  # q_0 = V_0 - G
-    qy = vy - gy
-    qz = vz - gz
-    qf = qx * f0 + qy * f1 + qz * f2
-    # Guard |f*| ≈ 0 → θ = 0 (critical); |l||f*| = hypot(x, y). Without it a cancelled tipping force
-    # (f_ri + f_ni = rounding noise) would give an arbitrary angle, and signed zeros could give ±180°.
-    # "≈ 0" is relative to the load, with the CoG-to-first-vertex distance R as the lever-arm scale.
-    R = _sqrt(qx * qx + qy * qy + qz * qz)
-    thr = _REL_TOL * (_sqrt(f0 * f0 + f1 * f1 + f2 * f2) * R + _sqrt(n0 * n0 + n1 * n1 + n2 * n2))
-    nthr = -thr
-    out: list[float] = []
-    nxt = order[1:]
-    nxt.append(order[0])
-    for j in nxt:
-        vx, vy, vz = pts[j]
-        px = vx - gx  # q_{i+1}
-        py = vy - gy
-        pz = vz - gz
-        ax = px - qx  # a_i = V_{i+1} - V_i (eq. 5: â_i = a_i/|a_i|)
-        ay = py - qy
-        az = pz - qz
-        pf = px * f0 + py * f1 + pz * f2
-        aa = ax * ax + ay * ay + az * az
-        if aa > 0.0:
-            # x = q_{i+1}·f - (a·f) t with t = a·q_{i+1}/|a|² (eq. 6: l_i = q_{i+1} - a_i t_i)
-            x = pf - (pf - qf) * ((ax * px + ay * py + az * pz) / aa)
-            y = (
-                qx * (f1 * pz - f2 * py) + qy * (f2 * px - f0 * pz) + qz * (f0 * py - f1 * px)
-                - (ax * n0 + ay * n1 + az * n2)
-            ) / _sqrt(aa)
-            th = _atan2(y, x)  # eq. 8 + ERRATA E1: sign of (l̂ × f̂*)·â = sign of f*·b̂ = sign of y
-            # guard |l||f*| = hypot(x, y) > thr; hypot >= max(|x|, |y|), so the comparisons before it
-            # only save the call in the usual case
-            if not (x > thr or x < nthr or y > thr or y < nthr or _hypot(x, y) > thr):
-                th *= 0.0  # critical (a NaN stays NaN)
-            out.append(th * _DEG)
-        else:
-            out.append(_NAN)  # zero-length edge (aa may also underflow to 0 for a < 1e-154 m edge)
-        qx = px
-        qy = py
-        qz = pz
-        qf = pf
-    # np.argmin: the first minimum, or the first NaN if there is one (|θ| <= 180, so a NaN sum means a NaN)
-    tot = sum(out)
-    if tot == tot:
-        return out, out.index(min(out))
-    return out, next(i for i, th in enumerate(out) if th != th)
 
 
 def edge_angles(vertices: np.ndarray, cog, net_force, net_moment) -> np.ndarray:
@@ -458,24 +238,9 @@ def edge_angles(vertices: np.ndarray, cog, net_force, net_moment) -> np.ndarray:
     eq. (4) (moment about ``cog``). Positive = stable, 0 = critical, negative = tipping.
     A zero-length edge gives NaN.
     """
-    V = _points(_array(vertices), "vertices")
-    G = _vec3(cog)
-    f = _vec3(net_force)
-    n = _vec3(net_moment)
-    m = len(V)
-    ok = []
-    for i in range(m):
-        (x0, y0, z0), (x1, y1, z1) = V[i], V[(i + 1) % m]
-        ok.append((x1 - x0) ** 2 + (y1 - y0) ** 2 + (z1 - z0) ** 2 > 0.0)
-    if all(ok):
-        return np.array(_edge_angles_deg(V, list(range(m)), G, f, n)[0])
-    # Zero-length edges (repeated vertices): NaN for those, the others evaluated as 2-vertex polygons
-    # (edge V_i → V_{i+1} is edge 0 of [V_i, V_{i+1}], so its guard scale R is |V_i - G|). Cold path,
-    # never reached from fasm().
-    out = np.full(m, np.nan)
-    for i in range(m):
-        if ok[i]:
-            out[i] = _edge_angles_deg(V, [i, (i + 1) % m], G, f, n)[0][0]
+    V = _points(vertices, "vertices")
+    out = np.empty(V.shape[0])
+    _k.edge_angles(V, *_vec3(cog), *_vec3(net_force), *_vec3(net_moment), out)
     return out
 
 
@@ -511,27 +276,35 @@ def fasm(points, cog, net_force, net_moment, up=_Z_UP, hull: bool = True) -> Fas
     (see :func:`net_wrench_from_contacts`), up (3) for polygon ordering only. ``hull=False`` uses the
     paper's literal all-feet polygon (every foot a vertex).
     """
-    if not (type(points) is _ndarray and points.dtype is _F64):
-        points = np.asarray(points, dtype=float)
-    sh = points.shape
-    if len(sh) != 2 or sh[1] != 3 or sh[0] < 2:
-        raise ValueError(f"points must be (k, 3) with k >= 2, got shape {sh}")
-    pts = points.tolist()
-    order = _support_polygon(pts, up, hull) if hull is not True else _hull_2d(_project(pts, up))
-    theta, e = _edge_angles_deg(pts, order, _vec3(cog), _vec3(net_force), _vec3(net_moment))
-    edges = np.array(theta)
-    edges.setflags(write=False)
-    key = tuple(order)
+    P = _points(points)
+    k = P.shape[0]
+    gx, gy, gz = _vec3(cog)
+    fx, fy, fz = _vec3(net_force)
+    nx, ny, nz = _vec3(net_moment)
+    order = np.empty(2 * k, np.intp)
+    edges = np.empty(k)
+    if hull is True:
+        ux, uy, uz = _up(up)
+        st, m, e = _k.fasm_points(P, gx, gy, gz, fx, fy, fz, nx, ny, nz, ux, uy, uz, order, edges)
+        if st:
+            _raise_status(st, up)
+    else:
+        m = _order(P, up, hull, order)
+        e = _k.edge_loop(P, order, m, gx, gy, gz, fx, fy, fz, nx, ny, nz, edges)
+    key = tuple(order.tolist()[:m])
     order_arr = _ORDERS.get(key)
     if order_arr is None:
         order_arr = _order_array(key)
+    if m < k:
+        edges = edges[:m]
+    edges.flags.writeable = False
     # FasmResult(...) without the frozen dataclass's per-field object.__setattr__ calls (same object)
     res = _new_result(FasmResult)
     d = res.__dict__
-    d["margin_deg"] = theta[e]
+    d["margin_deg"] = float(edges[e])
     d["edges_deg"] = edges
     d["order"] = order_arr
-    d["min_edge"] = (order[e], order[e + 1] if e + 1 < len(order) else order[0])
+    d["min_edge"] = (key[e], key[e + 1] if e + 1 < m else key[0])
     return res
 
 
@@ -555,7 +328,7 @@ def static_margin(support_points, cog, total_mass: float, g: float = _G, up=_Z_U
     """
     m, gg = float(total_mass), float(g)
     if not (0.0 < m < _INF and 0.0 < gg < _INF):
-        raise ValueError(f"total_mass and g must be finite and > 0, got {total_mass!r}, {g!r}")
+        _raise_status(_k.ERR_LOAD, mass=total_mass, g=g)
     dx, dy, dz = _vec3(down)
     nd = _sqrt(dx * dx + dy * dy + dz * dz)
     if not 0.0 < nd < _INF:
@@ -589,46 +362,35 @@ def net_wrench_from_contacts(points, forces, cog) -> tuple[np.ndarray, np.ndarra
 
     ``forces`` (k×3) are the ground reaction forces acting on the robot at ``points`` (k×3).
     For a body in (quasi-)static or D'Alembert equilibrium (eq. 3) this equals the gravity + external +
-    inertial wrench, i.e. the load the contacts must resist.
+    inertial wrench, i.e. the load the contacts must resist. Returns two views of one new (6,) array.
     """
     P = _array(points)
     F = _array(forces)
-    gx, gy, gz = _vec3(cog)
     if P.shape != F.shape or P.ndim != 2 or P.shape[1] != 3:
         raise ValueError(f"points and forces must both be (k, 3), got {P.shape} and {F.shape}")
-    sx = sy = sz = mx = my = mz = 0.0
-    for (px, py, pz), (fx, fy, fz) in zip(P.tolist(), F.tolist()):
-        dx, dy, dz = px - gx, py - gy, pz - gz
-        sx += fx
-        sy += fy
-        sz += fz
-        mx += dy * fz - dz * fy
-        my += dz * fx - dx * fz
-        mz += dx * fy - dy * fx
-    return np.array([-sx, -sy, -sz]), np.array([-mx, -my, -mz])
+    P = _points(P, k_min=0)
+    F = _points(F, k_min=0)
+    out = np.empty(6)
+    _k.net_wrench(P, F, *_vec3(cog), out)
+    return out[:3], out[3:]
 
 
 def effective_support_legs(forces, up, labels) -> tuple:
     """§2.2: the two "effective support legs" — the contacts with the largest normal force f_sup·û.
 
-    Returns their two labels, largest first (ties keep input order). ``forces`` (k×3, k ≥ 2) are the
-    ground reaction forces on the feet, ``labels`` one per row.
+    Returns their two labels, largest first (ties keep input order, NaN last). ``forces`` (k×3, k ≥ 2)
+    are the ground reaction forces on the feet, ``labels`` one per row.
     """
     F = _array(forces)
     labels = list(labels)
     if F.ndim != 2 or F.shape[1] != 3 or F.shape[0] < 2 or len(labels) != F.shape[0]:
         raise ValueError(f"need (k, 3) forces with k >= 2 and k labels, got {F.shape} and {len(labels)}")
+    F = _points(F)
     ux, uy, uz = _vec3(up)
     nu = _sqrt(ux * ux + uy * uy + uz * uz)
     if nu == 0.0:  # what numpy's u / |u| gives (0/0 = NaN, ±x/0 = ±inf), without its warning
-        ux, uy, uz = (math.copysign(_INF, c) if c else _NAN for c in (ux, uy, uz))
+        ux, uy, uz = (math.copysign(_INF, c) if c else math.nan for c in (ux, uy, uz))
     else:
         ux, uy, uz = ux / nu, uy / nu, uz / nu
-    # np.argsort(-normal, kind="stable"): ties keep input order (sorted() is stable), NaN last
-    key = [-(fx * ux + fy * uy + fz * uz) for fx, fy, fz in F.tolist()]
-    tot = sum(key)
-    if tot == tot:  # no NaN
-        top = sorted(range(len(key)), key=key.__getitem__)
-    else:
-        top = sorted(range(len(key)), key=lambda i: (key[i] != key[i], key[i]))
-    return labels[top[0]], labels[top[1]]
+    b, s = _k.top_two(F, ux, uy, uz)
+    return labels[b], labels[s]
