@@ -4,8 +4,9 @@
 
 Reports env steps/s, the real-time factor (simulated s per wall s), the ratio of a control tick to
 its own physics (10 × mj_step) and to an Ant-v5 step, and the split of a tick into physics / QP /
-FASM (true + estimated) / sensors / the rest (Python glue).  Machines here are shared and noisy:
-read the ratios, not the absolute numbers; each figure is the best of ``--repeats``.
+FASM (the env's measurement: measure.ground_truth, the true FASM with the static margin and slip,
++ measure.estimate, the estimated FASM) / sensors / the rest (Python glue).  Machines here are shared
+and noisy: read the ratios, not the absolute numbers; each figure is the best of ``--repeats``.
 """
 from __future__ import annotations
 
@@ -60,7 +61,9 @@ def bench_hexapod(steps: int, solver: str) -> dict:
     env.reset(seed=0)
     # instrument the pieces of one tick without changing what they compute
     timers = {"physics": 0.0, "qp": 0.0, "fasm": 0.0, "sensors": 0.0}
-    sensors, fasm_mod = u.sensors, __import__("hexatip_gym.method.fasm", fromlist=["fasm"])
+    # "fasm": the env's measurement of a tick, measure.ground_truth + measure.estimate (the true FASM,
+    # static margin, slip and tilts; the estimated FASM) — each one compiled call since numerics v2
+    sensors, measure = u.sensors, __import__("hexatip_gym.envs.measure", fromlist=["measure"])
 
     def timed(key, fn):
         def wrapper(*a, **k):
@@ -74,8 +77,8 @@ def bench_hexapod(steps: int, solver: str) -> dict:
     simmod.mujoco.mj_step = timed("physics", orig_step)
     qp = u.controller.qp
     qp.solve = timed("qp", qp.solve)
-    orig_fasm = fasm_mod.fasm
-    fasm_mod.fasm = timed("fasm", orig_fasm)
+    orig_meas = measure.ground_truth, measure.estimate
+    measure.ground_truth, measure.estimate = timed("fasm", orig_meas[0]), timed("fasm", orig_meas[1])
     sensors.read = timed("sensors", sensors.read)
     try:
         t0 = time.perf_counter()
@@ -84,7 +87,7 @@ def bench_hexapod(steps: int, solver: str) -> dict:
         wall = time.perf_counter() - t0
     finally:
         simmod.mujoco.mj_step = orig_step
-        fasm_mod.fasm = orig_fasm
+        measure.ground_truth, measure.estimate = orig_meas
     per = {k: v / steps for k, v in timers.items()}
     per["total"] = wall / steps
     per["other"] = per["total"] - sum(per[k] for k in ("physics", "qp", "fasm", "sensors"))

@@ -79,12 +79,15 @@ Guards (documented choices):
 Tipping axis: the minimum-angle edge (eq. 9), returned as the pair of input indices (i, j) in CCW
 order. Table II's a_ij labels mix orientations (ERRATA E8), so compare it as an unordered pair.
 
-Timing (``python benchmarks/bench_fasm.py --baseline tests/reference_fasm.py``, µs per call, k = 3, 4,
-6, on the shared 2-vCPU dev container, whose speed varies about 2× with its host's load): see the
-numbers of issue #24 in docs/speed.md. Per call what remains is Python: the argument checks, the
-kernel's dispatch (≈ 1 µs) and the result's small read-only arrays. The env's per-tick measurement does
-not go through these wrappers: :mod:`hexatip_gym.envs.measure` calls its own kernels, one per FASM
-evaluation site (ground truth with the static margin; the estimate).
+Timing (``python benchmarks/bench_fasm.py --baseline tests/reference_fasm.py``: µs per call, best of 7
+runs, k = 3, 4, 6, on the shared 2-vCPU dev container, whose speed varies about 2× with its host's
+load; numerics 1's pure-Python floats of the same run in brackets):
+    fasm(), up = +z:                       5.4–8.6 [14–17]     tilted ``up`` new every call: 5.9–6.3 [16–22]
+    net_wrench_from_contacts():            2.8–6.0 [4.1–7.4]   support_polygon(): 3.4–3.7 [4.9–12]
+What remains per call is Python: the argument checks and conversions, the kernel's dispatch (≈ 1 µs)
+and the result's small read-only arrays. The env's per-tick measurement does not go through these
+wrappers: :mod:`hexatip_gym.envs.measure` makes one kernel call per evaluation site (the ground truth
+with the static margin, ≈ 13 µs a call with its simulator reads [110]; the estimate, ≈ 2 µs [24–34]).
 """
 
 from __future__ import annotations
