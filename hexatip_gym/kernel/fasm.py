@@ -96,7 +96,8 @@ def _chains(X, sel, n, out):
     if n == 2:
         out[0], out[1] = i0, i1
         return OK, 2
-    if n == 3:  # the chains' answer for a triangle, from one orientation test (fasm.py's fast path)
+    if n == 3:  # a triangle from one orientation test, as numerics 1 (the chains test it twice, which
+        # can disagree with this one within rounding of the eps threshold)
         im = sel[1]
         xm, ym = X[im, 0], X[im, 1]
         c = (xm - x0) * (y1 - y0) - (ym - y0) * (x1 - x0)  # > 0: i0 → im → i1 turns left
