@@ -16,21 +16,26 @@ REALISM = ("gyro_bias", "attitude_bias_deg", "force_delay_ticks", "force_dropout
 
 
 class FakeSim:
-    """The few simulator attributes SensorSuite.read uses; the foot forces are set per tick."""
+    """The few simulator attributes SensorSuite.read uses (the sensor block and its layout, the torso's
+    attitude); the foot forces ``f`` (world frame) are set per tick, into the block's force sensors."""
 
     def __init__(self):
         self.s_quat, self.s_gyro, self.s_acc = slice(0, 4), slice(4, 7), slice(7, 10)
-        self.s_q, self.s_qd = slice(10, 28), slice(28, 46)
+        self.s_q, self.s_qd, self.s_grf = slice(10, 28), slice(28, 46), slice(46, 88)
+        self.sensor_adr = np.array([0, 4, 7, 10, 28, 46])
+        self.torso_id = 0
         self.data = type("D", (), {})()
-        self.data.sensordata = np.zeros(46)
+        self.data.sensordata = np.zeros(88)
         self.data.sensordata[0] = 1.0
-        self.f = np.zeros((6, 3))
+        self.data.xmat = np.eye(3).reshape(1, 9)
 
-    def grf(self):
-        return None, self.f.copy(), None
+    @property
+    def f(self):
+        return self.data.sensordata[self.s_grf].reshape(6, 7)[:, 1:4].copy()
 
-    def torso_rot(self):
-        return np.eye(3)
+    @f.setter
+    def f(self, value):
+        self.data.sensordata[self.s_grf].reshape(6, 7)[:, 1:4] = value
 
 
 def suite(**noise):

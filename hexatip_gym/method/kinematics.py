@@ -86,27 +86,6 @@ def jacobian_from_q(q: np.ndarray, l1: np.ndarray, l2: float, c: np.ndarray | No
     return jac
 
 
-def foot_and_jacobian_from_q(q: np.ndarray, l1: np.ndarray, l2: float, c: np.ndarray,
-                             s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(:func:`foot_from_q`, :func:`jacobian_from_q`) of the same ``q`` (every sensor reading): their
-    shared terms (R = q_z + L2 and L1 cos θ + R sin θ, the foot's y and ∂z/∂θ) computed once, with
-    the same operations, so both are bit for bit those of the two functions."""
-    r = q[:, 2] + l2
-    y = l1 * c + r * s
-    n = q.shape[0]
-    out = np.empty((n, 3))
-    out[:, 0] = q[:, 1]
-    out[:, 1] = y
-    out[:, 2] = l1 * s - r * c
-    jac = np.zeros((n, 3, 3))
-    jac[:, 1, 0] = -l1 * s + r * c
-    jac[:, 2, 0] = y
-    jac[:, 0, 1] = 1.0
-    jac[:, 1, 2] = s
-    jac[:, 2, 2] = -c
-    return out, jac
-
-
 def q_from_foot(p: np.ndarray, l1: float, l2: float) -> np.ndarray:
     """Inverse of :func:`foot_from_q` for one leg (θ, q_x, q_z)."""
     j = inverse_kinematics(p, 1.0, 1.0, l1, l2)

@@ -19,15 +19,17 @@ kinematic positions, and the contact wrench from the measured foot forces.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from hexatip_gym._np import SUM
+from hexatip_gym.kernel import sense as K
 from hexatip_gym.method import kinematics
 from hexatip_gym.params import G, NoiseParams, RobotParams
 from hexatip_gym.sim.simulator import HexapodSim
+
+# stand-ins for the kernel's arrays whose flag is off (never read, never written)
+_E3, _E4, _E6, _E63 = np.zeros(3), np.zeros(4), np.zeros(6), np.zeros((6, 3))
 
 
 @dataclass
@@ -97,11 +99,14 @@ class SensorSuite:
         self.m_total = robot.body_mass + 6 * robot.leg_mass
         self.body_com = np.array(robot.body_com_offset)
         m_th, m_ca, m_sh = self.m_links
-        l1, l2 = self.l1, self.l2
-        self._my_links = (m_th * 0.5 + m_ca + m_sh) * l1
-        self._mz_const = np.full(6, m_th * robot.thigh_com_z + m_ca * (-robot.carriage_com_frac * l2) + m_sh * (-l2 + robot.shank_com_up))
+        my_links = (m_th * 0.5 + m_ca + m_sh) * self.l1                  # (6,) Σ m·y of each leg (constant)
+        mz_const = np.full(6, m_th * robot.thigh_com_z + m_ca * (-robot.carriage_com_frac * self.l2)
+                           + m_sh * (-self.l2 + robot.shank_com_up))    # (6,) Σ m·z at q_z = 0
         # constant part: body CoM and the coxa offsets of all leg mass
-        self._coxa_m = self.m_body * self.body_com + self.coxa.sum(0) * self.m_links.sum()
+        coxa_m = self.m_body * self.body_com + self.coxa.sum(0) * self.m_links.sum()
+        # the estimate's constants in the kernel's layout (kernel/sense.py, G_*)
+        self.geom = np.concatenate([self.coxa.ravel(), self.l1, [self.l2, m_ca, m_sh], my_links, mz_const,
+                                    coxa_m, [self.m_total]])
 
     @property
     def noise(self) -> NoiseParams:
@@ -139,64 +144,64 @@ class SensorSuite:
         self.force_hist, self.force_held = snap.force_hist, snap.force_held
 
     def read(self, rng: np.random.Generator) -> Reading:
-        sim = self.sim
-        # one copy of the sensor block, the reading's arrays are views of it (one allocation, not five;
-        # the copy belongs to this reading alone, so the in-place noise below touches nothing else)
-        sd = sim.data.sensordata.copy()
-        quat = sd[sim.s_quat]
-        gyro = sd[sim.s_gyro]
-        acc = sd[sim.s_acc]
-        q = sd[sim.s_q].reshape(6, 3)
-        qd = sd[sim.s_qd].reshape(6, 3)
-        _, f_world, _ = sim.grf()
-        rot = sim.torso_rot()
-        force = f_world @ rot            # rows: Rᵀ f  (world → body)
-        if self._realism and self.noise.force_delay_ticks > 0:
-            self.force_hist = (self.force_hist + (force,))[-(self.noise.force_delay_ticks + 1):]
-            force = self.force_hist[0].copy()
-        if self.gyro_bias is not None:
-            gyro += self.gyro_bias
-        if self.att_bias is not None:
-            quat = quat_mul(quat, self.att_bias)
-            quat /= np.linalg.norm(quat)
+        sim, nz = self.sim, self._noise
+        d = sim.data
+        flags = 0
+        gb, ab = self.gyro_bias, self.att_bias
+        if gb is None:
+            gb = _E3
+        else:
+            flags |= K.F_GYRO_BIAS
+        if ab is None:
+            ab = _E4
+        else:
+            flags |= K.F_ATT_BIAS
+        delayed, held = _E63, _E63
+        if self._realism and nz.force_delay_ticks > 0:
+            # the force reported now is the oldest of the last k + 1 measured (this tick's included)
+            hist = self.force_hist
+            j = len(hist) - nz.force_delay_ticks
+            if hist:
+                delayed = hist[j if j > 0 else 0]
+                flags |= K.F_DELAY
+        # this tick's draws, in the fixed order attitude, gyro, accel, joints, forces, dropout (a level of
+        # 0 draws nothing): numpy Generator draws, so the same seed gives the same noise in any numerics
+        dv = ng = na = _E3
+        nq = nf = _E63
+        u = _E6
         if self._any_noise:
-            nz = self.noise
             if nz.attitude_deg > 0:
                 dv = rng.normal(0.0, np.radians(nz.attitude_deg), 3)
-                # quat ⊗ (1, dv/2): the quaternion product written out on floats (np.cross and
-                # np.concatenate cost more than the arithmetic; np.cross's own formula, term for term)
-                w1, v1 = quat[0], quat[1:]
-                v2 = 0.5 * dv
-                a0, a1, a2 = v1.tolist()
-                b0, b1, b2 = v2.tolist()
-                w = float(w1)
-                quat = np.array([w * 1.0 - v1 @ v2,
-                                 w * b0 + 1.0 * a0 + (a1 * b2 - a2 * b1),
-                                 w * b1 + 1.0 * a1 + (a2 * b0 - a0 * b2),
-                                 w * b2 + 1.0 * a2 + (a0 * b1 - a1 * b0)])
-                quat /= math.sqrt(quat.dot(quat))          # = np.linalg.norm(quat), its own formula
+                flags |= K.F_ATT_NOISE
             if nz.gyro > 0:
-                gyro += rng.normal(0.0, nz.gyro, 3)
+                ng = rng.normal(0.0, nz.gyro, 3)
+                flags |= K.F_GYRO_NOISE
             if nz.accel > 0:
-                acc += rng.normal(0.0, nz.accel, 3)
+                na = rng.normal(0.0, nz.accel, 3)
+                flags |= K.F_ACC_NOISE
             if nz.joint > 0:
-                q += rng.normal(0.0, nz.joint, (6, 3))
+                nq = rng.normal(0.0, nz.joint, (6, 3))
+                flags |= K.F_JOINT_NOISE
             if nz.force_frac > 0:
-                scale = nz.force_frac * self.m_total * G / 6.0
-                force = force + rng.normal(0.0, scale, (6, 3))
-        if self._realism and self.noise.force_dropout > 0:
-            if self.force_held is not None:
-                lost = rng.random(6) < self.noise.force_dropout
-                if lost.any():
-                    force = np.where(lost[:, None], self.force_held, force)
-            self.force_held = force
-        rd = Reading(quat, gyro, acc, q, qd, force)
-        # the kinematic estimate is needed by the controller, the FASM estimate and the policy's
-        # observation: compute it once per reading
-        c, s = np.cos(q[:, 0]), np.sin(q[:, 0])          # shared by eq. (1), the CoG and the Jacobian
-        foot, rd.jac = kinematics.foot_and_jacobian_from_q(q, self.l1, self.l2, c, s)
-        rd.feet = self.coxa + foot
-        rd.cog = self.cog_body(q, c, s)
+                nf = rng.normal(0.0, nz.force_frac * self.m_total * G / 6.0, (6, 3))
+                flags |= K.F_FORCE_NOISE
+        dropout = self._realism and nz.force_dropout > 0
+        if dropout and self.force_held is not None:     # the episode's first reading is always valid
+            u = rng.random(6)
+            held = self.force_held
+            flags |= K.F_DROPOUT
+        buf = K.sensor_read(d.sensordata, sim.sensor_adr, d.xmat[sim.torso_id], flags, gb, ab, dv, ng, na, nq, nf,
+                            u, float(nz.force_dropout), held, delayed, self.geom)
+        # the reading's arrays are views of the kernel's new buffer: it belongs to this reading alone
+        rd = Reading(buf[K.R_QUAT:K.R_GYRO], buf[K.R_GYRO:K.R_ACC], buf[K.R_ACC:K.R_Q],
+                     buf[K.R_Q:K.R_QD].reshape(6, 3), buf[K.R_QD:K.R_FORCE].reshape(6, 3),
+                     buf[K.R_FORCE:K.R_FEET].reshape(6, 3), buf[K.R_FEET:K.R_JAC].reshape(6, 3),
+                     buf[K.R_COG:K.R_FMEAS], buf[K.R_JAC:K.R_COG].reshape(6, 3, 3))
+        if self._realism:
+            if nz.force_delay_ticks > 0:      # the measured (pre-delay, noise-free) force joins the buffer
+                self.force_hist = (self.force_hist + (buf[K.R_FMEAS:].reshape(6, 3),))[-(nz.force_delay_ticks + 1):]
+            if dropout:
+                self.force_held = rd.force
         self.last = rd
         return rd
 
@@ -210,19 +215,14 @@ class SensorSuite:
 
         Link CoMs (model.py's layout) in the thigh frame before the swing rotation θ about x:
         thigh (0, L1/2, thigh_com_z), carriage (q_x, L1, −carriage_com_frac·L2), shank
-        (q_x, L1, −L2 − q_z + shank_com_up); then rotated by θ and offset by the coxa.
+        (q_x, L1, −L2 − q_z + shank_com_up); then rotated by θ and offset by the coxa
+        (kernel/sense.py's ``_cog_into``; a reading's ``cog`` is the same computation).  ``q`` of another
+        dtype (an observation's float32 slice) has its cos θ, sin θ taken in that dtype, as numpy would.
         """
-        qx, qz = q[:, 1], q[:, 2]
-        if c is None:
-            c, s = np.cos(q[:, 0]), np.sin(q[:, 0])
-        m_th, m_ca, m_sh = self.m_links
-        # mass-weighted sums over the three links of each leg, in the unrotated thigh frame
-        my = self._my_links                                     # (6,) Σ m·y (constant)
-        mz = self._mz_const + m_sh * (-qz)                      # (6,) Σ m·z
-        mx = (m_ca + m_sh) * qx
-        y_r = my * c - mz * s
-        z_r = my * s + mz * c
-        tot_x = SUM(mx) + self._coxa_m[0]
-        tot_y = SUM(y_r) + self._coxa_m[1]
-        tot_z = SUM(z_r) + self._coxa_m[2]
-        return np.array([tot_x, tot_y, tot_z]) / self.m_total
+        q = np.asarray(q)
+        if c is None and q.dtype != np.float64:
+            th = q[:, 0]
+            c, s = np.cos(th), np.sin(th)
+        have = c is not None
+        f64 = lambda a: np.ascontiguousarray(a, dtype=np.float64)  # noqa: E731
+        return K.cog_from_q(f64(q), f64(c) if have else _E6, f64(s) if have else _E6, have, self.geom)

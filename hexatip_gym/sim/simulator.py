@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from hexatip_gym._np import ALL, MAX
+from hexatip_gym.kernel import sense as K
 from hexatip_gym.sim.model import CARGO_CONTACT_RADIUS, box_inertia, build_mjcf, solver_tolerance_without_plate
 from hexatip_gym.params import ContactParams, ControlParams, RobotParams
 from hexatip_gym.sim.stewart import StewartGeometry
@@ -35,21 +35,6 @@ class SimState:
     servo_target: np.ndarray
     motor: np.ndarray
     loaded: np.ndarray | None = None      # swing legs whose servo is stiffened by the foot's load
-
-
-def quat_from_rotmat(r: np.ndarray) -> np.ndarray:
-    q = np.empty(4)
-    mujoco.mju_mat2Quat(q, np.ascontiguousarray(r, dtype=float).ravel())
-    return q
-
-
-def _as_slice(ids: np.ndarray):
-    """``ids`` (any shape, C order) as a slice of a flat array when they are consecutive, else flattened:
-    ``a[_as_slice(ids)] = v.reshape(-1)`` then writes what ``a[ids] = v`` writes."""
-    flat = ids.reshape(-1)
-    if flat.size and np.array_equal(flat, np.arange(flat[0], flat[0] + flat.size)):
-        return slice(int(flat[0]), int(flat[0]) + flat.size)
-    return flat
 
 
 def check_cargo(body_size, mass: float, start, friction: float, half_size: float,
@@ -78,6 +63,7 @@ class HexapodSim:
     _RESET_WARNINGS = (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
                        mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADCTRL)
     _RESET_WARNING_IDS = tuple(int(w) for w in _RESET_WARNINGS)   # (check(): no enum conversion per tick)
+    _RESET_WARNING_ARR = np.array(_RESET_WARNING_IDS, dtype=np.int64)  # (the same, for the check kernel)
 
     MAX_QVEL = 50.0   # m/s or rad/s — anything faster is a numerical blow-up for a 5 t machine
 
@@ -125,10 +111,9 @@ class HexapodSim:
         self.leg_vadr = np.array([[m.joint(f"{j}{n}").dofadr[0] for j in jn] for n in range(1, 7)])
         self.motor_ids = np.array([[name(OBJ.mjOBJ_ACTUATOR, f"m_{j}{n}") for j in jn] for n in range(1, 7)])
         self.servo_ids = np.array([[name(OBJ.mjOBJ_ACTUATOR, f"s_{j}{n}") for j in jn] for n in range(1, 7)])
-        # the controls as slices of ctrl when the actuators are contiguous (they are, in leg-joint order):
-        # a slice assignment every tick instead of a fancy-index one
-        self._motor_ctrl = _as_slice(self.motor_ids)
-        self._servo_ctrl = _as_slice(self.servo_ids)
+        # the actuator ids in leg-joint order, int64 (apply's kernel writes ctrl through them)
+        self._motor_flat = self.motor_ids.reshape(-1).astype(np.int64)
+        self._servo_flat = self.servo_ids.reshape(-1).astype(np.int64)
 
         def sadr(n):
             s = m.sensor(n)
@@ -143,6 +128,9 @@ class HexapodSim:
         a0, _ = sadr("grf1")
         self.s_grf = slice(a0, a0 + 42)   # 6 × (found, force 3, pos 3)
         self.s_torso_hit = sadr("torso_hit")[0]
+        # the reading kernel's offsets (kernel/sense.py's sensor_read: quat, gyro, acc, q, qd, foot forces)
+        self.sensor_adr = np.array([self.s_quat.start, self.s_gyro.start, self.s_acc.start, self.s_q.start,
+                                    self.s_qd.start, self.s_grf.start], dtype=np.int64)
         self.kp = np.array(control.swing_kp)
         self.kv = np.array(control.swing_kv)
         self.kv_stance = np.array(control.stance_kv)
@@ -263,8 +251,9 @@ class HexapodSim:
         if self.pl_qadr is None:
             raise RuntimeError("this simulation stands on fixed terrain: there is no platform to move")
         d = self.data
-        d.qpos[self.pl_qadr:self.pl_qadr + 4] = quat_from_rotmat(rot)
-        d.qvel[self.pl_vadr:self.pl_vadr + 3] = rot.T @ omega_world
+        # the quaternion of rot (as mju_mat2Quat) and Rᵀ ω, written into qpos / qvel
+        K.set_platform_state(d.qpos, d.qvel, self.pl_qadr, self.pl_vadr, np.ascontiguousarray(rot, dtype=np.float64),
+                             np.ascontiguousarray(omega_world, dtype=np.float64))
 
     def tick(self, motor: np.ndarray, servo_target: np.ndarray) -> None:
         """Run one control period. ``motor`` (6,3) joint forces, ``servo_target`` (6,3) joint targets."""
@@ -276,13 +265,14 @@ class HexapodSim:
     def apply(self, motor: np.ndarray, servo_target: np.ndarray) -> None:
         """Set the controls of the next tick (the part of :meth:`tick` before ``mj_step``)."""
         d = self.data
-        if not (ALL(np.isfinite(motor), None) and ALL(np.isfinite(servo_target), None)):
+        motor = np.ascontiguousarray(motor, dtype=np.float64)
+        servo_target = np.ascontiguousarray(servo_target, dtype=np.float64)
+        if motor.shape != (6, 3) or servo_target.shape != (6, 3):
+            raise ValueError(f"joint commands must be (6, 3), got {motor.shape} and {servo_target.shape}")
+        if not K.apply_controls(motor, servo_target, self.motor, self.servo_target, d.ctrl, self._motor_flat,
+                                self._servo_flat):
             # MuJoCo would zero a NaN control silently (mjWARN_BADCTRL) and go on with a wrong force
             raise SimulationDiverged(f"non-finite joint command at t={d.time:.3f}s")
-        self.motor[:] = motor
-        self.servo_target[:] = servo_target
-        d.ctrl[self._motor_ctrl] = self.motor.reshape(-1)
-        d.ctrl[self._servo_ctrl] = self.servo_target.reshape(-1)
 
     def physics(self) -> None:
         """The tick's ``frame_skip`` physics steps (``mj_step`` releases the GIL).
@@ -307,19 +297,21 @@ class HexapodSim:
     def check(self) -> None:
         """Raise :class:`SimulationDiverged` if the tick blew up (the part of :meth:`tick` after ``mj_step``)."""
         d = self.data
-        counts = d.warning.number.tolist()     # one read of the counters, not one struct per warning
-        for w in self._RESET_WARNING_IDS:
-            if counts[w] > 0:
-                # MuJoCo resets the state itself (time jumps back) after these: the episode cannot go on
-                raise SimulationDiverged(f"physics diverged: MuJoCo warning {mujoco.mjtWarning(w).name} "
-                                         f"(it resets the state itself) near t={d.time:.3f}s")
-        qv = d.qvel
-        # max |qvel| < MAX_QVEL is False for a NaN or inf as well: no separate finiteness test of qvel
-        if not (ALL(np.isfinite(d.qpos)) and MAX(np.abs(qv)) < self.MAX_QVEL):
+        # the warnings, finiteness and |qvel| checks and (loaded_servo) the swing servos' load for the next
+        # tick (kept in snapshots with the gains) in one kernel: max |qvel| < MAX_QVEL is False for a NaN or
+        # inf as well, so there is no separate finiteness test of qvel
+        code = K.post_step(d.warning.number, self._RESET_WARNING_ARR, d.qpos, d.qvel, self.MAX_QVEL, d.sensordata,
+                           self.s_grf.start, self._load_thr2, self.stance, self.loaded, self.loaded_servo)
+        if code == 1:
+            self._write_gains()
+        elif code <= -1000:
+            qv = d.qvel
             raise SimulationDiverged(f"physics diverged at t={d.time:.3f}s (max |qvel|={np.nanmax(np.abs(qv)):.3g})")
-        if self.loaded_servo:       # the swing servos' load for the next tick (kept in snapshots with the gains)
-            found, f, _ = self.grf()
-            self.set_swing_load(found & (np.einsum("ij,ij->i", f, f) > self._load_thr2))
+        elif code < 0:
+            # MuJoCo resets the state itself (time jumps back) after these: the episode cannot go on
+            w = -1 - code
+            raise SimulationDiverged(f"physics diverged: MuJoCo warning {mujoco.mjtWarning(w).name} "
+                                     f"(it resets the state itself) near t={d.time:.3f}s")
 
     # ------------------------------------------------------------------ raw truth (world frame)
     @property
