@@ -1,4 +1,5 @@
-"""Tripod gait of §5.1 (pure numpy): phase schedule, stance-foot references and swing trajectories.
+"""Tripod gait of §5.1: phase schedule, stance-foot references and swing trajectories (the per-tick
+foot references are compiled: kernel/sense_gait.py).
 
 Paper §5.1: "stand for 3 s after starting the simulation ... The duty factor is set to β = 14/24, the
 step length is 500 mm for all gaits, the gait cycle is set as T = 6 s, and the sample time is 0.02 s."
@@ -39,6 +40,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+
+from hexatip_gym.kernel import sense_gait as KG
 
 GROUPS = ((1, 3, 5), (2, 4, 6))
 STEP_MEANINGS = ("stride", "stroke")
@@ -101,6 +104,10 @@ class TripodGait:
         object.__setattr__(self, "_first_lo_list", [self.first_liftoff_s(n) for n in range(1, 7)])
         a = math.radians(self.direction_deg)
         object.__setattr__(self, "_e", (math.cos(a), math.sin(a)))
+        # the schedule as the gait kernels take it (KG.GP_FIELDS), computed as foot_reference's Python used to
+        object.__setattr__(self, "_first_lo", np.array(self._first_lo_list, dtype=np.float64))
+        object.__setattr__(self, "_kparams", np.array([self.cycle_s, self.swing_s, self.speed, 0.5 * self.stroke,
+                                                       self.move_start_s, self.lift_height, *self._e], dtype=np.float64))
 
     # ------------------------------------------------------------------ derived constants
     @property
@@ -212,48 +219,15 @@ class TripodGait:
 
         ``nominal``: (6,3) nominal stance feet; ``lo_feet``: (6,3) actual feet at their latest lift-off
         (optional: swings then start from there and blend their height and across-e offset to the
-        plan).  Plain float arithmetic: numpy on 6×3 arrays costs more than it saves here; the tests
-        compare it with a leg-by-leg version spelled out from the scalar schedule methods.
-        """
-        T, Tsw, v, eps = self.cycle_s, self.swing_s, self.speed, 1e-12
-        half, t_move, hl = 0.5 * self.stroke, self.move_start_s, self.lift_height
-        ex, ey = self._e
-        vb = v if t >= t_move - eps else 0.0
-        nom = nominal.tolist() if isinstance(nominal, np.ndarray) else [list(r) for r in nominal]
-        los = None if lo_feet is None else (lo_feet.tolist() if isinstance(lo_feet, np.ndarray) else lo_feet)
-        pos, vel = [], []
-        for i, t0 in enumerate(self._first_lo_list):
-            nx, ny, nz = nom[i]
-            k = math.floor((t - t0) / T + eps) if t >= t0 else -1
-            lo = t0 + k * T
-            if k < 0 or t >= lo + Tsw - eps:            # stance
-                td0 = t0 + Tsw
-                if t >= td0 - eps:
-                    s = half - v * (t - (td0 + math.floor((t - td0) / T + eps) * T))
-                else:
-                    s = -v * max(0.0, t - t_move)
-                pos.append((nx + s * ex, ny + s * ey, nz))
-                vel.append((-vb * ex, -vb * ey, 0.0))
-                continue
-            tl = lo - 1e-9
-            v0 = v if tl >= t_move - eps else 0.0
-            v1 = v if lo + Tsw >= t_move - eps else 0.0
-            if los is None:
-                s_lo = -v * max(0.0, tl - t_move) if k == 0 else half - v * (T - Tsw - 1e-9)
-                bx, by, z0 = nx, ny, nz
-            else:
-                px, py, z0 = los[i]
-                s_lo = (px - nx) * ex + (py - ny) * ey
-                bx, by = px - s_lo * ex, py - s_lo * ey
-            tau = t - lo
-            ss, ds = _hermite5(s_lo, -v0, half, -v1, Tsw, tau)
-            sig = tau / Tsw
-            b, db = _bump(sig)
-            bl, dbl = _blend(sig)
-            lx, ly = bx - nx, by - ny                 # across-e error of the lift-off point, closed by the blend
-            pos.append((bx + ss * ex - lx * bl, by + ss * ey - ly * bl, z0 + (nz - z0) * bl + hl * b))
-            vel.append((ds * ex - lx * dbl / Tsw, ds * ey - ly * dbl / Tsw, (nz - z0) * dbl / Tsw + hl * db / Tsw))
-        return np.array(pos), np.array(vel)
+        plan).  Per leg: in stance, the offset along e from the latest touchdown (or, before the first,
+        from the start of the body's motion); in a swing, the quintic along e from the lift-off offset to
+        +R/2, the lift bump and the blend of the lift-off point's height and across-e error to the plan
+        (kernel/sense_gait.py; the tests compare it with a leg-by-leg version spelled out from the scalar
+        schedule methods)."""
+        nom = np.ascontiguousarray(nominal, dtype=np.float64)
+        use_lo = lo_feet is not None
+        lo = np.ascontiguousarray(lo_feet, dtype=np.float64) if use_lo else nom
+        return KG.foot_reference(float(t), self._first_lo, self._kparams, nom, lo, use_lo)
 
 
 # ---------------------------------------------------------------------------------------------- missed touchdown

@@ -31,12 +31,17 @@ from hexatip_gym.envs.obs import observation_layout
 from hexatip_gym.envs.recovery import CommandBook, SwingState, advance_posture
 from hexatip_gym.envs.rendering import RenderMixin
 from hexatip_gym.envs.snapshots import SnapshotMixin
+from hexatip_gym.kernel.sense import build_obs
 from hexatip_gym.params import FIELD_SECTION, G, NoiseParams, build_params
 from hexatip_gym.scoring import EpisodeScorer, with_job
 from hexatip_gym.sim.sensors import Reading, SensorSnapshot, SensorSuite
 from hexatip_gym.sim.simulator import HexapodSim, SimState, SimulationDiverged
 
 REWARD_TERMS = ("margin", "fall", "command")
+#: the observation's blocks in build_obs's order (the last four: privileged only)
+OBS_BLOCKS = ("imu_quat", "gyro", "acc", "q", "qd", "force", "contact", "stance", "swinging", "fasm_est", "tip_axis",
+              "fasm_true", "cog", "platform_tilt", "true_contact")
+_NO3, _NO6 = np.zeros(3), np.zeros(6, dtype=bool)    # build_obs's stand-ins for absent privileged blocks
 INFO_LEVELS = ("full", "lean")
 #: the keys of a ``info_level="lean"`` info (besides ``reward_<term>``, the step's events such as
 #: ``command`` / ``touchdown``, ``sim_error`` and, on the last step, ``scores``): same meaning as in full
@@ -223,7 +228,9 @@ class HexapodEnv(RecoveryCommandMixin, SnapshotMixin, RenderMixin, gym.Env):
         self.action_space = action_space(posture=self.posture_action, gait=self.gait_action)
         self.layout = observation_layout(privileged)
         self.obs_names = self.layout.names
-        self._obs_slices = self.layout.slices()     # _obs looks its blocks up in a plain dict (every tick)
+        # _obs's kernel writes the blocks at these starts (kernel/sense.py's build_obs, its block order)
+        self._obs_starts = np.array([self.layout[b].start for b in OBS_BLOCKS[:15 if privileged else 11]], dtype=np.int64)
+        self._obs_len = len(self.layout)
         self.observation_space = spaces.Box(-np.inf, np.inf, (len(self.layout),), dtype=np.float32)
         self._renderer = None
         self._viewer = None                 # render_mode="human": MuJoCo's passive viewer, opened on first render
@@ -510,30 +517,20 @@ class HexapodEnv(RecoveryCommandMixin, SnapshotMixin, RenderMixin, gym.Env):
 
     # ============================================================================== observation, info
     def _obs(self, truth: dict, est: dict) -> np.ndarray:
-        rd, L = self.sensors.last, self._obs_slices
-        o = np.empty(len(self.obs_names))
-        o[L["imu_quat"]], o[L["gyro"]], o[L["acc"]] = rd.quat, rd.gyro, rd.acc
-        o[L["q"]] = rd.q.ravel()
-        o[L["qd"]] = rd.qd.ravel()
-        o[L["force"]] = rd.force.ravel()
-        o[L["force"]] *= 1.0 / self.weight
-        o[L["contact"]] = est["contact"]
-        o[L["stance"]] = self.stance
-        swinging = o[L["swinging"]]
-        swinging[:] = self.driver.swinging()
-        if self.swing is not None and self.swing.in_air:
-            swinging[self.swing.leg] = 1.0
-        o[L["fasm_est"]] = est["margin"]
-        axis = o[L["tip_axis"]]
-        axis[:] = 0.0
-        if est["axis"] is not None:
-            axis[est["axis"][0] - 1] = axis[est["axis"][1] - 1] = 1.0
+        """The observation (float32): the reading's IMU, joints and foot forces (in units of the robot's
+        weight), the estimate's contacts, the stance and swinging flags, the estimated FASM and tipping
+        axis [and the privileged ground truth], written by one kernel (kernel/sense.py's build_obs)."""
+        rd = self.sensors.last
+        sw = self.swing
+        axis = est["axis"]
+        a, b = (0, 0) if axis is None else axis
         if self.privileged:
-            o[L["fasm_true"]] = truth["margin"]
-            o[L["cog"]] = truth["cog"]
-            o[L["platform_tilt"]] = truth["tilt"]
-            o[L["true_contact"]] = truth["contact"]
-        return o.astype(np.float32)
+            pt = (True, truth["margin"], truth["cog"], truth["tilt"], truth["contact"])
+        else:
+            pt = (False, 0.0, _NO3, 0.0, _NO6)
+        return build_obs(self._obs_len, self._obs_starts, rd.quat, rd.gyro, rd.acc, rd.q, rd.qd, rd.force,
+                         1.0 / self.weight, est["contact"], self.stance, self.driver.swinging(),
+                         sw.leg if sw is not None and sw.in_air else -1, float(est["margin"]), a, b, *pt)
 
     def _info(self, truth: dict, est: dict | None, rewards: dict, events: dict | None) -> dict:
         if est is None:          # step_unobserved

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from hexatip_gym.control.gait import MISSED_TOUCHDOWN_GRACE_S, TripodGait
+from hexatip_gym.kernel import sense_gait as KG
 from hexatip_gym.params import ContactParams, ControlParams, RobotParams
 from hexatip_gym.scenarios import load_suite_file
 from hexatip_gym.sim.render import render_frame
@@ -24,7 +25,8 @@ from hexatip_gym.sim.terrain import Terrain
 from hexatip_gym.scenarios import WALK_FIELDS, WalkScenario, make_walk_scenario, sample_walk_scenario
 from hexatip_gym.envs.legs import LegGeometry
 
-STANCE, SWING, SEARCH, HOLD, RECOVERY = range(5)
+STANCE, SWING, SEARCH, HOLD, RECOVERY = KG.STANCE, KG.SWING, KG.SEARCH, KG.HOLD, KG.RECOVERY   # the kernels' codes
+_NO_OFFSET = np.zeros((6, 3))     # (the kernels' stand-in for an absent ref_offset / reference velocity)
 PARK_S = 0.5          # s; assumed: a stop raises the legs it leaves hanging to the parked pose in half a second
 MODE_NAMES = ("stance", "swing", "search", "hold", "recovery")
 
@@ -84,7 +86,8 @@ class GaitRunner:
         self.nominal_feet = legs.nominal_feet
         # the swing servo kp (q* − q) − kv q̇ lags a moving target by kv/kp · q̇ (s, per joint)
         self._servo_lead = np.array(control.swing_kv) / np.array(control.swing_kp)
-        self._kv_stance = np.array(control.stance_kv)
+        self._kv_stance = np.array(control.stance_kv, dtype=np.float64)
+        self._search_s = control.press_depth / control.press_speed     # a touchdown search's longest time
         self.planned = gait                  # the job as scheduled at the start (progress counts against it)
         self.start_xy = np.asarray(start_xy, dtype=float)[:2].copy()
         self.state = WalkState.standing(self.nominal_feet, gait)
@@ -103,8 +106,7 @@ class GaitRunner:
     def after_control(self, t: float, rd: Reading, stance: np.ndarray, controller, motor: np.ndarray,
                       servo: np.ndarray) -> None:
         if self.state.frozen_at is None:
-            self._damping_feedforward(rd, stance, controller, motor)
-            self._gait_servo(t + self.control.control_dt, servo)
+            self._gait_after(t + self.control.control_dt, rd, stance, controller, motor, servo)
         else:
             self._park(t + self.control.control_dt, servo)
 
@@ -123,14 +125,32 @@ class GaitRunner:
         servo[hold] = w.park_from[hold] + b * (self.legs.q_hold[hold] - w.park_from[hold])
 
     def _gait_update(self, t: float, sim: HexapodSim, rd: Reading, stance: np.ndarray, controller) -> None:
-        """Lift-offs, touchdowns and touchdown searches at time t; then the moving stance references."""
+        """Lift-offs, touchdowns and touchdown searches at time t; then the moving stance references.
+
+        The kernel finds the legs with something to do (most ticks: none) and the references; the flagged
+        legs are handled here, in leg order (their events, the stance set, the ground's void and steps)."""
+        g, w = self.gait, self.state
+        off = w.ref_offset
+        n, flags, pos, vel = KG.gait_update(t, g._first_lo, g._kparams, self.nominal_feet, w.mode, w.liftoff_t,
+                                            w.search_t0, rd.force, self.control.contact_threshold, self._search_s,
+                                            w.dz, _NO_OFFSET if off is None else off, off is not None)
+        if n:
+            if self._legs_events(t, sim, rd, stance, np.flatnonzero(flags)):
+                sim.set_stance(stance)
+            off = w.ref_offset           # the legs' steps and lift-offs change dz and the offsets
+            pos, vel = KG.stance_references(t, g._first_lo, g._kparams, self.nominal_feet, w.dz,
+                                            _NO_OFFSET if off is None else off, off is not None)
+        controller.set_references(pos, vel)
+
+    def _legs_events(self, t: float, sim: HexapodSim, rd: Reading, stance: np.ndarray, legs) -> bool:
+        """What the legs ``legs`` (0..5, ascending; KG.gait_update's flags) do at t: a planned swing begins
+        (lift off), a planned touchdown comes (search for ground), a search finds ground (touchdown) or
+        runs out (hold).  Returns whether the stance set changed."""
         g, w, ctl = self.gait, self.state, self.control
         mode = w.mode
         changed = False
-        for i in range(6):
+        for i in legs:
             m = mode[i]
-            if m == RECOVERY:
-                continue
             iv = g.swing_interval(i + 1, t)
             if iv is not None and iv[0] != w.liftoff_t[i]:          # a planned swing begins: lift off
                 mode[i] = SWING
@@ -159,16 +179,10 @@ class GaitRunner:
                     w.events.append(("touchdown", i + 1, t))
                     self._check_edge(i, sim, rd, t)
                     self._count_step(i)
-                elif t - w.search_t0[i] > ctl.press_depth / ctl.press_speed:
+                elif t - w.search_t0[i] > self._search_s:
                     mode[i] = HOLD
                     w.events.append(("touchdown_failed", i + 1, t))
-        if changed:
-            sim.set_stance(stance)
-        pos, vel = g.foot_reference(t, self.nominal_feet)
-        pos[:, 2] += w.dz
-        if w.ref_offset is not None:      # after a resume: stance feet stay where they stood until they step
-            pos += w.ref_offset
-        controller.set_references(pos, vel)
+        return changed
 
     def _measure_step(self, i: int, rd: Reading, stance: np.ndarray) -> None:
         """Ground step under the landed foot ``i`` relative to the other stance feet (0 on flat ground),
@@ -192,52 +206,25 @@ class GaitRunner:
                 vs.pop()
                 w.events.append(("edge_caught", i + 1, t))
 
-    def _damping_feedforward(self, rd: Reading, stance: np.ndarray, controller, motor: np.ndarray) -> None:
-        """Cancel the stance legs' drive damping (``stance_kv``, sim.set_stance) at the reference joint
-        velocity: the feet of a walking robot move relative to the body, and −kv q̇ would otherwise be a
-        constant ≈ 1 kN drag that the posture PD only resists with a steady lag (which every step
-        then bakes into the next footholds)."""
-        idx = np.flatnonzero(stance)
-        vref = controller.p_ref_vel
-        if not len(idx) or vref is None:
-            return
-        try:
-            qd_ref = np.linalg.solve(rd.jac[idx], vref[idx][..., None])[..., 0]
-        except np.linalg.LinAlgError:
-            return
-        motor[idx] += self._kv_stance * qd_ref
-        np.clip(motor, -controller.force_limit, controller.force_limit, out=motor)
+    def _gait_after(self, t: float, rd: Reading, stance: np.ndarray, controller, motor: np.ndarray,
+                    servo: np.ndarray) -> None:
+        """After the stance forces, in one kernel (KG.gait_after):
 
-    def _gait_servo(self, t: float, servo: np.ndarray) -> None:
-        """Joint targets of the gait's swing and searching legs for time t (the end of this tick)."""
-        w, ctl, legs = self.state, self.control, self.legs
-        mode = w.mode
-        moving = np.flatnonzero(w.moving)
-        if not len(moving):
-            return
-        pos, vel = self.gait.foot_reference(t, self.nominal_feet, w.liftoff_feet)
-        for i in moving:
-            p, v = pos[i].copy(), vel[i].copy()
-            if mode[i] == SEARCH:   # keep moving back with the stance reference, lower until contact
-                lower = ctl.press_speed * (t - w.search_t0[i])
-                p[2] = self.nominal_feet[i, 2] + w.dz[i] - min(lower, ctl.press_depth)
-                v[2] = -ctl.press_speed if lower < ctl.press_depth else 0.0
-            try:
-                q = legs.joints_for(i, p)
-            except ValueError:
-                continue
-            # velocity feed-forward: the servo kp (q* − q) − kv q̇ tracks a moving target with a lag of
-            # kv/kp · q̇; leading the target by that much removes it (otherwise every foot lands
-            # ≈ 8 mm off its planned point and the body loses that much per step)
-            # q̇ = J⁻¹ v in closed form (kinematics.jacobian_from_q: x row (0, 1, 0); y, z rows (a, 0, s), (b, 0, −c))
-            c, sn = math.cos(q[0]), math.sin(q[0])
-            r = q[2] + legs.l2
-            a, b = -legs.l1[i] * sn + r * c, legs.l1[i] * c + r * sn
-            det = -a * c - sn * b
-            if abs(det) > 1e-9:
-                qd = np.array([(-c * v[1] - sn * v[2]) / det, v[0], (a * v[2] - b * v[1]) / det])
-                q = q + self._servo_lead * qd
-            servo[i] = legs.clip(q)
+        * the damping feed-forward: cancel the stance legs' drive damping (``stance_kv``, sim.set_stance)
+          at the reference joint velocity J⁻¹ v_ref: the feet of a walking robot move relative to the
+          body, and −kv q̇ would otherwise be a constant ≈ 1 kN drag that the posture PD only resists with
+          a steady lag (which every step then bakes into the next footholds);
+        * the joint targets of the gait's swing and searching legs for time t (the end of this tick): a
+          searching foot keeps moving back with the stance reference and is lowered until contact; with a
+          velocity feed-forward: the servo kp (q* − q) − kv q̇ tracks a moving target with a lag of
+          kv/kp · q̇, and leading the target by that much removes it (otherwise every foot lands ≈ 8 mm
+          off its planned point and the body loses that much per step)."""
+        w, ctl, legs, g = self.state, self.control, self.legs, self.gait
+        vref = controller.p_ref_vel
+        KG.gait_after(t, g._first_lo, g._kparams, self.nominal_feet, w.liftoff_feet, w.mode, w.search_t0, w.dz,
+                      ctl.press_speed, ctl.press_depth, legs.coxa, legs.l1, legs.l2, self._servo_lead, legs.q_lo,
+                      legs.q_hi, servo, stance, rd.jac, _NO_OFFSET if vref is None else vref, vref is not None,
+                      self._kv_stance, controller.force_limit, motor)
 
     def on_recovery(self, leg: int | None, t: float, controller) -> None:
         """Stop the gait: stance references fixed where they are now, other swing legs hold; ``leg``

@@ -230,9 +230,9 @@ def post_step(counts, reset_ids, qpos, qvel, max_qvel, sd, grf_adr, thr2, stance
 
 @njit
 def set_platform_state(qpos, qvel, qadr, vadr, rot, omega):
-    """The plate's ball joint: its quaternion from the rotation matrix ``rot`` (3,3) (the largest of
-    w, x, y, z is found from the trace and the diagonal and the others from the off-diagonal sums, as
-    mju_mat2Quat does; then normalised) and its local angular velocity Rᵀ ω."""
+    """The plate's ball joint: its quaternion from the rotation matrix ``rot`` (3,3) — the largest of
+    w, x, y, z found from the trace and the diagonal, the others from the off-diagonal sums and
+    differences (the conversion mju_mat2Quat makes) — and its local angular velocity Rᵀ ω."""
     m00, m01, m02 = rot[0, 0], rot[0, 1], rot[0, 2]
     m10, m11, m12 = rot[1, 0], rot[1, 1], rot[1, 2]
     m20, m21, m22 = rot[2, 0], rot[2, 1], rot[2, 2]
@@ -248,11 +248,18 @@ def set_platform_state(qpos, qvel, qadr, vadr, rot, omega):
     else:
         z = 0.5 * math.sqrt(1 - m00 - m11 + m22)
         w, x, y = 0.25 * (m10 - m01) / z, 0.25 * (m02 + m20) / z, 0.25 * (m12 + m21) / z
+    # normalised as mju_normalize4 does: left as it is within 1e-15 (mjMINVAL) of unit length, else
+    # scaled by the reciprocal of its norm (the identity for a vanishing one)
     n = math.sqrt(w * w + x * x + y * y + z * z)
-    qpos[qadr] = w / n
-    qpos[qadr + 1] = x / n
-    qpos[qadr + 2] = y / n
-    qpos[qadr + 3] = z / n
+    if n < 1e-15:
+        w, x, y, z = 1.0, 0.0, 0.0, 0.0
+    elif abs(n - 1.0) > 1e-15:
+        inv = 1.0 / n
+        w, x, y, z = w * inv, x * inv, y * inv, z * inv
+    qpos[qadr] = w
+    qpos[qadr + 1] = x
+    qpos[qadr + 2] = y
+    qpos[qadr + 3] = z
     for j in range(3):
         qvel[vadr + j] = rot[0, j] * omega[0] + rot[1, j] * omega[1] + rot[2, j] * omega[2]
 

@@ -87,6 +87,7 @@ class HexapodSim:
         self.model = mujoco.MjModel.from_xml_string(self.xml)
         solver_tolerance_without_plate(self.model)   # solver tolerance at the robot's scale, not the plate's
         self.data = mujoco.MjData(self.model)
+        self._bind_views()
         m = self.model
         name = lambda t, n: mujoco.mj_name2id(m, t, n)  # noqa: E731
         OBJ = mujoco.mjtObj
@@ -250,10 +251,10 @@ class HexapodSim:
         """Prescribe the plate's attitude and angular velocity (ball-joint ω is in the local frame)."""
         if self.pl_qadr is None:
             raise RuntimeError("this simulation stands on fixed terrain: there is no platform to move")
-        d = self.data
         # the quaternion of rot (as mju_mat2Quat) and Rᵀ ω, written into qpos / qvel
-        K.set_platform_state(d.qpos, d.qvel, self.pl_qadr, self.pl_vadr, np.ascontiguousarray(rot, dtype=np.float64),
-                             np.ascontiguousarray(omega_world, dtype=np.float64))
+        f64 = np.ascontiguousarray
+        K.set_platform_state(self._qpos, self._qvel, self.pl_qadr, self.pl_vadr, f64(rot, dtype=np.float64),
+                             f64(omega_world, dtype=np.float64))
 
     def tick(self, motor: np.ndarray, servo_target: np.ndarray) -> None:
         """Run one control period. ``motor`` (6,3) joint forces, ``servo_target`` (6,3) joint targets."""
@@ -264,15 +265,14 @@ class HexapodSim:
     # tick() in three parts, for the vector env that runs the physics of many robots in threads
     def apply(self, motor: np.ndarray, servo_target: np.ndarray) -> None:
         """Set the controls of the next tick (the part of :meth:`tick` before ``mj_step``)."""
-        d = self.data
         motor = np.ascontiguousarray(motor, dtype=np.float64)
         servo_target = np.ascontiguousarray(servo_target, dtype=np.float64)
         if motor.shape != (6, 3) or servo_target.shape != (6, 3):
             raise ValueError(f"joint commands must be (6, 3), got {motor.shape} and {servo_target.shape}")
-        if not K.apply_controls(motor, servo_target, self.motor, self.servo_target, d.ctrl, self._motor_flat,
+        if not K.apply_controls(motor, servo_target, self.motor, self.servo_target, self._ctrl, self._motor_flat,
                                 self._servo_flat):
             # MuJoCo would zero a NaN control silently (mjWARN_BADCTRL) and go on with a wrong force
-            raise SimulationDiverged(f"non-finite joint command at t={d.time:.3f}s")
+            raise SimulationDiverged(f"non-finite joint command at t={self.data.time:.3f}s")
 
     def physics(self) -> None:
         """The tick's ``frame_skip`` physics steps (``mj_step`` releases the GIL).
@@ -296,22 +296,21 @@ class HexapodSim:
 
     def check(self) -> None:
         """Raise :class:`SimulationDiverged` if the tick blew up (the part of :meth:`tick` after ``mj_step``)."""
-        d = self.data
         # the warnings, finiteness and |qvel| checks and (loaded_servo) the swing servos' load for the next
         # tick (kept in snapshots with the gains) in one kernel: max |qvel| < MAX_QVEL is False for a NaN or
         # inf as well, so there is no separate finiteness test of qvel
-        code = K.post_step(d.warning.number, self._RESET_WARNING_ARR, d.qpos, d.qvel, self.MAX_QVEL, d.sensordata,
+        code = K.post_step(self._warn, self._RESET_WARNING_ARR, self._qpos, self._qvel, self.MAX_QVEL, self._sd,
                            self.s_grf.start, self._load_thr2, self.stance, self.loaded, self.loaded_servo)
         if code == 1:
             self._write_gains()
         elif code <= -1000:
-            qv = d.qvel
-            raise SimulationDiverged(f"physics diverged at t={d.time:.3f}s (max |qvel|={np.nanmax(np.abs(qv)):.3g})")
+            d = self.data
+            raise SimulationDiverged(f"physics diverged at t={d.time:.3f}s (max |qvel|={np.nanmax(np.abs(d.qvel)):.3g})")
         elif code < 0:
             # MuJoCo resets the state itself (time jumps back) after these: the episode cannot go on
             w = -1 - code
             raise SimulationDiverged(f"physics diverged: MuJoCo warning {mujoco.mjtWarning(w).name} "
-                                     f"(it resets the state itself) near t={d.time:.3f}s")
+                                     f"(it resets the state itself) near t={self.data.time:.3f}s")
 
     # ------------------------------------------------------------------ raw truth (world frame)
     @property
@@ -350,6 +349,13 @@ class HexapodSim:
         data = mujoco.MjData(self.model)
         mujoco.mj_copyData(data, self.model, state["data"])
         self.data = data
+        self._bind_views()
+
+    def _bind_views(self) -> None:
+        """numpy views of the MjData buffers that the per-tick kernels read and write (views stay valid for
+        the MjData's lifetime; rebound whenever ``data`` is replaced): a property access less per use."""
+        d = self.data
+        self._qpos, self._qvel, self._ctrl, self._sd, self._warn = d.qpos, d.qvel, d.ctrl, d.sensordata, d.warning.number
 
     # ------------------------------------------------------------------ snapshots
     def copy_data(self) -> mujoco.MjData:
