@@ -329,9 +329,10 @@ def test_gait_after_matches_feedforward_and_servo():
             dz = rng.normal(0.0, 0.01, 6)
             motor, servo = rng.normal(0.0, 3e4, (6, 3)), rng.normal(size=(6, 3))
             m2, s2 = motor.copy(), servo.copy()
-            KG.gait_after(t, g._first_lo, g._kparams, LEGS.nominal_feet, lo_feet, mode, s0, dz, CTL.press_speed,
-                          CTL.press_depth, LEGS.coxa, LEGS.l1, LEGS.l2, lead, LEGS.q_lo, LEGS.q_hi, servo, stance, jac,
-                          np.zeros((6, 3)) if vref is None else vref, vref is not None, kv, flim, motor)
+            lc = KG.leg_constants(LEGS.coxa, LEGS.l1, LEGS.l2, lead, LEGS.q_lo, LEGS.q_hi, kv, CTL.press_speed,
+                                  CTL.press_depth)
+            KG.gait_after(t, g._first_lo, g._kparams, LEGS.nominal_feet, lo_feet, mode, s0, dz, lc, servo, stance, jac,
+                          np.zeros((6, 3)) if vref is None else vref, vref is not None, flim, motor)
             ref.damping_feedforward(jac, stance, vref, kv, flim, m2)
             ref.gait_servo(g, LEGS, CTL, lead, t, mode, lo_feet, s0, dz, s2)
             close(motor, m2)

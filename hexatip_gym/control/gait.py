@@ -44,6 +44,7 @@ import numpy as np
 from hexatip_gym.kernel import sense_gait as KG
 
 GROUPS = ((1, 3, 5), (2, 4, 6))
+_PLAN_LO = np.empty((0, 3))     # foot_reference's kernel: no lift-off feet given (the plan's own)
 STEP_MEANINGS = ("stride", "stroke")
 
 
@@ -224,10 +225,8 @@ class TripodGait:
         +R/2, the lift bump and the blend of the lift-off point's height and across-e error to the plan
         (kernel/sense_gait.py; the tests compare it with a leg-by-leg version spelled out from the scalar
         schedule methods)."""
-        nom = np.ascontiguousarray(nominal, dtype=np.float64)
-        use_lo = lo_feet is not None
-        lo = np.ascontiguousarray(lo_feet, dtype=np.float64) if use_lo else nom
-        return KG.foot_reference(float(t), self._first_lo, self._kparams, nom, lo, use_lo)
+        lo = _PLAN_LO if lo_feet is None else np.ascontiguousarray(lo_feet, dtype=np.float64)
+        return KG.foot_reference(float(t), self._first_lo, self._kparams, np.ascontiguousarray(nominal, dtype=np.float64), lo)
 
 
 # ---------------------------------------------------------------------------------------------- missed touchdown

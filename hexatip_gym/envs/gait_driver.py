@@ -84,9 +84,10 @@ class GaitRunner:
                  measure_steps: bool, start_xy: np.ndarray, stance: np.ndarray | None = None):
         self.control, self.legs, self.terrain, self.measure_steps = control, legs, terrain, measure_steps
         self.nominal_feet = legs.nominal_feet
-        # the swing servo kp (q* − q) − kv q̇ lags a moving target by kv/kp · q̇ (s, per joint)
-        self._servo_lead = np.array(control.swing_kv) / np.array(control.swing_kp)
-        self._kv_stance = np.array(control.stance_kv, dtype=np.float64)
+        # the swing servo kp (q* − q) − kv q̇ lags a moving target by kv/kp · q̇ (s, per joint); the legs'
+        # constants of the after-control kernel (KG.LC_*)
+        self._lc = KG.leg_constants(legs.coxa, legs.l1, legs.l2, np.array(control.swing_kv) / np.array(control.swing_kp),
+                                    legs.q_lo, legs.q_hi, control.stance_kv, control.press_speed, control.press_depth)
         self._search_s = control.press_depth / control.press_speed     # a touchdown search's longest time
         self.planned = gait                  # the job as scheduled at the start (progress counts against it)
         self.start_xy = np.asarray(start_xy, dtype=float)[:2].copy()
@@ -219,12 +220,11 @@ class GaitRunner:
           velocity feed-forward: the servo kp (q* − q) − kv q̇ tracks a moving target with a lag of
           kv/kp · q̇, and leading the target by that much removes it (otherwise every foot lands ≈ 8 mm
           off its planned point and the body loses that much per step)."""
-        w, ctl, legs, g = self.state, self.control, self.legs, self.gait
+        w, g = self.state, self.gait
         vref = controller.p_ref_vel
-        KG.gait_after(t, g._first_lo, g._kparams, self.nominal_feet, w.liftoff_feet, w.mode, w.search_t0, w.dz,
-                      ctl.press_speed, ctl.press_depth, legs.coxa, legs.l1, legs.l2, self._servo_lead, legs.q_lo,
-                      legs.q_hi, servo, stance, rd.jac, _NO_OFFSET if vref is None else vref, vref is not None,
-                      self._kv_stance, controller.force_limit, motor)
+        KG.gait_after(t, g._first_lo, g._kparams, self.nominal_feet, w.liftoff_feet, w.mode, w.search_t0, w.dz, self._lc,
+                      servo, stance, rd.jac, _NO_OFFSET if vref is None else vref, vref is not None,
+                      controller.force_limit, motor)
 
     def on_recovery(self, leg: int | None, t: float, controller) -> None:
         """Stop the gait: stance references fixed where they are now, other swing legs hold; ``leg``

@@ -8,6 +8,9 @@
 * :func:`gait_after`: :meth:`GaitRunner.after_control` while the gait runs — the stance legs' damping
   feed-forward and the swing and searching legs' servo targets (inverse of eq. (1), velocity lead).
 
+Few, medium-size functions (each compiled function costs compile time), and no literal flags between them
+(a literal argument is a compilation of its own at each call site).
+
 The schedule is ``TripodGait``'s: ``first_lo`` (6,) the legs' first lift-off times, ``gp`` its constants
 (:data:`GP_FIELDS`).  Arithmetic is the Python code's, operation for operation (powers by ``math.pow``,
 as Python's ``**`` on floats).
@@ -22,7 +25,16 @@ from hexatip_gym.kernel._jit import njit
 
 STANCE, SWING, SEARCH, HOLD, RECOVERY = range(5)     # a leg's gait mode (envs/gait_driver.py)
 GP_FIELDS = ("cycle_s", "swing_s", "speed", "half_stroke", "move_start_s", "lift_height", "ex", "ey")
+# gait_after's leg constants (leg_constants): coxa (6,3), signed L1 (6,), L2, the servo lead kv/kp (3,), the
+# joint range (3,) × 2, the stance damping kv (3,), the touchdown search's press speed and depth
+LC_COXA, LC_L1, LC_L2, LC_LEAD, LC_QLO, LC_QHI, LC_KV, LC_PRESS, LC_LEN = 0, 18, 24, 25, 28, 31, 34, 37, 39
 EPS = 1e-12
+
+
+def leg_constants(coxa, l1, l2, lead, q_lo, q_hi, kv_stance, press_speed, press_depth) -> np.ndarray:
+    """gait_after's ``lc`` (LC_*), float64."""
+    parts = [np.ravel(coxa), l1, [l2], lead, q_lo, q_hi, kv_stance, [press_speed, press_depth]]
+    return np.concatenate([np.asarray(p, dtype=np.float64) for p in parts])
 
 
 @njit
@@ -38,9 +50,12 @@ def _hermite5(p0, v0, p1, v1, T, t):
 
 
 @njit
-def _foot_reference_into(t, first_lo, gp, nominal, lo_feet, use_lo, pos, vel):
-    """Planned feet (6,3) and velocities at time t into ``pos``, ``vel``; ``use_lo``: swings start from
-    ``lo_feet`` (the feet at their latest lift-off) and blend to the plan (control/gait.py)."""
+def _foot_reference_into(t, first_lo, gp, nominal, lo_feet, pos, vel):
+    """Planned feet (6,3) and velocities at time t into ``pos``, ``vel``; ``lo_feet`` (6,3): swings start
+    from these feet (the feet at their latest lift-off) and blend to the plan; (0,3): from the plan's own
+    lift-off points (control/gait.py).  (A flag argument would be a literal at each compiled call site, and
+    each literal a compilation of its own.)"""
+    use_lo = lo_feet.shape[0] == 6
     T, Tsw, v, half, t_move, hl, ex, ey = gp[0], gp[1], gp[2], gp[3], gp[4], gp[5], gp[6], gp[7]
     vb = v if t >= t_move - EPS else 0.0
     for i in range(6):
@@ -87,11 +102,11 @@ def _foot_reference_into(t, first_lo, gp, nominal, lo_feet, use_lo, pos, vel):
 
 
 @njit
-def foot_reference(t, first_lo, gp, nominal, lo_feet, use_lo):
-    """(pos, vel) (6,3) of :meth:`TripodGait.foot_reference` at time t."""
+def foot_reference(t, first_lo, gp, nominal, lo_feet):
+    """(pos, vel) (6,3) of :meth:`TripodGait.foot_reference` at time t (``lo_feet``: (6,3) or (0,3))."""
     pos = np.empty((6, 3))
     vel = np.empty((6, 3))
-    _foot_reference_into(t, first_lo, gp, nominal, lo_feet, use_lo, pos, vel)
+    _foot_reference_into(t, first_lo, gp, nominal, lo_feet, pos, vel)
     return pos, vel
 
 
@@ -101,7 +116,7 @@ def stance_references(t, first_lo, gp, nominal, dz, ref_offset, has_offset):
     and (after a resume, ``has_offset``) shifted by ``ref_offset`` (6,3)."""
     pos = np.empty((6, 3))
     vel = np.empty((6, 3))
-    _foot_reference_into(t, first_lo, gp, nominal, nominal, False, pos, vel)
+    _foot_reference_into(t, first_lo, gp, nominal, np.empty((0, 3)), pos, vel)
     for i in range(6):
         pos[i, 2] += dz[i]
         if has_offset:
@@ -144,40 +159,6 @@ def gait_update(t, first_lo, gp, nominal, mode, liftoff_t, search_t0, force, thr
 
 
 @njit
-def _solve3(a, b, x):
-    """x = a⁻¹ b for one 3×3 system by Gaussian elimination with partial pivoting (LAPACK's dgesv);
-    False for an exactly singular matrix (a zero pivot, where LAPACK reports info > 0)."""
-    m = np.empty((3, 3))
-    r = np.empty(3)
-    for i in range(3):
-        r[i] = b[i]
-        for j in range(3):
-            m[i, j] = a[i, j]
-    for col in range(3):
-        p, best = col, abs(m[col, col])
-        for row in range(col + 1, 3):
-            if abs(m[row, col]) > best:
-                p, best = row, abs(m[row, col])
-        if best == 0.0:
-            return False
-        if p != col:
-            for j in range(3):
-                m[col, j], m[p, j] = m[p, j], m[col, j]
-            r[col], r[p] = r[p], r[col]
-        for row in range(col + 1, 3):
-            f = m[row, col] / m[col, col]
-            for j in range(col + 1, 3):
-                m[row, j] -= f * m[col, j]
-            r[row] -= f * r[col]
-    for i in range(2, -1, -1):
-        acc = r[i]
-        for j in range(i + 1, 3):
-            acc -= m[i, j] * x[j]
-        x[i] = acc / m[i, i]
-    return True
-
-
-@njit
 def _clip(v, lo, hi):
     """np.clip of one value (NaN stays NaN)."""
     if v < lo:
@@ -188,38 +169,47 @@ def _clip(v, lo, hi):
 
 
 @njit
-def _damping_feedforward(stance, jac, vref, kv_stance, force_limit, motor):
-    """Cancel the stance legs' drive damping at the reference joint velocity q̇ = J⁻¹ v_ref: motor +=
-    kv q̇, then every joint force clipped to ±``force_limit``; nothing at all when a Jacobian is singular."""
-    qd = np.empty((6, 3))
-    any_stance = False
-    for i in range(6):
-        if stance[i]:
-            any_stance = True
-            if not _solve3(jac[i], vref[i], qd[i]):
-                return
-    if not any_stance:
-        return
-    for i in range(6):
-        if stance[i]:
-            for j in range(3):
-                motor[i, j] += kv_stance[j] * qd[i, j]
-    for i in range(6):
-        for j in range(3):
-            motor[i, j] = _clip(motor[i, j], -force_limit[j], force_limit[j])
+def gait_after(t, first_lo, gp, nominal, lo_feet, mode, search_t0, dz, lc, servo, stance, jac, vref, has_vref,
+               force_limit, motor):
+    """After the stance forces (GaitRunner.after_control), with the legs' constants ``lc`` (LC_*):
 
-
-@njit
-def gait_after(t, first_lo, gp, nominal, lo_feet, mode, search_t0, dz, press_speed, press_depth, coxa, l1, l2,
-               lead, q_lo, q_hi, servo, stance, jac, vref, has_vref, kv_stance, force_limit, motor):
-    """After the stance forces (GaitRunner.after_control): the damping feed-forward (``has_vref``: the
-    stance references move) into ``motor``, then the servo targets for time t (the tick's end) of the
-    swinging and searching legs into ``servo``: the planned foot (a searching foot keeps moving back with
-    the stance reference and is lowered at ``press_speed`` down to ``press_depth``), its joints by the
-    exact inverse of eq. (1) (a foot out of reach keeps its target), led by the servo lag ``lead`` ·
-    q̇ (q̇ = J⁻¹ v in closed form), clipped to the joint range."""
+    * ``has_vref`` (the stance references move): the damping feed-forward, motor += kv q̇ at the stance
+      legs' reference joint velocities q̇ = J⁻¹ v_ref (each 3×3 system by Cramer's rule; nothing at all
+      when a Jacobian is singular, as np.linalg.solve refuses), then every joint force of ``motor``
+      clipped to ±``force_limit``;
+    * the servo targets for time t (the tick's end) of the swinging and searching legs into ``servo``:
+      the planned foot (a searching foot keeps moving back with the stance reference and is lowered at
+      the press speed down to the press depth), its joints by the exact inverse of eq. (1) (a foot out
+      of reach keeps its target), led by the servo lag · q̇ (q̇ = J⁻¹ v in closed form), clipped to the
+      joint range."""
     if has_vref:
-        _damping_feedforward(stance, jac, vref, kv_stance, force_limit, motor)
+        qd = np.empty((6, 3))
+        ok, any_stance = True, False
+        for i in range(6):
+            if not stance[i]:
+                continue
+            any_stance = True
+            a = jac[i]
+            c0 = a[1, 1] * a[2, 2] - a[1, 2] * a[2, 1]        # cofactors of the first row
+            c1 = a[1, 2] * a[2, 0] - a[1, 0] * a[2, 2]
+            c2 = a[1, 0] * a[2, 1] - a[1, 1] * a[2, 0]
+            det = a[0, 0] * c0 + a[0, 1] * c1 + a[0, 2] * c2
+            if det == 0.0:
+                ok = False
+                break
+            b0, b1, b2 = vref[i, 0], vref[i, 1], vref[i, 2]
+            qd[i, 0] = (b0 * c0 + b1 * (a[0, 2] * a[2, 1] - a[0, 1] * a[2, 2])
+                        + b2 * (a[0, 1] * a[1, 2] - a[0, 2] * a[1, 1])) / det
+            qd[i, 1] = (b0 * c1 + b1 * (a[0, 0] * a[2, 2] - a[0, 2] * a[2, 0])
+                        + b2 * (a[0, 2] * a[1, 0] - a[0, 0] * a[1, 2])) / det
+            qd[i, 2] = (b0 * c2 + b1 * (a[0, 1] * a[2, 0] - a[0, 0] * a[2, 1])
+                        + b2 * (a[0, 0] * a[1, 1] - a[0, 1] * a[1, 0])) / det
+        if ok and any_stance:
+            for i in range(6):
+                for j in range(3):
+                    if stance[i]:
+                        motor[i, j] += lc[LC_KV + j] * qd[i, j]
+                    motor[i, j] = _clip(motor[i, j], -force_limit[j], force_limit[j])
     any_moving = False
     for i in range(6):
         any_moving = any_moving or mode[i] == SWING or mode[i] == SEARCH
@@ -227,7 +217,8 @@ def gait_after(t, first_lo, gp, nominal, lo_feet, mode, search_t0, dz, press_spe
         return
     pos = np.empty((6, 3))
     vel = np.empty((6, 3))
-    _foot_reference_into(t, first_lo, gp, nominal, lo_feet, True, pos, vel)
+    _foot_reference_into(t, first_lo, gp, nominal, lo_feet, pos, vel)
+    l2, press_speed, press_depth = lc[LC_L2], lc[LC_PRESS], lc[LC_PRESS + 1]
     for i in range(6):
         if mode[i] != SWING and mode[i] != SEARCH:
             continue
@@ -237,24 +228,22 @@ def gait_after(t, first_lo, gp, nominal, lo_feet, mode, search_t0, dz, press_spe
             pz = nominal[i, 2] + dz[i] - (press_depth if press_depth < lower else lower)
             vz = -press_speed if lower < press_depth else 0.0
         # joints for the foot (kinematics.inverse_kinematics, foot-space units)
-        px, py, pz = pos[i, 0] - coxa[i, 0], pos[i, 1] - coxa[i, 1], pz - coxa[i, 2]
-        li = l1[i]
+        px, py, pz = pos[i, 0] - lc[LC_COXA + 3 * i], pos[i, 1] - lc[LC_COXA + 3 * i + 1], pz - lc[LC_COXA + 3 * i + 2]
+        li = lc[LC_L1 + i]
         rho2 = py * py + pz * pz - li * li
         if not rho2 >= 0.0:
             continue
         rr = math.sqrt(rho2)
         th = math.atan2(pz * li + py * rr, py * li - pz * rr)
-        q0, q1, q2 = th, px / 1.0, (rr - l2) / 1.0
+        q = (th, px / 1.0, (rr - l2) / 1.0)
         # q̇ = J⁻¹ v: x row (0, 1, 0); y, z rows (a, 0, s), (b, 0, −c) (kinematics.jacobian_from_q)
-        c, sn = math.cos(q0), math.sin(q0)
-        r = q2 + l2
+        c, sn = math.cos(q[0]), math.sin(q[0])
+        r = q[2] + l2
         a, b = -li * sn + r * c, li * c + r * sn
         det = -a * c - sn * b
         if abs(det) > 1e-9:
             v0, v1, v2 = vel[i, 0], vel[i, 1], vz
-            q0 = q0 + lead[0] * ((-c * v1 - sn * v2) / det)
-            q1 = q1 + lead[1] * v0
-            q2 = q2 + lead[2] * ((a * v2 - b * v1) / det)
-        servo[i, 0] = _clip(q0, q_lo[0], q_hi[0])
-        servo[i, 1] = _clip(q1, q_lo[1], q_hi[1])
-        servo[i, 2] = _clip(q2, q_lo[2], q_hi[2])
+            q = (q[0] + lc[LC_LEAD] * ((-c * v1 - sn * v2) / det), q[1] + lc[LC_LEAD + 1] * v0,
+                 q[2] + lc[LC_LEAD + 2] * ((a * v2 - b * v1) / det))
+        for j in range(3):
+            servo[i, j] = _clip(q[j], lc[LC_QLO + j], lc[LC_QHI + j])
