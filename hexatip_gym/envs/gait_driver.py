@@ -27,6 +27,7 @@ from hexatip_gym.envs.legs import LegGeometry
 
 STANCE, SWING, SEARCH, HOLD, RECOVERY = KG.STANCE, KG.SWING, KG.SEARCH, KG.HOLD, KG.RECOVERY   # the kernels' codes
 _NO_OFFSET = np.zeros((6, 3))     # (the kernels' stand-in for an absent ref_offset / reference velocity)
+_MOVING = np.array([m in (SWING, SEARCH) for m in range(5)])   # by mode: moved through the air by the gait
 PARK_S = 0.5          # s; assumed: a stop raises the legs it leaves hanging to the parked pose in half a second
 MODE_NAMES = ("stance", "swing", "search", "hold", "recovery")
 
@@ -65,7 +66,7 @@ class WalkState:
     @property
     def moving(self) -> np.ndarray:
         """Legs the gait itself moves through the air (swinging or searching for ground)."""
-        return (self.mode == SWING) | (self.mode == SEARCH)
+        return _MOVING[self.mode]          # (one lookup: (mode == SWING) | (mode == SEARCH))
 
 
 class GaitRunner:
@@ -419,7 +420,7 @@ class GaitDriver:
         rot = sim.torso_rot()
         info["body_pos"] = sim.torso_pos().copy()
         info["heading_deg"] = math.degrees(math.atan2(rot[1, 0], rot[0, 0]))
-        info["gait_modes"] = [MODE_NAMES[m] for m in self.state.mode]
+        info["gait_modes"] = [MODE_NAMES[m] for m in self.state.mode.tolist()]
         info["gait_frozen"] = self.state.frozen_at is not None
 
     def end_step(self, info: dict, sim: HexapodSim) -> None:

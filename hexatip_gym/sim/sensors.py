@@ -30,6 +30,11 @@ from hexatip_gym.sim.simulator import HexapodSim
 
 # stand-ins for the kernel's arrays whose flag is off (never read, never written)
 _E3, _E4, _E6, _E63 = np.zeros(3), np.zeros(4), np.zeros(6), np.zeros((6, 3))
+# the reading's fields in the kernel's buffer (K.R_*)
+_QUAT, _GYRO, _ACC = slice(K.R_QUAT, K.R_GYRO), slice(K.R_GYRO, K.R_ACC), slice(K.R_ACC, K.R_Q)
+_Q, _QD, _FORCE = slice(K.R_Q, K.R_QD), slice(K.R_QD, K.R_FORCE), slice(K.R_FORCE, K.R_FEET)
+_FEET, _JAC, _COG, _FMEAS = slice(K.R_FEET, K.R_JAC), slice(K.R_JAC, K.R_COG), slice(K.R_COG, K.R_FMEAS), slice(K.R_FMEAS, K.R_LEN)
+_S63, _S633 = (6, 3), (6, 3, 3)
 
 
 @dataclass
@@ -193,13 +198,11 @@ class SensorSuite:
         buf = K.sensor_read(d.sensordata, sim.sensor_adr, d.xmat[sim.torso_id], flags, gb, ab, dv, ng, na, nq, nf,
                             u, float(nz.force_dropout), held, delayed, self.geom)
         # the reading's arrays are views of the kernel's new buffer: it belongs to this reading alone
-        rd = Reading(buf[K.R_QUAT:K.R_GYRO], buf[K.R_GYRO:K.R_ACC], buf[K.R_ACC:K.R_Q],
-                     buf[K.R_Q:K.R_QD].reshape(6, 3), buf[K.R_QD:K.R_FORCE].reshape(6, 3),
-                     buf[K.R_FORCE:K.R_FEET].reshape(6, 3), buf[K.R_FEET:K.R_JAC].reshape(6, 3),
-                     buf[K.R_COG:K.R_FMEAS], buf[K.R_JAC:K.R_COG].reshape(6, 3, 3))
+        rd = Reading(buf[_QUAT], buf[_GYRO], buf[_ACC], buf[_Q].reshape(_S63), buf[_QD].reshape(_S63),
+                     buf[_FORCE].reshape(_S63), buf[_FEET].reshape(_S63), buf[_COG], buf[_JAC].reshape(_S633))
         if self._realism:
             if nz.force_delay_ticks > 0:      # the measured (pre-delay, noise-free) force joins the buffer
-                self.force_hist = (self.force_hist + (buf[K.R_FMEAS:].reshape(6, 3),))[-(nz.force_delay_ticks + 1):]
+                self.force_hist = (self.force_hist + (buf[_FMEAS].reshape(_S63),))[-(nz.force_delay_ticks + 1):]
             if dropout:
                 self.force_held = rd.force
         self.last = rd
