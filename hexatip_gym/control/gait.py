@@ -107,8 +107,8 @@ class TripodGait:
         object.__setattr__(self, "_e", (math.cos(a), math.sin(a)))
         # the schedule as the gait kernels take it (KG.GP_FIELDS), computed as foot_reference's Python used to
         object.__setattr__(self, "_first_lo", np.array(self._first_lo_list, dtype=np.float64))
-        object.__setattr__(self, "_kparams", np.array([self.cycle_s, self.swing_s, self.speed, 0.5 * self.stroke,
-                                                       self.move_start_s, self.lift_height, *self._e], dtype=np.float64))
+        kp = [self.cycle_s, self.swing_s, self.speed, 0.5 * self.stroke, self.move_start_s, self.lift_height, *self._e]
+        object.__setattr__(self, "_kparams", np.array(kp, dtype=np.float64))
 
     # ------------------------------------------------------------------ derived constants
     @property
@@ -226,7 +226,8 @@ class TripodGait:
         (kernel/sense_gait.py; the tests compare it with a leg-by-leg version spelled out from the scalar
         schedule methods)."""
         lo = _PLAN_LO if lo_feet is None else np.ascontiguousarray(lo_feet, dtype=np.float64)
-        return KG.foot_reference(float(t), self._first_lo, self._kparams, np.ascontiguousarray(nominal, dtype=np.float64), lo)
+        nom = np.ascontiguousarray(nominal, dtype=np.float64)
+        return KG.foot_reference(float(t), self._first_lo, self._kparams, nom, lo)
 
 
 # ---------------------------------------------------------------------------------------------- missed touchdown

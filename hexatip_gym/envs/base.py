@@ -229,7 +229,8 @@ class HexapodEnv(RecoveryCommandMixin, SnapshotMixin, RenderMixin, gym.Env):
         self.layout = observation_layout(privileged)
         self.obs_names = self.layout.names
         # _obs's kernel writes the blocks at these starts (kernel/sense.py's build_obs, its block order)
-        self._obs_starts = np.array([self.layout[b].start for b in OBS_BLOCKS[:15 if privileged else 11]], dtype=np.int64)
+        blocks = OBS_BLOCKS if privileged else OBS_BLOCKS[:11]
+        self._obs_starts = np.array([self.layout[b].start for b in blocks], dtype=np.int64)
         self._obs_len = len(self.layout)
         self.observation_space = spaces.Box(-np.inf, np.inf, (len(self.layout),), dtype=np.float32)
         self._renderer = None

@@ -25,7 +25,7 @@ from hexatip_gym.sim.terrain import Terrain
 from hexatip_gym.scenarios import WALK_FIELDS, WalkScenario, make_walk_scenario, sample_walk_scenario
 from hexatip_gym.envs.legs import LegGeometry
 
-STANCE, SWING, SEARCH, HOLD, RECOVERY = KG.STANCE, KG.SWING, KG.SEARCH, KG.HOLD, KG.RECOVERY   # the kernels' codes
+STANCE, SWING, SEARCH, HOLD, RECOVERY = KG.STANCE, KG.SWING, KG.SEARCH, KG.HOLD, KG.RECOVERY   # (the kernels')
 _NO_OFFSET = np.zeros((6, 3))     # (the kernels' stand-in for an absent ref_offset / reference velocity)
 _MOVING = np.array([m in (SWING, SEARCH) for m in range(5)])   # by mode: moved through the air by the gait
 PARK_S = 0.5          # s; assumed: a stop raises the legs it leaves hanging to the parked pose in half a second
@@ -87,8 +87,9 @@ class GaitRunner:
         self.nominal_feet = legs.nominal_feet
         # the swing servo kp (q* − q) − kv q̇ lags a moving target by kv/kp · q̇ (s, per joint); the legs'
         # constants of the after-control kernel (KG.LC_*)
-        self._lc = KG.leg_constants(legs.coxa, legs.l1, legs.l2, np.array(control.swing_kv) / np.array(control.swing_kp),
-                                    legs.q_lo, legs.q_hi, control.stance_kv, control.press_speed, control.press_depth)
+        lead = np.array(control.swing_kv) / np.array(control.swing_kp)
+        self._lc = KG.leg_constants(legs.coxa, legs.l1, legs.l2, lead, legs.q_lo, legs.q_hi, control.stance_kv,
+                                    control.press_speed, control.press_depth)
         self._search_s = control.press_depth / control.press_speed     # a touchdown search's longest time
         self.planned = gait                  # the job as scheduled at the start (progress counts against it)
         self.start_xy = np.asarray(start_xy, dtype=float)[:2].copy()
@@ -223,8 +224,8 @@ class GaitRunner:
           off its planned point and the body loses that much per step)."""
         w, g = self.state, self.gait
         vref = controller.p_ref_vel
-        KG.gait_after(t, g._first_lo, g._kparams, self.nominal_feet, w.liftoff_feet, w.mode, w.search_t0, w.dz, self._lc,
-                      servo, stance, rd.jac, _NO_OFFSET if vref is None else vref, vref is not None,
+        KG.gait_after(t, g._first_lo, g._kparams, self.nominal_feet, w.liftoff_feet, w.mode, w.search_t0, w.dz,
+                      self._lc, servo, stance, rd.jac, _NO_OFFSET if vref is None else vref, vref is not None,
                       controller.force_limit, motor)
 
     def on_recovery(self, leg: int | None, t: float, controller) -> None:

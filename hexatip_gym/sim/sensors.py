@@ -33,7 +33,8 @@ _E3, _E4, _E6, _E63 = np.zeros(3), np.zeros(4), np.zeros(6), np.zeros((6, 3))
 # the reading's fields in the kernel's buffer (K.R_*)
 _QUAT, _GYRO, _ACC = slice(K.R_QUAT, K.R_GYRO), slice(K.R_GYRO, K.R_ACC), slice(K.R_ACC, K.R_Q)
 _Q, _QD, _FORCE = slice(K.R_Q, K.R_QD), slice(K.R_QD, K.R_FORCE), slice(K.R_FORCE, K.R_FEET)
-_FEET, _JAC, _COG, _FMEAS = slice(K.R_FEET, K.R_JAC), slice(K.R_JAC, K.R_COG), slice(K.R_COG, K.R_FMEAS), slice(K.R_FMEAS, K.R_LEN)
+_FEET, _JAC = slice(K.R_FEET, K.R_JAC), slice(K.R_JAC, K.R_COG)
+_COG, _FMEAS = slice(K.R_COG, K.R_FMEAS), slice(K.R_FMEAS, K.R_LEN)
 _S63, _S633 = (6, 3), (6, 3, 3)
 
 
@@ -149,6 +150,9 @@ class SensorSuite:
         self.force_hist, self.force_held = snap.force_hist, snap.force_held
 
     def read(self, rng: np.random.Generator) -> Reading:
+        """A new reading (also ``last``): the random draws here, the rest in one kernel
+        (kernel/sense.py's ``sensor_read``: the sensors, the foot forces world → body, biases, noise,
+        the delay's and dropout's choice, and the estimate — feet by eq. (1), Jacobians, CoG)."""
         sim, nz = self.sim, self._noise
         d = sim.data
         flags = 0
