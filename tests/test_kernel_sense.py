@@ -194,6 +194,8 @@ def test_apply_writes_the_controls_and_refuses_non_finite(sim):
         with pytest.raises(SimulationDiverged, match="non-finite joint command"):
             sim.apply(motor, m)
         assert np.array_equal(sim.data.ctrl, before) and np.array_equal(sim.motor, motor)
+    sim.apply(np.arange(3.0), 0.5)                 # broadcast to every leg, as the numpy assignment did
+    assert np.array_equal(sim.motor, np.tile(np.arange(3.0), (6, 1))) and np.all(sim.servo_target == 0.5)
 
 
 def test_check_flags_divergence_and_updates_the_swing_load():

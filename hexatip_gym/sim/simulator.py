@@ -265,10 +265,13 @@ class HexapodSim:
     # tick() in three parts, for the vector env that runs the physics of many robots in threads
     def apply(self, motor: np.ndarray, servo_target: np.ndarray) -> None:
         """Set the controls of the next tick (the part of :meth:`tick` before ``mj_step``)."""
+        # the kernel takes (6,3) float64 C arrays; anything that broadcasts to (6,3) is accepted as before
         motor = np.ascontiguousarray(motor, dtype=np.float64)
         servo_target = np.ascontiguousarray(servo_target, dtype=np.float64)
-        if motor.shape != (6, 3) or servo_target.shape != (6, 3):
-            raise ValueError(f"joint commands must be (6, 3), got {motor.shape} and {servo_target.shape}")
+        if motor.shape != (6, 3):
+            motor = np.ascontiguousarray(np.broadcast_to(motor, (6, 3)))
+        if servo_target.shape != (6, 3):
+            servo_target = np.ascontiguousarray(np.broadcast_to(servo_target, (6, 3)))
         if not K.apply_controls(motor, servo_target, self.motor, self.servo_target, self._ctrl, self._motor_flat,
                                 self._servo_flat):
             # MuJoCo would zero a NaN control silently (mjWARN_BADCTRL) and go on with a wrong force
