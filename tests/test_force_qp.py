@@ -710,10 +710,11 @@ def test_defaults():
 
 
 def test_import_does_not_load_osqp_or_scipy():
-    """scipy.sparse / osqp are loaded only by the OSQP backend (≈ 0.1 s of import time)."""
+    """scipy.sparse / osqp are loaded only by the OSQP backend (≈ 0.1 s of import time).  (numba, which
+    compiles the QP's kernels, imports scipy's top-level package for its version check: not sparse.)"""
     code = ("import sys, hexatip_gym.method.force_qp as m; m.ForceQP(5000.0).solve([0, 2, 4], "
             "[[1, 2, -1], [-2, 0, -1], [1, -2, -1]], [0, 0, 5e4, 0, 0, 0], [0, 0, 1]); "
-            "print(sorted({'scipy', 'osqp'} & {n.split('.')[0] for n in sys.modules}))")
+            "print(sorted({'scipy.sparse', 'osqp'} & {'.'.join(n.split('.')[:2]) for n in sys.modules}))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
 

@@ -93,6 +93,7 @@ import daqp
 import numpy as np
 
 from hexatip_gym._np import ALL, EINSUM, MIN
+from hexatip_gym.kernel import stance as _kernel
 from hexatip_gym.params import G as _GRAVITY
 from hexatip_gym.params import ControlParams as _ControlParams
 
@@ -158,38 +159,12 @@ class QPResult:
 
 # ---------------------------------------------------------------------------------------- geometry
 def _frames(ns, d):
-    """(t1x, t1y, t1z, t2x, t2y, t2z) per unit normal in ``ns`` (float triples); see tangent_basis.
-
-    Plain float arithmetic: at k ≤ 6 feet one numpy call costs more than the arithmetic.
-    """
-    if d is not None:
-        dx, dy, dz = d
-        out = []
-        for nx, ny, nz in ns:
-            p = nx * dx + ny * dy + nz * dz
-            ex, ey, ez = dx - p * nx, dy - p * ny, dz - p * nz
-            nd = math.sqrt(ex * ex + ey * ey + ez * ez)
-            if not nd > 1e-9:
-                break                                  # one degenerate foot: default basis for all
-            ex, ey, ez = ex / nd, ey / nd, ez / nd
-            # t1 = (ê − n × ê)/√2: ê on the bisector of t1 and t2 = n × t1, i.e. on a pyramid edge
-            ax = (ex - (ny * ez - nz * ey)) * _INV_SQRT2
-            ay = (ey - (nz * ex - nx * ez)) * _INV_SQRT2
-            az = (ez - (nx * ey - ny * ex)) * _INV_SQRT2
-            out.append((ax, ay, az, ny * az - nz * ay, nz * ax - nx * az, nx * ay - ny * ax))
-        else:
-            return out
-    out = []
-    for nx, ny, nz in ns:
-        if abs(nx) > 0.9:                              # body y projected on the ground plane
-            ax, ay, az = -(ny * nx), 1.0 - ny * ny, -(ny * nz)
-        else:                                          # body x projected on the ground plane
-            ax, ay, az = 1.0 - nx * nx, -(nx * ny), -(nx * nz)
-        t = math.sqrt(ax * ax + ay * ay + az * az)
-        if t == 0.0:
-            t = math.nan
-        ax, ay, az = ax / t, ay / t, az / t
-        out.append((ax, ay, az, ny * az - nz * ay, nz * ax - nx * az, nx * ay - ny * ax))
+    """(k, 6) array of (t1, t2) per unit normal in ``ns`` (float triples); see tangent_basis. The
+    arithmetic is the kernel's (hexatip_gym.kernel.stance.frames), which also builds the QP's rows."""
+    a = np.array(ns, dtype=float).reshape(-1, 3)
+    out = np.empty((a.shape[0], 6))
+    dx, dy, dz = (0.0, 0.0, 0.0) if d is None else d
+    _kernel.frames(a, float(dx), float(dy), float(dz), d is not None, out)
     return out
 
 
@@ -206,18 +181,8 @@ def tangent_basis(n: np.ndarray, direction: np.ndarray | None = None) -> tuple[n
     """
     ns = np.asarray(n, dtype=float).reshape(-1, 3).tolist()
     d = None if direction is None else np.asarray(direction, dtype=float).reshape(3).tolist()
-    t = np.array(_frames(ns, d)).reshape(-1, 6)
+    t = _frames(ns, d)
     return t[:, :3], t[:, 3:]
-
-
-def _pyramid_rows(ns, d, c):
-    """Foot rows [n, t1 − c n, −t1 − c n, t2 − c n, −t2 − c n] and −n per foot, flat (18 per foot)."""
-    vals = []
-    for (nx, ny, nz), (ax, ay, az, bx, by, bz) in zip(ns, _frames(ns, d)):
-        cx, cy, cz = c * nx, c * ny, c * nz
-        vals += (nx, ny, nz, ax - cx, ay - cy, az - cz, -ax - cx, -ay - cy, -az - cz,
-                 bx - cx, by - cy, bz - cz, -bx - cx, -by - cy, -bz - cz, -nx, -ny, -nz)
-    return vals
 
 
 def _unit(nx, ny, nz):
@@ -309,6 +274,7 @@ class OsqpBackend:
 
 
 _BACKENDS = {"daqp": DaqpBackend, "osqp": OsqpBackend}
+_NO_G, _NO_H = np.zeros((0, 0)), np.zeros(0)     # no extra rows, for the kernel
 
 
 # ---------------------------------------------------------------------------------------- buffers
@@ -325,63 +291,48 @@ def _finite_positive(name: str, v: float, allow_zero: bool = False) -> float:
 
 
 class _KData:
-    """Preallocated buffers and index patterns of the dense scaled problem with k stance feet.
+    """Preallocated buffers of the dense scaled problem with k stance feet, views of one flat
+    workspace ``ws`` (the layout of hexatip_gym.kernel.stance.layout, which the kernels fill).
 
     ``A`` is eq. (17)'s A with the weights folded in, stacked on the regulariser::
 
         A″ = [√(2S) ∘ A ; √(2κW)]   (6 + 3k rows),   so   H = A″ᵀA″ = 2AᵀSA + 2κW   (eq. 18)
 
     and, with ``nsb = −√(2S) ∘ b/(m g)`` padded with zeros, ``f = A″ᵀ nsb = −2AᵀSb/(m g)`` and the
-    scaled objective is ``½‖A″x + nsb‖²``.
+    scaled objective is ``½‖A″x + nsb‖²``.  Only A″'s lever-arm entries (rows 3..5) change per problem.
 
     ``B = [−n_1 … −n_k rows; Acon]`` with ``Acon`` the foot rows (block diagonal, 5 per foot) and
     up to ``n_extra_max`` extra rows, ``bb = [−fz_min …; bu]``: every row of ``B x − bb`` is a
     constraint in "≤ 0" form (the normal rows are the only ones with a finite lower bound), so one
     product gives the violation.  ``bl``/``bu`` are the bounds of ``Acon`` (foot part constant).
-    Many of these are views of each other, so a copy of a ``_KData`` is not one: ForceQP rebuilds
-    them on copy instead.
+    These are views of ``ws``, so a copy of a ``_KData`` is not one: ForceQP rebuilds them on copy.
     """
 
-    __slots__ = ("k", "n", "nf", "A", "AT", "r_src", "r_dst", "r_coef", "H", "f", "nsb", "nsb6",
-                 "c6", "B", "bb", "Acon", "foot_dst", "bl", "bu", "z3k", "views", "owner")
+    __slots__ = ("k", "n", "nf", "ne", "ws", "A", "H", "f", "nsb", "B", "bb", "Acon", "bl", "bu", "z3k",
+                 "views", "owner")
 
     def __init__(self, qp: "ForceQP", k: int):
         n, nf, ne = 3 * k, ROWS_PER_FOOT * k, qp.n_extra_max
-        self.k, self.n, self.nf = k, n, nf
+        self.k, self.n, self.nf, self.ne = k, n, nf, ne
+        o_h, o_f, o_nsb, o_b, o_bb, o_bl, size = _kernel.layout.py_func(k, ne)
+        ws = self.ws = np.zeros(size)
+        A = self.A = ws[:o_h].reshape(6 + n, n)
         s2 = np.sqrt(2.0 * qp._S)
-        A = np.zeros((6 + n, n))
         for j in range(n):
             A[j % 3, j] = s2[j % 3]                              # [E E … E], weighted
         A[6:, :] = np.diag(np.sqrt(2.0 * qp._kappa * qp._W18[:n]))
-        src, dst, coef = [], [], []
-        for i in range(k):
-            # rows 3..5: √(2 S_T) [r_i]×, [r]× = [[0, −r_z, r_y], [r_z, 0, −r_x], [−r_y, r_x, 0]]
-            for row, col, comp, sign in ((3, 1, 2, -1.0), (3, 2, 1, 1.0), (4, 0, 2, 1.0),
-                                         (4, 2, 0, -1.0), (5, 0, 1, -1.0), (5, 1, 0, 1.0)):
-                src.append(3 * i + comp)
-                dst.append(row * n + 3 * i + col)
-                coef.append(sign * s2[row])
-        self.A, self.AT = A, A.T
-        self.r_src = np.array(src, dtype=np.intp)
-        self.r_dst = np.array(dst, dtype=np.intp)
-        self.r_coef = np.array(coef)
-        self.H = np.empty((n, n))
-        self.f = np.zeros(n)
-        self.nsb = np.zeros(6 + n)
-        self.nsb6 = self.nsb[:6]
-        self.c6 = -s2 / qp.mg
-        self.B = np.zeros((k + nf + ne, n))
+        self.H = ws[o_h:o_f].reshape(n, n)
+        self.f = ws[o_f:o_nsb]
+        self.nsb = ws[o_nsb:o_b]
+        self.B = ws[o_b:o_bb].reshape(k + nf + ne, n)
         self.Acon = self.B[k:]                    # view: contiguous rows
-        # per foot the 18 values of _pyramid_rows: its 5 rows in Acon, then −n in row i of B
-        self.foot_dst = np.array([[(k + ROWS_PER_FOOT * i + a) * n + 3 * i + c
-                                   for a in range(ROWS_PER_FOOT) for c in range(3)]
-                                  + [i * n + 3 * i + c for c in range(3)] for i in range(k)],
-                                 dtype=np.intp).ravel()
-        self.bb = np.full(k + nf + ne, np.inf)
+        self.bb = ws[o_bb:o_bl]
+        self.bb[:] = np.inf
         self.bb[:k] = -qp.fz_min_frac
         self.bu = self.bb[k:]
         self.bu[:nf] = np.tile(qp._hi_foot, k)
-        self.bl = np.full(nf + ne, -np.inf)
+        self.bl = ws[o_bl:size]
+        self.bl[:] = -np.inf
         self.bl[:nf] = np.tile(qp._lo_foot, k)
         self.z3k = np.zeros(n)
         self.views = {}                           # m -> views of the problem with m extra rows
@@ -460,6 +411,10 @@ class ForceQP:
         self._S = S
         self._kappa = float(weights.kappa)
         self._W18 = np.tile(W, N_LEGS)
+        # the kernel's constants of A″ and nsb (_KData): √(2 S_T) with the signs of [r]× for the six
+        # lever-arm entries of rows 3..5 ([[0, −r_z, r_y], [r_z, 0, −r_x], [−r_y, r_x, 0]]), −√(2S)/(m g)
+        s2 = np.sqrt(2.0 * S)
+        self._qc = np.concatenate([[-s2[3], s2[3], s2[4], -s2[4], -s2[5], s2[5]], -s2 / self.mg])
         # foot-row bounds in units of m g: fz_min ≤ n·f ≤ fz_max, four pyramid rows ≤ 0
         self._lo_foot = np.array([self.fz_min_frac, -np.inf, -np.inf, -np.inf, -np.inf])
         self._hi_foot = np.array([self.fz_max_frac, 0.0, 0.0, 0.0, 0.0])
@@ -514,7 +469,7 @@ class ForceQP:
             raise ValueError(f"G must be (m, {3 * k}) and h (m,), got {G.shape}, {h.shape}")
         if G.shape[0] > self.n_extra_max:
             raise ValueError(f"{G.shape[0]} extra rows exceed n_extra_max={self.n_extra_max}")
-        return (None, None) if G.shape[0] == 0 else (G, h)
+        return (None, None) if G.shape[0] == 0 else (np.ascontiguousarray(G), np.ascontiguousarray(h))
 
     def objective17(self, r: np.ndarray, b: np.ndarray, forces: np.ndarray) -> float:
         """Eq. (17) in SI units, straight from the definition: (Ax − b)ᵀ S (Ax − b) + κ xᵀ W x."""
@@ -545,8 +500,8 @@ class ForceQP:
         t0 = time.perf_counter()
         fe = self._stance(feet)
         k, kd = fe[0], fe[2]
-        r = np.asarray(r, dtype=float)
-        b = np.asarray(b, dtype=float)
+        r = np.ascontiguousarray(r, dtype=float)       # (the kernels take contiguous float64)
+        b = np.ascontiguousarray(b, dtype=float)
         normal = np.asarray(normal, dtype=float)
         if r.shape != (k, 3):
             raise ValueError(f"r must have shape ({k}, 3), got {r.shape}")
@@ -589,72 +544,51 @@ class ForceQP:
         if not finite:
             return self._fallback(t0, fe, r, b, ns, mu, d, G, h, "non-finite input", built=False)
         if self.friction_safety is not None:
-            mu, d = self._widened(bx, ns, mu, d)
+            mu, d = self._widened(b, ns, mu, d)
         res = self._core(t0, fe, r, b, ns, mu, d, G, h)
         if G is not None:                              # kd now holds this problem's build (rows included)
             self._memo = kd.owner = (fe, key, ns, mu, d)
         return res
 
-    def _widened(self, bx, ns, mu, d):
-        """(pyramid μ, orientation) for the demanded force bx[:3]: μ, or widened toward the true μ
-        when the demand's own friction ratio needs it (module doc)."""
-        nx = ny = nz = 0.0
-        for a, b_, c in ns:
-            nx, ny, nz = nx + a, ny + b_, nz + c
-        nn = math.sqrt(nx * nx + ny * ny + nz * nz)
-        fx, fy, fz = bx[0], bx[1], bx[2]
-        fn = (fx * nx + fy * ny + fz * nz) / nn if nn > 0.0 else 0.0
-        if not fn > 0.0:
-            return mu, d                               # the ground is not pressed: nothing to widen
-        s = fn / nn
-        tx, ty, tz = fx - s * nx, fy - s * ny, fz - s * nz
-        want = math.sqrt(tx * tx + ty * ty + tz * tz) / fn * (1.0 + RELAX_MARGIN)
-        if not want > mu:
-            return mu, d
-        return min(want, mu / self.friction_safety), (d if d is not None else [fx, fy, fz])
+    def _widened(self, b, ns, mu, d):
+        """(pyramid μ, orientation) for the demanded force b[:3]: μ, or widened toward the true μ
+        when the demand's own friction ratio needs it (module doc; the kernel's arithmetic)."""
+        dx, dy, dz = (0.0, 0.0, 0.0) if d is None else d
+        mu, has_d, dx, dy, dz = _kernel.widened(np.array(ns), b, mu, self.friction_safety, dx, dy, dz,
+                                                d is not None)
+        return mu, ([dx, dy, dz] if has_d else None)
 
     def _build(self, kd: _KData, r, b, ns, mu, d, G, h) -> int:
-        """Fill kd with the scaled problem (eq. 18, rows of the feet and m extra rows); returns m."""
+        """Fill kd with the scaled problem (eq. 18, rows of the feet and m extra rows; the kernel
+        hexatip_gym.kernel.stance.qp_build); returns m."""
         kd.owner = None
-        # constraint rows of the feet (shared normal: 18 values, repeated by put)
-        kd.B.put(kd.foot_dst, _pyramid_rows(ns, d, mu * _INV_SQRT2))
-        # eq. (18): H = A″ᵀA″, f = A″ᵀ nsb (see _KData)
-        A = kd.A
-        rt = r.take(kd.r_src)
-        rt *= kd.r_coef
-        A.put(kd.r_dst, rt)
-        np.matmul(kd.AT, A, out=kd.H)
-        np.multiply(b, kd.c6, out=kd.nsb6)
-        np.matmul(kd.AT, kd.nsb, out=kd.f)
+        dx, dy, dz = (0.0, 0.0, 0.0) if d is None else d
         if G is None:
-            return 0
-        # rows of G scaled to unit norm, h to units of m g (so row residuals are forces)
-        m, nf = G.shape[0], kd.nf
-        nrm = _row_norms(G)
-        np.divide(G, nrm[:, None], out=kd.Acon[nf:nf + m])
-        np.divide(h, nrm * self.mg, out=kd.bu[nf:nf + m])
-        return m
+            G, h = _NO_G, _NO_H
+        _kernel.qp_build(kd.ws, kd.k, kd.ne, r, b, np.array(ns), mu, dx, dy, dz, d is not None, G, h,
+                         self.mg, self._qc)
+        return G.shape[0]
 
     def _core(self, t0, fe, r, b, ns, mu, d, G, h, built: bool = False) -> QPResult:
         """Build the dense scaled problem in the buffers of k, solve, check feasibility.
         ``built``: kd already holds the problem (without extra rows: G is None)."""
         k, _, kd = fe
-        mg = self.mg
         m = 0 if built else self._build(kd, r, b, ns, mu, d, G, h)
         Acon, bl, bu, B, bb = kd.view(m)
         x_s, sstat, iters = self.backend.solve(kd.H, kd.f, Acon, bl, bu)
+        return self._result(t0, fe, r, b, ns, mu, d, G, h, m, x_s, sstat, iters)
+
+    def _result(self, t0, fe, r, b, ns, mu, d, G, h, m, x_s, sstat, iters) -> QPResult:
+        """The QPResult of the solver's answer x_s on kd's problem with m extra rows (or the flagged
+        fallback): forces, violation and objective from the kernel (qp_post)."""
+        k, _, kd = fe
         if x_s is not None:
-            w = B @ x_s
-            w -= bb
-            viol = max(0.0, max(w.tolist())) * mg
-            if sstat != "solved" and viol > 1.0:      # "solved inaccurate" is accepted only if feasible to 1 N
-                x_s = None
-        if x_s is None:
-            return self._fallback(t0, fe, r, b, ns, mu, d, G, h, sstat, built=True)
-        e = kd.A @ x_s
-        e += kd.nsb                                     # √(2S)∘(A x − b_s) and √(2κW)∘x
-        return QPResult(x_s.reshape(k, 3) * mg, "solved", time.perf_counter() - t0, viol,
-                        0.5 * float(e @ e) * mg * mg, iters, sstat, mu)
+            forces = np.empty((k, 3))
+            ok, viol, obj = _kernel.qp_post(kd.ws, k, kd.ne, m, x_s, self.mg, forces)
+            # "solved inaccurate" is accepted only if feasible to 1 N
+            if ok and (sstat == "solved" or viol <= 1.0):
+                return QPResult(forces, "solved", time.perf_counter() - t0, viol, obj, iters, sstat, mu)
+        return self._fallback(t0, fe, r, b, ns, mu, d, G, h, sstat, built=True)
 
     def _fallback(self, t0, fe, r, b, ns, mu, d, G, h, why, built) -> QPResult:
         """Regularised LS of eq. (17) without constraints, then per-foot clipping (see module doc).
