@@ -16,20 +16,22 @@ One control tick (0.02 s, §5.1):
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass
 
 import numpy as np
+from daqp import solve as _daqp_solve
 
-from hexatip_gym._np import EINSUM
+from hexatip_gym.kernel import stance as _kernel
+from hexatip_gym.kernel.stance_cone import cone_build
 from hexatip_gym.method import kinematics
-from hexatip_gym.method.force_qp import ForceQP, QPResult
+from hexatip_gym.method.force_qp import DaqpBackend, ForceQP, QPResult
 from hexatip_gym.params import G, ControlParams, RobotParams
 from hexatip_gym.method.ground import fit_plane
 from hexatip_gym.sim.sensors import Reading
 from hexatip_gym.method.stability_cone import solve_with_cone
 
-
-_Z_UP = np.array([0.0, 0.0, 1.0])
+_NO_VEL = np.zeros((6, 3))          # p_ref_vel = None (at rest), for the kernel
 
 
 def skew(v: np.ndarray) -> np.ndarray:
@@ -75,8 +77,11 @@ class StanceController:
         self.l1 = robot.l1_signed()
         self.p_ref = robot.nominal_feet_body().copy()
         self.p_ref_vel: np.ndarray | None = None   # (6,3) reference foot velocities (walking), None = at rest
-        self._pinv_key: tuple | None = None
+        self._pinv_key: bytes | None = None        # the stance mask the posture fit's pseudo-inverse is for
         self._pinv = np.zeros((6, 18))
+        self._sets: dict = {}                      # stance mask bytes -> (k, legs, ForceQP's entry)
+        self._out = np.zeros(_kernel.O_LEN)        # the tick's numbers (kernel.stance's O_* layout)
+        self._why = ""                             # the last failed solve's solver status
         self.last_qp: QPResult | None = None
         # §4.3 stability cone, switched on after a recovery leg lands (eqs. 19–24, see stability_cone.py)
         if not cone_lambda > 0:
@@ -87,6 +92,24 @@ class StanceController:
         self.cone_drops = 0
         self.qp_failures = 0
         self.qp_time = 0.0
+        self._par = self._params()
+
+    def _params(self) -> np.ndarray:
+        """The kernel's constants (kernel.stance's P_* layout): posture PD, mass, inertia, the QP's."""
+        qp, K = self.qp, _kernel
+        par = np.zeros(K.P_LEN)
+        par[K.P_KP], par[K.P_KD], par[K.P_M], par[K.P_G] = self.kp, self.kd, self.m, G
+        par[K.P_I:K.P_I + 3] = self._inertia
+        par[K.P_MU], par[K.P_MG] = qp.mu, qp.mg
+        par[K.P_FS] = 0.0 if qp.friction_safety is None else qp.friction_safety
+        par[K.P_COEF:K.P_COEF + 12] = qp._qc
+        return par
+
+    def __getstate__(self) -> dict:
+        # the stance-set cache holds ForceQP's buffers, which a copy of the QP rebuilds (force_qp)
+        state = self.__dict__.copy()
+        state["_sets"] = {}
+        return state
 
     def set_mass(self, total_mass: float) -> None:
         """Use ``total_mass`` (kg) for the body wrench and the QP's force unit from now on — e.g. the mass
@@ -94,6 +117,8 @@ class StanceController:
         self.m = float(total_mass)
         self._qp_args["total_mass"] = self.m
         self.qp = ForceQP(**self._qp_args)
+        self._sets = {}
+        self._par = self._params()
 
     # ------------------------------------------------------------------ state
     def snapshot(self) -> StanceSnapshot:
@@ -131,69 +156,151 @@ class StanceController:
         self.p_ref[:] = p_ref
         self.p_ref_vel = p_ref_vel
 
-    def _posture_pinv(self, idx: np.ndarray) -> np.ndarray:
-        key = tuple(idx)
-        if key != self._pinv_key:
-            a = np.zeros((3 * len(idx), 6))
-            for r, i in enumerate(idx):
-                a[3 * r:3 * r + 3, :3] = -np.eye(3)
-                a[3 * r:3 * r + 3, 3:] = skew(self.p_ref[i])
-            self._pinv = np.linalg.pinv(a)
-            self._pinv_key = key
+    def _posture_pinv(self, idx: np.ndarray, key: bytes) -> np.ndarray:
+        """The posture fit's pseudo-inverse (6, 3k) for the stance feet idx, cached by the stance set."""
+        a = np.zeros((3 * len(idx), 6))
+        for r, i in enumerate(idx):
+            a[3 * r:3 * r + 3, :3] = -np.eye(3)
+            a[3 * r:3 * r + 3, 3:] = skew(self.p_ref[i])
+        self._pinv = np.linalg.pinv(a)
+        self._pinv_key = key
         return self._pinv
 
-    def compute(self, rd: Reading, stance: np.ndarray) -> tuple[np.ndarray, dict]:
-        """Joint forces (6,3) for the stance legs (zeros for swing legs) and diagnostics."""
+    def _stance_set(self, stance: np.ndarray, key: bytes) -> tuple:
+        """(k, leg indices, ForceQP's entry of the set) of a stance mask, cached by its bytes."""
         idx = stance.nonzero()[0]
+        fe = self.qp._stance(idx) if len(idx) >= 2 else None
+        st = self._sets[key] = (len(idx), idx, fe)
+        return st
+
+    def compute(self, rd: Reading, stance: np.ndarray) -> tuple[np.ndarray, dict]:
+        """Joint forces (6,3) for the stance legs (zeros for swing legs) and diagnostics.
+
+        One kernel builds the tick up to the QP's matrices (posture fit → PD → eq. 16 wrench → §4.2
+        ground → eqs. 17–18 in the QP's workspace), [one the stability cone's rows], the solver runs on
+        the workspace, one kernel takes the forces to τ = −Jᵀf (hexatip_gym.kernel.stance). Cases the
+        kernels leave to Python (collinear feet, non-finite data, a cone hull with coincident feet)
+        take ForceQP.solve / solve_with_cone with the kernel's wrench.
+        """
+        key = stance.tobytes()
+        st = self._sets.get(key)
+        if st is None:
+            st = self._stance_set(stance, key)
+        k, idx, fe = st
+        if k < 2:
+            return np.zeros((6, 3)), {"qp_status": "no-stance"}
+        if key != self._pinv_key:
+            self._posture_pinv(idx, key)
+        out, kd, pv = self._out, fe[2], self.p_ref_vel
+        t0 = time.perf_counter()
+        args = (rd.feet, rd.jac, rd.qd, rd.quat, rd.gyro, rd.cog, self.p_ref, _NO_VEL if pv is None else pv,
+                pv is not None, idx, self._pinv, self._par)
+        code = _kernel.stance_pre(*args, False, kd.ws, kd.ne, out)
+        if code == _kernel.PLANE:                      # numpy's general fit (collinear feet), or its error
+            out[_kernel.O_NORMAL:_kernel.O_NORMAL + 3] = fit_plane(rd.feet[idx])[0]
+            code = _kernel.stance_pre(*args, True, kd.ws, kd.ne, out)
+        kd.owner = None                                # kd now holds this tick's problem, not ForceQP's memo
         motor = np.zeros((6, 3))
-        if len(idx) < 2:
-            return motor, {"qp_status": "no-stance"}
-        feet = rd.feet[idx]
-        pinv = self._posture_pinv(idx)
-        disp = pinv @ (feet - self.p_ref[idx]).ravel()
-        jac = rd.jac[idx]
-        fvel = EINSUM("nij,nj->ni", jac, rd.qd[idx])
-        if self.p_ref_vel is not None:
-            fvel -= self.p_ref_vel[idx]
-        rate = pinv @ fvel.ravel()
-        acc = -self.kp * disp - self.kd * rate           # desired (linear, angular) body acceleration
-        # the 3-vector algebra on Python floats (numpy scalars cost ~5× more per operation; same IEEE ops)
-        qw, qx, qy, qz = rd.quat.tolist()
-        # third row of R (world←body) = body-frame components of world z; g_b = −g · that row
-        g_body = np.array([-G * (2 * (qx * qz - qy * qw)), -G * (2 * (qy * qz + qx * qw)),
-                           -G * (1 - 2 * (qx * qx + qy * qy))])
-        w0, w1, w2 = rd.gyro.tolist()
-        i0, i1, i2 = self._inertia
-        iw0, iw1, iw2 = i0 * w0, i1 * w1, i2 * w2
-        wrench = np.empty(6)
-        wrench[:3] = self.m * (acc[:3] - g_body)
-        # eq. (16) with ERRATA E6: T = I ω̇ + ω × I ω
-        wrench[3:] = self.inertia_diag * acc[3:] + (w1 * iw2 - w2 * iw1, w2 * iw0 - w0 * iw2, w0 * iw1 - w1 * iw0)
-        normal = fit_plane(feet)[0] if len(idx) >= 3 else _Z_UP   # §4.2 least-squares ground
-        if self.cone_active and len(idx) >= 3:
-            res, self.cone_status = solve_with_cone(self.qp, idx, feet - rd.cog, wrench, normal, feet, rd.cog,
-                                                    self.cone_lambda, tangent=wrench[:3],
-                                                    per_edge=self.cone_per_edge, plane_normal=normal)
-            if self.cone_status == "active":
-                # the cone only redistributes forces; if it keeps the QP from balancing the body (e.g. a
-                # steep plate tilts gravity out of the cone) it would topple the robot: drop it this tick
-                err = np.add.reduce(res.forces, axis=0) - wrench[:3]     # (= forces.sum(axis=0) − F)
-                ftrack = math.sqrt(err.dot(err)) / self.qp.mg            # (= np.linalg.norm, its own formula)
-                if ftrack > self.control.cone_max_force_error:
-                    res = self.qp.solve(idx, feet - rd.cog, wrench, normal, tangent=wrench[:3])
-                    self.cone_status = "untrackable-dropped"
-            if self.cone_status != "active":
-                self.cone_drops += 1         # infeasible/degenerate/untrackable: solved without the cone
+        lam = self.cone_lambda
+        cone = self.cone_active and k >= 3
+        m = 0
+        if cone and code == 0 and type(lam) is float:
+            m = cone_build(rd.feet, idx, rd.cog, lam, bool(self.cone_per_edge), kd.ws, kd.ne, out, self.qp.mg)
+        if code != 0 or m == _kernel.GENERAL or (cone and type(lam) is not float):
+            res = self._general(rd, idx, cone, motor)
         else:
-            res = self.qp.solve(idx, feet - rd.cog, wrench, normal, tangent=wrench[:3])
+            res = self._solve_built(rd, idx, kd, max(m, 0), t0, motor)
+            if cone:
+                res = self._cone_rules(rd, idx, fe, m, res, motor)
+            if res is None:
+                res = self._fallback(rd, idx, fe, t0, motor)
         self.last_qp = res
         self.qp_time = res.solve_time_s
         if res.status != "solved":
             self.qp_failures += 1
-        motor[idx] = -EINSUM("nji,nj->ni", jac, res.forces)   # τ = −Jᵀ f
-        np.minimum(motor, self.force_limit, out=motor)
-        np.maximum(motor, -self.force_limit, out=motor)
-        return motor, {"qp_status": res.status, "qp_forces": res.forces, "wrench_des": wrench, "posture_disp": disp}
+        return motor, {"qp_status": res.status, "qp_forces": res.forces, "wrench_des": out[:6].copy(),
+                       "posture_disp": out[6:12].copy()}
+
+    def _solve_built(self, rd, idx, kd, m, t0, motor) -> QPResult | None:
+        """Solve the workspace's problem with m extra rows; its QPResult and motor, or None (failed:
+        the reason in self._why)."""
+        qp = self.qp
+        Acon, bl, bu, _, _ = kd.view(m)
+        backend = qp.backend
+        if type(backend) is DaqpBackend:               # DaqpBackend.solve, called directly
+            sense = backend._sense
+            if sense.size < bu.size:
+                sense = backend._sense = np.zeros(bu.size, dtype=np.intc)
+            x, _, flag, info = _daqp_solve(kd.H, kd.f, Acon, bu, bl, sense[:bu.size], **backend.settings)
+            sstat, iters = ("solved" if flag == 1 else f"daqp exitflag {flag}"), int(info["iterations"])
+            if flag != 1:
+                x = None
+        else:
+            x, sstat, iters = backend.solve(kd.H, kd.f, Acon, bl, bu)
+        if x is not None:
+            forces = np.empty((len(idx), 3))
+            ok, viol, obj = _kernel.stance_post(x, kd.ws, kd.ne, m, qp.mg, forces, self._out, rd.jac, idx,
+                                                self.force_limit, motor)
+            if ok and (sstat == "solved" or viol <= 1.0):   # "solved inaccurate": only if feasible to 1 N
+                return QPResult(forces, "solved", time.perf_counter() - t0, viol, obj, iters, sstat,
+                                float(self._out[_kernel.O_MU]))
+        self._why = sstat
+        return None
+
+    def _cone_rules(self, rd, idx, fe, m, res, motor) -> QPResult | None:
+        """§4.3's cone with its dropping rules (solve_with_cone, then the force-tracking check): the
+        result to keep (None: the plain QP failed too) and cone_status / cone_drops."""
+        out = self._out
+        if m == _kernel.DEGENERATE:
+            status = "degenerate-dropped"              # (res: the plain QP, m = 0)
+        elif res is None:
+            status = "infeasible-dropped"
+        elif out[_kernel.O_DEMAND] > 0.0 and out[_kernel.O_LOAD] < 0.5 * out[_kernel.O_DEMAND]:
+            status = "collapsed-dropped"               # homogeneous rows held by unloading the feet
+        elif out[_kernel.O_FTRACK] > self.control.cone_max_force_error:
+            # the cone only redistributes forces; if it keeps the QP from balancing the body (e.g. a
+            # steep plate tilts gravity out of the cone) it would topple the robot: drop it this tick
+            status = "untrackable-dropped"
+        else:
+            status = "active"
+        self.cone_status = status
+        if status != "active":
+            self.cone_drops += 1           # infeasible/degenerate/untrackable: solved without the cone
+            if m > 0:
+                res = self._solve_built(rd, idx, fe[2], 0, time.perf_counter(), motor)
+        return res
+
+    def _fallback(self, rd, idx, fe, t0, motor) -> QPResult:
+        """ForceQP's flagged fallback on the workspace's problem (the solver failed), and its motor."""
+        out, k = self._out, len(idx)
+        O = _kernel
+        d = out[O.O_D:O.O_D + 3].tolist() if out[O.O_HASD] else None
+        res = self.qp._fallback(t0, fe, out[O.O_R:O.O_R + 3 * k].reshape(k, 3).copy(), out[:6].copy(),
+                                [tuple(out[O.O_NS:O.O_NS + 3].tolist())], float(out[O.O_MU]), d, None, None,
+                                self._why, built=True)
+        _kernel.joint_forces(rd.jac, idx, res.forces, self.force_limit, motor)
+        return res
+
+    def _general(self, rd, idx, cone, motor) -> QPResult:
+        """The tick through ForceQP.solve / solve_with_cone, on the kernel's wrench, r and normal."""
+        out, k = self._out, len(idx)
+        r = out[_kernel.O_R:_kernel.O_R + 3 * k].reshape(k, 3).copy()
+        wrench, normal = out[:6].copy(), out[_kernel.O_NORMAL:_kernel.O_NORMAL + 3].copy()
+        if cone:
+            res, self.cone_status = solve_with_cone(self.qp, idx, r, wrench, normal, rd.feet[idx], rd.cog,
+                                                    self.cone_lambda, tangent=wrench[:3],
+                                                    per_edge=self.cone_per_edge, plane_normal=normal)
+            if self.cone_status == "active":
+                err = np.add.reduce(res.forces, axis=0) - wrench[:3]     # (= forces.sum(axis=0) − F)
+                if math.sqrt(err.dot(err)) / self.qp.mg > self.control.cone_max_force_error:
+                    res = self.qp.solve(idx, r, wrench, normal, tangent=wrench[:3])
+                    self.cone_status = "untrackable-dropped"
+            if self.cone_status != "active":
+                self.cone_drops += 1
+        else:
+            res = self.qp.solve(idx, r, wrench, normal, tangent=wrench[:3])
+        _kernel.joint_forces(rd.jac, idx, res.forces, self.force_limit, motor)
+        return res
 
 
 def swing_hold_target(robot: RobotParams, leg_idx: int) -> np.ndarray:

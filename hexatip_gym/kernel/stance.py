@@ -28,7 +28,7 @@ import numpy as np
 
 from hexatip_gym.kernel._jit import njit
 
-PLANE, GENERAL, DEGENERATE = 1, 2, -1
+PLANE, GENERAL, DEGENERATE = 1, -2, -1
 _INV_SQRT2 = 1.0 / math.sqrt(2.0)
 RELAX_MARGIN = 0.02        # force_qp.RELAX_MARGIN (kept equal there; test_kernel_stance checks)
 
@@ -393,11 +393,12 @@ def joint_forces(jac, idx, forces, flim, motor):
 def stance_post(x, ws, ne, m, mg, forces, out, jac, idx, flim, motor):
     """After the solve: forces, violation and objective (as ForceQP), τ = −Jᵀf clipped, and for the
     cone's dropping rules Σ f, its tracking error |Σ f − F| / (m g), the carried and the demanded
-    load along the ground normal. Returns False if x is not finite (nothing written)."""
+    load along the ground normal. Returns (finite x, violation N, objective N²); nothing is written
+    for a non-finite x."""
     k = idx.shape[0]
     for c in range(x.shape[0]):
         if not math.isfinite(x[c]):
-            return False
+            return False, 0.0, 0.0
     viol, obj = _post(ws, k, ne, m, x, mg, forces)
     out[O_VIOL], out[O_OBJ] = viol, obj
     joint_forces(jac, idx, forces, flim, motor)
@@ -417,4 +418,4 @@ def stance_post(x, ws, ne, m, mg, forces, out, jac, idx, flim, motor):
         out[O_LOAD] = sx * nx + sy * ny + sz * nz
     else:
         out[O_DEMAND] = out[O_LOAD] = 0.0
-    return True
+    return True, viol, obj

@@ -198,7 +198,7 @@ def cone_rows(P, g, lam, per_edge, given, pn, G):
         return DEGENERATE
     order = np.empty(2 * k + 2, np.int64)
     m = hull(P, order)
-    if m < 3:
+    if m < 0:
         return m
     V = np.empty((m, 3))
     for i in range(m):

@@ -22,6 +22,7 @@ import math
 import numpy as np
 
 from hexatip_gym._np import ALL
+from hexatip_gym.kernel.stance import plane_lsq
 
 Z_AXIS = np.array([0.0, 0.0, 1.0])
 
@@ -47,24 +48,23 @@ def fit_plane(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     if p.ndim != 2 or p.shape[1] != 3:
         raise ValueError(f"points must be (k, 3), got shape {p.shape}")
     k = p.shape[0]
+    if k >= 3:
+        # Fast path (every control tick): the centred 2×2 normal equations in closed form, when the
+        # (x, y) cloud is clearly not collinear — the same least-squares solution as the general path
+        # below (compiled: hexatip_gym.kernel.stance.plane_lsq; it declines non-finite points too)
+        if not p.flags.c_contiguous:
+            p = np.ascontiguousarray(p)
+        out = np.empty(6)
+        if plane_lsq(p, out):
+            return out[:3], out[3:]
     if k < 2:
         raise ValueError("fit_plane needs at least 2 points")
     if not ALL(np.isfinite(p), None):
         raise ValueError("points must be finite")
-    # p.mean(axis=0) without its Python wrapper (every control tick): numpy's mean is this sum / k
+    # p.mean(axis=0) without its Python wrapper: numpy's mean is this sum / k
     centroid = np.add.reduce(p, axis=0)
     centroid /= k
     d = p - centroid
-    if p.shape[0] >= 3:
-        # Fast path (every control tick): the centred 2×2 normal equations in closed form, when the
-        # (x, y) cloud is clearly not collinear — the same least-squares solution as the general path.
-        sxx, syy, sxy = float(d[:, 0] @ d[:, 0]), float(d[:, 1] @ d[:, 1]), float(d[:, 0] @ d[:, 1])
-        det = sxx * syy - sxy * sxy
-        if det > 1e-6 * max(sxx * syy, 1e-300):
-            sxz, syz = float(d[:, 0] @ d[:, 2]), float(d[:, 1] @ d[:, 2])
-            a = (sxz * syy - syz * sxy) / det
-            b = (syz * sxx - sxz * sxy) / det
-            return _normal_from_gradient(a, b), centroid
     dxy = d[:, :2]
     # Singular values of the centred (x, y) cloud decide whether [x y 1] has full column rank.
     _, sv, vt = np.linalg.svd(dxy, full_matrices=False)

@@ -129,6 +129,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hexatip_gym.kernel import stance_cone as _kernel
 from hexatip_gym.method.fasm import _Z_UP as _FASM_UP, _support_polygon
 
 __all__ = [
@@ -472,7 +473,15 @@ def cone_rows(points_body, cog, lam, per_edge: bool = True, plane_normal=None,
     Per edge the row is a row on the contact wrench (F, M) = A x of eq. (17):
     N_q·f*_i = −N_q·(E − ââᵀ)F + (N_q·b̂/‖l‖)(â·M), so G = W A with W (4m, 6) — one matmul, no loop
     over the 3k columns.
+
+    Form "facet" is computed by the compiled port of this geometry (hexatip_gym.kernel.stance_cone);
+    the cases it leaves to Python (a degenerate cone, whose error names its reason; coincident feet
+    on the hull or a line support; misuse) and form "square" run the code below.
     """
+    if form == "facet":
+        rows = _kernel_rows(points_body, cog, lam, per_edge, plane_normal)
+        if rows is not None:
+            return rows
     (order, n, Q, Gs, d_min, rho, ch, ugx, ugy, T, alpha, gens, N, A, L, LN, B, pts, g,
      form) = _core(points_body, cog, lam, plane_normal, form, need_alpha=False)
     k = len(pts)
@@ -486,6 +495,29 @@ def cone_rows(points_body, cog, lam, per_edge: bool = True, plane_normal=None,
             c = (nx_ * bx + ny_ * by + nz_ * bz) / ln
             W.append((s * ax - nx_, s * ay - ny_, s * az - nz_, c * ax, c * ay, c * az))
     return np.array(W) @ _wrench_matrix(pts, g), np.zeros(4 * len(A))
+
+
+def _kernel_rows(points_body, cog, lam, per_edge, plane_normal):
+    """(G, h) from the kernel, or None where the Python geometry must decide (see cone_rows)."""
+    P = np.ascontiguousarray(points_body, dtype=float)
+    g = np.ascontiguousarray(cog, dtype=float)
+    if P.ndim != 2 or P.shape[1] != 3 or P.shape[0] < 3 or g.shape != (3,) or isinstance(lam, bool):
+        return None
+    try:
+        lam = float(lam)
+    except (TypeError, ValueError):
+        return None
+    pn = _NO_NORMAL if plane_normal is None else np.asarray(plane_normal, dtype=float)
+    if pn.shape != (3,):
+        return None
+    pn = np.ascontiguousarray(pn)
+    k = P.shape[0]
+    G = np.empty((max(24, 4 * k), 3 * k))
+    m = _kernel.cone_rows(P, g, lam, bool(per_edge), plane_normal is not None, pn, G)
+    return (G[:m], np.zeros(m)) if m > 0 else None
+
+
+_NO_NORMAL = np.zeros(3)
 
 
 def _bound_from_angles(th: np.ndarray, ok: np.ndarray | None = None) -> np.ndarray:
