@@ -23,7 +23,7 @@ import numpy as np
 from daqp import solve as _daqp_solve
 
 from hexatip_gym.kernel import stance as _kernel
-from hexatip_gym.kernel.stance_cone import cone_build
+from hexatip_gym.kernel.stance_cone import cone_rows
 from hexatip_gym.method import kinematics
 from hexatip_gym.method.force_qp import DaqpBackend, ForceQP, QPResult
 from hexatip_gym.params import G, ControlParams, RobotParams
@@ -32,6 +32,7 @@ from hexatip_gym.sim.sensors import Reading
 from hexatip_gym.method.stability_cone import solve_with_cone
 
 _NO_VEL = np.zeros((6, 3))          # p_ref_vel = None (at rest), for the kernel
+_H0 = np.zeros(24)                  # the cone rows' right-hand side (h = 0)
 
 
 def skew(v: np.ndarray) -> np.ndarray:
@@ -167,10 +168,11 @@ class StanceController:
         return self._pinv
 
     def _stance_set(self, stance: np.ndarray, key: bytes) -> tuple:
-        """(k, leg indices, ForceQP's entry of the set) of a stance mask, cached by its bytes."""
+        """(k, leg indices, ForceQP's entry of the set, the cone rows' buffer) of a stance mask, cached
+        by its bytes."""
         idx = stance.nonzero()[0]
         fe = self.qp._stance(idx) if len(idx) >= 2 else None
-        st = self._sets[key] = (len(idx), idx, fe)
+        st = self._sets[key] = (len(idx), idx, fe, np.empty((24, 3 * len(idx))))
         return st
 
     def compute(self, rd: Reading, stance: np.ndarray) -> tuple[np.ndarray, dict]:
@@ -186,7 +188,7 @@ class StanceController:
         st = self._sets.get(key)
         if st is None:
             st = self._stance_set(stance, key)
-        k, idx, fe = st
+        k, idx, fe, rows = st
         if k < 2:
             return np.zeros((6, 3)), {"qp_status": "no-stance"}
         if key != self._pinv_key:
@@ -204,8 +206,13 @@ class StanceController:
         lam = self.cone_lambda
         cone = self.cone_active and k >= 3
         m = 0
-        if cone and code == 0 and type(lam) is float:
-            m = cone_build(rd.feet, idx, rd.cog, lam, bool(self.cone_per_edge), kd.ws, kd.ne, out, self.qp.mg)
+        if cone and code == 0 and type(lam) is float:    # §4.3: the cone's rows, plane = the fitted ground
+            m = cone_rows(rd.feet, idx, rd.cog, lam, bool(self.cone_per_edge), True,
+                          out[_kernel.O_NORMAL:_kernel.O_NORMAL + 3], rows)
+            if m > kd.ne:
+                m = _kernel.GENERAL                    # (more than ForceQP's n_extra_max: it raises)
+            elif m > 0:
+                _kernel.put_rows(kd.ws, k, kd.ne, rows, _H0, m, self.qp.mg)
         if code != 0 or m == _kernel.GENERAL or (cone and type(lam) is not float):
             res = self._general(rd, idx, cone, motor)
         else:

@@ -3,7 +3,7 @@ least-squares ground (§4.2), the foot-force QP's matrices (eqs. 17–18) and th
 (eqs. 19–24), and the joint forces after the solve.
 
 A control tick is ``stance_pre`` (everything up to the QP's matrices, written into the ForceQP's
-per-k workspace ``ws``), optionally ``stance_cone.cone_build`` (the cone's rows into the same workspace), the
+per-k workspace ``ws``), optionally ``stance_cone.cone_rows`` and ``put_rows`` (the cone's rows into it), the
 DAQP call on views of ``ws``, then ``stance_post`` (forces, −Jᵀf, clipping, the numbers the cone's
 dropping rules need). :class:`~hexatip_gym.method.force_qp.ForceQP` builds through ``qp_build`` /
 ``qp_post`` too, so the controller's path and ``ForceQP.solve`` give the same bits.
@@ -120,11 +120,11 @@ def widened(ns, b, mu, fs, dx, dy, dz, has_d):
 
 
 @njit
-def qp_build(ws, k, ne, r, b, ns, mu, dx, dy, dz, has_d, G, h, mg, qc):
+def qp_build(ws, k, ne, r, b, ns, mu, dx, dy, dz, has_d, qc):
     """Fill the workspace with the scaled problem (eq. 18; force_qp._KData): the lever arms in A″,
-    H = A″ᵀA″, f = A″ᵀ nsb, the foot rows with the pyramid at μ (oriented by d), and the m rows of G
-    scaled to unit norm (h to units of m g). ``qc``: √(2 S_T) with the signs of [r]× per entry of
-    A″'s rows 3..5 (6), then −√(2S)/(m g) (6), the scale of b in nsb."""
+    H = A″ᵀA″, f = A″ᵀ nsb and the foot rows with the pyramid at μ (oriented by d); extra rows:
+    :func:`put_rows`. ``qc``: √(2 S_T) with the signs of [r]× per entry of A″'s rows 3..5 (6), then
+    −√(2S)/(m g) (6), the scale of b in nsb."""
     o_h, o_f, o_nsb, o_b, o_bb, o_bl, _ = layout(k, ne)
     n, nf = 3 * k, 5 * k
     for i in range(k):
@@ -176,7 +176,6 @@ def qp_build(ws, k, ne, r, b, ns, mu, dx, dy, dz, has_d, G, h, mg, qc):
         ws[o], ws[o + 1], ws[o + 2] = -bx - cx, -by - cy, -bz - cz
         o = o_b + i * n + 3 * i
         ws[o], ws[o + 1], ws[o + 2] = -nx, -ny, -nz
-    put_rows(ws, k, ne, G, h, G.shape[0], mg)
 
 
 @njit
@@ -362,13 +361,12 @@ def stance_pre(feet, jac, qd, quat, gyro, cog, p_ref, p_vel, has_vel, idx, pinv,
     ns = np.empty((1, 3))
     ns[0, 0], ns[0, 1], ns[0, 2] = nx, ny, nz
     out[O_NS], out[O_NS + 1], out[O_NS + 2] = nx, ny, nz
-    mu, has_d, dx, dy, dz = par[P_MU], True, b[0], b[1], b[2]   # tangent = F (finite here)
+    mu, has_d, dx, dy, dz = par[P_MU], fin, b[0], b[1], b[2]    # tangent = F (finite here)
     if par[P_FS] > 0.0:
         mu, has_d, dx, dy, dz = widened(ns, b, mu, par[P_FS], dx, dy, dz, has_d)
     out[O_MU], out[O_D], out[O_D + 1], out[O_D + 2] = mu, dx, dy, dz
     out[O_HASD] = 1.0 if has_d else 0.0
-    qp_build(ws, k, ne, r, b, ns, mu, dx, dy, dz, has_d, np.empty((0, n)), np.empty(0), par[P_MG],
-             par[P_COEF:P_COEF + 12].copy())
+    qp_build(ws, k, ne, r, b, ns, mu, dx, dy, dz, has_d, par[P_COEF:P_COEF + 12].copy())
     return 0
 
 

@@ -12,52 +12,27 @@ import math
 import numpy as np
 
 from hexatip_gym.kernel._jit import njit
-from hexatip_gym.kernel.stance import DEGENERATE, GENERAL, O_NORMAL, put_rows
-
-
-@njit
-def _before(P, i, j):
-    """Python's list order of [x, y, z] rows: is P[i] < P[j] (lexicographically)?"""
-    for a in range(3):
-        if P[i, a] != P[j, a]:
-            return P[i, a] < P[j, a]
-    return False
-
-
-@njit
-def _turn4(p, idx, a, b, c, d, eps, out, base):
-    """One monotone chain over the points idx[a], idx[b], idx[c], idx[d] (fasm._chain4, unrolled):
-    appends its vertices but the last to out from position base; returns the new length."""
-    x0, y0 = p[idx[a], 0], p[idx[a], 1]
-    x1, y1 = p[idx[b], 0], p[idx[b], 1]
-    x2, y2 = p[idx[c], 0], p[idx[c], 1]
-    x3, y3 = p[idx[d], 0], p[idx[d], 1]
-    out[base] = idx[a]
-    if (x1 - x0) * (y2 - y0) - (y1 - y0) * (x2 - x0) > eps:          # turn(p0, p1, p2): keep p1
-        out[base + 1] = idx[b]
-        if (x2 - x1) * (y3 - y1) - (y2 - y1) * (x3 - x1) > eps:      # turn(p1, p2, p3): keep p2
-            out[base + 2] = idx[c]
-            return base + 3
-        if (x1 - x0) * (y3 - y0) - (y1 - y0) * (x3 - x0) > eps:      # p2 popped; turn(p0, p1, p3)
-            return base + 2
-        return base + 1
-    if (x2 - x0) * (y3 - y0) - (y2 - y0) * (x3 - x0) > eps:          # p1 popped; turn(p0, p2, p3)
-        out[base + 1] = idx[c]
-        return base + 2
-    return base + 1
+from hexatip_gym.kernel.stance import DEGENERATE, GENERAL
 
 
 @njit
 def hull(p, out):
-    """Convex hull of p (k ≥ 3, finite) seen along body z, CCW, into out: fasm._hull_2d (Andrew's
-    monotone chain with its k = 3 and k = 4 shortcuts); its length (≥ 3), DEGENERATE (all points
-    coincide) or GENERAL (coincident points on the hull or a line support: fasm's own code decides)."""
+    """Convex hull of p (k ≥ 3, finite) seen along body z, CCW, into out (≥ 2k + 2): fasm._hull_2d
+    (Andrew's monotone chain, with its k = 3 shortcut; fasm's k = 4 shortcut is this loop unrolled);
+    its length (≥ 3), DEGENERATE (all points at one (x, y)) or GENERAL (coincident points on the hull
+    or a line support: fasm's own code decides)."""
     k = p.shape[0]
     idx = np.empty(k, np.int64)
-    for i in range(k):                                 # stable insertion sort (= sorted(range(k), key=…))
+    for i in range(k):                                 # stable insertion sort: sorted(range(k), key=…)
         j = i
-        while j > 0 and _before(p, i, idx[j - 1]):
-            idx[j] = idx[j - 1]
+        while j > 0:
+            q = idx[j - 1]
+            a = 0
+            while a < 2 and p[i, a] == p[q, a]:        # Python's list order of [x, y, z]
+                a += 1
+            if not p[i, a] < p[q, a]:
+                break
+            idx[j] = q
             j -= 1
         idx[j] = i
     i0, i1 = idx[0], idx[k - 1]
@@ -65,20 +40,17 @@ def hull(p, out):
     scale2 = (x1 - x0) ** 2 + (y1 - y0) ** 2
     if not (0.0 < scale2 < math.inf):
         return DEGENERATE
-    eps = 1e-10 * scale2
-    if k == 3:
+    eps = 1e-10 * scale2                               # cross-product (area) tolerance for "collinear"
+    m = 0
+    if k == 3:                                         # one orientation test (fasm's shortcut)
         xm, ym = p[idx[1], 0], p[idx[1], 1]
         c = (xm - x0) * (y1 - y0) - (ym - y0) * (x1 - x0)
-        if not (c > eps or c < -eps):
-            return GENERAL                             # collinear: fasm's degenerate hull decides
-        out[0], out[1], out[2] = (i0, idx[1], i1) if c > eps else (i0, i1, idx[1])
-        m = 3
-    elif k == 4:
-        m = _turn4(p, idx, 0, 1, 2, 3, eps, out, 0)
-        m = _turn4(p, idx, 3, 2, 1, 0, eps, out, m)
+        if c > eps:
+            out[0], out[1], out[2], m = i0, idx[1], i1, 3
+        elif c < -eps:
+            out[0], out[1], out[2], m = i0, i1, idx[1], 3
     else:
-        m = 0
-        for ch in range(2):
+        for ch in range(2):                            # lower chain left to right, upper right to left
             cnt = 0
             ox = oy = ax = ay = 0.0
             for t in range(k):
@@ -112,16 +84,10 @@ def hull(p, out):
 
 
 @njit
-def _unit3(x, y, z):
-    s = math.sqrt(x * x + y * y + z * z)
-    return x / s, y / s, z / s
-
-
-@njit
-def _base_disk(P, V, m, given, pn, Q):
-    """Eq. (21), stability_cone._base_disk: the support plane's normal (fitted, §4.2, or ``pn``), the
-    polygon V (m, 3) projected on it along body z into Q, its area centroid G_s and d_min. Returns
-    (code, n, G_s, d_min): code 0, DEGENERATE or GENERAL (a plane_normal that raises ValueError)."""
+def _disk(P, V, m, given, pn, geo):
+    """Eq. (21), stability_cone._base_disk: the support plane's unit normal (fitted, §4.2, or ``pn``),
+    the polygon V (m, 3) projected on it along body z, its area centroid G_s and d_min, into geo
+    (n, G_s, d_min). Returns 0, DEGENERATE or GENERAL (a plane_normal that raises ValueError)."""
     k = P.shape[0]
     ox = oy = oz = 0.0
     for i in range(k):
@@ -129,15 +95,14 @@ def _base_disk(P, V, m, given, pn, Q):
         oy += P[i, 1]
         oz += P[i, 2]
     ox, oy, oz = ox / k, oy / k, oz / k
-    z3 = (0.0, 0.0, 0.0)
     if given:
         nn = math.sqrt(pn[0] * pn[0] + pn[1] * pn[1] + pn[2] * pn[2])
         if not (0.0 < nn < math.inf):
-            return GENERAL, z3, z3, 0.0
+            return GENERAL
         sg = 1.0 / nn if pn[2] >= 0.0 else -1.0 / nn
         nx, ny, nz = pn[0] * sg, pn[1] * sg, pn[2] * sg
         if nz < 1e-6:
-            return GENERAL, z3, z3, 0.0
+            return GENERAL
     else:                                              # least squares z = a x + b y + c (§4.2)
         sxx = sxy = syy = sxz = syz = 0.0
         for i in range(k):
@@ -149,8 +114,11 @@ def _base_disk(P, V, m, given, pn, Q):
             syz += dy * dz
         det = sxx * syy - sxy * sxy
         if not det > 1e-12 * (sxx + syy) ** 2:
-            return DEGENERATE, z3, z3, 0.0
-        nx, ny, nz = _unit3(-((syy * sxz - sxy * syz) / det), -((sxx * syz - sxy * sxz) / det), 1.0)
+            return DEGENERATE
+        nx, ny, nz = -((syy * sxz - sxy * syz) / det), -((sxx * syz - sxy * sxz) / det), 1.0
+        s = math.sqrt(nx * nx + ny * ny + nz * nz)
+        nx, ny, nz = nx / s, ny / s, nz / s
+    Q = np.empty((m, 3))
     for i in range(m):                                 # (V + t z − o)·n = 0
         x, y, z = V[i, 0], V[i, 1], V[i, 2]
         Q[i, 0], Q[i, 1], Q[i, 2] = x, y, z - ((x - ox) * nx + (y - oy) * ny + (z - oz) * nz) / nz
@@ -168,32 +136,37 @@ def _base_disk(P, V, m, given, pn, Q):
     for i in range(m):
         scale2 = max(scale2, (Q[i, 0] - q0x) ** 2 + (Q[i, 1] - q0y) ** 2 + (Q[i, 2] - q0z) ** 2)
     if not atot > 1e-12 * scale2:
-        return DEGENERATE, z3, z3, 0.0
-    gs = (q0x + cx / (3.0 * atot), q0y + cy / (3.0 * atot), q0z + cz / (3.0 * atot))
+        return DEGENERATE
+    gx, gy, gz = q0x + cx / (3.0 * atot), q0y + cy / (3.0 * atot), q0z + cz / (3.0 * atot)
     d_min = math.inf
     for i in range(m):                                 # distance from G_s to each edge line, in the plane
         j = i + 1 if i + 1 < m else 0
         px, py, pz = Q[i, 0], Q[i, 1], Q[i, 2]
         ex, ey, ez = Q[j, 0] - px, Q[j, 1] - py, Q[j, 2] - pz
-        wx, wy, wz = gs[0] - px, gs[1] - py, gs[2] - pz
+        wx, wy, wz = gx - px, gy - py, gz - pz
         d = abs((ey * wz - ez * wy) * nx + (ez * wx - ex * wz) * ny + (ex * wy - ey * wx) * nz)
         d /= math.sqrt(ex * ex + ey * ey + ez * ez)
         d_min = min(d_min, d)
-    return 0, (nx, ny, nz), gs, d_min
+    geo[0], geo[1], geo[2], geo[3], geo[4], geo[5], geo[6] = nx, ny, nz, gx, gy, gz, d_min
+    return 0
 
 
 @njit
-def cone_rows(P, g, lam, per_edge, given, pn, G):
+def cone_rows(feet, idx, g, lam, per_edge, given, pn, G):
     """Rows G x ≤ 0 of the stability cone (eqs. 19–24, form "facet"; stability_cone.cone_rows) for
-    the feet P (k, 3) and the CoG g into G (≥ 24, 3k); the row count, DEGENERATE or GENERAL."""
-    k = P.shape[0]
+    the feet feet[idx] (k, 3) and the CoG g into G (≥ 24, 3k): the row count, DEGENERATE or GENERAL.
+    ``given``: the support plane's normal is pn (else the feet's least-squares plane)."""
+    k = idx.shape[0]
     if not (0.0 < lam < math.inf):
         return GENERAL                                 # (ValueError there)
     if k < 3:
         return DEGENERATE
+    P = np.empty((k, 3))
     fin = math.isfinite(g[0]) and math.isfinite(g[1]) and math.isfinite(g[2])
     for i in range(k):
-        fin = fin and math.isfinite(P[i, 0]) and math.isfinite(P[i, 1]) and math.isfinite(P[i, 2])
+        for a in range(3):
+            P[i, a] = feet[idx[i], a]
+            fin = fin and math.isfinite(P[i, a])
     if not fin:
         return DEGENERATE
     order = np.empty(2 * k + 2, np.int64)
@@ -203,36 +176,61 @@ def cone_rows(P, g, lam, per_edge, given, pn, G):
     V = np.empty((m, 3))
     for i in range(m):
         V[i, 0], V[i, 1], V[i, 2] = P[order[i], 0], P[order[i], 1], P[order[i], 2]
-    code, (nx, ny, nz), gs, d_min = _base_disk(P, V, m, given, pn, np.empty((m, 3)))
+    geo = np.empty(7)
+    code = _disk(P, V, m, given, pn, geo)
     if code != 0:
         return code
-    rho = lam * d_min
+    nx, ny, nz, rho = geo[0], geo[1], geo[2], lam * geo[6]
     # the cone's axis ĉ and the paper's T1..T4 (eq. 22): the pyramid's generators t_j = T_j − P_G
-    c0x, c0y, c0z = gs[0] - g[0], gs[1] - g[1], gs[2] - g[2]
+    c0x, c0y, c0z = geo[3] - g[0], geo[4] - g[1], geo[5] - g[2]
     c0n = math.sqrt(c0x ** 2 + c0y ** 2 + c0z ** 2)
     if not -(c0x * nx + c0y * ny + c0z * nz) > 1e-9 * max(1.0, c0n):
         return DEGENERATE                              # the CoG must lie strictly above the plane
-    chx, chy, chz = c0x / c0n, c0y / c0n, c0z / c0n
-    ux = _unit3(1.0 - nx * nx, -nx * ny, -nx * nz)     # body x projected on the plane
-    uy = _unit3(-ny * nx, 1.0 - ny * ny, -ny * nz)     # body y projected on the plane
+    ch = np.array([c0x / c0n, c0y / c0n, c0z / c0n])
+    u = np.empty((2, 3))                               # body x, y projected on the plane, unit
+    u[0, 0], u[0, 1], u[0, 2] = 1.0 - nx * nx, -nx * ny, -nx * nz
+    u[1, 0], u[1, 1], u[1, 2] = -ny * nx, 1.0 - ny * ny, -ny * nz
+    for j in range(2):
+        s = math.sqrt(u[j, 0] * u[j, 0] + u[j, 1] * u[j, 1] + u[j, 2] * u[j, 2])
+        u[j, 0], u[j, 1], u[j, 2] = u[j, 0] / s, u[j, 1] / s, u[j, 2] / s
     t = np.empty((4, 3))
-    for j in range(4):
-        u = ux if j % 2 == 0 else uy
+    for j in range(4):                                 # T1..T4 = G_s + ρ (ĝx, ĝy, −ĝx, −ĝy)
         sg = 1.0 if j < 2 else -1.0
         for a in range(3):
-            t[j, a] = (gs[a] + rho * (sg * u[a])) - g[a]
+            t[j, a] = (geo[3 + a] + rho * (sg * u[j % 2, a])) - g[a]
     N = np.empty((4, 3))                               # facet normals ∝ t_q × t_q+1, N·ĉ < 0
     for q in range(4):
         ax, ay, az = t[q, 0], t[q, 1], t[q, 2]
         bx, by, bz = t[(q + 1) % 4, 0], t[(q + 1) % 4, 1], t[(q + 1) % 4, 2]
         fx, fy, fz = ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
         s = math.sqrt(fx * fx + fy * fy + fz * fz)
-        if fx * chx + fy * chy + fz * chz > 0.0:
+        if fx * ch[0] + fy * ch[1] + fz * ch[2] > 0.0:
             s = -s
         N[q, 0], N[q, 1], N[q, 2] = fx / s, fy / s, fz / s
-    E = np.empty((m, 7))
-    if not _edge_data(V, m, g, E):
-        return DEGENERATE                              # the CoG lies on an edge line
+    return _rows(P, g, V, m, N, per_edge, G)
+
+
+@njit
+def _rows(P, g, V, m, N, per_edge, G):
+    """The rows from the facet normals N: per edge on FASM's net force f*_i = −V_i x (eqs. 19–20 with
+    ERRATA E5, FASM's edge data of eqs. 5–6 as stability_cone._edge_data), or on f_r = −Σ f_j."""
+    k = P.shape[0]
+    E = np.empty((m, 7))                               # per edge: â, b̂ = â × l̂, ‖l‖
+    for i in range(m):
+        j = i + 1 if i + 1 < m else 0
+        ax, ay, az = V[j, 0] - V[i, 0], V[j, 1] - V[i, 1], V[j, 2] - V[i, 2]
+        s = math.sqrt(ax * ax + ay * ay + az * az)
+        ax, ay, az = ax / s, ay / s, az / s
+        qx, qy, qz = V[j, 0] - g[0], V[j, 1] - g[1], V[j, 2] - g[2]
+        s = qx * ax + qy * ay + qz * az
+        lx, ly, lz = qx - s * ax, qy - s * ay, qz - s * az
+        ln = math.sqrt(lx * lx + ly * ly + lz * lz)
+        if not ln > 1e-9 * math.sqrt(qx * qx + qy * qy + qz * qz):
+            return DEGENERATE                          # the CoG lies on an edge line (‖l_i‖ = 0)
+        ux, uy, uz = lx / ln, ly / ln, lz / ln
+        E[i, 0], E[i, 1], E[i, 2] = ax, ay, az
+        E[i, 3], E[i, 4], E[i, 5] = ay * uz - az * uy, az * ux - ax * uz, ax * uy - ay * ux
+        E[i, 6] = ln
     if not per_edge:                                   # N_q·f_r ≤ 0 on f_r = −Σ f_j
         for q in range(4):
             for j in range(k):
@@ -252,58 +250,15 @@ def cone_rows(P, g, lam, per_edge, given, pn, G):
         A6[5, c], A6[5, c + 1] = -ry, rx
     w = np.empty(6)
     for i in range(m):
-        ax, ay, az, bx, by, bz, ln = E[i, 0], E[i, 1], E[i, 2], E[i, 3], E[i, 4], E[i, 5], E[i, 6]
         for q in range(4):
-            nx_, ny_, nz_ = N[q, 0], N[q, 1], N[q, 2]
-            s = nx_ * ax + ny_ * ay + nz_ * az
-            c = (nx_ * bx + ny_ * by + nz_ * bz) / ln
-            w[0], w[1], w[2] = s * ax - nx_, s * ay - ny_, s * az - nz_
-            w[3], w[4], w[5] = c * ax, c * ay, c * az
-            row = 4 * i + q
+            s = N[q, 0] * E[i, 0] + N[q, 1] * E[i, 1] + N[q, 2] * E[i, 2]
+            c = (N[q, 0] * E[i, 3] + N[q, 1] * E[i, 4] + N[q, 2] * E[i, 5]) / E[i, 6]
+            for a in range(3):
+                w[a] = s * E[i, a] - N[q, a]
+                w[3 + a] = c * E[i, a]
             for col in range(3 * k):
                 v = 0.0
                 for e in range(6):
                     v += w[e] * A6[e, col]
-                G[row, col] = v
+                G[4 * i + q, col] = v
     return 4 * m
-
-
-@njit
-def _edge_data(V, m, g, E):
-    """FASM's edge data of the 3-D feet (eqs. 5–6, stability_cone._edge_data) per polygon edge into
-    E (m, 7): â, b̂ = â × l̂, ‖l‖; False if the CoG lies on an edge line (‖l‖ = 0)."""
-    for i in range(m):
-        j = i + 1 if i + 1 < m else 0
-        px, py, pz = V[i, 0], V[i, 1], V[i, 2]
-        qx, qy, qz = V[j, 0], V[j, 1], V[j, 2]
-        ax, ay, az = _unit3(qx - px, qy - py, qz - pz)
-        qx, qy, qz = qx - g[0], qy - g[1], qz - g[2]
-        s = qx * ax + qy * ay + qz * az
-        lx, ly, lz = qx - s * ax, qy - s * ay, qz - s * az
-        ln = math.sqrt(lx * lx + ly * ly + lz * lz)
-        if not ln > 1e-9 * math.sqrt(qx * qx + qy * qy + qz * qz):
-            return False
-        ux, uy, uz = lx / ln, ly / ln, lz / ln
-        E[i, 0], E[i, 1], E[i, 2] = ax, ay, az
-        E[i, 3], E[i, 4], E[i, 5] = ay * uz - az * uy, az * ux - ax * uz, ax * uy - ay * ux
-        E[i, 6] = ln
-    return True
-
-
-@njit
-def cone_build(feet, idx, cog, lam, per_edge, ws, ne, out, mg):
-    """The cone's rows for the stance feet ``idx`` (plane normal out[O_NORMAL:+3], as the controller
-    passes it) as the workspace's extra rows; their count, DEGENERATE or GENERAL (also when they
-    exceed the ne rows of the workspace: ForceQP raises there)."""
-    k = idx.shape[0]
-    P = np.empty((k, 3))
-    for i in range(k):
-        for a in range(3):
-            P[i, a] = feet[idx[i], a]
-    G = np.empty((24, 3 * k))
-    m = cone_rows(P, cog, lam, per_edge, True, out[O_NORMAL:O_NORMAL + 3].copy(), G)
-    if m > ne:
-        return GENERAL
-    if m > 0:
-        put_rows(ws, k, ne, G, np.zeros(m), m, mg)
-    return m

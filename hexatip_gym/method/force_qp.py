@@ -274,7 +274,6 @@ class OsqpBackend:
 
 
 _BACKENDS = {"daqp": DaqpBackend, "osqp": OsqpBackend}
-_NO_G, _NO_H = np.zeros((0, 0)), np.zeros(0)     # no extra rows, for the kernel
 
 
 # ---------------------------------------------------------------------------------------- buffers
@@ -563,10 +562,10 @@ class ForceQP:
         hexatip_gym.kernel.stance.qp_build); returns m."""
         kd.owner = None
         dx, dy, dz = (0.0, 0.0, 0.0) if d is None else d
+        _kernel.qp_build(kd.ws, kd.k, kd.ne, r, b, np.array(ns), mu, dx, dy, dz, d is not None, self._qc)
         if G is None:
-            G, h = _NO_G, _NO_H
-        _kernel.qp_build(kd.ws, kd.k, kd.ne, r, b, np.array(ns), mu, dx, dy, dz, d is not None, G, h,
-                         self.mg, self._qc)
+            return 0
+        _kernel.put_rows(kd.ws, kd.k, kd.ne, G, h, G.shape[0], self.mg)
         return G.shape[0]
 
     def _core(self, t0, fe, r, b, ns, mu, d, G, h, built: bool = False) -> QPResult:

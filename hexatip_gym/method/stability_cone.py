@@ -513,7 +513,7 @@ def _kernel_rows(points_body, cog, lam, per_edge, plane_normal):
     pn = np.ascontiguousarray(pn)
     k = P.shape[0]
     G = np.empty((max(24, 4 * k), 3 * k))
-    m = _kernel.cone_rows(P, g, lam, bool(per_edge), plane_normal is not None, pn, G)
+    m = _kernel.cone_rows(P, np.arange(k), g, lam, bool(per_edge), plane_normal is not None, pn, G)
     return (G[:m], np.zeros(m)) if m > 0 else None
 
 
