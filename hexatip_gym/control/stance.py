@@ -8,10 +8,15 @@ One control tick (0.02 s, §5.1):
    references, so it is cached per stance set.
 2. Posture PD → desired body acceleration; eq. (16) with ERRATA E6 gives the desired wrench about the
    CoG: ``F = m (a_des − g_b)``, ``T = I α_des + ω × I ω`` (g_b: gravity in the body frame from the IMU).
-3. :class:`~hexatip_gym.method.force_qp.ForceQP` distributes the wrench over the stance feet (eqs. 17–18, friction
-   pyramid, unilateral), OSQP set up once and warm-started.
+3. :class:`~hexatip_gym.method.force_qp.ForceQP`'s problem distributes the wrench over the stance feet
+   (eqs. 17–18, friction pyramid, unilateral; with the §4.3 stability cone, eqs. 19–24, after a
+   recovery leg lands), solved by its backend (DAQP by default).
 4. Joint forces ``τ_i = −J_iᵀ f_i`` (the leg pushes on the ground with −f_i).  Swing legs are tracked by
    the simulator's position servos (targets set here).
+
+Numerics 2: steps 1–3's matrices are one compiled kernel (hexatip_gym.kernel.stance.stance_pre, into
+the ForceQP's workspace), the solver is called on that workspace, and one kernel takes its answer to
+the joint forces (``stance_post``); the pseudo-inverse stays numpy's (cached, not per tick).
 """
 from __future__ import annotations
 

@@ -46,10 +46,12 @@ Numerics
 Forces are solved in units of the robot weight ``m g`` (``x/(m g)``, wrench
 ``(F, T)/(m g)``, lever arms in metres), so the data are O(1) and the scaled
 objective is exactly ``(eq. 17)/(m g)²``: the minimiser is unchanged.  The
-dense problem over the stance feet is built in preallocated per-k buffers with
-index patterns computed once (``_KData``); stance sets are validated once and
-cached by ``tuple(feet)``, so a call costs a few dozen numpy operations besides
-the solver.  eq. (17) is ill-conditioned by design: the internal-force
+dense problem over the stance feet is built by compiled kernels
+(hexatip_gym.kernel.stance: ``qp_build``, ``put_rows``, ``qp_post``) in one
+preallocated workspace per k (``_KData``); stance sets are validated once and
+cached by ``tuple(feet)``.  The stance controller builds and solves on the same
+workspace without this class's Python layer (control/stance.py), with the same
+kernels, so both give the same bits.  eq. (17) is ill-conditioned by design: the internal-force
 directions (null space of A, dimension 3k − 6) are held only by κW, so
 λ_max/λ_min(U) ~ 1e5.
 

@@ -112,14 +112,13 @@ and the largest θ_i(g_q). Hence
 
 If a bound wraps (projected generators spanning > 180°), β_i = −180° (no information).
 
-Timing (``cone_rows``, µs per call, min of 15 × 2000 calls; dev container: 2-core 2.1 GHz Xeon VM
-shared with other jobs, CPython 3.11, numpy 2.x). The VM was heavily loaded (load ≈ 10; fasm() took
-≈ 59 µs there against its documented 7–10 µs), so the ratio to fasm() on the same run is the number to
-keep: k = 4 square: per_edge ≈ 4.6 × fasm (≈ 270 µs loaded, ≈ 55–70 µs in a quieter moment),
-total-resultant form ≈ 3.2 × fasm; k = 3 tripod ≈ 2.7 × / 2.1 ×; k = 6 with 6 hull edges ≈ 5.5 × / 3.8 ×.
-The geometry (plane fit, centroid, d_min, T_j, facets, edge data: ≤ 6 edges and 4 facets) is plain
-Python float arithmetic, as in fasm.py, because at this size each numpy call's fixed cost exceeds the
-arithmetic; the rows are one (4m × 6) @ (6 × 3k) matmul — no loop over the 3k columns.
+Timing (``cone_rows``). Form "facet" runs the compiled port of this module's geometry
+(hexatip_gym.kernel.stance_cone: the same float arithmetic in the same order, W A summed sequentially):
+4–7 µs per call for k = 3..6, either form of rows, against 54–74 µs for the Python geometry below (and
+16–20 µs for fasm() in the same run; 2-core VM shared with other jobs, load ≈ 2.5, numerics 2). The
+Python geometry (plane fit, centroid, d_min, T_j, facets, edge data: ≤ 6 edges and 4 facets: plain
+float arithmetic, as in fasm.py; the rows one (4m × 6) @ (6 × 3k) matmul) remains for
+:func:`cone_geometry`, form "square" and the cases the kernel leaves to it (see :func:`cone_rows`).
 """
 
 from __future__ import annotations
