@@ -85,7 +85,7 @@ class StanceController:
         self.p_ref_vel: np.ndarray | None = None   # (6,3) reference foot velocities (walking), None = at rest
         self._pinv_key: bytes | None = None        # the stance mask the posture fit's pseudo-inverse is for
         self._pinv = np.zeros((6, 18))
-        self._sets: dict = {}                      # stance mask bytes -> (k, legs, ForceQP's entry)
+        self._sets: dict = {}                      # stance mask bytes -> (k, legs, ForceQP's entry, cone rows)
         self._out = np.zeros(_kernel.O_LEN)        # the tick's numbers (kernel.stance's O_* layout)
         self._why = ""                             # the last failed solve's solver status
         self.last_qp: QPResult | None = None
