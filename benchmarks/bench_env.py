@@ -4,9 +4,7 @@
 
 Reports env steps/s, the real-time factor (simulated s per wall s), the ratio of a control tick to
 its own physics (10 × mj_step) and to an Ant-v5 step, and the split of a tick into physics / QP /
-FASM (true + estimated) / sensors / the rest (Python glue).  "qp" is the stance controller's whole
-``compute`` (posture fit, eq. 16 wrench, ground fit, the QP's build and solve, −Jᵀf): since numerics 2
-it builds and solves the QP in kernels of its own, without ``ForceQP.solve``.  Machines here are shared and noisy:
+FASM (true + estimated) / sensors / the rest (Python glue).  Machines here are shared and noisy:
 read the ratios, not the absolute numbers; each figure is the best of ``--repeats``.
 """
 from __future__ import annotations
@@ -74,6 +72,8 @@ def bench_hexapod(steps: int, solver: str) -> dict:
     orig_step = mujoco.mj_step
     import hexatip_gym.sim.simulator as simmod     # (the simulator's module global; the mujoco module is shared)
     simmod.mujoco.mj_step = timed("physics", orig_step)
+    # "qp": the stance controller's whole compute (posture fit, eq. 16 wrench, ground fit, the QP's build
+    # and solve, −Jᵀf) — since numerics v2 it builds and solves in kernels, without ForceQP.solve
     ctl = u.controller
     ctl.compute = timed("qp", ctl.compute)
     orig_fasm = fasm_mod.fasm
