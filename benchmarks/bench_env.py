@@ -72,13 +72,16 @@ def bench_hexapod(steps: int, solver: str) -> dict:
     orig_step = mujoco.mj_step
     import hexatip_gym.sim.simulator as simmod     # (the simulator's module global; the mujoco module is shared)
     simmod.mujoco.mj_step = timed("physics", orig_step)
-    # "qp": the stance controller's whole compute (posture fit, eq. 16 wrench, ground fit, the QP's build
-    # and solve, −Jᵀf) — since numerics v2 it builds and solves in kernels, without ForceQP.solve
-    ctl = u.controller
-    ctl.compute = timed("qp", ctl.compute)
+    qp = u.controller.qp
+    qp.solve = timed("qp", qp.solve)
     orig_fasm = fasm_mod.fasm
     fasm_mod.fasm = timed("fasm", orig_fasm)
     sensors.read = timed("sensors", sensors.read)
+    # "qp" is the stance controller's whole compute (posture fit, eq. 16 wrench, ground fit, the QP's build
+    # and solve, −Jᵀf): since numerics v2 it builds and solves in kernels and calls ForceQP.solve (timed
+    # above too) only on its rare Python path (collinear or non-finite feet)
+    ctl = u.controller
+    ctl.compute = timed("qp", ctl.compute)
     try:
         t0 = time.perf_counter()
         for _ in range(steps):
