@@ -80,6 +80,11 @@ def bench_hexapod(steps: int, solver: str) -> dict:
     orig_meas = measure.ground_truth, measure.estimate
     measure.ground_truth, measure.estimate = timed("fasm", orig_meas[0]), timed("fasm", orig_meas[1])
     sensors.read = timed("sensors", sensors.read)
+    # "qp" is the stance controller's whole compute (posture fit, eq. 16 wrench, ground fit, the QP's build
+    # and solve, −Jᵀf): since numerics v2 it builds and solves in kernels and calls ForceQP.solve (timed
+    # above too) only on its rare Python path (collinear or non-finite feet)
+    ctl = u.controller
+    ctl.compute = timed("qp", ctl.compute)
     try:
         t0 = time.perf_counter()
         for _ in range(steps):

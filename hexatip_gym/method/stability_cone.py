@@ -112,14 +112,13 @@ and the largest θ_i(g_q). Hence
 
 If a bound wraps (projected generators spanning > 180°), β_i = −180° (no information).
 
-Timing (``cone_rows``, µs per call, min of 15 × 2000 calls; dev container: 2-core 2.1 GHz Xeon VM
-shared with other jobs, CPython 3.11, numpy 2.x). The VM was heavily loaded (load ≈ 10; fasm() took
-≈ 59 µs there against its documented 7–10 µs), so the ratio to fasm() on the same run is the number to
-keep: k = 4 square: per_edge ≈ 4.6 × fasm (≈ 270 µs loaded, ≈ 55–70 µs in a quieter moment),
-total-resultant form ≈ 3.2 × fasm; k = 3 tripod ≈ 2.7 × / 2.1 ×; k = 6 with 6 hull edges ≈ 5.5 × / 3.8 ×.
-The geometry (plane fit, centroid, d_min, T_j, facets, edge data: ≤ 6 edges and 4 facets) is plain
-Python float arithmetic, as in fasm.py, because at this size each numpy call's fixed cost exceeds the
-arithmetic; the rows are one (4m × 6) @ (6 × 3k) matmul — no loop over the 3k columns.
+Timing (``cone_rows``). Form "facet" runs the compiled port of this module's geometry
+(hexatip_gym.kernel.stance_cone: the same float arithmetic in the same order, W A summed sequentially):
+4–7 µs per call for k = 3..6, either form of rows, against 54–74 µs for the Python geometry below (and
+16–20 µs for fasm() in the same run; 2-core VM shared with other jobs, load ≈ 2.5, numerics 2). The
+Python geometry (plane fit, centroid, d_min, T_j, facets, edge data: ≤ 6 edges and 4 facets: plain
+float arithmetic, as in fasm.py; the rows one (4m × 6) @ (6 × 3k) matmul) remains for
+:func:`cone_geometry`, form "square" and the cases the kernel leaves to it (see :func:`cone_rows`).
 """
 
 from __future__ import annotations
@@ -129,6 +128,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hexatip_gym.kernel import stance_cone as _kernel
 from hexatip_gym.method.fasm import _Z_UP as _FASM_UP, _support_polygon
 
 __all__ = [
@@ -472,7 +472,15 @@ def cone_rows(points_body, cog, lam, per_edge: bool = True, plane_normal=None,
     Per edge the row is a row on the contact wrench (F, M) = A x of eq. (17):
     N_q·f*_i = −N_q·(E − ââᵀ)F + (N_q·b̂/‖l‖)(â·M), so G = W A with W (4m, 6) — one matmul, no loop
     over the 3k columns.
+
+    Form "facet" is computed by the compiled port of this geometry (hexatip_gym.kernel.stance_cone);
+    the cases it leaves to Python (a degenerate cone, whose error names its reason; coincident feet
+    on the hull or a line support; misuse) and form "square" run the code below.
     """
+    if form == "facet":
+        rows = _kernel_rows(points_body, cog, lam, per_edge, plane_normal)
+        if rows is not None:
+            return rows
     (order, n, Q, Gs, d_min, rho, ch, ugx, ugy, T, alpha, gens, N, A, L, LN, B, pts, g,
      form) = _core(points_body, cog, lam, plane_normal, form, need_alpha=False)
     k = len(pts)
@@ -486,6 +494,29 @@ def cone_rows(points_body, cog, lam, per_edge: bool = True, plane_normal=None,
             c = (nx_ * bx + ny_ * by + nz_ * bz) / ln
             W.append((s * ax - nx_, s * ay - ny_, s * az - nz_, c * ax, c * ay, c * az))
     return np.array(W) @ _wrench_matrix(pts, g), np.zeros(4 * len(A))
+
+
+def _kernel_rows(points_body, cog, lam, per_edge, plane_normal):
+    """(G, h) from the kernel, or None where the Python geometry must decide (see cone_rows)."""
+    P = np.ascontiguousarray(points_body, dtype=float)
+    g = np.ascontiguousarray(cog, dtype=float)
+    if P.ndim != 2 or P.shape[1] != 3 or P.shape[0] < 3 or g.shape != (3,) or isinstance(lam, bool):
+        return None
+    try:
+        lam = float(lam)
+    except (TypeError, ValueError):
+        return None
+    pn = _NO_NORMAL if plane_normal is None else np.asarray(plane_normal, dtype=float)
+    if pn.shape != (3,):
+        return None
+    pn = np.ascontiguousarray(pn)
+    k = P.shape[0]
+    G = np.empty((max(24, 4 * k), 3 * k))
+    m = _kernel.cone_rows(P, np.arange(k), g, lam, bool(per_edge), plane_normal is not None, pn, G)
+    return (G[:m], np.zeros(m)) if m > 0 else None
+
+
+_NO_NORMAL = np.zeros(3)
 
 
 def _bound_from_angles(th: np.ndarray, ok: np.ndarray | None = None) -> np.ndarray:
