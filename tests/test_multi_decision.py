@@ -229,7 +229,7 @@ def test_walking_entries_run_on_the_walking_env_as_evaluate_runs_them():
 
 
 # ---------------------------------------------------------------------------------------------- v4: guard decisions
-def _walk_decisions(guard_decisions=None, scenario="cliff-paper", ticks=1200):
+def _walk_decisions(guard_decisions=None, scenario="cliff-paper", ticks=1200, **env_kw):
     """The decider fed every tick of a walking episode (hard's env kwargs), acting (paper's move or no leg,
     full posture) at each decision: [(t, mask, features, pending)], the decider."""
     import gymnasium as gym
@@ -237,7 +237,7 @@ def _walk_decisions(guard_decisions=None, scenario="cliff-paper", ticks=1200):
     from hexatip_gym.commands import NOOP
     from hexatip_gym.envs.multi_decision import MultiDecider
     env = gym.make("hexatip_gym/HexapodWalk-v0", scenario=scenario, counterfactual=False, max_recoveries=3,
-                   posture_action=True)
+                   posture_action=True, **env_kw)
     obs, _ = env.reset(seed=0)
     u = env.unwrapped
     d = MultiDecider(u) if guard_decisions is None else MultiDecider(u, guard_decisions=guard_decisions)
@@ -258,16 +258,17 @@ def _walk_decisions(guard_decisions=None, scenario="cliff-paper", ticks=1200):
 def test_guard_decisions_off_leaves_a_walking_episode_unchanged():
     """Default (off): cliff-paper's decisions and features are those of the code before v4 (reference
     computed with main's MultiDecider: one decision at 21.54 s, 174 features; sha256 of the features
-    rounded to 1e-4)."""
+    rounded to 1e-4), with the physics settings of that code (numerics 1: no stance gravity compensation)."""
     import hashlib
     from hexatip_gym.envs.multi_decision import EXTRA_NAMES, GUARD_NAME
-    out, d = _walk_decisions()
+    numerics1 = {"stance_gravity_comp": False, "swing_loaded_gain": 25.0}    # (walking had the loaded servo)
+    out, d = _walk_decisions(**numerics1)
     assert [(t, m) for t, m, _, _ in out] == [(21.54, [1, 0, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1])]
     f = out[0][2]
     assert f.shape == (174,) and len(d.obs_names) == 174 and d.obs_names[-len(EXTRA_NAMES):] == EXTRA_NAMES
     assert GUARD_NAME not in d.obs_names and "guard_leg" not in d.log[0]
     assert hashlib.sha256(np.round(f.astype(np.float64), 4).tobytes()).hexdigest()[:16] == "2b0f4bd58d3d53a4"
-    off, _ = _walk_decisions(guard_decisions=False)
+    off, _ = _walk_decisions(guard_decisions=False, **numerics1)
     assert [(t, m) for t, m, _, _ in off] == [(t, m) for t, m, _, _ in out]
     assert np.array_equal(off[0][2], f)
 
