@@ -73,8 +73,12 @@ def main(argv=None) -> int:
         (out / "run.json").write_text(json.dumps({"name": r["name"], "command": shlex.join(cmd), "commit": commit(),
                                                   "numerics": NUMERICS_VERSION, "exit": rc,
                                                   "wall_s": round(time.perf_counter() - t0, 1)}, indent=1) + "\n")
-        if rc not in (0, 1):       # 1: some episodes recorded errors (kept in the records); else stop
-            return rc
+        # 1: some episodes recorded errors (kept in the records, the tables made); a crash exits 1 too,
+        # but leaves no table: stop then
+        made = script or (out / "summary.csv").exists() or (out / "detection.csv").exists()
+        if rc not in (0, 1) or not made:
+            print(f"reproduce: {r['name']} failed (exit {rc}{'' if made else ', no table written'})", file=sys.stderr)
+            return rc or 1
     if not args.list:
         from leaderboard import main as board      # scripts/leaderboard.py, beside this file
         return board([])

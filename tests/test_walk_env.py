@@ -192,3 +192,22 @@ def test_evaluate_runs_a_walking_suite(tmp_path):
     rec = json.loads((tmp_path / "o" / "episodes.jsonl").read_text().splitlines()[0])
     assert rec["scenario"] == "quick-walk" and rec["success"] and "t_void_step" in rec
     assert rec["stance_legs"] == [1, 2, 3, 4, 5, 6] and len(list((tmp_path / "pl").glob("*.png"))) == 1
+
+
+def test_a_cliff_episodes_scores_are_plain_python_values():
+    """The records are JSON (hexatip-evaluate writes each episode's scores): no numpy scalar may reach
+    them, e.g. the leg that stepped into the void (the gait kernel's flags are numpy arrays)."""
+    import json
+
+    from hexatip_gym.scenarios import suite_scenarios
+    sc = suite_scenarios("cliff-paper")[0]
+    env = gym.make(sc.env_id, scenario=sc, counterfactual=False)
+    env.reset(seed=0)
+    while True:
+        _, _, term, trunc, info = env.step(NOOP)
+        if term or trunc:
+            break
+    scores = info["scores"]
+    assert isinstance(scores["void_leg"], int) and 1 <= scores["void_leg"] <= 6
+    json.dumps(scores)                    # raises on a numpy scalar
+    env.close()

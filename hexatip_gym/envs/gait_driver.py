@@ -138,7 +138,8 @@ class GaitRunner:
                                             w.search_t0, rd.force, self.control.contact_threshold, self._search_s,
                                             w.dz, _NO_OFFSET if off is None else off, off is not None)
         if n:
-            if self._legs_events(t, sim, rd, stance, np.flatnonzero(flags)):
+            # (Python ints: the legs' numbers go into events and records, which JSON must read)
+            if self._legs_events(t, sim, rd, stance, np.flatnonzero(flags).tolist()):
                 sim.set_stance(stance)
             off = w.ref_offset           # the legs' steps and lift-offs change dz and the offsets
             pos, vel = KG.stance_references(t, g._first_lo, g._kparams, self.nominal_feet, w.dz,
