@@ -29,10 +29,12 @@ ROOT = Path(__file__).resolve().parents[1]
 MANIFEST = ROOT / "docs" / "leaderboard.yaml"
 
 
-def commit() -> str:
+def commit(out: str | None = None) -> str:
+    """HEAD, with ``-dirty`` if a tracked file other than the run's own output (``out``) is changed."""
     try:
         c = subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True, text=True, check=True).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=ROOT,
+        spec = ["--", ".", f":(exclude){out}"] if out else []
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", *spec], cwd=ROOT,
                                capture_output=True, text=True).stdout.strip()
         return c + ("-dirty" if dirty else "")
     except (OSError, subprocess.CalledProcessError):
@@ -70,7 +72,7 @@ def main(argv=None) -> int:
             rc = proc.returncode
         else:
             rc = subprocess.run([sys.executable, "-m", "hexatip_gym.cli.evaluate", *cmd[1:]], cwd=ROOT).returncode
-        (out / "run.json").write_text(json.dumps({"name": r["name"], "command": shlex.join(cmd), "commit": commit(),
+        (out / "run.json").write_text(json.dumps({"name": r["name"], "command": shlex.join(cmd), "commit": commit(r["out"]),
                                                   "numerics": NUMERICS_VERSION, "exit": rc,
                                                   "wall_s": round(time.perf_counter() - t0, 1)}, indent=1) + "\n")
         # 1: some episodes recorded errors (kept in the records, the tables made); a crash exits 1 too,
