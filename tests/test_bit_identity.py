@@ -89,3 +89,34 @@ def test_a_deepcopy_mid_episode_continues_in_the_same_bytes(singles):
         assert a[0].tobytes() == b[0].tobytes() == singles[0][t + 1][0]
         if a[2] or a[3]:
             break
+
+
+def test_a_walking_restore_continues_in_the_same_bytes_between_stance_changes():
+    """save_state/load_state mid-stride (cliff-paper at 21.54 s: the gait moves the stance references
+    and the posture fit's pseudo-inverse lags them, so the snapshot carries it): the restored run and
+    the exact counterfactual rollout are the episode's own continuation, bit for bit and fall for fall."""
+    from hexatip_gym.envs import counterfactual
+    from hexatip_gym.scenarios import suite_scenarios, suite_seed
+    sc = suite_scenarios("cliff-paper")[0]
+    env = gym.make(sc.env_id, scenario=sc, counterfactual=False)
+    env.reset(seed=suite_seed("cliff-paper", 0))
+    u = env.unwrapped
+    while u.sim.time < 21.54 - 1e-9:
+        env.step(NOOP)
+    st, rs = u.save_state(), u.np_random.bit_generator.state
+    first, t_fall = [], None
+    while True:
+        obs, _, term, trunc, info = env.step(NOOP)
+        first.append(obs.tobytes())
+        if term or trunc:
+            t_fall = u.sim.time if info["fallen"] else None
+            break
+    assert t_fall is not None                       # the robot steps into the void and falls
+    u.load_state(st)
+    u.np_random.bit_generator.state = rs
+    again = [env.step(NOOP)[0].tobytes() for _ in range(len(first))]
+    assert again == first
+    u.load_state(st)
+    rng = np.random.Generator(type(u.np_random.bit_generator)())
+    rng.bit_generator.state = rs
+    assert counterfactual.rollout(u, rng)[1] == t_fall

@@ -56,6 +56,11 @@ class StanceSnapshot:
     qp_failures: int
     qp_time: float
     last_qp: QPResult | None
+    # the posture fit's pseudo-inverse and the stance mask it is for: while a gait moves the references it
+    # lags them (set_references), so a restore must bring back this one, not one rebuilt from the
+    # restored references, for the continuation to be the episode's own, bit for bit
+    pinv: np.ndarray | None = None
+    pinv_key: bytes | None = None
 
 
 class StanceController:
@@ -130,17 +135,21 @@ class StanceController:
     def snapshot(self) -> StanceSnapshot:
         return StanceSnapshot(self.p_ref.copy(), None if self.p_ref_vel is None else self.p_ref_vel.copy(),
                               self.cone_active, self.cone_status, self.cone_drops, self.qp_failures, self.qp_time,
-                              self.last_qp)
+                              self.last_qp, self._pinv.copy(), self._pinv_key)
 
     def restore(self, snap: StanceSnapshot) -> None:
-        """Continue from ``snap``.  The posture fit's pseudo-inverse is rebuilt from the restored references
-        on the next tick (it is otherwise kept from the last stance-set change, see set_references).
-        The QP solver's own state is not restored: "daqp" has none; OSQP's warm start then differs."""
+        """Continue from ``snap``, the posture fit's pseudo-inverse included (it is kept from the last
+        stance-set change, see set_references, so rebuilding it from the restored references would change
+        a walking episode's continuation). The QP solver's own state is not restored: "daqp" has none;
+        OSQP's warm start then differs."""
         self.p_ref[:] = snap.p_ref
         self.p_ref_vel = None if snap.p_ref_vel is None else snap.p_ref_vel.copy()
         self.cone_active, self.cone_status, self.cone_drops = snap.cone_active, snap.cone_status, snap.cone_drops
         self.qp_failures, self.qp_time, self.last_qp = snap.qp_failures, snap.qp_time, snap.last_qp
-        self._pinv_key = None
+        if snap.pinv is None:
+            self._pinv_key = None
+        else:
+            self._pinv, self._pinv_key = snap.pinv.copy(), snap.pinv_key
 
     # ------------------------------------------------------------------ references and the cone
     def set_cone(self, active: bool) -> None:
