@@ -8,13 +8,18 @@ Per episode (:func:`run_episode`):
 2. Labels from that rollout: ``would_fall`` (the robot fell — a simulation failure counts as a fall, as in
    the env's own counterfactual) and ``t_fall`` (the time of the fall).
 3. ``t_last``: the latest tick at which the *reference recovery* still saves the robot (no fall until the
-   scenario's end).  The reference recovery is the paper's method (:func:`~hexatip_gym.method.paper_method.decide`)
-   decided from that tick's observation with its eq. (15) margin history, commanded through the env
-   (:func:`~hexatip_gym.baselines.paper.decision_command`).  Found by bisection over the saved states,
+   scenario's end).  The reference recovery is the suite's ``reference_recovery`` (:func:`suite_reference`):
+   ``paper`` (default) — the paper's method (:func:`~hexatip_gym.method.paper_method.decide`) decided
+   from that tick's observation with its eq. (15) margin history, commanded through the env
+   (:func:`~hexatip_gym.baselines.paper.decision_command`), one command; ``paper-posture`` — the
+   recovery track's best scripted method (:func:`posture_recovery_saves`: the same decision plus the
+   posture, or the posture alone on six legs, then that policy to the end), which needs the suite's
+   ``env_kwargs`` posture action and several commands; ``paper+paper-posture`` — saved if either saves.
+   Found by bisection over the saved states,
    ASSUMING monotonicity (saved at t ⇒ saved at every t' in [t_lo, t]) on [t_lo, t_fall), where t_lo
    is the start of the final excursion: the last tick before the fall with S_true ≥ ξ_f (tick 0 if
    none).  If the recovery at t_lo fails, ``t_last = None`` (not recoverable by the reference recovery).
-   Cost: 1 + ⌈log2(n)⌉ recovery rollouts per would-fall episode (n ticks in the excursion).
+   Cost: 1 + ⌈log2(n)⌉ recovery rollouts (per reference) per would-fall episode (n ticks in the excursion).
 
 Scores (:func:`summarize`), per detector at its default threshold (fires on the first tick with
 score ≥ threshold): on a recoverable would-fall episode *timely* if it fires at or before t_last, *late*
@@ -40,17 +45,41 @@ import numpy as np
 from hexatip_gym.scenarios import suite_label, suite_scenarios, suite_seed
 
 DEFAULT_DETECTORS = ("fasm", "fasm-ttf", "tilt", "zmp", "nesm", "learned")
-TABLE_COLS = ["detector", "episodes", "n_would_fall", "n_recoverable", "threshold", "auc", "far", "timely_rate",
-              "late_rate", "missed_rate", "lead_time_median_s", "ttf_error_median_s"]
+RULE_SEP = "|"          # record key of a detector at another threshold: "<name>|<rule>" (e.g. "fasm|tuned")
+TABLE_COLS = ["detector", "threshold_rule", "episodes", "n_would_fall", "n_recoverable", "threshold", "auc", "far",
+              "timely_rate", "late_rate", "missed_rate", "lead_time_median_s", "ttf_error_median_s"]
+TUNABLE = ("fasm", "fasm-ttf", "tilt", "zmp", "nesm")        # the built-ins hexatip_gym.tuning tunes
+TRAINING_KEYS = ("far", "timely", "auc", "target", "episodes", "safe", "recoverable", "default_threshold",
+                 "default_far", "default_timely")
 CI_STATS = ("auc", "far", "timely_rate", "late_rate", "missed_rate", "lead_time_median_s", "ttf_error_median_s")
 
 
 # ------------------------------------------------------------------------------------------- rollouts
-def _make_env(scenario):
+REFERENCES = ("paper", "paper-posture")       # the reference recoveries t_last can be computed with
+# ``reference_recovery`` of a suite: one of REFERENCES, or several joined by "+" (saved if any saves)
+
+
+def _make_env(scenario, env_kwargs: dict | None = None):
     import gymnasium as gym
 
     import hexatip_gym  # noqa: F401  (registers the env)
-    return gym.make(scenario.env_id, scenario=scenario, counterfactual=False)
+    return gym.make(scenario.env_id, scenario=scenario, counterfactual=False, **(env_kwargs or {}))
+
+
+def suite_reference(suite: str) -> tuple[str, dict]:
+    """(reference recovery, env kwargs) of a suite: its ``reference_recovery`` (default ``paper``) and
+    ``env_kwargs``; ``paper-posture`` needs the posture action and more than one command."""
+    from hexatip_gym.scenarios import load_suite_file
+    spec = load_suite_file(suite)
+    ref, kw = spec.get("reference_recovery", "paper"), dict(spec.get("env_kwargs") or {})
+    parts = str(ref).split("+")
+    if not parts or any(x not in REFERENCES for x in parts) or len(set(parts)) != len(parts):
+        raise ValueError(f"{suite}: reference_recovery must be one of {REFERENCES} or several joined by '+', "
+                         f"got {ref!r}")
+    if "paper-posture" in parts and not (kw.get("posture_action") and int(kw.get("max_recoveries", 1)) > 1):
+        raise ValueError(f"{suite}: reference_recovery paper-posture needs env_kwargs posture_action: true and "
+                         f"max_recoveries > 1")
+    return ref, kw
 
 
 def _restore(env, snap) -> None:
@@ -81,6 +110,38 @@ def recovery_saves(env, snap, obs, margin_hist, method) -> bool:
     return not (info["fallen"] or info.get("sim_error"))
 
 
+def posture_recovery_saves(env, snap, obs, margin_hist) -> bool:
+    """``paper-posture`` (the recovery track's best scripted method) triggered at a saved tick: the paper's
+    decision with the posture shifted away from its tipping edge (no swing leg: the posture alone, away
+    from the estimated minimum-margin edge), then that policy to the end (it judges again after each
+    touchdown).  True when the robot does not fall to the end."""
+    from hexatip_gym.baselines.paper import PaperPosturePolicy, away_from_edge, decision_command, posture_keys
+    from hexatip_gym.commands import NOOP
+
+    _restore(env, snap)
+    pol = PaperPosturePolicy(env.obs_names, env.robot, env.rho, env.dt)
+    pol.reset()
+    m = pol.method
+    m.judgment.history.extend(margin_hist)
+    view = pol.reader.read(obs)
+    if view.swing_legs:                          # forced: the trigger is this tick, whatever the judgment says
+        m.done, m.decision = True, m.decide(view)
+        if m.decision is None:
+            return False
+        pol._fired_with = len(view.stance_legs)
+        cmd = {**decision_command(m.decision), **posture_keys(away_from_edge(view.feet_body, view.stance_legs,
+                                                                               m.decision.axis))}
+    else:
+        pol._posture_only = True
+        cmd = {**NOOP, **posture_keys(away_from_edge(view.feet_body, view.stance_legs, view.tipping_axis))}
+    obs, _, term, trunc, info = env.step(cmd)
+    if info.get("command") != "accepted":
+        return False
+    while not (term or trunc):
+        obs, _, term, trunc, info = env.step(pol.act(obs))
+    return not (info["fallen"] or info.get("sim_error"))
+
+
 def detector_of(name: str) -> str:
     """The detector a column name builds: ``tilt:tight`` (a built-in with a label for its kwargs) → ``tilt``;
     a plug-in ``pkg.mod:make`` is its own name."""
@@ -89,19 +150,32 @@ def detector_of(name: str) -> str:
     return head if head in BUILTIN_NAMES else name
 
 
+def _first_fire(sc: np.ndarray, ttf: list, times_a: np.ndarray, threshold: float) -> dict:
+    """The first tick with score >= ``threshold``: its time and the detector's predicted time to fall there."""
+    fire = np.flatnonzero(sc >= threshold)
+    i = int(fire[0]) if fire.size else None
+    return {"threshold": float(threshold), "t_detect": float(times_a[i]) if i is not None else None,
+            "ttf_at_detect": ttf[i] if i is not None and not math.isnan(ttf[i]) else None}
+
+
 def run_episode(job: tuple) -> dict:
     """One episode → its record (labels, per-detector first-fire times and ROC summaries).
 
-    ``job`` = (label, index, scenario, [(detector, kwargs)], env seed[, keep_obs]); with ``keep_obs`` the
-    record also holds ``obs`` (ticks × observation, float32) and ``times`` (the learned detector's data)."""
+    ``job`` = (label, index, scenario, [(detector, kwargs[, {rule: threshold}])], env seed[, keep_obs]); a
+    spec's third entry adds the same scores fired at other thresholds (records ``<name>|<rule>``, e.g. the
+    tuned one); with ``keep_obs`` the record also holds ``obs`` (ticks × observation, float32) and ``times``
+    (the learned detector's data)."""
     from hexatip_gym.commands import NOOP
     from hexatip_gym.detectors import make_detector
     from hexatip_gym.method.paper_method import PaperMethod
 
     label, index, scenario, det_specs, env_seed = job[:5]
+    reference, env_kwargs = job[6] if len(job) > 6 else ("paper", {})
+    extras = {spec[0]: dict(spec[2]) for spec in det_specs if len(spec) > 2}
+    det_specs = [spec[:2] for spec in det_specs]
     keep_obs = len(job) > 5 and bool(job[5])     # the training collection also keeps every observation
     t_wall = time.perf_counter()
-    env = _make_env(scenario)
+    env = _make_env(scenario, env_kwargs)
     u = env.unwrapped
     obs, info = env.reset(seed=env_seed, options={"scenario": scenario})
     dets = {name: make_detector(detector_of(name), u.obs_names, u.robot, u.dt, **kw) for name, kw in det_specs}
@@ -134,8 +208,10 @@ def run_episode(job: tuple) -> dict:
         above = [i for i, s in enumerate(s_true) if s >= xi_f]
         lo, hi = (above[-1] if above else 0), len(snaps)
 
-        def saves(i):
-            return recovery_saves(u, snaps[i], observations[i], s_est[max(0, i - window + 1):i + 1], method)
+        def saves(i):          # any of the reference recoveries saves the robot from tick i
+            hist = s_est[max(0, i - window + 1):i + 1]
+            return any(posture_recovery_saves(u, snaps[i], observations[i], hist) if ref == "paper-posture"
+                       else recovery_saves(u, snaps[i], observations[i], hist, method) for ref in reference.split("+"))
 
         t_lo = times[lo]
         rollouts = 1
@@ -152,20 +228,17 @@ def run_episode(job: tuple) -> dict:
     times_a = np.asarray(times)
     rec = {"suite": label, "index": index, "scenario": scenario.name, "seed": env_seed,
            "stance": scenario.stance, "would_fall": fell, "t_fall": t_fall, "t_last": t_last, "t_lo": t_lo,
-           "recoverable": t_last is not None, "min_margin_true_deg": float(min(s_true)),
+           "recoverable": t_last is not None, "reference": reference, "min_margin_true_deg": float(min(s_true)),
            "ticks": len(times), "rollouts": rollouts, "detectors": {}}
     for n, d in dets.items():
         sc = np.asarray(scores[n])
-        fire = np.flatnonzero(sc >= d.threshold)
-        i_fire = int(fire[0]) if fire.size else None
         pre = sc[times_a <= t_last] if t_last is not None else sc[:0]
-        rec["detectors"][n] = {
-            "threshold": d.threshold,
-            "t_detect": float(times_a[i_fire]) if i_fire is not None else None,
-            "ttf_at_detect": (ttf[n][i_fire] if i_fire is not None and not math.isnan(ttf[n][i_fire]) else None),
-            "max_score": float(sc.max()),
-            "max_score_pre_deadline": float(pre.max()) if pre.size else None,
-        }
+        maxima = {"max_score": float(sc.max()), "max_score_pre_deadline": float(pre.max()) if pre.size else None}
+        rule = "tuned" if detector_of(n) == "learned" else "default"     # its shipped threshold is the rule's
+        rec["detectors"][n] = {**_first_fire(sc, ttf[n], times_a, d.threshold), **maxima, "threshold_rule": rule}
+        for extra, thr in extras.get(n, {}).items():          # the same scores at another threshold (tuned)
+            rec["detectors"][f"{n}{RULE_SEP}{extra}"] = {**_first_fire(sc, ttf[n], times_a, thr), **maxima,
+                                                         "threshold_rule": extra}
     if keep_obs:
         rec["obs"] = np.asarray(observations, np.float32)
         rec["times"] = times_a
@@ -244,7 +317,9 @@ def summarize(records: list[dict], detectors: list[str] | None = None, n_boot: i
     rows = []
     for det in detectors:
         a = _episode_arrays(records, det)
-        row = {"detector": det, "episodes": n, "n_would_fall": int(sum(r["would_fall"] for r in records)),
+        entry = records[0]["detectors"][det]
+        row = {"detector": det.split(RULE_SEP)[0], "threshold_rule": entry.get("threshold_rule", "default"),
+               "episodes": n, "n_would_fall": int(sum(r["would_fall"] for r in records)),
                "n_recoverable": int(a["rwf"].sum()), "threshold": records[0]["detectors"][det]["threshold"],
                **_stats(a, np.arange(n))}
         bs = [_stats(a, b) for b in boot]
@@ -263,16 +338,20 @@ def plot_roc(records: list[dict], detectors: list[str], path: Path) -> None:
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(5.5, 5))
+    colors = {}
     for det in detectors:
         a = _episode_arrays(records, det)
-        _, far, tpr = roc_curve(a["pre"][a["rwf"]], a["max"][a["safe"]])
-        auc = auc_mann_whitney(a["pre"][a["rwf"]], a["max"][a["safe"]])
-        line, = ax.plot(far, tpr, drawstyle="steps-post", label=f"{det} (AUC {auc:.3f})")
+        base = det.split(RULE_SEP)[0]
+        if base not in colors:          # one curve per detector (its thresholds share the scores)
+            _, far, tpr = roc_curve(a["pre"][a["rwf"]], a["max"][a["safe"]])
+            auc = auc_mann_whitney(a["pre"][a["rwf"]], a["max"][a["safe"]])
+            line, = ax.plot(far, tpr, drawstyle="steps-post", label=f"{base} (AUC {auc:.3f})")
+            colors[base] = line.get_color()
         st = _stats(a, np.arange(len(records)))
-        ax.plot([st["far"]], [st["timely_rate"]], "o", color=line.get_color())
+        ax.plot([st["far"]], [st["timely_rate"]], "x" if RULE_SEP in det else "o", color=colors[base])
     ax.plot([0, 1], [0, 1], ":", color="grey")
     ax.set(xlabel="false-alarm rate (safe episodes)", ylabel="timely rate (recoverable falls)", xlim=(-0.02, 1.02),
-           ylim=(-0.02, 1.02), title=f"detection ROC ({len(records)} episodes; dot: default threshold)")
+           ylim=(-0.02, 1.02), title=f"detection ROC ({len(records)} episodes; o default, x tuned)")
     ax.legend(loc="lower right", fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
@@ -288,25 +367,36 @@ def _init_worker() -> None:
         pass
 
 
-def _det_specs(detectors) -> list[tuple[str, dict]]:
+def _det_specs(detectors, tuned: dict | None = None) -> list[tuple]:
+    """(name, kwargs[, {"tuned": threshold}]) per detector; a plain built-in name in ``tuned`` also gets
+    its tuned threshold (from :func:`hexatip_gym.tuning.load_tuned`)."""
     out = []
     for d in detectors:
-        out.append((d, {}) if isinstance(d, str) else (d[0], dict(d[1])))
+        spec = (d, {}) if isinstance(d, str) else (d[0], dict(d[1]))
+        if tuned and isinstance(d, str) and d in tuned:
+            thr = float(tuned[d])
+            if not math.isfinite(thr):
+                raise ValueError(f"tuned threshold of {d} must be finite, got {thr!r}")
+            spec = (*spec, {"tuned": thr})
+        out.append(spec)
     return out
 
 
 def run_detection(suite: str, detectors=DEFAULT_DETECTORS, workers: int = 1, out_dir: str | Path | None = None,
                   seed: int | None = None, episodes: int | None = None, n_boot: int = 1000,
-                  progress: bool = True) -> list[dict]:
+                  progress: bool = True, tuned: dict | None = None) -> list[dict]:
     """Label and score ``suite`` (``seed``: a held-out re-draw of a randomized suite; ``episodes``: the
     first N) with ``detectors`` (names, or (name, kwargs) pairs); write ``detection.csv``, ``roc.png``
-    and ``detection_episodes.jsonl`` to ``out_dir``; return the table rows."""
+    and ``detection_episodes.jsonl`` to ``out_dir``; return the table rows.  ``tuned`` ({name:
+    threshold}, :func:`hexatip_gym.tuning.load_tuned`): those detectors are also scored at their tuned
+    threshold (rows with ``threshold_rule`` ``tuned`` after the ``default`` ones)."""
     from tqdm import tqdm
 
     scs = suite_scenarios(suite, seed=seed, episodes=episodes)
     label = suite_label(suite) if seed is None else f"{suite_label(suite)}@{int(seed)}"
-    specs = _det_specs(detectors)
-    jobs = [(label, i, sc, specs, suite_seed(label, i)) for i, sc in enumerate(scs)]
+    specs = _det_specs(detectors, tuned)
+    ref = suite_reference(suite)
+    jobs = [(label, i, sc, specs, suite_seed(label, i), False, ref) for i, sc in enumerate(scs)]
     t0 = time.perf_counter()
     if workers > 1:
         with mp.get_context("spawn").Pool(workers, initializer=_init_worker) as pool:
@@ -316,7 +406,7 @@ def run_detection(suite: str, detectors=DEFAULT_DETECTORS, workers: int = 1, out
         _init_worker()
         records = [run_episode(j) for j in tqdm(jobs, disable=not progress, desc=f"detect {label}")]
     wall = time.perf_counter() - t0
-    names = [n for n, _ in specs]
+    names = [n for sp in specs for n in ([sp[0]] + ([f"{sp[0]}{RULE_SEP}tuned"] if len(sp) > 2 else []))]
     rows = summarize(records, names, n_boot=n_boot)
     if out_dir is not None:
         out = Path(out_dir)
@@ -336,6 +426,81 @@ def run_detection(suite: str, detectors=DEFAULT_DETECTORS, workers: int = 1, out
     return rows
 
 
+def _fmt(v) -> str:
+    if isinstance(v, float):
+        return "—" if math.isnan(v) else f"{v:.3g}"
+    return str(v)
+
+
+def validate_tuned(raw, where) -> dict:
+    """{detector: threshold} from a parsed tuned-thresholds YAML (:mod:`hexatip_gym.tuning`): known
+    detectors and keys only, a finite numeric threshold whose source starts ``tuned:``.  ValueError
+    (naming ``where`` and the key) otherwise."""
+    p = where
+    if not isinstance(raw, dict):
+        raise ValueError(f"{p}: not a mapping of detectors")
+    out = {}
+    for det, entry in raw.items():
+        if det not in TUNABLE:
+            raise ValueError(f"{p}: unknown detector {det!r} (tunable: {', '.join(TUNABLE)})")
+        if not isinstance(entry, dict) or set(entry) - {"threshold", "training"} or "threshold" not in entry:
+            bad = sorted(set(entry) - {"threshold", "training"}) if isinstance(entry, dict) else entry
+            raise ValueError(f"{p}: {det} needs 'threshold' (and optionally 'training'); unknown: {bad!r}")
+        th = entry["threshold"]
+        if not isinstance(th, dict) or set(th) != {"value", "source"}:
+            raise ValueError(f"{p}: {det}.threshold needs exactly 'value' and 'source'")
+        v = th["value"]
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise ValueError(f"{p}: {det}.threshold must be a finite number, got {v!r}")
+        if not str(th["source"]).startswith("tuned:"):
+            raise ValueError(f"{p}: {det}.threshold.source must start with 'tuned:'")
+        extra = set(entry.get("training") or {}) - set(TRAINING_KEYS)
+        if extra:
+            raise ValueError(f"{p}: {det}.training has unknown keys {sorted(extra)}")
+        out[det] = float(v)
+    return out
+
+
+def tuned_thresholds(spec: str | None) -> dict | None:
+    """``--tuned``: {detector: threshold} (:func:`hexatip_gym.tuning.load_tuned`, validated); None for
+    'none', or for no ``spec`` when ``configs/detectors/tuned.yaml`` is absent."""
+    from hexatip_gym.params import CONFIG_DIR
+    default = CONFIG_DIR / "detectors" / "tuned.yaml"
+    if spec == "none" or (spec is None and not default.is_file()):
+        return None
+    import yaml
+    raw = yaml.safe_load(Path(spec or default).read_text())
+    return validate_tuned(raw, spec or default)
+
+
+def run_detection_track(args) -> int:
+    """``evaluate.py --detectors``: label and score every suite's episodes for each detector, each built-in
+    also at its tuned threshold (``--tuned``)."""
+    try:
+        tuned = tuned_thresholds(getattr(args, "tuned", None))
+    except (OSError, ValueError) as e:
+        raise SystemExit(f"error: --tuned: {e}") from None
+    for suite in args.suites:
+        out = None
+        if args.out:
+            out = args.out if len(args.suites) == 1 else args.out / suite_label(suite)
+        t0 = time.perf_counter()
+        rows = run_detection(suite, args.detector_names, args.workers, out, seed=args.seed, episodes=args.episodes,
+                             tuned=tuned)
+        cols = [c for c in TABLE_COLS if c not in ("n_would_fall", "n_recoverable")]
+        print(f"\ndetection on {suite}" + (f"@{args.seed}" if args.seed is not None else "")
+              + f": {rows[0]['episodes']} episodes, {rows[0]['n_would_fall']} would fall, "
+              f"{rows[0]['n_recoverable']} recoverable ({time.perf_counter() - t0:.0f} s)")
+        cells = [[_fmt(r[c]) for c in cols] for r in rows]
+        widths = [max(len(c), *(len(x[i]) for x in cells)) for i, c in enumerate(cols)]
+        print(" ".join(c.rjust(w) for c, w in zip(cols, widths)))
+        for x in cells:
+            print(" ".join(v.rjust(w) for v, w in zip(x, widths)))
+        if out:
+            print(f"wrote {out}/detection.csv, roc.png, detection_episodes.jsonl")
+    return 0
+
+
 def main(argv=None) -> None:
     import argparse
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
@@ -345,8 +510,10 @@ def main(argv=None) -> None:
     p.add_argument("--out", default="results/detection")
     p.add_argument("--seed", type=int, default=None)
     p.add_argument("--episodes", type=int, default=None)
+    p.add_argument("--tuned", default=None, help="a tuned-thresholds YAML (hexatip_gym.tuning): also score at those")
     a = p.parse_args(argv)
-    rows = run_detection(a.suite, a.detectors.split(","), a.workers, a.out, a.seed, a.episodes)
+    tuned = tuned_thresholds(a.tuned or "none")
+    rows = run_detection(a.suite, a.detectors.split(","), a.workers, a.out, a.seed, a.episodes, tuned=tuned)
     for r in rows:
         print(" ".join(f"{k}={r[k]:.3f}" if isinstance(r[k], float) else f"{k}={r[k]}" for k in TABLE_COLS))
 

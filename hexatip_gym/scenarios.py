@@ -362,7 +362,7 @@ def sample_scenario(dist: dict, rng: np.random.Generator, name: str, cls: type[S
 # ``saturated`` (issue #22): families reported but left out of a suite's aggregate score, fixed from its
 # development draws (the suite file says by which rule)
 SUITE_KEYS = frozenset({"seed", "episodes", "env", "env_kwargs", "unreachable", "beyond_friction", "defaults",
-                        "distribution", "families", "scenarios", "saturated"})
+                        "distribution", "families", "scenarios", "saturated", "reference_recovery"})
 FAMILY_KEYS = frozenset({"name", "episodes", "distribution", "env", "defaults"})
 REDRAW_RULES = ("unreachable", "beyond_friction")       # draw rules: absent, or "redraw"
 

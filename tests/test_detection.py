@@ -1,6 +1,7 @@
 """The detection track: ROC/AUC on hand cases, honest labels on a mini suite, determinism, suites."""
 from __future__ import annotations
 
+import csv
 import json
 import math
 
@@ -64,7 +65,7 @@ def mini(tmp_path_factory):
     out = {}
     for w in (1, 2):
         run_detection(str(path), ["fasm", "tilt", "fasm-ttf"], workers=w, out_dir=d / f"w{w}", n_boot=20,
-                      progress=False)
+                      progress=False, tuned={"fasm": 5.0, "fasm-ttf": -1.0})
         out[w] = [json.loads(line) for line in (d / f"w{w}" / "detection_episodes.jsonl").read_text().splitlines()]
     return d, out
 
@@ -85,6 +86,21 @@ def test_labels_on_a_mini_suite(mini):
         assert col in head
 
 
+def test_csv_gives_default_and_tuned_rows(mini):
+    d, out = mini
+    rows = list(csv.DictReader((d / "w1" / "detection.csv").open()))
+    got = [(r["detector"], r["threshold_rule"], float(r["threshold"])) for r in rows]
+    assert got == [("fasm", "default", 0.0), ("fasm", "tuned", 5.0), ("tilt", "default", 25.0),
+                   ("fasm-ttf", "default", -2.5), ("fasm-ttf", "tuned", -1.0)]
+    for r in out[1]:                  # the tuned entry: the same scores, fired at the tuned threshold
+        base, tuned = r["detectors"]["fasm"], r["detectors"]["fasm|tuned"]
+        assert base["max_score"] == tuned["max_score"] and tuned["threshold_rule"] == "tuned"
+        assert (base["t_detect"] is None) <= (tuned["t_detect"] is None)       # a higher threshold fires later
+        if tuned["t_detect"] is not None:
+            assert tuned["t_detect"] >= base["t_detect"]
+        assert (tuned["t_detect"] is not None) == (base["max_score"] >= 5.0)
+
+
 def test_detection_is_deterministic_across_workers(mini):
     _, out = mini
     strip = [[{k: v for k, v in r.items() if k != "wall_s"} for r in out[w]] for w in (1, 2)]
@@ -103,3 +119,33 @@ def test_detect_suites_share_one_distribution_and_never_share_draws():
     assert not test & {s.seed for s in suite_scenarios("detect", seed=1)}
     held = suite_scenarios("detect", seed=1, episodes=3)
     assert held[0].name == "detect@1-000" and len(held) == 3
+
+
+def test_reference_recovery_of_a_suite_is_checked(tmp_path):
+    from hexatip_gym.detection import suite_reference
+    for extra, match in (({"reference_recovery": "oracle"}, "reference_recovery must be"),
+                         ({"reference_recovery": "paper-posture"}, "posture_action"),
+                         ({"reference_recovery": "paper+paper"}, "reference_recovery must be")):
+        path = tmp_path / "s.yaml"
+        path.write_text(yaml.safe_dump({**MINI, **extra}))
+        with pytest.raises(ValueError, match=match):
+            suite_reference(str(path))
+    path.write_text(yaml.safe_dump(MINI))
+    assert suite_reference(str(path)) == ("paper", {})
+
+
+def test_t_last_with_the_best_scripted_recovery(mini, tmp_path):
+    """paper+paper-posture: the same no-intervention rollout (the posture env changes nothing without a
+    command), a t_last at least the paper's (either recovery may save the robot)."""
+    _, out = mini
+    spec = {**MINI, "scenarios": MINI["scenarios"][:1], "env_kwargs": {"max_recoveries": 3, "posture_action": True},
+            "reference_recovery": "paper+paper-posture"}
+    path = tmp_path / "best.yaml"
+    path.write_text(yaml.safe_dump(spec))
+    run_detection(str(path), ["fasm"], out_dir=tmp_path / "o", n_boot=5, progress=False)
+    (rec,) = [json.loads(x) for x in (tmp_path / "o" / "detection_episodes.jsonl").read_text().splitlines()]
+    paper = out[1][0]
+    assert rec["reference"] == "paper+paper-posture" and paper["reference"] == "paper"
+    assert rec["t_fall"] == paper["t_fall"] and rec["t_lo"] == paper["t_lo"] and rec["ticks"] == paper["ticks"]
+    assert rec["detectors"]["fasm"]["max_score"] == paper["detectors"]["fasm"]["max_score"]
+    assert paper["t_last"] <= rec["t_last"] < rec["t_fall"]

@@ -342,10 +342,11 @@ def test_unknown_detect_policy_is_refused(suite):
 
 def test_detection_track_from_the_cli(tmp_path, capsys):
     assert evaluate.main(["--detectors", "fasm,tilt", "--suite", "detect-small", "--episodes", "2", "--workers", "1",
-                          "--out", str(tmp_path)]) == 0
+                          "--out", str(tmp_path), "--tuned", "none"]) == 0
     assert "timely_rate" in capsys.readouterr().out
     rows = list(csv.DictReader(open(tmp_path / "detection.csv")))
     assert [r["detector"] for r in rows] == ["fasm", "tilt"] and (tmp_path / "roc.png").exists()
+    assert {r["threshold_rule"] for r in rows} == {"default"}
     with pytest.raises(SystemExit):
         evaluate.main(["--detectors", "nope", "--suite", "detect-small"])
 

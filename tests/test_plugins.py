@@ -118,7 +118,8 @@ def test_detector_plugin_in_the_detection_track_and_in_detect(tmp_path, monkeypa
     assert evaluate.main(["--detectors", f"{spec},tilt", "--suite", "detect-small", "--episodes", "2",
                           "--workers", "2", "--out", str(tmp_path / "d")]) == 0
     rows = (tmp_path / "d" / "detection.csv").read_text().splitlines()
-    assert [r.split(",")[0] for r in rows[1:]] == [spec, "tilt"]
+    # a plug-in has its default threshold only; a built-in also its tuned one (configs/detectors/tuned.yaml)
+    assert [tuple(r.split(",")[:2]) for r in rows[1:]] == [(spec, "default"), ("tilt", "default"), ("tilt", "tuned")]
     assert evaluate.main(["--policy", f"detect:{spec}+paper", "--suite", suite, "--workers", "1",
                           "--out", str(tmp_path / "p")]) == 0
     (rec,) = _records(tmp_path / "p")

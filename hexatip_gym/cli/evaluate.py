@@ -495,6 +495,8 @@ def parse_args(argv=None) -> argparse.Namespace:
                          "(" + ", ".join(detector_names) + ", or a plug-in MODULE:FACTORY / file.py:FACTORY); "
                          "one no-intervention rollout per episode, "
                          "writes DIR/detection.csv, DIR/roc.png, DIR/detection_episodes.jsonl")
+    ap.add_argument("--tuned", default=None, help="with --detectors: a tuned-thresholds YAML (hexatip_gym.tuning) each "
+                    "built-in is also scored at (threshold_rule=tuned); default configs/detectors/tuned.yaml if present; 'none'")
     ap.add_argument("--suite", default="paper6",
                     help="comma-separated suite names or YAML paths; available: " + ", ".join(available_suites())
                          + " (default: %(default)s)")
@@ -583,34 +585,11 @@ def make_jobs(args) -> list[dict]:
     return jobs
 
 
-def run_detection_track(args) -> int:
-    """``--detectors``: label and score every suite's episodes for each detector (hexatip_gym.detection)."""
-    from hexatip_gym.detection import TABLE_COLS as DET_COLS
-    from hexatip_gym.detection import run_detection
-    for suite in args.suites:
-        out = None
-        if args.out:
-            out = args.out if len(args.suites) == 1 else args.out / suite_label(suite)
-        t0 = time.perf_counter()
-        rows = run_detection(suite, args.detector_names, args.workers, out, seed=args.seed, episodes=args.episodes)
-        cols = [c for c in DET_COLS if c not in ("n_would_fall", "n_recoverable")]
-        print(f"\ndetection on {suite}" + (f"@{args.seed}" if args.seed is not None else "")
-              + f": {rows[0]['episodes']} episodes, {rows[0]['n_would_fall']} would fall, "
-              f"{rows[0]['n_recoverable']} recoverable ({time.perf_counter() - t0:.0f} s)")
-        cells = [[_fmt(r[c]) for c in cols] for r in rows]
-        widths = [max(len(c), *(len(x[i]) for x in cells)) for i, c in enumerate(cols)]
-        print(" ".join(c.rjust(w) for c, w in zip(cols, widths)))
-        for x in cells:
-            print(" ".join(v.rjust(w) for v, w in zip(x, widths)))
-        if out:
-            print(f"wrote {out}/detection.csv, roc.png, detection_episodes.jsonl")
-    return 0
-
-
 def main(argv=None) -> int:
     args = parse_args(argv)
     with hold_out(args.out):                   # one run at a time writes into --out
         if args.detectors is not None:
+            from hexatip_gym.detection import run_detection_track
             return run_detection_track(args)
         return _run_policies(args)
 

@@ -16,8 +16,9 @@ import numpy as np
 import torch
 from torch import nn
 
-from hexatip_gym.detection import auc_mann_whitney, run_episode
+from hexatip_gym.detection import auc_mann_whitney, run_episode, suite_reference
 from hexatip_gym.detectors.learned import MODELS_DIR, N_FEATURES, FeatureMap, build_net
+from hexatip_gym.tuning import timely_threshold
 
 
 def collect(suite: str, episodes: int | None, workers: int, seed: int | None = None) -> list[dict]:
@@ -28,7 +29,8 @@ def collect(suite: str, episodes: int | None, workers: int, seed: int | None = N
     from hexatip_gym.scenarios import suite_label, suite_scenarios, suite_seed
     scs = suite_scenarios(suite, seed=seed, episodes=episodes)
     label = suite_label(suite) if seed is None else f"{suite_label(suite)}@{int(seed)}"
-    jobs = [(label, i, sc, (), suite_seed(label, i), True) for i, sc in enumerate(scs)]
+    ref = suite_reference(suite)                 # t_last with the suite's reference recovery
+    jobs = [(label, i, sc, (), suite_seed(label, i), True, ref) for i, sc in enumerate(scs)]
     if workers > 1:
         with mp.get_context("spawn").Pool(workers) as pool:
             recs = list(tqdm(pool.imap(run_episode, jobs), total=len(jobs), desc=f"collect {label}"))
@@ -167,7 +169,8 @@ def operating_point(scores, eps, threshold: float) -> dict:
 
 
 def calibrate(scores, eps, min_timely: float) -> dict:
-    """The highest threshold (lowest validation FAR) whose validation timely rate is ≥ ``min_timely``.
+    """The highest threshold (lowest validation FAR) whose validation timely rate is ≥ ``min_timely``
+    (:func:`hexatip_gym.tuning.timely_threshold`, the rule the built-in detectors are tuned by).
 
     Timely: a recoverable fall (``t_last`` known) whose max score up to ``t_last`` reaches θ; false alarm:
     a safe episode whose max score reaches θ (as :mod:`hexatip_gym.detection` scores them)."""
@@ -176,12 +179,7 @@ def calibrate(scores, eps, min_timely: float) -> dict:
                     if e["fell"] and e["t_last"] is not None])
     caught_1s = np.array([s[e["t"] <= e["t_fall"] - 1.0].max() if (e["t"] <= e["t_fall"] - 1.0).any() else -np.inf
                           for s, e in zip(scores, eps) if e["fell"]])
-    th = -math.inf
-    if pre.size:
-        # θ = a pre-deadline max itself: the largest one with ≥ min_timely of them at or above it
-        ps = np.sort(pre)[::-1]
-        k = int(math.ceil(min_timely * ps.size - 1e-9))
-        th = float(ps[max(k, 1) - 1])
+    th = timely_threshold(pre, min_timely)       # the one rule every detector is tuned by (hexatip_gym.tuning)
     return {"threshold": th, "rule": f"highest threshold with validation timely rate >= {min_timely}",
             "val_far": float((safe >= th).mean()) if safe.size else math.nan,
             "val_timely": float((pre >= th).mean()) if pre.size else math.nan,
