@@ -149,3 +149,23 @@ def test_t_last_with_the_best_scripted_recovery(mini, tmp_path):
     assert rec["t_fall"] == paper["t_fall"] and rec["t_lo"] == paper["t_lo"] and rec["ticks"] == paper["ticks"]
     assert rec["detectors"]["fasm"]["max_score"] == paper["detectors"]["fasm"]["max_score"]
     assert paper["t_last"] <= rec["t_last"] < rec["t_fall"]
+
+
+def test_detect_v2_suites_share_families_and_never_share_draws():
+    """detect-v2 (test), detect-v2-train (training twin) and detect-v2-dev (the development draw that fixed
+    the family sizes): one distribution and one family set, the best scripted recovery as reference,
+    other seeds, no common episode seed."""
+    from hexatip_gym.detection import suite_reference
+    names = ("detect-v2", "detect-v2-train", "detect-v2-dev")
+    specs = {n: yaml.safe_load((SCENARIO_DIR / f"{n}.yaml").read_text()) for n in names}
+    base = yaml.safe_load((SCENARIO_DIR / "detect.yaml").read_text())
+    for n, s in specs.items():
+        assert s["distribution"] == base["distribution"], n
+        assert [(f["name"], f["distribution"]) for f in s["families"]] == \
+            [(f["name"], f["distribution"]) for f in specs["detect-v2"]["families"]], n
+        assert s["beyond_friction"] == "redraw" and s["unreachable"] == "redraw"
+        assert suite_reference(n)[0] == "paper+paper-posture"
+    assert len({s["seed"] for s in specs.values()} | {base["seed"]}) == 4
+    seeds = {n: {s.seed for s in suite_scenarios(n)} for n in names}
+    assert not seeds["detect-v2"] & (seeds["detect-v2-train"] | seeds["detect-v2-dev"])
+    assert not {s.seed for s in suite_scenarios("detect-v2", seed=1)} & (seeds["detect-v2-train"] | seeds["detect-v2-dev"])
