@@ -332,6 +332,25 @@ def summarize(records: list[dict], detectors: list[str] | None = None, n_boot: i
     return rows
 
 
+def paired_differences(records: list[dict], det_a: str, det_b: str, n_boot: int = 1000, seed: int = 0,
+                       keys=("far", "timely_rate", "auc", "lead_time_median_s")) -> dict:
+    """``det_a − det_b`` of each statistic on the same episodes, with a paired percentile-bootstrap 95 %
+    interval (each resample of episodes scores both detectors): {key: (diff, lo, hi)}."""
+    n = len(records)
+    a, b = _episode_arrays(records, det_a), _episode_arrays(records, det_b)
+    full_a, full_b = _stats(a, np.arange(n)), _stats(b, np.arange(n))
+    boot = np.random.default_rng(seed).integers(0, n, (n_boot, n))
+    diffs = {k: [] for k in keys}
+    for idx in boot:
+        sa, sb = _stats(a, idx), _stats(b, idx)
+        for k in keys:
+            d = sa[k] - sb[k]
+            if math.isfinite(d):
+                diffs[k].append(d)
+    return {k: (full_a[k] - full_b[k], *(np.percentile(diffs[k], [2.5, 97.5]).tolist() if diffs[k] else
+                                          [math.nan, math.nan])) for k in keys}
+
+
 def plot_roc(records: list[dict], detectors: list[str], path: Path) -> None:
     import matplotlib
     matplotlib.use("Agg")

@@ -169,3 +169,22 @@ def test_detect_v2_suites_share_families_and_never_share_draws():
     seeds = {n: {s.seed for s in suite_scenarios(n)} for n in names}
     assert not seeds["detect-v2"] & (seeds["detect-v2-train"] | seeds["detect-v2-dev"])
     assert not {s.seed for s in suite_scenarios("detect-v2", seed=1)} & (seeds["detect-v2-train"] | seeds["detect-v2-dev"])
+
+
+def test_paired_differences_on_hand_records():
+    from hexatip_gym.detection import paired_differences
+
+    def rec(wf, t_last, da, db):         # two detectors' first-fire times on one episode
+        def d(t):
+            return {"threshold": 0.0, "t_detect": t, "ttf_at_detect": None, "max_score": 1.0 if t is not None else -1.0,
+                    "max_score_pre_deadline": (1.0 if t is not None and t <= t_last else -1.0) if t_last else None}
+        return {"would_fall": wf, "recoverable": t_last is not None, "t_last": t_last, "t_fall": 11.0 if wf else None,
+                "detectors": {"a": d(da), "b": d(db)}}
+    recs = ([rec(False, None, None, 3.0)] * 4 + [rec(False, None, None, None)] * 4      # b: 4 of 8 false alarms
+            + [rec(True, 10.0, 9.0, 5.0)] * 4)                                           # both timely
+    d = paired_differences(recs, "a", "b", n_boot=200)
+    assert d["far"][0] == pytest.approx(-0.5) and d["far"][1] < 0 < 0.01 - d["far"][2]   # the interval excludes 0
+    assert d["timely_rate"] == (0.0, 0.0, 0.0)
+    assert d["lead_time_median_s"][0] == pytest.approx(-4.0)                                # a fires 4 s later
+    same = paired_differences(recs, "a", "a", n_boot=50)
+    assert all(v == (0.0, 0.0, 0.0) for v in same.values())
