@@ -144,3 +144,17 @@ def test_the_shipped_tuned_file_loads_and_says_where_it_came_from():
         assert "on detect-train" in entry["threshold"]["source"]
         assert entry["training"]["timely"] >= entry["training"]["target"]
         assert entry["training"]["far"] <= 1.0 and entry["training"]["recoverable"] > 0
+
+
+def test_evaluate_scores_every_builtin_at_default_and_shipped_tuned_thresholds(tmp_path):
+    import csv
+
+    from hexatip_gym.cli.evaluate import main as evaluate
+    assert evaluate(["--detectors", "fasm,zmp", "--suite", "detect-small", "--episodes", "1", "--workers", "1",
+                     "--out", str(tmp_path)]) == 0
+    rows = list(csv.DictReader(open(tmp_path / "detection.csv")))
+    tuned = load_tuned()
+    assert [(r["detector"], r["threshold_rule"]) for r in rows] == [("fasm", "default"), ("fasm", "tuned"),
+                                                                    ("zmp", "default"), ("zmp", "tuned")]
+    assert float(rows[1]["threshold"]) == pytest.approx(tuned["fasm"], rel=1e-3)
+    assert float(rows[3]["threshold"]) == pytest.approx(tuned["zmp"], rel=1e-3)
