@@ -21,7 +21,8 @@ Per episode (:func:`run_episode`):
    none).  If the recovery at t_lo fails, ``t_last = None`` (not recoverable by the reference recovery).
    Cost: 1 + ⌈log2(n)⌉ recovery rollouts (per reference) per would-fall episode (n ticks in the excursion).
 
-Scores (:func:`summarize`), per detector at its default threshold (fires on the first tick with
+Scores (:func:`summarize`), per detector at its default threshold and, for the built-ins in a tuned
+file (:mod:`hexatip_gym.tuning`), at its tuned one (column ``threshold_rule``; fires on the first tick with
 score ≥ threshold): on a recoverable would-fall episode *timely* if it fires at or before t_last, *late*
 if after, *missed* if never (these three rates are over the recoverable would-fall episodes); a *false
 alarm* if it fires on an episode that would not fall (rate over those); ``lead_time = t_fall − t_detect``
