@@ -49,6 +49,9 @@ runs:
   - name: detect-seed1
     out: docs/detection/detect-seed1
     args: --detectors all --suite detect --seed 1 --workers 2
+  - name: detect-v2
+    out: docs/detection/v2/detect-v2
+    args: --detectors all --suite detect-v2 --workers 2
   # the physics checks (a script, not hexatip-evaluate: its printed report is the record)
   - name: physics-roll
     out: docs/physics/roll
@@ -64,7 +67,9 @@ recovery:
       the job done, counted only when it ends standing where it stood (0 after a fall or a slide); mean
       and IQM over families with stratified-bootstrap 95 % intervals (rliable); rescue / needless / harm
       against `none` on the same episodes; per-family means on the right. Test draws: the suite's seed
-      and --seed 2 (the development draw --seed 101 chose every design, docs/job/README.md).
+      and --seed 2 (the development draw --seed 101 chose every design, docs/job/README.md). Numerics 2
+      (docs/numerics.md); the job-ppo models and the learned detector were trained under numerics 1 and
+      are evaluated as shipped.
     saturated: []
     policies: [none, crouch-t0, legs-down-t0, crouch-legs-t0, stop-walking, paper, paper-repeat, paper-posture,
                paper-guard, "detect:learned+paper", "job-ppo:models/job_ppo_s0.zip", "job-ppo:models/job_ppo_s1.zip",
@@ -88,12 +93,22 @@ recovery:
       - {draw: hard-job, records: [docs/job/test/episodes.jsonl, docs/job/test-jobppo/episodes.jsonl], command: "hexatip-evaluate --suite hard-job --no-counterfactual --policy ... (scripts/reproduce.py --only job-test)"}
       - {draw: hard-job --seed 2, records: [docs/job/test2/episodes.jsonl, docs/job/test2-jobppo/episodes.jsonl], command: "hexatip-evaluate --suite hard-job --seed 2 --no-counterfactual --policy ... (scripts/reproduce.py --only job-test2)"}
 detection:
-  - title: tip-over detection (detect, numerics 1)
+  - title: tip-over detection (detect)
     about: >
       One no-intervention rollout per episode; a detection is timely if it fires at or before t_last on a
       recoverable fall, a false alarm if it fires on an episode that would not fall (docs/detection/track.md).
-      These records predate run.json's commit field (made before this round; the physics they use is
-      unchanged: the detect suites hold the paper's tripod).
+      Every detector at its default threshold (the learned one at its training-time threshold).
     draws:
-      - {draw: detect, csv: docs/detection/detect/detection.csv, command: "hexatip-evaluate --detectors all --suite detect"}
-      - {draw: detect --seed 1, csv: docs/detection/detect-seed1/detection.csv, command: "hexatip-evaluate --detectors all --suite detect --seed 1"}
+      - {draw: detect, csv: docs/detection/detect/detection.csv, command: "hexatip-evaluate --detectors all --suite detect (scripts/reproduce.py --only detect)"}
+      - {draw: detect --seed 1, csv: docs/detection/detect-seed1/detection.csv, command: "hexatip-evaluate --detectors all --suite detect --seed 1 (scripts/reproduce.py --only detect-seed1)"}
+  - title: tip-over detection v2 (detect-v2, one test draw; issue #25)
+    about: >
+      300 episodes in two families (tipping: tripods across the tipping axis, 30–40° peaks; mixed: detect's
+      draw), plates past the friction angle re-drawn, t_last with the better of the paper's leg move and
+      paper-posture (configs/scenarios/detect-v2.yaml, fixed on the development draw seed 99176,
+      docs/detection/v2/README.md). Every built-in at its default and at the threshold tuned on detect-train
+      by the learned detector's rule (configs/detectors/tuned.yaml); the learned detector (v3, trained on v1
+      labels) at its own threshold. Made on the detection-v2 branch before its merge (no commit in run.json);
+      `scripts/reproduce.py --only detect-v2` re-runs it.
+    draws:
+      - {draw: detect-v2, csv: docs/detection/v2/detect-v2/detection.csv, command: "hexatip-evaluate --detectors all --suite detect-v2 (scripts/reproduce.py --only detect-v2)"}

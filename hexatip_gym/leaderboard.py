@@ -73,11 +73,14 @@ def _md(head: list[str], rows: list[list[str]]) -> list[str]:
 
 
 def _commit(run_dir: Path) -> str:
+    """The commit (10 characters, ``-dirty`` kept) and the numerics version a run was made with (run.json)."""
     p = run_dir / "run.json"
     if p.is_file():
-        c = json.loads(p.read_text()).get("commit")
+        run = json.loads(p.read_text())
+        c = run.get("commit")
         if c:
-            return c[:10]
+            dirty = "-dirty" if c.endswith("-dirty") else ""
+            return c[:10] + dirty + (f" numerics {run['numerics']}" if "numerics" in run else "")
     return "—"
 
 
@@ -90,7 +93,9 @@ def detection_rows(csv_path: Path, detectors=None) -> tuple[list[str], list[list
     def c(r, k):
         return f"{float(r[k]):.2f} [{float(r[k + '_lo']):.2f}, {float(r[k + '_hi']):.2f}]"
     head = ["detector", "threshold", "AUC [95 % CI]", "false alarms", "timely", "median lead (s)"]
-    return head, [[f"`{r['detector']}`", r["threshold"], c(r, "auc"), c(r, "far"), c(r, "timely_rate"),
+    # a csv with a threshold_rule column (issue #25) has each built-in at its default and its tuned threshold
+    rule = lambda r: f" ({r['threshold_rule']})" if r.get("threshold_rule") else ""   # noqa: E731
+    return head, [[f"`{r['detector']}`{rule(r)}", r["threshold"], c(r, "auc"), c(r, "far"), c(r, "timely_rate"),
                    _f(float(r["lead_time_median_s"]), 1)] for r in rows]
 
 
