@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 import os
+import resource
 import subprocess
 import sys
 import tempfile
@@ -37,18 +38,23 @@ print(round(time.perf_counter() - t0, 2), round(t_import, 2))
 """
 
 
-def child(cache: str) -> tuple[float, float]:
+def child(cache: str) -> tuple[float, float, float]:
+    """(wall s, import wall s, CPU s) of one fresh process (its CPU: user + system, from getrusage, so a
+    machine shared with other jobs shows what the start costs beside how long it waited)."""
     env = dict(os.environ, NUMBA_CACHE_DIR=cache, OMP_NUM_THREADS="1")
+    r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     out = subprocess.run([sys.executable, "-c", CHILD], env=env, capture_output=True, text=True, check=True).stdout
+    r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
     total, imp = out.split()[-2:]
-    return float(total), float(imp)
+    return float(total), float(imp), round(r1.ru_utime + r1.ru_stime - r0.ru_utime - r0.ru_stime, 2)
 
 
 def main() -> int:
     with tempfile.TemporaryDirectory() as cache:
         first = child(cache)
         cached = [child(cache) for _ in range(3)]
-    res = {"first_call_s": first[0], "cached_start_s": min(c[0] for c in cached),
+    res = {"load": round(os.getloadavg()[0], 2), "first_call_s": first[0], "first_call_cpu_s": first[2],
+           "cached_start_s": min(c[0] for c in cached), "cached_start_cpu_s": min(c[2] for c in cached),
            "cached_starts_s": [c[0] for c in cached], "import_s_first": first[1],
            "import_s_cached": min(c[1] for c in cached),
            "compile_s (first − cached)": round(first[0] - min(c[0] for c in cached), 2)}
