@@ -1,13 +1,13 @@
 # python train.py --task detector [--config configs/detector.yaml] [--data A.npz,B.npz] — the learned tip-over
-# detector v3 (issue #12).  Keys: hexatip_gym.detectors.train_learned.train_learned_detector's keyword
-# arguments (+ threads).
+# detector v4 (issue #25: detect-v2 labels, a time-to-fall head; v3's recipe otherwise unchanged).  Keys:
+# hexatip_gym.detectors.train_learned.train_learned_detector's keyword arguments (+ threads).
 out_path: models/detector_cnn.pt
-suite: detect-train        # the training distribution (= detect's), never the detect suite nor a test --seed draw
-# Draws: null = detect-train's own seed (99173); 99174 = a --seed re-draw of detect-train.  Training-only seeds
-# are taken from 99173 up (99175: the dev draw used to compare candidate recipes, not trained on); the test
-# draws are detect (seed 20240601) and detect --seed 0..9.
-seeds: [null, 99174]
-episodes: [300, 250]       # per draw (null = the suite's count)
+suite: detect-v2-train     # the training twin of detect-v2 (t_last with paper+paper-posture), never a test draw
+# Draws: null = detect-v2-train's own seed (99177); 99178 = a --seed re-draw of it.  Training-only seeds are
+# taken from 99173 up (99175, 99176: development draws, not trained on); the test draws are detect-v2 (seed
+# 20261224) and detect-v2 --seed 1 (and detect, detect --seed N of the v1 track).
+seeds: [null, 99178]
+episodes: [300, 300]       # per draw (null = the suite's count)
 data: null                 # or one .npz per draw (train_learned.save_data): loaded if present, else collected and saved there
 workers: 1                 # collection processes (the machine shares 2 cores)
 threads: 1                 # torch threads
@@ -43,3 +43,10 @@ dropout: 0.1
 lr: 0.001
 weight_decay: 0.001        # AdamW
 aug_noise: 0.05            # Gaussian input noise (normalised units) during training
+# Time-to-fall head (issue #25): a second output of the last layer, t_fall − t in units of ttf_scale_s, trained
+# on every fall's last ttf_horizon_s (each fall's ticks share weight 1; Huber loss, δ = 1 unit) beside the
+# logit's loss, weighted ttf_weight.  Assumed: 15 s covers the leads the rule's threshold gives (v3 on
+# detect-v2: median 5.2 s); 5 s puts the targets near 1.
+ttf_scale_s: 5.0
+ttf_horizon_s: 15.0
+ttf_weight: 1.0

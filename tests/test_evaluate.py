@@ -381,3 +381,29 @@ def test_a_suite_with_a_walking_family_runs_each_episode_in_its_env(tmp_path):
     walk = [r for r in recs if r["scenario"] == "mixed-walk-000"]
     assert all("distance_m" in r and "t_void_step" in r for r in walk)          # the walking env's scores
     assert all("distance_m" not in r for r in recs if r["scenario"] == "mixed-plate-000")
+
+
+def test_detect_fasm_plus_paper_posture_is_paper_posture(tmp_path):
+    """detect:fasm+paper-posture (paper-posture's rule with the paper's own trigger through the detector
+    interface) makes paper-posture's records, on hard-small episodes where it re-fires and moves the body."""
+    assert evaluate.main(["--policy", "paper-posture,detect:fasm+paper-posture", "--suite", "hard-small",
+                          "--episodes", "4", "--workers", "1", "--no-counterfactual", "--out", str(tmp_path)]) == 0
+    recs = [json.loads(line) for line in open(tmp_path / "episodes.jsonl")]
+    skip = set(evaluate.TIMING_FIELDS) | {"policy"}
+    by = {}
+    for r in recs:
+        by.setdefault(r["scenario"], []).append({k: v for k, v in r.items() if k not in skip})
+    assert len(by) == 4 and all(len(p) == 2 for p in by.values())
+    for pair in by.values():
+        assert pair[0] == pair[1]
+    assert max(r["n_commands"] for r in recs) >= 2            # a re-fire after the first touchdown is in the check
+
+
+def test_detect_plus_paper_posture_needs_the_posture_action():
+    import gymnasium as gym
+
+    from baselines.detect import DetectPolicy
+    env = gym.make("hexatip_gym/HexapodTip-v0", counterfactual=False)
+    with pytest.raises(ValueError, match="posture_action"):
+        DetectPolicy(env, "detect:fasm+paper-posture")
+    env.close()

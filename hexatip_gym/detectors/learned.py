@@ -5,7 +5,9 @@ Features per tick (observation only, 37): the world vertical in the body frame f
 flags, the estimated FASM margin / 45° (clipped to [−2, 2]) and three physics features of the support
 polygon from the same observation: the body tilt (rad), the ``zmp`` detector's centre-of-pressure score
 and the ``nesm`` detector's energy margin (m, both clipped to [−2, 2]).  Score: the network's logit
-(higher = tipping); it fires at ``threshold``.
+(higher = tipping); it fires at ``threshold``.  A model with ``ttf_scale_s`` in its JSON has a second
+output, the predicted time to the fall (``t_fall − t`` on falls), read by :meth:`LearnedDetector.time_to_fall`
+and scored as ``ttf_error_median_s`` at the detection time.
 
 Training (:mod:`hexatip_gym.detectors.train_learned`; ``python train.py --task detector`` or ``python -m
 hexatip_gym.detectors.train_learned``) on draws of ``detect-train`` (its own seed and ``--seed``-style
@@ -66,9 +68,16 @@ class FeatureMap:
                                 float(np.clip(self.nesm.update(obs), -2.0, 2.0))]])
 
 
+def n_heads(cfg: dict) -> int:
+    """1: the tipping logit; 2: the logit and the time-to-fall head (``ttf_scale_s`` units)."""
+    return 2 if cfg.get("ttf_scale_s") is not None else 1
+
+
 def build_net(cfg: dict) -> nn.Module:
     """Conv1d stack (kernel ``kernel``, dilations ``dilations``, ReLU) → mean over time → [dropout] →
-    linear logit.  ``dropout`` > 0 (training only; the identity in eval mode) shifts the last layer's key."""
+    linear head: output 0 the logit; with ``ttf_scale_s`` in ``cfg`` output 1 the predicted time to the
+    fall in units of ``ttf_scale_s`` (a second row of the same last layer: both read the same pooled
+    features).  ``dropout`` > 0 (training only; the identity in eval mode) shifts the last layer's key."""
     c, k = int(cfg["channels"]), int(cfg["kernel"])
     layers, c_in = [], int(cfg.get("features", N_FEATURES))
     for d in cfg.get("dilations", [1, 2]):
@@ -77,13 +86,14 @@ def build_net(cfg: dict) -> nn.Module:
     layers += [nn.AdaptiveAvgPool1d(1), nn.Flatten()]
     if float(cfg.get("dropout", 0.0)) > 0.0:
         layers.append(nn.Dropout(float(cfg["dropout"])))
-    return nn.Sequential(*layers, nn.Linear(c, 1))
+    return nn.Sequential(*layers, nn.Linear(c, n_heads(cfg)))
 
 
 def merge_members(nets: list[nn.Module], cfg: dict) -> nn.Module:
-    """One network whose logit is exactly the mean of ``nets``' logits (an ensemble of :func:`build_net`
-    members in one call): the first conv's output channels concatenated, the later convs grouped (one
-    group per member), the final linear over all members' pooled channels with weights / K."""
+    """One network whose outputs (logit, and time to fall when present) are exactly the mean of ``nets``'
+    outputs (an ensemble of :func:`build_net` members in one call): the first conv's output channels
+    concatenated, the later convs grouped (one group per member), the final linear over all members'
+    pooled channels with weights / K."""
     K, c = len(nets), int(cfg["channels"])
     convs = [[m for m in net if isinstance(m, nn.Conv1d)] for net in nets]
     lins = [next(m for m in net if isinstance(m, nn.Linear)) for net in nets]
@@ -95,7 +105,7 @@ def merge_members(nets: list[nn.Module], cfg: dict) -> nn.Module:
             merged.weight.copy_(torch.cat([cv[j].weight for cv in convs]))
             merged.bias.copy_(torch.cat([cv[j].bias for cv in convs]))
         layers += [merged, nn.ReLU()]
-    lin = nn.Linear(K * c, 1)
+    lin = nn.Linear(K * c, n_heads(cfg))
     with torch.no_grad():
         lin.weight.copy_(torch.cat([m.weight for m in lins], dim=1) / K)
         lin.bias.copy_(torch.stack([m.bias for m in lins]).mean(0))
@@ -137,6 +147,9 @@ def check_config(cfg, where) -> None:
     reach = (k - 1) * sum(dil) + 1
     if reach > window:
         bad(f"window {window} is shorter than the convs' receptive field ({reach} ticks)")
+    ttf = cfg.get("ttf_scale_s")
+    if ttf is not None and (isinstance(ttf, bool) or not isinstance(ttf, (int, float)) or not 0 < ttf < 1e4):
+        bad(f"ttf_scale_s must be a positive number of seconds, got {ttf!r}")
     thr = cfg.get("threshold")
     if isinstance(thr, bool) or not isinstance(thr, (int, float)) or not math.isfinite(thr):
         bad(f"threshold must be a finite number, got {thr!r}")
@@ -211,9 +224,16 @@ class LearnedDetector(_Base):
         self.std = np.asarray(self.cfg["std"], dtype=np.float32)
         self.window = int(self.cfg["window"])
         self.buf: deque = deque(maxlen=self.window)
+        self.ttf_scale = self.cfg.get("ttf_scale_s")
+        self._ttf: float | None = None
 
     def reset(self) -> None:
         self.buf.clear()
+        self._ttf = None
+
+    def time_to_fall(self) -> float | None:
+        """The time-to-fall head's prediction at the last :meth:`update` (s, ≥ 0), None without a head."""
+        return self._ttf
 
     def update(self, obs) -> float:
         f = (self.features(obs).astype(np.float32) - self.mean) / self.std
@@ -222,4 +242,7 @@ class LearnedDetector(_Base):
         self.buf.append(f)
         x = torch.from_numpy(np.stack(self.buf, axis=1)[None])
         with torch.no_grad():
-            return float(self.net(x)[0, 0])
+            out = self.net(x)[0]
+        if self.ttf_scale is not None:
+            self._ttf = max(0.0, float(out[1]) * float(self.ttf_scale))
+        return float(out[0])

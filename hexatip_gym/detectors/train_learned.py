@@ -21,21 +21,32 @@ from hexatip_gym.detectors.learned import MODELS_DIR, N_FEATURES, FeatureMap, bu
 from hexatip_gym.tuning import timely_threshold
 
 
-def collect(suite: str, episodes: int | None, workers: int, seed: int | None = None) -> list[dict]:
-    """Labelled no-intervention rollouts (:func:`hexatip_gym.detection.run_episode` with no detector,
-    keeping the observations): per episode ``obs``, ``times``, ``would_fall``, ``t_fall``, ``t_last``."""
+def collect(suite: str, episodes: int | None, workers: int, seed: int | None = None, detectors=(),
+            records_to: str | Path | None = None) -> list[dict]:
+    """Labelled no-intervention rollouts (:func:`hexatip_gym.detection.run_episode`, keeping the
+    observations): per episode ``obs``, ``times``, ``would_fall``, ``t_fall``, ``t_last``.
+
+    ``detectors`` (built-in names) are scored on the same rollouts and ``records_to`` receives their
+    records (``detection_episodes.jsonl``, without the observations) — what :mod:`hexatip_gym.tuning`
+    tunes on — so one collection of a training draw serves both the tuning and the learned detector."""
     from tqdm import tqdm
 
+    from hexatip_gym.detection import _det_specs, _init_worker
     from hexatip_gym.scenarios import suite_label, suite_scenarios, suite_seed
     scs = suite_scenarios(suite, seed=seed, episodes=episodes)
     label = suite_label(suite) if seed is None else f"{suite_label(suite)}@{int(seed)}"
     ref = suite_reference(suite)                 # t_last with the suite's reference recovery
-    jobs = [(label, i, sc, (), suite_seed(label, i), True, ref) for i, sc in enumerate(scs)]
+    specs = _det_specs(list(detectors))
+    jobs = [(label, i, sc, specs, suite_seed(label, i), True, ref) for i, sc in enumerate(scs)]
     if workers > 1:
-        with mp.get_context("spawn").Pool(workers) as pool:
+        with mp.get_context("spawn").Pool(workers, initializer=_init_worker) as pool:
             recs = list(tqdm(pool.imap(run_episode, jobs), total=len(jobs), desc=f"collect {label}"))
     else:
         recs = [run_episode(j) for j in tqdm(jobs, desc=f"collect {label}")]
+    if records_to is not None:
+        Path(records_to).parent.mkdir(parents=True, exist_ok=True)
+        with open(records_to, "w") as f:
+            f.writelines(json.dumps({k: v for k, v in r.items() if k not in ("obs", "times")}) + "\n" for r in recs)
     return [{"obs": r["obs"], "t": np.asarray(r["times"]), "fell": r["would_fall"], "t_fall": r["t_fall"],
              "t_last": r["t_last"], "scenario": r["scenario"]} for r in recs]
 
@@ -140,15 +151,35 @@ def tick_labels(ep: dict, label_mode: str = "t_last", horizon_s: float = 3.0, pr
     return np.ones(n, np.float32), w
 
 
-def _episode_scores(net, eps, cfg, mean, std) -> list[np.ndarray]:
-    out, w = [], int(cfg["window"])
+def _episode_scores(net, eps, cfg, mean, std, with_ttf: bool = False):
+    """Per episode the logit per tick (``with_ttf``: also the time-to-fall head's seconds, or None)."""
+    out, ttfs, w = [], [], int(cfg["window"])
+    scale = cfg.get("ttf_scale_s")
     with torch.no_grad():
         for ep in eps:
             xp = (_padded(ep, w) - mean[None]) / std[None]
             xw = xp[_window_index(len(ep["t"]), w)].transpose(0, 2, 1)
-            out.append(torch.cat([net(torch.from_numpy(xw[b:b + 4096].astype(np.float32)))[:, 0]
-                                  for b in range(0, len(xw), 4096)]).numpy())
-    return out
+            y = torch.cat([net(torch.from_numpy(xw[b:b + 4096].astype(np.float32)))
+                           for b in range(0, len(xw), 4096)]).numpy()
+            out.append(y[:, 0])
+            ttfs.append(np.maximum(0.0, y[:, 1] * scale) if scale is not None and y.shape[1] > 1 else None)
+    return (out, ttfs) if with_ttf else out
+
+
+def ttf_error_at_fire(scores, ttfs, eps, threshold: float) -> dict:
+    """The time-to-fall head at each fall's first tick with score ≥ θ (fired before the fall): median
+    |predicted − (t_fall − t_detect)| and median lead, as :mod:`hexatip_gym.detection` scores them."""
+    err, lead = [], []
+    for s, tt, e in zip(scores, ttfs, eps):
+        if not e["fell"] or tt is None:
+            continue
+        fire = np.flatnonzero(s >= threshold)
+        if fire.size and e["t"][fire[0]] < e["t_fall"]:
+            left = e["t_fall"] - e["t"][fire[0]]
+            lead.append(left)
+            err.append(abs(float(tt[fire[0]]) - left))
+    return {"ttf_error_median_s": float(np.median(err)) if err else math.nan,
+            "lead_median_s": float(np.median(lead)) if lead else math.nan, "ttf_falls": len(err)}
 
 
 def fasm_scores(eps: list[dict], obs_names: list[str], xi_f_deg: float = 20.0) -> list[np.ndarray]:
@@ -206,19 +237,43 @@ def stratified_folds(eps: list[dict], k: int, rng: np.random.Generator) -> np.nd
     return fold
 
 
-def _window_set(eps, w, mean, std, lab):
-    """(padded normalised ticks, window start indices, labels, weights) over ``eps`` (kept ticks only)."""
-    xs, idx, ys, ws, off = [], [], [], [], 0
+def ttf_labels(ep: dict, horizon_s: float, scale_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """(target, weight) per tick of the time-to-fall head: on a fall, every tick of its last ``horizon_s``
+    has target ``(t_fall − t) / scale_s`` and the episode's weight 1 shared among them; elsewhere weight 0."""
+    t, n = np.asarray(ep["t"]), len(ep["t"])
+    target, w = np.zeros(n, np.float32), np.zeros(n, np.float32)
+    if ep["fell"] and ep["t_fall"] is not None:
+        left = ep["t_fall"] - t
+        on = (left >= 0.0) & (left <= horizon_s)
+        target[on] = left[on] / scale_s
+        if on.any():
+            w[on] = 1.0 / on.sum()
+    return target, w
+
+
+def _window_set(eps, w, mean, std, lab, ttf=None):
+    """(padded normalised ticks, window start indices, labels, weights[, ttf targets, ttf weights]) over
+    ``eps``: the ticks the tipping labels keep, plus (``ttf`` = {horizon_s, scale_s}) those the
+    time-to-fall head trains on (each with weight 0 in the other loss)."""
+    xs, idx, ys, ws, ts, tws, off = [], [], [], [], [], [], 0
     for ep in eps:
         y, wt = tick_labels(ep, **lab)
-        keep = wt > 0
+        tt, tw = ttf_labels(ep, **ttf) if ttf else (np.zeros_like(wt), np.zeros_like(wt))
+        keep = (wt > 0) | (tw > 0)
         xs.append((_padded(ep, w) - mean[None]) / std[None])
         idx.append(_window_index(len(ep["t"]), w)[keep] + off)
         ys.append(y[keep])
         ws.append(wt[keep])
+        ts.append(tt[keep])
+        tws.append(tw[keep])
         off += len(ep["t"]) + w - 1
     X = torch.from_numpy(np.concatenate(xs).astype(np.float32))
-    return X, torch.from_numpy(np.concatenate(idx)), torch.from_numpy(np.concatenate(ys)), np.concatenate(ws)
+    out = (X, torch.from_numpy(np.concatenate(idx)), torch.from_numpy(np.concatenate(ys)), np.concatenate(ws))
+    if not ttf:
+        return out
+    tw = np.concatenate(tws)
+    tw = tw * (np.count_nonzero(tw) / tw.sum()) if tw.sum() > 0 else tw        # mean 1 over its own ticks
+    return (*out, torch.from_numpy(np.concatenate(ts)), torch.from_numpy(tw.astype(np.float32)))
 
 
 def _class_balanced(y: torch.Tensor, w: np.ndarray) -> torch.Tensor:
@@ -230,24 +285,43 @@ def _class_balanced(y: torch.Tensor, w: np.ndarray) -> torch.Tensor:
     return w * (len(w) / w.sum())
 
 
+def _member_loss(net, xb, y, w, tt, tw, ttf_weight: float, reduce: str = "mean") -> torch.Tensor:
+    """Weighted BCE of the logit (+ ``ttf_weight`` × weighted Huber of the time-to-fall head, δ = 1 in
+    ``ttf_scale_s`` units, when the net has that head)."""
+    out = net(xb)
+    loss = nn.functional.binary_cross_entropy_with_logits(out[:, 0], y, reduction="none") * w
+    if tt is not None and out.shape[1] > 1:
+        loss = loss + ttf_weight * nn.functional.huber_loss(out[:, 1], tt, reduction="none", delta=1.0) * tw
+    return loss.mean() if reduce == "mean" else loss.sum()
+
+
 def fit_member(tr: list[dict], es: list[dict], cfg: dict, mean, std, lab: dict, seed: int, lr: float = 1e-3,
                weight_decay: float = 1e-3, aug_noise: float = 0.0, max_epochs: int = 30, patience: int = 4,
-               minutes: float = 6.0, batch: int = 512) -> tuple[nn.Module, dict]:
+               minutes: float = 6.0, batch: int = 512, ttf: dict | None = None,
+               ttf_weight: float = 1.0) -> tuple[nn.Module, dict]:
     """One network trained on ``tr`` (weighted BCE on the :func:`tick_labels` windows, class-balanced;
-    Gaussian input noise ``aug_noise`` in normalised units), early-stopped on the weighted loss over
-    ``es`` (``patience`` epochs without improvement; the best epoch's weights are kept)."""
+    with ``ttf`` = {horizon_s, scale_s} also the time-to-fall head on :func:`ttf_labels`, weighted
+    ``ttf_weight``; Gaussian input noise ``aug_noise`` in normalised units), early-stopped on the
+    weighted loss over ``es`` (``patience`` epochs without improvement; the best epoch's weights kept)."""
     torch.manual_seed(seed)
     rng = np.random.default_rng(seed)
     w = int(cfg["window"])
-    XA, It, Yt, Wt = _window_set(tr, w, mean, std, lab)
-    Wt = _class_balanced(Yt, Wt)
-    XE, Ie, Ye, We = _window_set(es, w, mean, std, lab) if es else (None, None, None, None)
-    We = _class_balanced(Ye, We) if es else None
+
+    def windows(eps):
+        ws = _window_set(eps, w, mean, std, lab, ttf)
+        ws = ws if ttf else (*ws, None, None)
+        return (*ws[:3], _class_balanced(ws[2], ws[3]), *ws[4:])
+
+    XA, It, Yt, Wt, Tt, TWt = windows(tr)
+    XE, Ie, Ye, We, Te, TWe = windows(es) if es else (None,) * 6
     net = build_net(cfg)
     opt = torch.optim.AdamW(net.parameters(), lr=lr, weight_decay=weight_decay)
-    bce = nn.BCEWithLogitsLoss(reduction="none")
     t0, losses, es_losses, best, best_state, since = time.perf_counter(), [], [], math.inf, None, 0
     gen = torch.Generator().manual_seed(seed)
+
+    def part(a, i):
+        return None if a is None else a[i]
+
     for epoch in range(max_epochs):
         if time.perf_counter() - t0 > 60.0 * minutes:
             break
@@ -260,7 +334,7 @@ def fit_member(tr: list[dict], es: list[dict], cfg: dict, mean, std, lab: dict, 
             if aug_noise > 0:
                 xb = xb + aug_noise * torch.randn(xb.shape, generator=gen)
             opt.zero_grad()
-            loss = (bce(net(xb)[:, 0], Yt[i]) * Wt[i]).mean()
+            loss = _member_loss(net, xb, Yt[i], Wt[i], part(Tt, i), part(TWt, i), ttf_weight)
             loss.backward()
             opt.step()
             tot += float(loss.detach()) * len(i)
@@ -270,7 +344,9 @@ def fit_member(tr: list[dict], es: list[dict], cfg: dict, mean, std, lab: dict, 
             continue
         net.eval()
         with torch.no_grad():
-            el = sum(float((bce(net(XE[Ie[b:b + 4096]].transpose(1, 2))[:, 0], Ye[b:b + 4096]) * We[b:b + 4096]).sum())
+            el = sum(float(_member_loss(net, XE[Ie[b:b + 4096]].transpose(1, 2), Ye[b:b + 4096], We[b:b + 4096],
+                                        part(Te, slice(b, b + 4096)), part(TWe, slice(b, b + 4096)), ttf_weight,
+                                        reduce="sum"))
                      for b in range(0, len(Ie), 4096)) / len(Ie)
         es_losses.append(el)
         if el < best - 1e-6:
@@ -380,7 +456,8 @@ def train_learned_detector(out_path: str | Path = MODELS_DIR / "detector_cnn.pt"
                            pre_s: float = 2.0, post_weight: float = 0.25, unrecoverable_weight: float = 0.5,
                            pos_stride: int = 1, folds: int = 0, es_frac: float = 0.15, patience: int = 4,
                            dropout: float = 0.0, lr: float = 2e-3, weight_decay: float = 1e-4,
-                           aug_noise: float = 0.0) -> dict:
+                           aug_noise: float = 0.0, ttf_scale_s: float | None = None, ttf_horizon_s: float = 15.0,
+                           ttf_weight: float = 1.0) -> dict:
     """Collect ``suite`` (or load ``data``), train, calibrate, write ``out_path`` (+ ``.json``); return the
     JSON record.
 
@@ -397,12 +474,18 @@ def train_learned_detector(out_path: str | Path = MODELS_DIR / "detector_cnn.pt"
            "horizon_s": horizon_s, "features": N_FEATURES}
     if dropout > 0:
         cfg["dropout"] = float(dropout)
+    ttf = None
+    if ttf_scale_s is not None:                  # the time-to-fall head (learned.n_heads)
+        cfg["ttf_scale_s"] = float(ttf_scale_s)
+        ttf = {"horizon_s": float(ttf_horizon_s), "scale_s": float(ttf_scale_s), "weight": float(ttf_weight)}
     lab = {"label_mode": label_mode, "horizon_s": horizon_s, "pre_s": pre_s, "post_weight": post_weight,
            "unrecoverable_weight": unrecoverable_weight, "neg_stride": neg_stride, "pos_stride": pos_stride}
     if folds and folds > 1:
         return _train_cross_fitted(eps, names, cfg, lab, rng, seed, out_path, suite, draws, t_collect, t_feat,
                                    min_timely, folds, es_frac, patience, dropout, lr, weight_decay, aug_noise,
-                                   max_epochs, minutes)
+                                   max_epochs, minutes, ttf)
+    if ttf is not None:
+        raise ValueError("the time-to-fall head (ttf_scale_s) needs cross-fitting (folds >= 2)")
     return _train_split(eps, names, cfg, rng, seed, out_path, suite, t_collect, t_feat, min_timely, val_frac,
                         horizon_s, neg_stride, lr, weight_decay, max_epochs, minutes)
 
@@ -464,11 +547,13 @@ def _train_split(eps, names, cfg, rng, seed, out_path, suite, t_collect, t_feat,
 
 
 def _train_cross_fitted(eps, names, cfg, lab, rng, seed, out_path, suite, draws, t_collect, t_feat, min_timely,
-                        folds, es_frac, patience, dropout, lr, weight_decay, aug_noise, max_epochs, minutes) -> dict:
+                        folds, es_frac, patience, dropout, lr, weight_decay, aug_noise, max_epochs, minutes,
+                        ttf=None) -> dict:
     allx = np.concatenate([ep["x"] for ep in eps])       # normalisation: every episode's ticks (no labels)
     mean, std = allx.mean(0), allx.std(0) + 1e-3
     fold = stratified_folds(eps, folds, rng)
-    members, oof, logs = [], [None] * len(eps), []
+    members, oof, oof_ttf, logs = [], [None] * len(eps), [None] * len(eps), []
+    head = {"horizon_s": ttf["horizon_s"], "scale_s": ttf["scale_s"]} if ttf else None
     t_train0 = time.perf_counter()
     for k in range(folds):
         rest = np.flatnonzero(fold != k)
@@ -477,10 +562,11 @@ def _train_cross_fitted(eps, names, cfg, lab, rng, seed, out_path, suite, draws,
         es = [eps[i] for i in rest[es_mask]]
         net, log = fit_member(tr, es, cfg, mean, std, lab, seed + k, lr=lr, weight_decay=weight_decay,
                               aug_noise=aug_noise, max_epochs=max_epochs, patience=patience,
-                              minutes=minutes / folds)
+                              minutes=minutes / folds, ttf=head, ttf_weight=ttf["weight"] if ttf else 1.0)
         held = np.flatnonzero(fold == k)
-        for i, s in zip(held, _episode_scores(net, [eps[i] for i in held], cfg, mean, std)):
-            oof[i] = s
+        sc, tt = _episode_scores(net, [eps[i] for i in held], cfg, mean, std, with_ttf=True)
+        for i, s, t in zip(held, sc, tt):
+            oof[i], oof_ttf[i] = s, t
         members.append(net)
         logs.append({"fold": k, "train_episodes": len(tr), "es_episodes": len(es), "held_out": int(held.size), **log})
     t_train = time.perf_counter() - t_train0
@@ -491,8 +577,10 @@ def _train_cross_fitted(eps, names, cfg, lab, rng, seed, out_path, suite, draws,
             f"of all {len(eps)} training-draw episodes, each scored by the member that did not train on it) is "
             f">= {target:g}" + (" = the paper's fasm timely rate on the same episodes" if min_timely == "fasm" else "")
             + "; applied to the members' mean logit; test suites never used")
+    if ttf:
+        cal.update({"oof_" + k: v for k, v in ttf_error_at_fire(oof, oof_ttf, eps, cal["threshold"]).items()})
     rec = {**cfg, "members": folds, "mean": mean.tolist(), "std": std.tolist(), "threshold": cal["threshold"],
-           "threshold_rule": rule, "labels": lab,
+           "threshold_rule": rule, "labels": lab, **({"ttf_head": ttf} if ttf else {}),
            "training": {"suite": suite, "draws": draws, "episodes": len(eps), "folds": folds, "seed": seed,
                         "lr": lr, "weight_decay": weight_decay, "aug_noise": aug_noise, "dropout": dropout,
                         "es_frac": es_frac, "patience": patience, "members": logs, "collect_s": t_collect,
@@ -531,7 +619,9 @@ def run_from_config(cfg: dict) -> dict:
               f"in {t['train_s']:.0f} s (collect {t['collect_s'] or 0:.0f} s, featurize {t['featurize_s']:.0f} s); "
               f"threshold {rec['threshold']:.3f}: out-of-fold FAR {t['oof_far']:.3f} (fasm {t['fasm_oof_far']:.3f}), "
               f"timely {t['oof_timely']:.3f} ({t['oof_recoverable']} recoverable), AUC {t['oof_auc']:.3f} "
-              f"(fasm {t['fasm_oof_auc']:.3f})")
+              f"(fasm {t['fasm_oof_auc']:.3f})" + (
+                  f"; time to fall at the first fire: median error {t['oof_ttf_error_median_s']:.2f} s, median "
+                  f"lead {t['oof_lead_median_s']:.2f} s ({t['oof_ttf_falls']} falls)" if "oof_ttf_falls" in t else ""))
     else:
         print(f"trained {t['epochs']} epochs on {t['windows']} windows in {t['train_s']:.0f} s "
               f"(collect {t['collect_s'] or 0:.0f} s); threshold {rec['threshold']:.3f}: validation FAR {t['val_far']:.3f}, "
@@ -551,7 +641,24 @@ def main(argv=None) -> None:
     p.add_argument("--threads", type=int, default=1)
     p.add_argument("--data", default=None, help="an .npz of collected episodes to train on (skips the collection)")
     p.add_argument("--save-data", default=None, help="write the collected episodes to this .npz")
+    p.add_argument("--collect-only", action="store_true", help="collect --suite [--draw-seed] into --save-data and stop")
+    p.add_argument("--draw-seed", type=int, default=None, help="a --seed-style re-draw of --suite (training seeds only)")
+    p.add_argument("--detectors", default="", help="with --collect-only: built-ins scored on the same rollouts")
+    p.add_argument("--records-out", default=None, help="with --collect-only: their detection_episodes.jsonl")
     a = p.parse_args(argv)
+    if a.collect_only:
+        if not a.save_data:
+            p.error("--collect-only needs --save-data")
+        if not a.suite.endswith("-train"):
+            p.error(f"--suite {a.suite}: the learned detector trains on training draws (a '-train' suite) only")
+        t0 = time.perf_counter()
+        eps = collect(a.suite, a.episodes, a.workers, seed=a.draw_seed,
+                      detectors=[d for d in a.detectors.split(",") if d], records_to=a.records_out)
+        save_data(eps, a.save_data, _obs_names())
+        print(f"collected {len(eps)} episodes ({sum(e['fell'] for e in eps)} falls, "
+              f"{sum(e['fell'] and e['t_last'] is not None for e in eps)} recoverable) in "
+              f"{time.perf_counter() - t0:.0f} s -> {a.save_data}")
+        return
     run_from_config({"out_path": a.out, "episodes": a.episodes, "seed": a.seed, "minutes": a.minutes, "suite": a.suite,
                      "workers": a.workers, "threads": a.threads, "data": a.data, "save_data_to": a.save_data})
 
