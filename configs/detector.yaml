@@ -31,9 +31,13 @@ es_frac: 0.15
 patience: 4
 max_epochs: 25
 minutes: 40.0              # training wall-time cap (all members)
-# Threshold rule (a priori, recorded in the model JSON): the highest threshold whose out-of-fold timely rate
-# over all recoverable falls of the training draws equals the paper's fasm timely rate on the same episodes.
-min_timely: fasm
+# Threshold rule (recorded in the model JSON): the highest threshold whose out-of-fold timely rate over all
+# recoverable falls of the training draws is >= 0.95 -- issue #25's operating point, and the target every
+# built-in is tuned to (python -m hexatip_gym.tuning --target 0.95).  (v3: the paper's fasm timely rate on the
+# same episodes, 1.0 here: on detect-v2-train that puts the threshold at the single hardest of 189
+# recoverable falls, out-of-fold score -2.02 where the next is -0.12 and the tenth 4.17; decided on the
+# training draws' out-of-fold scores, before any test draw was run.)
+min_timely: 0.95
 # Network and regularisation
 window: 50                 # 1 s of 0.02 s ticks
 channels: 32

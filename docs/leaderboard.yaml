@@ -11,12 +11,22 @@ runs:
     out: docs/job/test
     args: >-
       --suite hard-job --workers 2 --no-counterfactual
-      --policy none,crouch-t0,legs-down-t0,crouch-legs-t0,stop-walking,paper,paper-repeat,paper-posture,paper-guard,detect:learned+paper,oracle-any
+      --policy none,crouch-t0,legs-down-t0,crouch-legs-t0,stop-walking,paper,paper-repeat,paper-posture,paper-guard,oracle-any
   - name: job-test2
     out: docs/job/test2
     args: >-
       --suite hard-job --seed 2 --workers 2 --no-counterfactual
-      --policy none,crouch-t0,legs-down-t0,crouch-legs-t0,stop-walking,paper,paper-repeat,paper-posture,paper-guard,detect:learned+paper,oracle-any
+      --policy none,crouch-t0,legs-down-t0,crouch-legs-t0,stop-walking,paper,paper-repeat,paper-posture,paper-guard,oracle-any
+  - name: job-test-detect
+    out: docs/job/test-detect
+    args: >-
+      --suite hard-job --workers 2 --no-counterfactual
+      --policy detect:learned+paper,detect:learned+paper-posture
+  - name: job-test2-detect
+    out: docs/job/test2-detect
+    args: >-
+      --suite hard-job --seed 2 --workers 2 --no-counterfactual
+      --policy detect:learned+paper,detect:learned+paper-posture
   - name: job-test-jobppo
     out: docs/job/test-jobppo
     args: >-
@@ -52,6 +62,11 @@ runs:
   - name: detect-v2
     out: docs/detection/v2/detect-v2
     args: --detectors all --suite detect-v2 --workers 2
+    report: scripts/detection_report.py {out}
+  - name: detect-v2-seed1
+    out: docs/detection/v2/detect-v2-seed1
+    args: --detectors all --suite detect-v2 --seed 1 --workers 2
+    report: scripts/detection_report.py {out}
   # the physics checks (a script, not hexatip-evaluate: its printed report is the record)
   - name: physics-roll
     out: docs/physics/roll
@@ -72,7 +87,7 @@ recovery:
       are evaluated as shipped.
     saturated: []
     policies: [none, crouch-t0, legs-down-t0, crouch-legs-t0, stop-walking, paper, paper-repeat, paper-posture,
-               paper-guard, "detect:learned+paper", "job-ppo:models/job_ppo_s0.zip", "job-ppo:models/job_ppo_s1.zip",
+               paper-guard, "detect:learned+paper", "detect:learned+paper-posture", "job-ppo:models/job_ppo_s0.zip", "job-ppo:models/job_ppo_s1.zip",
                "job-ppo:models/job_ppo_s2.zip", oracle-any]
     # job-ppo s1: the best of the three seeds on the development draw (docs/ppo/job/dev_scores.md), chosen there
     paired:
@@ -85,13 +100,15 @@ recovery:
       - ["detect:learned+paper", none]
       - ["detect:learned+paper", crouch-t0]
       - ["detect:learned+paper", paper]
+      - ["detect:learned+paper-posture", paper-posture]
+      - ["detect:learned+paper-posture", none]
       - ["job-ppo:models/job_ppo_s1.zip", paper-guard]
       - ["job-ppo:models/job_ppo_s1.zip", none]
       - [oracle-any, none]
       - [oracle-any, "job-ppo:models/job_ppo_s1.zip"]
     draws:
-      - {draw: hard-job, records: [docs/job/test/episodes.jsonl, docs/job/test-jobppo/episodes.jsonl], command: "hexatip-evaluate --suite hard-job --no-counterfactual --policy ... (scripts/reproduce.py --only job-test)"}
-      - {draw: hard-job --seed 2, records: [docs/job/test2/episodes.jsonl, docs/job/test2-jobppo/episodes.jsonl], command: "hexatip-evaluate --suite hard-job --seed 2 --no-counterfactual --policy ... (scripts/reproduce.py --only job-test2)"}
+      - {draw: hard-job, records: [docs/job/test/episodes.jsonl, docs/job/test-detect/episodes.jsonl, docs/job/test-jobppo/episodes.jsonl], command: "hexatip-evaluate --suite hard-job --no-counterfactual --policy ... (scripts/reproduce.py --only job-test)"}
+      - {draw: hard-job --seed 2, records: [docs/job/test2/episodes.jsonl, docs/job/test2-detect/episodes.jsonl, docs/job/test2-jobppo/episodes.jsonl], command: "hexatip-evaluate --suite hard-job --seed 2 --no-counterfactual --policy ... (scripts/reproduce.py --only job-test2)"}
 detection:
   - title: tip-over detection (detect)
     about: >
@@ -101,14 +118,15 @@ detection:
     draws:
       - {draw: detect, csv: docs/detection/detect/detection.csv, command: "hexatip-evaluate --detectors all --suite detect (scripts/reproduce.py --only detect)"}
       - {draw: detect --seed 1, csv: docs/detection/detect-seed1/detection.csv, command: "hexatip-evaluate --detectors all --suite detect --seed 1 (scripts/reproduce.py --only detect-seed1)"}
-  - title: tip-over detection v2 (detect-v2, one test draw; issue #25)
+  - title: tip-over detection v2 (detect-v2, two test draws; issue #25)
     about: >
       300 episodes in two families (tipping: tripods across the tipping axis, 30–40° peaks; mixed: detect's
       draw), plates past the friction angle re-drawn, t_last with the better of the paper's leg move and
       paper-posture (configs/scenarios/detect-v2.yaml, fixed on the development draw seed 99176,
-      docs/detection/v2/README.md). Every built-in at its default and at the threshold tuned on detect-train
-      by the learned detector's rule (configs/detectors/tuned.yaml); the learned detector (v3, trained on v1
-      labels) at its own threshold. Made on the detection-v2 branch before its merge (no commit in run.json);
-      `scripts/reproduce.py --only detect-v2` re-runs it.
+      docs/detection/v2/README.md). Every built-in at its default and at the threshold tuned on the two
+      detect-v2-train draws by the learned detector's rule (configs/detectors/tuned.yaml); the learned
+      detector (v4: trained on those draws' labels, with a time-to-fall head) at its own threshold.
+      Per-family rows, FAR at timely ≥ 0.95 and the paired differences: each draw's report.md.
     draws:
       - {draw: detect-v2, csv: docs/detection/v2/detect-v2/detection.csv, command: "hexatip-evaluate --detectors all --suite detect-v2 (scripts/reproduce.py --only detect-v2)"}
+      - {draw: detect-v2 --seed 1, csv: docs/detection/v2/detect-v2-seed1/detection.csv, command: "hexatip-evaluate --detectors all --suite detect-v2 --seed 1 (scripts/reproduce.py --only detect-v2-seed1)"}

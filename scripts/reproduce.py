@@ -7,7 +7,9 @@ regenerate them (scripts/leaderboard.py).
 
 The runs are docs/leaderboard.yaml's ``runs:``: a name, the ``hexatip-evaluate`` arguments and the
 output directory (``--out`` and ``--overwrite`` are added here) — or a ``script:`` (a repository script
-and its arguments, e.g. the physics checks), whose printed report is saved as ``OUT/report.txt``.  Each run directory gets ``run.json``:
+and its arguments, e.g. the physics checks), whose printed report is saved as ``OUT/report.txt``.  A run's
+optional ``report:`` (a script; ``{out}`` is its output directory) runs after it and is saved as
+``OUT/report.md`` (the detection track's tables).  Each run directory gets ``run.json``:
 the command, the commit (``git rev-parse HEAD``, with ``-dirty`` for uncommitted changes), the numerics
 version and the wall time — the leaderboard prints the commit beside its table.
 """
@@ -81,6 +83,13 @@ def main(argv=None) -> int:
         if rc not in (0, 1) or not made:
             print(f"reproduce: {r['name']} failed (exit {rc}{'' if made else ', no table written'})", file=sys.stderr)
             return rc or 1
+        if r.get("report"):                       # a script that turns the run's records into OUT/report.md
+            rep = ["python", *shlex.split(r["report"].format(out=r["out"]))]
+            proc = subprocess.run([sys.executable, *rep[1:]], cwd=ROOT, capture_output=True, text=True)
+            if proc.returncode != 0:
+                print(f"reproduce: {r['name']}'s report failed: {proc.stderr.strip()[-500:]}", file=sys.stderr)
+                return proc.returncode
+            (out / "report.md").write_text(f"<!-- made by: {shlex.join(rep)} -->\n{proc.stdout}")
     if not args.list:
         from leaderboard import main as board      # scripts/leaderboard.py, beside this file
         return board([])

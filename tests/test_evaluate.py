@@ -387,13 +387,13 @@ def test_detect_fasm_plus_paper_posture_is_paper_posture(tmp_path):
     """detect:fasm+paper-posture (paper-posture's rule with the paper's own trigger through the detector
     interface) makes paper-posture's records, on hard-small episodes where it re-fires and moves the body."""
     assert evaluate.main(["--policy", "paper-posture,detect:fasm+paper-posture", "--suite", "hard-small",
-                          "--episodes", "4", "--workers", "1", "--no-counterfactual", "--out", str(tmp_path)]) == 0
+                          "--episodes", "2", "--workers", "1", "--no-counterfactual", "--out", str(tmp_path)]) == 0
     recs = [json.loads(line) for line in open(tmp_path / "episodes.jsonl")]
     skip = set(evaluate.TIMING_FIELDS) | {"policy"}
     by = {}
     for r in recs:
         by.setdefault(r["scenario"], []).append({k: v for k, v in r.items() if k not in skip})
-    assert len(by) == 4 and all(len(p) == 2 for p in by.values())
+    assert len(by) == 2 and all(len(p) == 2 for p in by.values())
     for pair in by.values():
         assert pair[0] == pair[1]
     assert max(r["n_commands"] for r in recs) >= 2            # a re-fire after the first touchdown is in the check

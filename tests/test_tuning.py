@@ -141,7 +141,9 @@ def test_the_shipped_tuned_file_loads_and_says_where_it_came_from():
     assert set(tuned) == {"fasm", "fasm-ttf", "tilt", "zmp", "nesm"}
     raw = yaml.safe_load(TUNED_CONFIG.read_text())
     for entry in raw.values():
-        assert "on detect-train" in entry["threshold"]["source"]
+        src = entry["threshold"]["source"]
+        draws = src.split(" on ", 1)[1].split(":")[0]           # "detect-v2-train (300 episodes), …"
+        assert all(d.strip().split(" ")[0].split("@")[0].endswith("-train") for d in draws.split("),") if d.strip())
         assert entry["training"]["timely"] >= entry["training"]["target"]
         assert entry["training"]["far"] <= 1.0 and entry["training"]["recoverable"] > 0
 
