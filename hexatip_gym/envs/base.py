@@ -397,12 +397,13 @@ class HexapodEnv(RecoveryCommandMixin, SnapshotMixin, RenderMixin, gym.Env):
                 rewards["command"] = -self.w_command
         return rewards, events
 
-    def _end_step(self, rewards: dict, events: dict) -> tuple:
-        """After the tick: measure, score, reward, termination and info → step()'s 5-tuple."""
+    def _end_step(self, rewards: dict, events: dict, measured: tuple | None = None) -> tuple:
+        """After the tick: measure, score, reward, termination and info → step()'s 5-tuple.
+        ``measured``: this tick's (truth, estimate), already measured (the vector env's batched call)."""
         if self.sim_error is not None:
             out = self._failed_step(rewards)
         else:
-            out = self._finish_step(rewards, events)
+            out = self._finish_step(rewards, events, measured=measured)
         self.driver.end_step(out[-1], self.sim)
         self._over = bool(out[2] or out[3])
         return out
@@ -419,9 +420,13 @@ class HexapodEnv(RecoveryCommandMixin, SnapshotMixin, RenderMixin, gym.Env):
         obs = np.nan_to_num(self._obs(truth, est), nan=0.0, posinf=0.0, neginf=0.0)
         return obs, float(sum(rewards.values())), False, True, info
 
-    def _finish_step(self, rewards: dict, events: dict, observe: bool = True, scored: bool = False) -> tuple:
+    def _finish_step(self, rewards: dict, events: dict, observe: bool = True, scored: bool = False,
+                     measured: tuple | None = None) -> tuple:
         if observe:
-            truth, est = self._measure()
+            if measured is None:
+                truth, est = self._measure()
+            else:
+                truth, est = self._last = measured
             self._update_swing(events)
         elif scored:             # step_unobserved(scored=True): the true FASM only where a score reads it
             # (_update_swing first: it reads the reading and changes no simulator state that the

@@ -56,14 +56,21 @@ def ground_truth(sim: HexapodSim, control: ControlParams, slip: SlipTracker, sta
     eb = np.empty(n)                # edge angles
     ib = np.empty(n, dtype=np.intp)  # support legs
     prot = sim.platform_rot()
-    st, k, m, a0, a1, mg, sd, rel, tilt, peak, sl = _kf.ground_truth(
-        found, f, pos, control.contact_threshold ** 2, sim.cog(), sim.torso_rot(), prot,
-        sim.data.xpos[sim.platform_id], sim.total_mass(), _G, margin, static, NO_SUPPORT_DEG,
-        slip.ref, slip.on, on, fb, eb, ib)
+    res = _kf.ground_truth(found, f, pos, control.contact_threshold ** 2, sim.cog(), sim.torso_rot(), prot,
+                           sim.data.xpos[sim.platform_id], sim.total_mass(), _G, margin, static, NO_SUPPORT_DEG,
+                           slip.ref, slip.on, on, fb, eb, ib)
+    return truth_dict(sim, control, slip, res, bool(sim.body_platform_contact()), on, fb, eb, ib, margin)
+
+
+def truth_dict(sim: HexapodSim, control: ControlParams, slip: SlipTracker, res: tuple, torso_hit: bool,
+               on: np.ndarray, fb: np.ndarray, eb: np.ndarray, ib: np.ndarray, margin: bool = True) -> dict:
+    """:func:`ground_truth`'s dict from its kernel's results ``res`` and buffers (also the vector env's,
+    whose one kernel call measures all its robots: kernel/batch.py); a failed FASM raises here."""
+    st, _k, m, a0, a1, mg, sd, rel, tilt, peak, sl = res
     if st:
-        _fail(st, sim, prot)
+        _fail(st, sim, sim.platform_rot())
     slip.on = on
-    torso_hit = bool(sim.body_platform_contact())
+    n = on.shape[0]
     return {"margin": mg, "static": sd, "torso_hit": torso_hit, "edges": eb[:m] if a0 else eb[:0],
             "support": fb[3 + n:3 + n + m], "support_legs": ib[:m], "cog": fb[2],
             "net_force": fb[0] if margin else None, "net_moment": fb[1] if margin else None,
@@ -85,8 +92,14 @@ def estimate(rd: Reading, control: ControlParams, effective: bool = True) -> dic
 
     ``effective=False`` (a lean info, where nothing reads them): the effective support legs are None."""
     on = np.empty(rd.force.shape[0], dtype=bool)
-    st, k, mg, a0, a1, e0, e1 = _kf.estimate(rd.force, rd.feet, rd.cog, control.contact_threshold,
-                                              NO_SUPPORT_DEG, on)
+    res = _kf.estimate(rd.force, rd.feet, rd.cog, control.contact_threshold, NO_SUPPORT_DEG, on)
+    return estimate_dict(res, on, effective)
+
+
+def estimate_dict(res: tuple, on: np.ndarray, effective: bool) -> dict:
+    """:func:`estimate`'s dict from its kernel's results ``res`` (status, k, margin, a0, a1, e0, e1) and
+    contacts ``on`` (also the vector env's: kernel/batch.py); a failed FASM raises here."""
+    st, k, mg, a0, a1, e0, e1 = res
     if st:
         fasm_mod._raise_status(st)
     if k < 2:

@@ -33,14 +33,13 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from hexatip_gym.commands import ACTION_KEYS, parse_action
+from hexatip_gym.envs.vector_batch import BatchSense, InfoBatch, put_info_value
 from hexatip_gym.sim.simulator import SimulationDiverged
 
 
-_MISSING = object()
 # what step() takes (the batched form is action_space.sample()'s)
 VECTOR_LAYOUT = ("a dict of arrays recover ({n},), leg ({n},), foothold ({n}, 2), swing_time ({n}, 1), "
                  "or a sequence of {n} single-robot actions")
-_SCALARS = (int, float, bool)
 
 
 def _physics(sims: list) -> None:
@@ -71,33 +70,6 @@ def robot_seeds(seed, n: int) -> list:
     return seeds
 
 
-def put_info_value(array: np.ndarray, i: int, value) -> np.ndarray:
-    """``array[i] = value`` for a vector info array, or, where that would fail or change the value — None
-    beside numbers (two robots ending on one step, one with a ``chosen_leg`` and one without), a float
-    in an int or bool array (numpy would truncate it), another shape — the array made an object array
-    of the robots' values first (the ``"_key"`` mask still says which are set).  Returns the array."""
-    if array.dtype != object:
-        if value is None or (array.dtype.kind in "iub" and isinstance(value, (float, np.floating))):
-            array = _as_object(array)
-        else:
-            try:
-                array[i] = value
-                return array
-            except (TypeError, ValueError):
-                array = _as_object(array)
-    array[i] = value
-    return array
-
-
-def _as_object(array: np.ndarray) -> np.ndarray:
-    if array.ndim == 1:
-        return array.astype(object)
-    out = np.empty(len(array), dtype=object)
-    for k in range(len(array)):
-        out[k] = array[k]
-    return out
-
-
 class HexapodVectorEnv(VectorEnv):
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
 
@@ -122,18 +94,19 @@ class HexapodVectorEnv(VectorEnv):
         self.num_threads = n
         self._pool = ThreadPoolExecutor(n, thread_name_prefix="hexatip-physics") if n > 1 else None
         self._autoreset = np.zeros(self.num_envs, dtype=bool)
-        self._mask_keys: dict = {}          # info key -> "_key" (see _add_info)
+        self._mask_keys: dict = {}          # info key -> "_key" (see InfoBatch)
+        self._sense = BatchSense(self.num_envs)
         self._obs = np.zeros((self.num_envs, *self.single_observation_space.shape), dtype=np.float32)
 
     # ------------------------------------------------------------------ gym.vector API
     def reset(self, *, seed: int | list | None = None, options: dict | None = None):
         seeds = robot_seeds(seed, self.num_envs)
-        infos: dict = {}
+        infos = InfoBatch(self.num_envs, self._mask_keys)
         for k, (env, s) in enumerate(zip(self.envs, seeds)):
             self._obs[k], info = env.reset(seed=s, options=options)
-            infos = self._add_info(infos, info, k)
+            infos.add(info, k)
         self._autoreset[:] = False
-        return self._obs.copy(), infos
+        return self._obs.copy(), infos.build()
 
     def step(self, actions):
         # every robot's action is checked before any robot begins its step: a rejected one changes nothing
@@ -142,13 +115,13 @@ class HexapodVectorEnv(VectorEnv):
         rewards = np.zeros(n)
         terminated = np.zeros(n, dtype=bool)
         truncated = np.zeros(n, dtype=bool)
-        infos: dict = {}
+        infos = InfoBatch(n, self._mask_keys)
         live, pending = [], []
-        ran = [False] * n
+        ran = np.zeros(n, dtype=bool)
         for k, env in enumerate(self.envs):
             if self._autoreset[k]:
                 self._obs[k], info = env.reset()
-                infos = self._add_info(infos, info, k)
+                infos.add(info, k)
                 continue
             rw, ev = env._begin_step(cmds[k], parsed=True)
             if env.sim_error is None:           # (a divergence in reset is flagged: no physics then)
@@ -157,21 +130,20 @@ class HexapodVectorEnv(VectorEnv):
                 except SimulationDiverged as e:
                     env.sim_error = str(e)
                 else:
-                    live.append(env)
+                    live.append(env.sim)
                     ran[k] = True
             pending.append((k, env, rw, ev))
-        self._run_physics([env.sim for env in live])
+        self._run_physics(live)
+        # every robot's check, sensor reading and measurement in one kernel call each (vector_batch.py)
+        measured = self._sense.run(self.envs, ran)
         for k, env, rw, ev in pending:
-            if ran[k]:
-                try:
-                    env.sim.check()
-                    env.sensors.read(env.np_random)
-                except SimulationDiverged as e:
-                    env.sim_error = str(e)
-            self._obs[k], rewards[k], terminated[k], truncated[k], info = env._end_step(rw, ev)
-            infos = self._add_info(infos, info, k)
+            m = measured[k]
+            if isinstance(m, ValueError):       # a failed FASM: the single env's step raises it too
+                raise m
+            self._obs[k], rewards[k], terminated[k], truncated[k], info = env._end_step(rw, ev, m)
+            infos.add(info, k)
         self._autoreset = terminated | truncated
-        return self._obs.copy(), rewards, terminated, truncated, infos
+        return self._obs.copy(), rewards, terminated, truncated, infos.build()
 
     def close_extras(self, **kwargs: Any) -> None:
         if self._pool is not None:
@@ -181,40 +153,6 @@ class HexapodVectorEnv(VectorEnv):
             env.close()
 
     # ------------------------------------------------------------------ internals
-    def _add_info(self, vector_infos: dict, env_info: dict, env_num: int) -> dict:
-        """Gymnasium's ``VectorEnv._add_info`` (same arrays, dtypes, masks and key order), without its
-        per-key allocation of a mask that already exists and its per-key f-string (every robot, every step)."""
-        n = self.num_envs
-        masks = self._mask_keys
-        for key, value in env_info.items():
-            mkey = masks.get(key)
-            if mkey is None:
-                mkey = masks[key] = f"_{key}"
-            if key == "final_obs":
-                array = vector_infos.get(key, _MISSING)
-                if array is _MISSING:
-                    array = np.full(n, fill_value=None, dtype=object)
-                array[env_num] = value
-            elif isinstance(value, dict):
-                array = self._add_info(vector_infos.get(key, {}), value, env_num)
-            else:
-                array = vector_infos.get(key, _MISSING)
-                if array is _MISSING:
-                    t = type(value)
-                    if t in _SCALARS or issubclass(t, np.number):
-                        array = np.zeros(n, dtype=t)
-                    elif isinstance(value, np.ndarray):
-                        array = np.zeros((n, *value.shape), dtype=value.dtype)
-                    else:
-                        array = np.full(n, fill_value=None, dtype=object)
-                array = put_info_value(array, env_num, value)
-            array_mask = vector_infos.get(mkey, _MISSING)
-            if array_mask is _MISSING:
-                array_mask = np.zeros(n, dtype=np.bool_)
-            array_mask[env_num] = True
-            vector_infos[key], vector_infos[mkey] = array, array_mask
-        return vector_infos
-
     def _run_physics(self, sims: list) -> None:
         if self._pool is None or len(sims) < 2:
             _physics(sims)

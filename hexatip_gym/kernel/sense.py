@@ -105,7 +105,18 @@ def _normalize4(v, k):
 @njit
 def sensor_read(sd, adr, rot, flags, gyro_bias, att_bias, dv, n_gyro, n_acc, n_q, n_force, u, p_drop,
                 held, delayed, geom):
-    """One sensor reading into a new (R_LEN,) buffer.
+    """One sensor reading (:func:`sensor_read_into`) into a new (R_LEN,) buffer, returned."""
+    buf = np.empty(R_LEN)
+    sensor_read_into(buf, sd, adr, rot, flags, gyro_bias, att_bias, dv, n_gyro, n_acc, n_q, n_force, u, p_drop,
+                     held, delayed, geom)
+    return buf
+
+
+@njit
+def sensor_read_into(buf, sd, adr, rot, flags, gyro_bias, att_bias, dv, n_gyro, n_acc, n_q, n_force, u, p_drop,
+                     held, delayed, geom):
+    """One sensor reading into ``buf`` (R_LEN,) (the single env's new buffer, or the vector env's row of
+    this tick's block: kernel/batch.py).
 
     ``sd``: MjData.sensordata; ``adr``: its offsets of quat, gyro, acc, q (18), qd (18) and the foot
     force block (6 × (found, f, pos)); ``rot``: the torso's xmat row (9,); ``flags``: F_* bits;
@@ -115,7 +126,6 @@ def sensor_read(sd, adr, rot, flags, gyro_bias, att_bias, dv, n_gyro, n_acc, n_q
     force to report instead of this tick's measurement (delay).  Arrays whose flag is off are not read.
     Order as on the robot: delay → white noise → dropout.  The measured (pre-delay) force is kept at
     R_FMEAS for the delay buffer."""
-    buf = np.empty(R_LEN)
     a = adr[0]
     for k in range(4):
         buf[R_QUAT + k] = sd[a + k]
@@ -177,7 +187,6 @@ def sensor_read(sd, adr, rot, flags, gyro_bias, att_bias, dv, n_gyro, n_acc, n_q
     _foot_jac_into(q, c, s, geom, buf[R_FEET:R_FEET + 18].reshape(6, 3),
                    buf[R_JAC:R_JAC + 54].reshape(6, 3, 3), True)
     _cog_into(q, c, s, geom, buf[R_COG:R_COG + 3])
-    return buf
 
 
 # ------------------------------------------------------------------------------------ simulator glue

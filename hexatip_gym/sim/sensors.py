@@ -150,11 +150,21 @@ class SensorSuite:
         self.force_hist, self.force_held = snap.force_hist, snap.force_held
 
     def read(self, rng: np.random.Generator) -> Reading:
-        """A new reading (also ``last``): the random draws here, the rest in one kernel
+        """A new reading (also ``last``): the random draws here (:meth:`draw`), the rest in one kernel
         (kernel/sense.py's ``sensor_read``: the sensors, the foot forces world → body, biases, noise,
         the delay's and dropout's choice, and the estimate — feet by eq. (1), Jacobians, CoG)."""
-        sim, nz = self.sim, self._noise
+        sim = self.sim
         d = sim.data
+        buf = K.sensor_read(d.sensordata, sim.sensor_adr, d.xmat[sim.torso_id], *self.draw(rng), self.geom)
+        return self.take(buf)
+
+    def draw(self, rng: np.random.Generator) -> tuple:
+        """This tick's draws and noise state, the reading kernel's arguments after the sensor block:
+        (flags, gyro bias, attitude bias, attitude, gyro, accel, joint and force noise, dropout uniforms,
+        dropout probability, held forces, delayed forces).  Arrays whose flag is off are stand-ins that
+        the kernel does not read.  (The vector env draws every robot's with this, then reads all of
+        them in one kernel call: kernel/batch.py.)"""
+        nz = self._noise
         flags = 0
         gb, ab = self.gyro_bias, self.att_bias
         if gb is None:
@@ -194,20 +204,23 @@ class SensorSuite:
             if nz.force_frac > 0:
                 nf = rng.normal(0.0, nz.force_frac * self.m_total * G / 6.0, (6, 3))
                 flags |= K.F_FORCE_NOISE
-        dropout = self._realism and nz.force_dropout > 0
-        if dropout and self.force_held is not None:     # the episode's first reading is always valid
-            u = rng.random(6)
+        if self._realism and nz.force_dropout > 0 and self.force_held is not None:
+            u = rng.random(6)             # (the episode's first reading is always valid)
             held = self.force_held
             flags |= K.F_DROPOUT
-        buf = K.sensor_read(d.sensordata, sim.sensor_adr, d.xmat[sim.torso_id], flags, gb, ab, dv, ng, na, nq, nf,
-                            u, float(nz.force_dropout), held, delayed, self.geom)
-        # the reading's arrays are views of the kernel's new buffer: it belongs to this reading alone
+        return flags, gb, ab, dv, ng, na, nq, nf, u, float(nz.force_dropout), held, delayed
+
+    def take(self, buf: np.ndarray) -> Reading:
+        """The reading whose kernel buffer is ``buf`` (R_LEN,), made ``last``, and the delay's and
+        dropout's state after it.  The reading's arrays are views of ``buf``: it belongs to this reading
+        alone (a single env's new buffer, or a row of the vector env's buffer of this tick)."""
         rd = Reading(buf[_QUAT], buf[_GYRO], buf[_ACC], buf[_Q].reshape(_S63), buf[_QD].reshape(_S63),
                      buf[_FORCE].reshape(_S63), buf[_FEET].reshape(_S63), buf[_COG], buf[_JAC].reshape(_S633))
         if self._realism:
+            nz = self._noise
             if nz.force_delay_ticks > 0:      # the measured (pre-delay, noise-free) force joins the buffer
                 self.force_hist = (self.force_hist + (buf[_FMEAS].reshape(_S63),))[-(nz.force_delay_ticks + 1):]
-            if dropout:
+            if nz.force_dropout > 0:
                 self.force_held = rd.force
         self.last = rd
         return rd

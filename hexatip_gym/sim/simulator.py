@@ -304,6 +304,11 @@ class HexapodSim:
         # inf as well, so there is no separate finiteness test of qvel
         code = K.post_step(self._warn, self._RESET_WARNING_ARR, self._qpos, self._qvel, self.MAX_QVEL, self._sd,
                            self.s_grf.start, self._load_thr2, self.stance, self.loaded, self.loaded_servo)
+        self.after_check(code)
+
+    def after_check(self, code: int) -> None:
+        """What :meth:`check` does with its kernel's code: new gains (1), or SimulationDiverged (< 0).
+        (Also for the vector env, whose one kernel call checks all its robots: kernel/batch.py.)"""
         if code == 1:
             self._write_gains()
         elif code <= -1000:

@@ -1,0 +1,78 @@
+"""The vector env's post-physics numerics of all its robots in one call each (issue #24).
+
+After the threaded physics, every robot of a vector env checks its tick, reads its sensors and measures
+its ground truth and estimate.  Made robot by robot, that is five compiled calls and their argument
+unboxing per robot; here it is two calls for the block:
+
+* :func:`check_all`: :func:`~hexatip_gym.kernel.sense.post_step` for every robot that ran its physics.
+  It comes first, alone, because a robot whose check fails draws no sensor noise (the single env's
+  ``sensors.read`` is not reached), and the draws are made in Python between the two calls.
+* :func:`sense_all`: :func:`~hexatip_gym.kernel.sense.sensor_read_into`,
+  :func:`~hexatip_gym.kernel.fasm.ground_truth` and :func:`~hexatip_gym.kernel.fasm.estimate` for every
+  robot whose check passed.
+
+Both loop the very kernels that the single env calls (numba compiles the callee into the loop, with
+the same IEEE operations in the same order: no fastmath), so robot k's bits are the single env's.
+Each robot's MuJoCo buffers (which live in its own MjData and cannot be stacked) come as numba typed
+lists of the arrays; everything else as (N, …) stacked arrays, row r being robot r's.
+"""
+from __future__ import annotations
+
+from hexatip_gym.kernel import fasm as _kf
+from hexatip_gym.kernel._jit import njit
+from hexatip_gym.kernel.sense import (
+    R_COG,
+    R_FEET,
+    R_FORCE,
+    R_JAC,
+    post_step,
+    sensor_read_into,
+)
+
+# columns of the per-robot index table ``ids`` and threshold table ``thr``
+I_TORSO, I_PLATFORM, I_GRF, I_TORSO_HIT, I_LEN = 0, 1, 2, 3, 4
+T_LOAD2, T_CONTACT2, T_CONTACT, T_MAX_QVEL, T_LEN = 0, 1, 2, 3, 4
+
+
+@njit
+def check_all(ran, warn, reset_ids, qpos, qvel, sd, ids, thr, stance, loaded, use_load, codes):
+    """``codes[r]`` = post_step's code of robot r (for the robots that ``ran``; ``loaded[r]`` rewritten
+    as post_step does).  ``warn, qpos, qvel, sd``: typed lists of the robots' MjData arrays."""
+    for r in range(ran.shape[0]):
+        if ran[r]:
+            codes[r] = post_step(warn[r], reset_ids, qpos[r], qvel[r], thr[r, T_MAX_QVEL], sd[r], ids[r, I_GRF],
+                                 thr[r, T_LOAD2], stance[r], loaded[r], use_load[r])
+
+
+@njit
+def sense_all(ok, sd, xmat, xpos, com, smass, ids, thr, adr, geom, g, no_support,
+              flags, gyro_bias, att_bias, dv, n_gyro, n_acc, n_q, n_force, u, p_drop, held, delayed,
+              ref, was_on, rbuf, on, fb, eb, ib, hit, gt_i, gt_f, est_on, est_i, est_f):
+    """For every robot r with ``ok[r]``: its sensor reading into ``rbuf[r]``, its ground truth
+    (``measure.ground_truth``'s kernel call: contacts ``on[r]``, buffers ``fb[r], eb[r], ib[r]``, the
+    slip state ``ref[r]`` updated in place, the returned values in ``gt_i[r]`` = status, k, m, a0, a1
+    and ``gt_f[r]`` = margin, static, body tilt, plate tilt, peak force, slip; ``hit[r]`` the torso's
+    contact with the plate) and its estimate from that reading (``est_on[r]``; ``est_i[r]`` = status,
+    k, a0, a1, e0, e1; ``est_f[r]`` = margin).  ``sd, xmat, xpos, com, smass``: typed lists of the
+    robots' sensordata, xmat, xpos, subtree_com and the model's body_subtreemass; the draws and the
+    noise state (``flags`` …  ``delayed``) are :meth:`SensorSuite.draw`'s, row r robot r's."""
+    for r in range(ok.shape[0]):
+        if not ok[r]:
+            continue
+        s, xm = sd[r], xmat[r]
+        torso, plate, grf = ids[r, I_TORSO], ids[r, I_PLATFORM], ids[r, I_GRF]
+        buf = rbuf[r]
+        sensor_read_into(buf, s, adr[r], xm[torso], flags[r], gyro_bias[r], att_bias[r], dv[r], n_gyro[r],
+                         n_acc[r], n_q[r], n_force[r], u[r], p_drop[r], held[r], delayed[r], geom[r])
+        grf_rows = s[grf:grf + 42].reshape(6, 7)       # HexapodSim.grf: 6 × (found, force 3, pos 3)
+        st, k, m, a0, a1, mg, sm, rel, tilt, peak, sl = _kf.ground_truth(
+            grf_rows[:, 0] > 0, grf_rows[:, 1:4], grf_rows[:, 4:7], thr[r, T_CONTACT2], com[r][torso],
+            xm[torso].reshape(3, 3), xm[plate].reshape(3, 3), xpos[r][plate], smass[r][torso], g, True, True,
+            no_support, ref[r], was_on[r], on[r], fb[r], eb[r], ib[r])
+        gt_i[r, 0], gt_i[r, 1], gt_i[r, 2], gt_i[r, 3], gt_i[r, 4] = st, k, m, a0, a1
+        gt_f[r, 0], gt_f[r, 1], gt_f[r, 2], gt_f[r, 3], gt_f[r, 4], gt_f[r, 5] = mg, sm, rel, tilt, peak, sl
+        hit[r] = s[ids[r, I_TORSO_HIT]] > 0
+        st, k, mg, a0, a1, e0, e1 = _kf.estimate(buf[R_FORCE:R_FEET].reshape(6, 3), buf[R_FEET:R_JAC].reshape(6, 3),
+                                                 buf[R_COG:R_COG + 3], thr[r, T_CONTACT], no_support, est_on[r])
+        est_i[r, 0], est_i[r, 1], est_i[r, 2], est_i[r, 3], est_i[r, 4], est_i[r, 5] = st, k, a0, a1, e0, e1
+        est_f[r] = mg
