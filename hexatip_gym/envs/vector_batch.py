@@ -15,17 +15,26 @@ from hexatip_gym.envs import measure
 from hexatip_gym.kernel import batch as KB
 from hexatip_gym.kernel import sense as K
 from hexatip_gym.params import G
+from hexatip_gym.sim.sensors import READING_FIELDS, Reading
 from hexatip_gym.sim.simulator import SimulationDiverged
 
 _SCALARS = (int, float, bool)
 _N_FEET = 6
 # the robots' MjData / MjModel arrays that the kernels read (or write) in place, one typed list each
 _LISTS = ("warn", "qpos", "qvel", "sd", "xmat", "xpos", "com", "smass")
+# and the arrays of the robot's own state that they read or write in place, which are replaced now and
+# then (a stance change, a reset, a restored snapshot): the list entry follows the array
+_STATE = ("stance", "loaded", "ref")
 
 
 def _buffers(sim) -> tuple:
     d = sim.data
     return sim._warn, sim._qpos, sim._qvel, sim._sd, d.xmat, d.xpos, d.subtree_com, sim.model.body_subtreemass
+
+
+def _state(env) -> tuple:
+    sim = env.sim
+    return sim.stance, sim.loaded, env.slip.ref
 
 
 class BatchSense:
@@ -58,7 +67,8 @@ class BatchSense:
         return state
 
     def _refresh(self, envs: list) -> None:
-        """Point robot r's entries at its current simulator (a reset may make a new one; a copy has its own)."""
+        """Point robot r's entries at its current simulator (a reset may make a new one; a copy has its own)
+        and its current state arrays."""
         first = self._lists is None
         if first:
             s0 = envs[0].sim
@@ -66,25 +76,33 @@ class BatchSense:
             self.adr = np.zeros((self.n, len(s0.sensor_adr)), dtype=np.int64)
             self.geom = np.zeros((self.n, len(envs[0].sensors.geom)))
             self._lists = {name: List(arrays) for name, arrays in
-                           zip(_LISTS, zip(*(_buffers(e.sim) for e in envs)))}
+                           zip(_LISTS + _STATE, zip(*(_buffers(e.sim) + _state(e) for e in envs)))}
+        lists = self._lists
         for r, env in enumerate(envs):
             sim = env.sim
             key = self._keys[r]
-            if not first and key is not None and key[0] is sim and key[1] is sim._sd and key[2] is env.sensors:
-                continue
-            if sim._RESET_WARNING_ARR is not self.reset_ids and not np.array_equal(sim._RESET_WARNING_ARR,
-                                                                                    self.reset_ids):
-                raise RuntimeError("the vector env's robots must share one simulator class")
-            if not first:
-                for name, a in zip(_LISTS, _buffers(sim)):
-                    self._lists[name][r] = a
-            self._keys[r] = (sim, sim._sd, env.sensors)
-            self.ids[r] = (sim.torso_id, sim.platform_id, sim.s_grf.start, sim.s_torso_hit)
-            c = env.control.contact_threshold
-            self.thr[r] = (sim._load_thr2, c ** 2, c, sim.MAX_QVEL)
-            self.use_load[r] = sim.loaded_servo
-            self.adr[r] = sim.sensor_adr
-            self.geom[r] = env.sensors.geom
+            if first or key is None or key[0] is not sim or key[1] is not sim._sd or key[2] is not env.sensors:
+                self._new_sim(r, env, first)
+                key = self._keys[r]
+            for j, a in enumerate(_state(env)):
+                if key[3 + j] is not a:
+                    lists[_STATE[j]][r] = a
+                    key[3 + j] = a
+
+    def _new_sim(self, r: int, env, first: bool) -> None:
+        sim = env.sim
+        if sim._RESET_WARNING_ARR is not self.reset_ids and not np.array_equal(sim._RESET_WARNING_ARR, self.reset_ids):
+            raise RuntimeError("the vector env's robots must share one simulator class")
+        if not first:
+            for name, a in zip(_LISTS + _STATE, _buffers(sim) + _state(env)):
+                self._lists[name][r] = a
+        self._keys[r] = [sim, sim._sd, env.sensors, *_state(env)]
+        self.ids[r] = (sim.torso_id, sim.platform_id, sim.s_grf.start, sim.s_torso_hit)
+        c = env.control.contact_threshold
+        self.thr[r] = (sim._load_thr2, c ** 2, c, sim.MAX_QVEL)
+        self.use_load[r] = sim.loaded_servo
+        self.adr[r] = sim.sensor_adr
+        self.geom[r] = env.sensors.geom
 
     def _draw(self, k: int, env) -> None:
         """Robot k's draws (SensorSuite.draw, its own Generator, its fixed order) into row k."""
@@ -110,20 +128,16 @@ class BatchSense:
         no draws made), or the ValueError that its measurement raised (to be raised in its turn)."""
         self._refresh(envs)
         n, L = self.n, self._lists
-        sims = [e.sim for e in envs]
-        loaded = np.array([s.loaded for s in sims])
         codes = np.zeros(n, dtype=np.int64)
         KB.check_all(ran, L["warn"], self.reset_ids, L["qpos"], L["qvel"], L["sd"], self.ids, self.thr,
-                     np.array([s.stance for s in sims]), loaded, self.use_load, codes)
+                     L["stance"], L["loaded"], self.use_load, codes)
         ok = ran.copy()
         for k, code in enumerate(codes.tolist()):
             if not ran[k]:
                 continue
             if code:
-                if code == 1:
-                    sims[k].loaded[:] = loaded[k]      # what post_step writes in place in one env
                 try:
-                    sims[k].after_check(code)
+                    envs[k].sim.after_check(code)
                 except SimulationDiverged as e:
                     envs[k].sim_error = str(e)
                     ok[k] = False
@@ -133,7 +147,6 @@ class BatchSense:
 
     def _sense(self, envs: list, ok: np.ndarray) -> list:
         n, L, nf = self.n, self._lists, _N_FEET
-        ref = np.array([e.slip.ref for e in envs])
         rbuf, on, fb = np.empty((n, K.R_LEN)), np.empty((n, nf), dtype=bool), np.empty((n, 3 + 2 * nf, 3))
         eb, ib, hit = np.empty((n, nf)), np.empty((n, nf), dtype=np.intp), np.zeros(n, dtype=bool)
         gt_i, gt_f = np.zeros((n, 5), dtype=np.int64), np.zeros((n, 6))
@@ -143,14 +156,16 @@ class BatchSense:
                      self.geom, G, measure.NO_SUPPORT_DEG, self.flags, d3[K.F_GYRO_BIAS], self.att_bias,
                      d3[K.F_ATT_NOISE], d3[K.F_GYRO_NOISE], d3[K.F_ACC_NOISE], d63[K.F_JOINT_NOISE],
                      d63[K.F_FORCE_NOISE], self.u, self.p_drop, d63[K.F_DROPOUT], d63[K.F_DELAY],
-                     ref, np.array([e.slip.on for e in envs]), rbuf, on, fb, eb, ib, hit, gt_i, gt_f,
+                     L["ref"], np.array([e.slip.on for e in envs]), rbuf, on, fb, eb, ib, hit, gt_i, gt_f,
                      est_on, est_i, est_f)
         out: list = [None] * n
         gti, gtf, hits, esti, estf = gt_i.tolist(), gt_f.tolist(), hit.tolist(), est_i.tolist(), est_f.tolist()
+        # the readings' arrays: views of this tick's block, robot k's of its row k (one index per array and
+        # robot instead of a slice and a reshape)
+        fields = [rbuf[:, sl].reshape(n, *shape) for sl, shape in READING_FIELDS]
         for k in np.flatnonzero(ok).tolist():
             env = envs[k]
-            env.sensors.take(rbuf[k])
-            env.slip.ref[...] = ref[k]               # the kernel's in-place update of the slip state
+            env.sensors.take(rbuf[k], Reading(*[f[k] for f in fields]))
             st, kk, a0, a1, e0, e1 = esti[k]
             try:
                 truth = measure.truth_dict(env.sim, env.control, env.slip, (*gti[k], *gtf[k]), hits[k], on[k],

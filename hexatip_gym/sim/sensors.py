@@ -36,6 +36,9 @@ _Q, _QD, _FORCE = slice(K.R_Q, K.R_QD), slice(K.R_QD, K.R_FORCE), slice(K.R_FORC
 _FEET, _JAC = slice(K.R_FEET, K.R_JAC), slice(K.R_JAC, K.R_COG)
 _COG, _FMEAS = slice(K.R_COG, K.R_FMEAS), slice(K.R_FMEAS, K.R_LEN)
 _S63, _S633 = (6, 3), (6, 3, 3)
+# Reading's fields in order: their slices of the buffer and their shapes (the vector env's block views)
+READING_FIELDS = ((_QUAT, (4,)), (_GYRO, (3,)), (_ACC, (3,)), (_Q, _S63), (_QD, _S63), (_FORCE, _S63),
+                  (_FEET, _S63), (_COG, (3,)), (_JAC, _S633))
 
 
 @dataclass
@@ -210,12 +213,14 @@ class SensorSuite:
             flags |= K.F_DROPOUT
         return flags, gb, ab, dv, ng, na, nq, nf, u, float(nz.force_dropout), held, delayed
 
-    def take(self, buf: np.ndarray) -> Reading:
+    def take(self, buf: np.ndarray, rd: Reading | None = None) -> Reading:
         """The reading whose kernel buffer is ``buf`` (R_LEN,), made ``last``, and the delay's and
-        dropout's state after it.  The reading's arrays are views of ``buf``: it belongs to this reading
-        alone (a single env's new buffer, or a row of the vector env's buffer of this tick)."""
-        rd = Reading(buf[_QUAT], buf[_GYRO], buf[_ACC], buf[_Q].reshape(_S63), buf[_QD].reshape(_S63),
-                     buf[_FORCE].reshape(_S63), buf[_FEET].reshape(_S63), buf[_COG], buf[_JAC].reshape(_S633))
+        dropout's state after it.  The reading's arrays are views of ``buf`` (``rd``: already made, as
+        views of the same memory): it belongs to this reading alone (a single env's new buffer, or a row
+        of the vector env's buffer of this tick)."""
+        if rd is None:
+            rd = Reading(buf[_QUAT], buf[_GYRO], buf[_ACC], buf[_Q].reshape(_S63), buf[_QD].reshape(_S63),
+                         buf[_FORCE].reshape(_S63), buf[_FEET].reshape(_S63), buf[_COG], buf[_JAC].reshape(_S633))
         if self._realism:
             nz = self._noise
             if nz.force_delay_ticks > 0:      # the measured (pre-delay, noise-free) force joins the buffer
