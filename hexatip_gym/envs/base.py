@@ -399,7 +399,8 @@ class HexapodEnv(RecoveryCommandMixin, SnapshotMixin, RenderMixin, gym.Env):
 
     def _end_step(self, rewards: dict, events: dict, measured: tuple | None = None) -> tuple:
         """After the tick: measure, score, reward, termination and info → step()'s 5-tuple.
-        ``measured``: this tick's (truth, estimate), already measured (the vector env's batched call)."""
+        ``measured``: this tick's (truth, estimate), already measured by the vector env's batched call,
+        which then also builds the observation of a robot whose episode goes on (None here then)."""
         if self.sim_error is not None:
             out = self._failed_step(rewards)
         else:
@@ -442,10 +443,11 @@ class HexapodEnv(RecoveryCommandMixin, SnapshotMixin, RenderMixin, gym.Env):
         fallen_now = truth["fallen"] and not self.fallen
         self.fallen = self.fallen or truth["fallen"]
         c = self.controller
-        self.scorer.record(self.sim.time, truth["margin"], truth["peak_force"],
+        t = self.sim.time
+        self.scorer.record(t, truth["margin"], truth["peak_force"],
                            c.last_qp is not None and c.last_qp.status != "solved", c.qp_time, truth["fallen"],
                            truth["slip"])
-        self.scorer.record_ground(self.sim.time, truth["static"], truth["slip"], truth["torso_hit"], truth["fallen"])
+        self.scorer.record_ground(t, truth["static"], truth["slip"], truth["torso_hit"], truth["fallen"])
         # float(np.clip(m / 45, -1, 1)) on Python floats (the same comparisons, NaN kept: ≈ 3 µs less a tick)
         rewards["margin"] = self.w_margin * min(max(truth["margin"] / 45.0, -1.0), 1.0)
         if fallen_now:
@@ -455,12 +457,13 @@ class HexapodEnv(RecoveryCommandMixin, SnapshotMixin, RenderMixin, gym.Env):
         # the scenario's end, or the registered step limit (so an outer TimeLimit never ends an episode
         # without its scores)
         limit = self._limit
-        truncated = bool(not terminated and (self.sim.time >= self.t_end - 1e-9
-                                             or (limit is not None and self._steps >= limit)))
+        truncated = bool(not terminated and (t >= self.t_end - 1e-9 or (limit is not None and self._steps >= limit)))
         info = self._info(truth, est, rewards, events)
         if terminated or truncated:
             self.scorer.on_cone_drops(c.cone_drops)
             info["scores"] = self.episode_scores()
+        elif measured is not None:      # the vector env builds the observations of its going robots at once
+            observe = False
         return (self._obs(truth, est) if observe else None), reward, terminated, truncated, info
 
     def _step_limit(self) -> int | None:

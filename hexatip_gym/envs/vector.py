@@ -136,12 +136,19 @@ class HexapodVectorEnv(VectorEnv):
         self._run_physics(live)
         # every robot's check, sensor reading and measurement in one kernel call each (vector_batch.py)
         measured = self._sense.run(self.envs, ran)
+        going = np.zeros(n, dtype=bool)         # measured above, episode not over: observed at once below
         for k, env, rw, ev in pending:
             m = measured[k]
             if isinstance(m, ValueError):       # a failed FASM: the single env's step raises it too
                 raise m
-            self._obs[k], rewards[k], terminated[k], truncated[k], info = env._end_step(rw, ev, m)
+            obs, rewards[k], terminated[k], truncated[k], info = env._end_step(rw, ev, m)
+            if obs is None:
+                going[k] = True
+            else:
+                self._obs[k] = obs
             infos.add(info, k)
+        if going.any():
+            self._sense.observe(self.envs, going, self._obs)
         self._autoreset = terminated | truncated
         return self._obs.copy(), rewards, terminated, truncated, infos.build()
 

@@ -48,6 +48,8 @@ class BatchSense:
         self.ids = np.zeros((n, KB.I_LEN), dtype=np.int64)
         self.thr = np.zeros((n, KB.T_LEN))
         self.use_load = np.zeros(n, dtype=bool)
+        self.inv_weight = np.zeros(n)
+        self._tick: tuple | None = None        # this tick's blocks that observe() reads (see _sense)
         self.adr: np.ndarray | None = None
         self.geom: np.ndarray | None = None
         self.reset_ids: np.ndarray | None = None
@@ -103,6 +105,7 @@ class BatchSense:
         self.use_load[r] = sim.loaded_servo
         self.adr[r] = sim.sensor_adr
         self.geom[r] = env.sensors.geom
+        self.inv_weight[r] = 1.0 / env.weight
 
     def _draw(self, k: int, env) -> None:
         """Robot k's draws (SensorSuite.draw, its own Generator, its fixed order) into row k."""
@@ -158,6 +161,7 @@ class BatchSense:
                      d63[K.F_FORCE_NOISE], self.u, self.p_drop, d63[K.F_DROPOUT], d63[K.F_DELAY],
                      L["ref"], np.array([e.slip.on for e in envs]), rbuf, on, fb, eb, ib, hit, gt_i, gt_f,
                      est_on, est_i, est_f)
+        self._tick = (rbuf, on, fb, gt_f, est_on, est_i, est_f)
         out: list = [None] * n
         gti, gtf, hits, esti, estf = gt_i.tolist(), gt_f.tolist(), hit.tolist(), est_i.tolist(), est_f.tolist()
         # the readings' arrays: views of this tick's block, robot k's of its row k (one index per array and
@@ -176,6 +180,17 @@ class BatchSense:
             else:
                 out[k] = (truth, est)
         return out
+
+
+    def observe(self, envs: list, going: np.ndarray, out: np.ndarray) -> None:
+        """``out[k]``: the observation of robot k for every k in ``going`` (measured by this tick's run(), its
+        bookkeeping done, its episode going on), in one kernel call (HexapodEnv._obs's, robot by robot)."""
+        rbuf, on, fb, gt_f, est_on, est_i, est_f = self._tick
+        e0 = envs[0]
+        swing_leg = [-1 if sw is None or not sw.in_air else sw.leg for sw in (e.swing for e in envs)]
+        KB.obs_all(going, out, e0._obs_starts, rbuf, self.inv_weight, est_on, np.array([e.stance for e in envs]),
+                   np.array([e.driver.swinging() for e in envs]), np.array(swing_leg, dtype=np.int64), est_f,
+                   est_i[:, 2:4], e0.privileged, gt_f[:, 0], fb[:, 2], gt_f[:, 3], on)
 
 
 class InfoBatch:

@@ -10,6 +10,9 @@ unboxing per robot; here it is two calls for the block:
 * :func:`sense_all`: :func:`~hexatip_gym.kernel.sense.sensor_read_into`,
   :func:`~hexatip_gym.kernel.fasm.ground_truth` and :func:`~hexatip_gym.kernel.fasm.estimate` for every
   robot whose check passed.
+* :func:`obs_all`: :func:`~hexatip_gym.kernel.sense.build_obs` for every robot whose episode goes on,
+  into the vector's observation array (after the robots' Python bookkeeping: a touchdown changes the
+  stance flags that the observation shows).
 
 Both loop the very kernels that the single env calls (numba compiles the callee into the loop, with
 the same IEEE operations in the same order: no fastmath), so robot k's bits are the single env's.
@@ -21,10 +24,16 @@ from __future__ import annotations
 from hexatip_gym.kernel import fasm as _kf
 from hexatip_gym.kernel._jit import njit
 from hexatip_gym.kernel.sense import (
+    R_ACC,
     R_COG,
     R_FEET,
     R_FORCE,
+    R_GYRO,
     R_JAC,
+    R_Q,
+    R_QD,
+    R_QUAT,
+    build_obs,
     post_step,
     sensor_read_into,
 )
@@ -76,3 +85,21 @@ def sense_all(ok, sd, xmat, xpos, com, smass, ids, thr, adr, geom, g, no_support
                                                  buf[R_COG:R_COG + 3], thr[r, T_CONTACT], no_support, est_on[r])
         est_i[r, 0], est_i[r, 1], est_i[r, 2], est_i[r, 3], est_i[r, 4], est_i[r, 5] = st, k, a0, a1, e0, e1
         est_f[r] = mg
+
+
+@njit
+def obs_all(ok, out, starts, rbuf, inv_weight, contact, stance, swinging, swing_leg, margin, axis, privileged,
+            fasm_true, cog, tilt, true_contact):
+    """``out[r]`` = build_obs of robot r (float32) for every r with ``ok[r]``: its reading ``rbuf[r]``,
+    estimated contacts ``contact[r]``, FASM ``margin[r]`` and tipping axis legs ``axis[r]`` (0: none),
+    its stance and swinging flags and recovery leg in the air (``swing_leg[r]``, -1: none) and, when
+    ``privileged``, its ground truth."""
+    n = out.shape[1]
+    for r in range(ok.shape[0]):
+        if not ok[r]:
+            continue
+        b = rbuf[r]
+        out[r, :] = build_obs(n, starts, b[R_QUAT:R_GYRO], b[R_GYRO:R_ACC], b[R_ACC:R_Q], b[R_Q:R_QD].reshape(6, 3),
+                              b[R_QD:R_FORCE].reshape(6, 3), b[R_FORCE:R_FEET].reshape(6, 3), inv_weight[r],
+                              contact[r], stance[r], swinging[r], swing_leg[r], margin[r], axis[r, 0], axis[r, 1],
+                              privileged, fasm_true[r], cog[r], tilt[r], true_contact[r])
