@@ -33,7 +33,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from hexatip_gym.commands import ACTION_KEYS, parse_action
-from hexatip_gym.envs.vector_batch import BatchSense, InfoBatch, put_info_value
+from hexatip_gym.envs.vector_batch import BatchTick, InfoBatch, put_info_value
 from hexatip_gym.sim.simulator import SimulationDiverged
 
 
@@ -95,7 +95,7 @@ class HexapodVectorEnv(VectorEnv):
         self._pool = ThreadPoolExecutor(n, thread_name_prefix="hexatip-physics") if n > 1 else None
         self._autoreset = np.zeros(self.num_envs, dtype=bool)
         self._mask_keys: dict = {}          # info key -> "_key" (see InfoBatch)
-        self._sense = BatchSense(self.num_envs)
+        self._tick = BatchTick(self.num_envs)
         self._obs = np.zeros((self.num_envs, *self.single_observation_space.shape), dtype=np.float32)
 
     # ------------------------------------------------------------------ gym.vector API
@@ -116,8 +116,7 @@ class HexapodVectorEnv(VectorEnv):
         terminated = np.zeros(n, dtype=bool)
         truncated = np.zeros(n, dtype=bool)
         infos = InfoBatch(n, self._mask_keys)
-        live, pending = [], []
-        ran = np.zeros(n, dtype=bool)
+        live, motors, solo, pending = [], [], [], []
         for k, env in enumerate(self.envs):
             if self._autoreset[k]:
                 self._obs[k], info = env.reset()
@@ -126,16 +125,26 @@ class HexapodVectorEnv(VectorEnv):
             rw, ev = env._begin_step(cmds[k], parsed=True)
             if env.sim_error is None:           # (a divergence in reset is flagged: no physics then)
                 try:
-                    env.sim.apply(env._control(swing_active=True), env.servo)
+                    motor = env._control(swing_active=True)
                 except SimulationDiverged as e:
                     env.sim_error = str(e)
                 else:
-                    live.append(env.sim)
-                    ran[k] = True
+                    if motor.shape == (6, 3) and env.servo.shape == (6, 3):
+                        live.append(k)
+                        motors.append(motor)
+                    else:                       # (a driver's odd shape: HexapodSim.apply broadcasts it)
+                        solo.append((k, motor))
             pending.append((k, env, rw, ev))
-        self._run_physics(live)
-        # every robot's check, sensor reading and measurement in one kernel call each (vector_batch.py)
-        measured = self._sense.run(self.envs, ran)
+        # the controls, then (after the threaded physics) every robot's check, sensor reading and
+        # measurement, one kernel call each for all robots (vector_batch.py)
+        tick = self._tick
+        tick.apply(self.envs, live, motors)
+        for k, motor in solo:
+            self._apply_one(self.envs[k], motor, live, k)
+        self._run_physics([self.envs[k].sim for k in live])
+        ran = np.zeros(n, dtype=bool)
+        ran[live] = True
+        measured = tick.run(self.envs, ran)
         going = np.zeros(n, dtype=bool)         # measured above, episode not over: observed at once below
         for k, env, rw, ev in pending:
             m = measured[k]
@@ -148,7 +157,7 @@ class HexapodVectorEnv(VectorEnv):
                 self._obs[k] = obs
             infos.add(info, k)
         if going.any():
-            self._sense.observe(self.envs, going, self._obs)
+            self._tick.observe(self.envs, going, self._obs)
         self._autoreset = terminated | truncated
         return self._obs.copy(), rewards, terminated, truncated, infos.build()
 
@@ -160,6 +169,15 @@ class HexapodVectorEnv(VectorEnv):
             env.close()
 
     # ------------------------------------------------------------------ internals
+    @staticmethod
+    def _apply_one(env, motor, live: list, k: int) -> None:
+        try:
+            env.sim.apply(motor, env.servo)
+        except SimulationDiverged as e:
+            env.sim_error = str(e)
+        else:
+            live.append(k)
+
     def _run_physics(self, sims: list) -> None:
         if self._pool is None or len(sims) < 2:
             _physics(sims)

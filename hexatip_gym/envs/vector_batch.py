@@ -1,5 +1,5 @@
 """The vector env's per-robot glue, batched (issue #24): the post-physics numerics of all robots in two
-kernel calls (:class:`BatchSense`, kernel/batch.py) and the step's info arrays built key by key
+kernel calls (:class:`BatchTick`, kernel/batch.py) and the step's info arrays built key by key
 (:class:`InfoBatch`) rather than robot by robot.
 
 Both keep what the robot-by-robot code gave: each robot's draws (in its own Generator, in the same
@@ -21,7 +21,7 @@ from hexatip_gym.sim.simulator import SimulationDiverged
 _SCALARS = (int, float, bool)
 _N_FEET = 6
 # the robots' MjData / MjModel arrays that the kernels read (or write) in place, one typed list each
-_LISTS = ("warn", "qpos", "qvel", "sd", "xmat", "xpos", "com", "smass")
+_LISTS = ("warn", "qpos", "qvel", "sd", "xmat", "xpos", "com", "smass", "ctrl", "motor", "servo")
 # and the arrays of the robot's own state that they read or write in place, which are replaced now and
 # then (a stance change, a reset, a restored snapshot): the list entry follows the array
 _STATE = ("stance", "loaded", "ref")
@@ -29,7 +29,8 @@ _STATE = ("stance", "loaded", "ref")
 
 def _buffers(sim) -> tuple:
     d = sim.data
-    return sim._warn, sim._qpos, sim._qvel, sim._sd, d.xmat, d.xpos, d.subtree_com, sim.model.body_subtreemass
+    return (sim._warn, sim._qpos, sim._qvel, sim._sd, d.xmat, d.xpos, d.subtree_com, sim.model.body_subtreemass,
+            sim._ctrl, sim.motor, sim.servo_target)
 
 
 def _state(env) -> tuple:
@@ -37,9 +38,10 @@ def _state(env) -> tuple:
     return sim.stance, sim.loaded, env.slip.ref
 
 
-class BatchSense:
-    """Check, sensor reading, ground truth and estimate of all N robots after their physics: two kernel
-    calls for the block (kernel/batch.py) instead of five calls and their argument unboxing per robot."""
+class BatchTick:
+    """The compiled per-tick numerics of all N robots around their physics, one kernel call each for the
+    block (kernel/batch.py) instead of one per robot: the controls (:meth:`apply`), then the check, sensor
+    reading, ground truth and estimate (:meth:`run`) and the observations (:meth:`observe`)."""
 
     def __init__(self, n: int):
         self.n = n
@@ -48,6 +50,7 @@ class BatchSense:
         self.ids = np.zeros((n, KB.I_LEN), dtype=np.int64)
         self.thr = np.zeros((n, KB.T_LEN))
         self.use_load = np.zeros(n, dtype=bool)
+        self.act_ids = np.zeros((2, n, 18), dtype=np.int64)     # the motors' and servos' actuator ids
         self.inv_weight = np.zeros(n)
         self._tick: tuple | None = None        # this tick's blocks that observe() reads (see _sense)
         self.adr: np.ndarray | None = None
@@ -106,6 +109,27 @@ class BatchSense:
         self.adr[r] = sim.sensor_adr
         self.geom[r] = env.sensors.geom
         self.inv_weight[r] = 1.0 / env.weight
+        self.act_ids[0, r], self.act_ids[1, r] = sim._motor_flat, sim._servo_flat
+
+    def apply(self, envs: list, live: list, motors: list) -> None:
+        """Set the controls of robot ``live[i]`` to its stance forces ``motors[i]`` (6,3) and its servo
+        targets (HexapodSim.apply for each); a robot whose command is not finite gets ``sim_error`` (and
+        no physics: it is removed from ``live``)."""
+        self._refresh(envs)
+        if not live:
+            return
+        n, L = self.n, self._lists
+        mask = np.zeros(n, dtype=bool)
+        mask[live] = True
+        motor = np.zeros((n, 6, 3))
+        motor[live] = motors
+        ok = np.ones(n, dtype=bool)
+        KB.apply_all(mask, motor, np.array([e.servo for e in envs], dtype=np.float64), L["motor"], L["servo"],
+                     L["ctrl"], self.act_ids[0], self.act_ids[1], ok)
+        if not ok.all():
+            for k in np.flatnonzero(~ok).tolist():
+                envs[k].sim_error = str(envs[k].sim.bad_command())
+                live.remove(k)
 
     def _draw(self, k: int, env) -> None:
         """Robot k's draws (SensorSuite.draw, its own Generator, its fixed order) into row k."""
@@ -126,10 +150,10 @@ class BatchSense:
             self.p_drop[k] = p_drop
 
     def run(self, envs: list, ran: np.ndarray) -> list:
-        """After the physics of the robots in ``ran``: each robot's (truth, estimate) (its reading is then
-        ``sensors.last``), None where there is none (no physics, or a diverged check: ``sim_error`` set,
-        no draws made), or the ValueError that its measurement raised (to be raised in its turn)."""
-        self._refresh(envs)
+        """After the physics of the robots in ``ran`` (and this tick's :meth:`apply`, which points the lists
+        at the robots' arrays): each robot's (truth, estimate) (its reading is then ``sensors.last``), None
+        where there is none (no physics, or a diverged check: ``sim_error`` set, no draws made), or the
+        ValueError that its measurement raised (to be raised in its turn)."""
         n, L = self.n, self._lists
         codes = np.zeros(n, dtype=np.int64)
         KB.check_all(ran, L["warn"], self.reset_ids, L["qpos"], L["qvel"], L["sd"], self.ids, self.thr,
@@ -291,4 +315,4 @@ def _as_object(array: np.ndarray) -> np.ndarray:
     return out
 
 
-__all__ = ["BatchSense", "InfoBatch", "put_info_value"]
+__all__ = ["BatchTick", "InfoBatch", "put_info_value"]

@@ -1,8 +1,11 @@
 """The vector env's post-physics numerics of all its robots in one call each (issue #24).
 
-After the threaded physics, every robot of a vector env checks its tick, reads its sensors and measures
-its ground truth and estimate.  Made robot by robot, that is five compiled calls and their argument
-unboxing per robot; here it is two calls for the block:
+Before the threaded physics, every robot of a vector env sets its controls; after it, every robot
+checks its tick, reads its sensors, measures its ground truth and estimate and builds its observation.
+Made robot by robot, that is seven compiled calls and their argument unboxing per robot; here it is
+four calls for the block:
+
+* :func:`apply_all`: :func:`~hexatip_gym.kernel.sense.apply_controls` for every robot about to step.
 
 * :func:`check_all`: :func:`~hexatip_gym.kernel.sense.post_step` for every robot that ran its physics.
   It comes first, alone, because a robot whose check fails draws no sensor noise (the single env's
@@ -33,6 +36,7 @@ from hexatip_gym.kernel.sense import (
     R_Q,
     R_QD,
     R_QUAT,
+    apply_controls,
     build_obs,
     post_step,
     sensor_read_into,
@@ -41,6 +45,17 @@ from hexatip_gym.kernel.sense import (
 # columns of the per-robot index table ``ids`` and threshold table ``thr``
 I_TORSO, I_PLATFORM, I_GRF, I_TORSO_HIT, I_LEN = 0, 1, 2, 3, 4
 T_LOAD2, T_CONTACT2, T_CONTACT, T_MAX_QVEL, T_LEN = 0, 1, 2, 3, 4
+
+
+@njit
+def apply_all(live, motor, servo, motor_state, servo_state, ctrl, motor_ids, servo_ids, ok):
+    """``ok[r]`` = apply_controls of robot r (False: a non-finite command, nothing written) for the robots
+    that are ``live``: ``motor[r], servo[r]`` (6,3) into its state ``motor_state[r], servo_state[r]`` and
+    its MjData.ctrl ``ctrl[r]`` (typed lists) at the actuator ids ``motor_ids[r], servo_ids[r]``."""
+    for r in range(live.shape[0]):
+        if live[r]:
+            ok[r] = apply_controls(motor[r], servo[r], motor_state[r], servo_state[r], ctrl[r], motor_ids[r],
+                                   servo_ids[r])
 
 
 @njit
