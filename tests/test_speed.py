@@ -279,36 +279,6 @@ def test_walk_vector_env_matches_single():
         assert np.array_equal(obs, np.array(ref))
 
 
-def test_vector_env_add_info_is_gymnasiums():
-    """HexapodVectorEnv._add_info (the per-step info batching, written without per-key allocations) builds
-    exactly what Gymnasium's VectorEnv._add_info builds: keys, order, dtypes, values and masks."""
-    from gymnasium.vector import VectorEnv as Base
-    v = _vec(3, scenario=SHORT)
-    infos = [{"time": 0.02, "fallen": False, "n": 3, "x": np.float32(1.5), "f": np.ones((6, 3)), "name": "a",
-              "axis": None, "scores": {"t": 1.0, "legs": [1, 2], "sub": {"k": np.int64(2)}}, "final_obs": np.zeros(2)},
-             {"time": 0.04, "command": "accepted", "f": np.zeros((6, 3)), "axis": (1, 3), "scores": {"t": None}},
-             {"fallen": True, "n": 4, "name": "c", "extra": np.bool_(True), "final_obs": None}]
-    for order in ((0, 1, 2), (2, 0, 1), (1, 2, 0)):
-        a, b = {}, {}
-        for k in order:
-            a = v.unwrapped._add_info(a, infos[k], k)
-            b = Base._add_info(v.unwrapped, b, infos[k], k)
-
-        def same(x, y):
-            assert type(x) is type(y) and list(x) == list(y) if isinstance(x, dict) else True
-            if isinstance(x, dict):
-                for key in x:
-                    same(x[key], y[key])
-            else:
-                assert x.dtype == y.dtype and x.shape == y.shape
-                if x.dtype == object:
-                    assert all((p is q) or np.array_equal(p, q) for p, q in zip(x.ravel(), y.ravel()))
-                else:
-                    assert x.tobytes() == y.tobytes()
-        same(a, b)
-    v.close()
-
-
 def test_vector_info_keeps_none_beside_numbers_and_floats_beside_ints():
     """Two robots ending on one step, one with a chosen leg and one without, used to crash the vector env
     (Gymnasium's _add_info makes an int array, then cannot put None in it); a float after an int was

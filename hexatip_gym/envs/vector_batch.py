@@ -9,8 +9,6 @@ order), bits, errors and info dicts are the single env's; the vector info has Gy
 from __future__ import annotations
 
 import numpy as np
-from numba.typed import List
-
 from hexatip_gym.envs import measure
 from hexatip_gym.kernel import batch as KB
 from hexatip_gym.kernel import sense as K
@@ -80,8 +78,7 @@ class BatchTick:
             self.reset_ids = s0._RESET_WARNING_ARR
             self.adr = np.zeros((self.n, len(s0.sensor_adr)), dtype=np.int64)
             self.geom = np.zeros((self.n, len(envs[0].sensors.geom)))
-            self._lists = {name: List(arrays) for name, arrays in
-                           zip(_LISTS + _STATE, zip(*(_buffers(e.sim) + _state(e) for e in envs)))}
+            self._lists = {name: KB.new_list(a) for name, a in zip(_LISTS + _STATE, _buffers(s0) + _state(envs[0]))}
         lists = self._lists
         for r, env in enumerate(envs):
             sim = env.sim
@@ -91,16 +88,16 @@ class BatchTick:
                 key = self._keys[r]
             for j, a in enumerate(_state(env)):
                 if key[3 + j] is not a:
-                    lists[_STATE[j]][r] = a
+                    KB.list_put(lists[_STATE[j]], r, a)
                     key[3 + j] = a
 
     def _new_sim(self, r: int, env, first: bool) -> None:
         sim = env.sim
         if sim._RESET_WARNING_ARR is not self.reset_ids and not np.array_equal(sim._RESET_WARNING_ARR, self.reset_ids):
             raise RuntimeError("the vector env's robots must share one simulator class")
-        if not first:
+        if not (first and r == 0):                # (robot 0's entries: made with the lists)
             for name, a in zip(_LISTS + _STATE, _buffers(sim) + _state(env)):
-                self._lists[name][r] = a
+                KB.list_put(self._lists[name], r, a)
         self._keys[r] = [sim, sim._sd, env.sensors, *_state(env)]
         self.ids[r] = (sim.torso_id, sim.platform_id, sim.s_grf.start, sim.s_torso_hit)
         c = env.control.contact_threshold

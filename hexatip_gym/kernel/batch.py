@@ -24,6 +24,8 @@ lists of the arrays; everything else as (N, …) stacked arrays, row r being rob
 """
 from __future__ import annotations
 
+from numba.typed import List
+
 from hexatip_gym.kernel import fasm as _kf
 from hexatip_gym.kernel._jit import njit
 from hexatip_gym.kernel.sense import (
@@ -41,6 +43,27 @@ from hexatip_gym.kernel.sense import (
     post_step,
     sensor_read_into,
 )
+
+
+
+# the typed lists are made and changed in compiled (cached) code: numba.typed.List's own methods, called
+# from Python, compile on first use in every process (about a second: every worker's first step)
+@njit
+def new_list(a):
+    """A typed list holding ``a``."""
+    out = List()
+    out.append(a)
+    return out
+
+
+@njit
+def list_put(lst, i, a):
+    """``lst[i] = a``, or append ``a`` when ``i == len(lst)``."""
+    if i == len(lst):
+        lst.append(a)
+    else:
+        lst[i] = a
+
 
 # columns of the per-robot index table ``ids`` and threshold table ``thr``
 I_TORSO, I_PLATFORM, I_GRF, I_TORSO_HIT, I_LEN = 0, 1, 2, 3, 4
