@@ -4,7 +4,8 @@ on a shared, loaded machine (docs/speed.md, third pass).  Runs the code of the t
     cd TREE && PYTHONPATH=TREE python /path/to/benchmarks/bench_ratio.py MODE [ARG]
 
 MODE: ``tick`` (full / lean single tick), ``vec`` (vector env per robot-tick, N = 1, 4, 16, 64), ``vecw W``
-(the same with W worker processes, ``num_workers``, N = 2, 4, 16, 64; wall time), ``veca`` (Gymnasium's
+(the same with W worker processes, ``num_workers``, N = 2, 4, 16, 64; wall time, and the workers' CPU per
+robot-tick ``N*_wcpu`` with the ratio that CPU would give on W free cores, ``N*_if_cores_free``), ``veca`` (Gymnasium's
 ``vectorization_mode="async"``, N = 2, 16; wall time), ``dec``
 (HexapodTipDecision-v0, warm pool, 1 process), ``dec2 W`` (W SubprocVecEnv workers, decisions/s, and the workers' CPU per decision; ``DEC2_N=n``: n
 decisions per worker, default 16), ``decv2``
@@ -103,9 +104,15 @@ def main():
         w1, c1 = clocks()
         return (w1 - w0) / steps, (c1 - c0) / steps
 
+    wcpu: dict = {}                                   # vecw: the workers' CPU per robot-tick, per N
+
     def vec(n, steps=1600, workers=1, mode="vector_entry_point"):
         from bench_speed import vector_tick         # bench_speed's vector row, both clocks
-        return vector_tick(n, steps, cpu=True, workers=workers, mode=mode)
+        got = []
+        w, c = vector_tick(n, steps, cpu=True, workers=workers, mode=mode, worker_cpu=got)
+        if got:
+            wcpu.setdefault(n, []).append((c, got[0]))
+        return w, c
 
     def dec(n=16):
         from bench_train import make_warm, valid_action
@@ -148,6 +155,12 @@ def main():
             res["dec_cost_ant_steps_wall"] = round(w / aw, 1)
         else:
             res[name + "_wall"], res[name + "_cpu"] = round(w / aw, 3), round(c / ac, 3)
+    # vecw on a loaded machine: the workers' CPU per robot-tick (all workers), and what that CPU and this
+    # process' would give on W free cores (the workers in parallel, this process' merge after them)
+    for n, runs in wcpu.items():
+        c, wc = min(runs, key=lambda x: x[1])
+        res[f"N{n}_wcpu"] = round(wc / ac, 3)
+        res[f"N{n}_if_cores_free"] = round((wc / int(sys.argv[2] if len(sys.argv) > 2 else 2) + c) / ac, 3)
     res["load_end"] = round(os.getloadavg()[0], 2)
     print(json.dumps(res), flush=True)
 

@@ -45,10 +45,23 @@ def single_tick(steps: int, info_level: str) -> float:
     return (time.perf_counter() - t0) / steps
 
 
-def vector_tick(n: int, steps: int, cpu: bool = False, workers: int = 1, mode: str = "vector_entry_point"):
+def _proc_cpu(pids: list) -> float:
+    """CPU seconds (user + system) that the processes ``pids`` have used so far (Linux /proc)."""
+    tick = os.sysconf("SC_CLK_TCK")
+    total = 0
+    for pid in pids:
+        with open(f"/proc/{pid}/stat") as f:
+            fields = f.read().rsplit(")", 1)[1].split()
+        total += int(fields[11]) + int(fields[12])      # utime, stime (fields 14, 15 of stat)
+    return total / tick
+
+
+def vector_tick(n: int, steps: int, cpu: bool = False, workers: int = 1, mode: str = "vector_entry_point",
+                worker_cpu: list | None = None):
     """Wall seconds per robot-tick of the vector env with n robots (``cpu=True``: (wall, CPU) seconds; the
     CPU of this process only, so with ``workers`` > 1 processes, or ``mode="async"`` (Gymnasium's own async
-    vector env, one process per robot, for comparison), it leaves out the workers' own)."""
+    vector env, one process per robot, for comparison), it leaves out the workers' own: ``worker_cpu``, a
+    list, receives the workers' CPU seconds per robot-tick, all workers together, when ``workers`` > 1)."""
     kw = dict(num_workers=workers) if mode == "vector_entry_point" else dict(vector_kwargs={"context": "spawn"})
     v = gym.make_vec("hexatip_gym/HexapodTip-v0", num_envs=n, vectorization_mode=mode,
                      scenario=VEC_SCEN, counterfactual=False, info_level="lean", **kw)
@@ -57,10 +70,14 @@ def vector_tick(n: int, steps: int, cpu: bool = False, workers: int = 1, mode: s
     for _ in range(5):
         v.step(act)
     ticks = max(steps // n, 10)
+    pids = v.unwrapped.worker_pids if worker_cpu is not None and workers > 1 else []
+    w0 = _proc_cpu(pids)
     t0, c0 = time.perf_counter(), time.process_time()
     for _ in range(ticks):
         v.step(act)
     wall, proc = (time.perf_counter() - t0) / (ticks * n), (time.process_time() - c0) / (ticks * n)
+    if pids:
+        worker_cpu.append((_proc_cpu(pids) - w0) / (ticks * n))
     v.close()
     return (wall, proc) if cpu else wall
 
