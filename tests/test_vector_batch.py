@@ -96,13 +96,13 @@ def singles():
     return _singles(4, 11)
 
 
-@pytest.mark.parametrize("threads", [1, 2])
-def test_every_draw_privileged_obs_and_autoreset_are_the_single_envs_bytes(singles, threads):
-    v = _vec(4, num_threads=threads)
-    runs = _vector_runs(v, 4, 11, range(STEPS))
+@pytest.mark.parametrize("n, threads", [(4, 1), (4, 2), (2, 1)])
+def test_every_draw_privileged_obs_and_autoreset_are_the_single_envs_bytes(singles, n, threads):
+    v = _vec(n, num_threads=threads)
+    runs = _vector_runs(v, n, 11, range(STEPS))
     v.close()
     assert any(isinstance(x, bytes) for x in singles[0][1:])        # an episode ended and reset on the way
-    for k in range(4):
+    for k in range(n):
         assert runs[k] == singles[k], k
 
 
@@ -117,25 +117,29 @@ def test_a_deepcopy_of_the_vector_mid_episode_continues_in_the_same_bytes(single
         assert runs[k] == singles[k], k
 
 
-def test_a_diverging_robot_is_flagged_and_truncated_alone():
+@pytest.mark.parametrize("n", [2, 5])            # robot by robot (below BATCH_MIN) and batched
+def test_a_diverging_robot_is_flagged_and_truncated_alone(n):
+    from hexatip_gym.envs.vector import BATCH_MIN
+    assert (n >= BATCH_MIN) == (n == 5)
     kw = dict(scenario=dict(NOISY, hold_s=5.0), info_level="lean")
-    v = gym.make_vec("hexatip_gym/HexapodTip-v0", num_envs=3, vectorization_mode="vector_entry_point",
+    v = gym.make_vec("hexatip_gym/HexapodTip-v0", num_envs=n, vectorization_mode="vector_entry_point",
                      num_threads=1, **kw)
-    singles = [gym.make("hexatip_gym/HexapodTip-v0", **kw) for _ in range(3)]
+    singles = [gym.make("hexatip_gym/HexapodTip-v0", **kw) for _ in range(n)]
     v.reset(seed=2)
     for k, e in enumerate(singles):
         e.reset(seed=2 + k)
-    act = _batched([NOOP] * 3)
+    act = _batched([NOOP] * n)
+    others = [k for k in range(n) if k != 1]
     for t in range(4):
         if t == 2:
             v.unwrapped.envs[1].sim.data.qvel[:] = 1e9              # blow up robot 1's physics
         obs, r, term, trunc, info = v.step(act)
-        for k in (0, 2):
+        for k in others:
             o, rk, *_ = singles[k].step(NOOP)
             assert obs[k].tobytes() == o.tobytes() and r[k] == rk
         if t == 2:
-            assert list(trunc) == [False, True, False] and not term.any()
-            assert list(info["_sim_error"]) == [False, True, False] and "diverged" in info["sim_error"][1]
+            assert np.flatnonzero(trunc).tolist() == [1] and not term.any()
+            assert np.flatnonzero(info["_sim_error"]).tolist() == [1] and "diverged" in info["sim_error"][1]
             assert info["_scores"][1] and np.isfinite(obs[1]).all()
         if t == 3:                                                  # robot 1 starts a new episode
             assert not trunc.any() and info["_scenario"][1] and not info["_scenario"][0]

@@ -18,17 +18,21 @@ from hexatip_gym.sim.simulator import SimulationDiverged
 
 _SCALARS = (int, float, bool)
 _N_FEET = 6
-# the robots' MjData / MjModel arrays that the kernels read (or write) in place, one typed list each
-_LISTS = ("warn", "qpos", "qvel", "sd", "xmat", "xpos", "com", "smass", "ctrl", "motor", "servo")
-# and the arrays of the robot's own state that they read or write in place, which are replaced now and
-# then (a stance change, a reset, a restored snapshot): the list entry follows the array
-_STATE = ("stance", "loaded", "ref")
-
-
-def _buffers(sim) -> tuple:
+# the arrays that the kernels read or write in place, robot by robot: four numba typed lists, one per
+# element type (a typed list argument costs about a microsecond to pass: four, not one per array), robot
+# r's arrays at r * stride + slot (kernel/batch.py's F1_*, F2_*, B1_*)
+def _arrays(env) -> dict:
+    sim = env.sim
     d = sim.data
-    return (sim._warn, sim._qpos, sim._qvel, sim._sd, d.xmat, d.xpos, d.subtree_com, sim.model.body_subtreemass,
-            sim._ctrl, sim.motor, sim.servo_target)
+    return {"f1": (sim._qpos, sim._qvel, sim._sd, sim.model.body_subtreemass, sim._ctrl),
+            "f2": (d.xmat, d.xpos, d.subtree_com, sim.motor, sim.servo_target, env.slip.ref),
+            "i1": (sim._warn,),
+            "b1": (sim.stance, sim.loaded)}
+
+
+# the robot's own state arrays among them, which are replaced now and then (a stance change, a reset, a
+# restored snapshot): their entries follow the arrays, checked every tick
+_STATE = (("b1", KB.B1_LEN, KB.B1_STANCE), ("b1", KB.B1_LEN, KB.B1_LOADED), ("f2", KB.F2_LEN, KB.F2_REF))
 
 
 def _state(env) -> tuple:
@@ -78,7 +82,7 @@ class BatchTick:
             self.reset_ids = s0._RESET_WARNING_ARR
             self.adr = np.zeros((self.n, len(s0.sensor_adr)), dtype=np.int64)
             self.geom = np.zeros((self.n, len(envs[0].sensors.geom)))
-            self._lists = {name: KB.new_list(a) for name, a in zip(_LISTS + _STATE, _buffers(s0) + _state(envs[0]))}
+            self._lists = {name: KB.new_list(arrays[0]) for name, arrays in _arrays(envs[0]).items()}
         lists = self._lists
         for r, env in enumerate(envs):
             sim = env.sim
@@ -88,16 +92,19 @@ class BatchTick:
                 key = self._keys[r]
             for j, a in enumerate(_state(env)):
                 if key[3 + j] is not a:
-                    KB.list_put(lists[_STATE[j]], r, a)
+                    name, stride, slot = _STATE[j]
+                    KB.list_put(lists[name], r * stride + slot, a)
                     key[3 + j] = a
 
     def _new_sim(self, r: int, env, first: bool) -> None:
         sim = env.sim
         if sim._RESET_WARNING_ARR is not self.reset_ids and not np.array_equal(sim._RESET_WARNING_ARR, self.reset_ids):
             raise RuntimeError("the vector env's robots must share one simulator class")
-        if not (first and r == 0):                # (robot 0's entries: made with the lists)
-            for name, a in zip(_LISTS + _STATE, _buffers(sim) + _state(env)):
-                KB.list_put(self._lists[name], r, a)
+        for name, arrays in _arrays(env).items():
+            lst, stride = self._lists[name], len(arrays)
+            for j, a in enumerate(arrays):
+                if not (first and r == 0 and j == 0):     # (made with the list)
+                    KB.list_put(lst, r * stride + j, a)
         self._keys[r] = [sim, sim._sd, env.sensors, *_state(env)]
         self.ids[r] = (sim.torso_id, sim.platform_id, sim.s_grf.start, sim.s_torso_hit)
         c = env.control.contact_threshold
@@ -115,18 +122,15 @@ class BatchTick:
         self._refresh(envs)
         if not live:
             return
-        n, L = self.n, self._lists
-        mask = np.zeros(n, dtype=bool)
-        mask[live] = True
-        motor = np.zeros((n, 6, 3))
-        motor[live] = motors
-        ok = np.ones(n, dtype=bool)
-        KB.apply_all(mask, motor, np.array([e.servo for e in envs], dtype=np.float64), L["motor"], L["servo"],
-                     L["ctrl"], self.act_ids[0], self.act_ids[1], ok)
+        idx = np.array(live, dtype=np.int64)
+        ok = np.ones(len(live), dtype=bool)
+        KB.apply_all(idx, np.array(motors, dtype=np.float64), np.array([envs[k].servo for k in live], dtype=np.float64),
+                     self._lists["f1"], self._lists["f2"], self.act_ids[0], self.act_ids[1], ok)
         if not ok.all():
-            for k in np.flatnonzero(~ok).tolist():
+            for i in np.flatnonzero(~ok).tolist():
+                k = live[i]
                 envs[k].sim_error = str(envs[k].sim.bad_command())
-                live.remove(k)
+            live[:] = [k for k, good in zip(live, ok.tolist()) if good]
 
     def _draw(self, k: int, env) -> None:
         """Robot k's draws (SensorSuite.draw, its own Generator, its fixed order) into row k."""
@@ -153,8 +157,7 @@ class BatchTick:
         ValueError that its measurement raised (to be raised in its turn)."""
         n, L = self.n, self._lists
         codes = np.zeros(n, dtype=np.int64)
-        KB.check_all(ran, L["warn"], self.reset_ids, L["qpos"], L["qvel"], L["sd"], self.ids, self.thr,
-                     L["stance"], L["loaded"], self.use_load, codes)
+        KB.check_all(ran, L["i1"], L["f1"], L["b1"], self.reset_ids, self.ids, self.thr, self.use_load, codes)
         ok = ran.copy()
         for k, code in enumerate(codes.tolist()):
             if not ran[k]:
@@ -176,11 +179,11 @@ class BatchTick:
         gt_i, gt_f = np.zeros((n, 5), dtype=np.int64), np.zeros((n, 6))
         est_on, est_i, est_f = np.empty((n, nf), dtype=bool), np.zeros((n, 6), dtype=np.int64), np.zeros(n)
         d3, d63 = self.d3, self.d63
-        KB.sense_all(ok, L["sd"], L["xmat"], L["xpos"], L["com"], L["smass"], self.ids, self.thr, self.adr,
+        KB.sense_all(ok, L["f1"], L["f2"], self.ids, self.thr, self.adr,
                      self.geom, G, measure.NO_SUPPORT_DEG, self.flags, d3[K.F_GYRO_BIAS], self.att_bias,
                      d3[K.F_ATT_NOISE], d3[K.F_GYRO_NOISE], d3[K.F_ACC_NOISE], d63[K.F_JOINT_NOISE],
                      d63[K.F_FORCE_NOISE], self.u, self.p_drop, d63[K.F_DROPOUT], d63[K.F_DELAY],
-                     L["ref"], np.array([e.slip.on for e in envs]), rbuf, on, fb, eb, ib, hit, gt_i, gt_f,
+                     np.array([e.slip.on for e in envs]), rbuf, on, fb, eb, ib, hit, gt_i, gt_f,
                      est_on, est_i, est_f)
         self._tick = (rbuf, on, fb, gt_f, est_on, est_i, est_f)
         out: list = [None] * n
@@ -220,10 +223,11 @@ class InfoBatch:
     gives, made key by key (one array and one mask per key, filled in one assignment where every robot's
     value has the same type) instead of a few numpy calls per key and robot."""
 
-    __slots__ = ("cols", "masks", "n")
+    __slots__ = ("cols", "masks", "n", "order")
 
-    def __init__(self, n: int, masks: dict):
+    def __init__(self, n: int, masks: dict, order: list | None = None):
         self.n, self.cols, self.masks = n, {}, masks       # masks: key -> "_key", kept by the env
+        self.order = list(range(n)) if order is None else order     # (kept by the env too)
 
     def add(self, info: dict, k: int) -> None:
         cols = self.cols
@@ -236,7 +240,7 @@ class InfoBatch:
 
     def build(self) -> dict:
         out: dict = {}
-        n, masks = self.n, self.masks
+        n, masks, order = self.n, self.masks, self.order
         for key, (ks, vals) in self.cols.items():
             mkey = masks.get(key)
             if mkey is None:
@@ -246,30 +250,38 @@ class InfoBatch:
                 for k, v in zip(ks, vals):
                     array[k] = v
             elif isinstance(vals[0], dict):
-                sub = InfoBatch(n, masks)
+                sub = InfoBatch(n, masks, order)
                 for k, v in zip(ks, vals):
                     if not isinstance(v, dict):
                         raise TypeError(f"info key {key!r} is a dict for one robot and not for another")
                     sub.add(v, k)
                 array = sub.build()
             else:
-                array = _column(ks, vals, n)
-            mask = np.zeros(n, dtype=np.bool_)
-            mask[ks] = True
+                array = _column(ks, vals, n, ks == order)
+            if ks == order:                         # every robot, in order: the common case
+                mask = np.ones(n, dtype=np.bool_)
+            else:
+                mask = np.zeros(n, dtype=np.bool_)
+                mask[ks] = True
             out[key], out[mkey] = array, mask
         return out
 
 
-def _column(ks: list, vals: list, n: int) -> np.ndarray:
-    """The info array of one key: robot ks[i]'s value vals[i]; as put_info_value robot by robot."""
+def _column(ks: list, vals: list, n: int, every: bool) -> np.ndarray:
+    """The info array of one key: robot ks[i]'s value vals[i] (``every``: ks is 0 … n-1); as put_info_value
+    robot by robot."""
     first = vals[0]
     t = type(first)
     same = len(set(map(type, vals))) == 1
     if same and (t in _SCALARS or issubclass(t, np.number)):
+        if every:
+            return np.array(vals, dtype=t)
         array = np.zeros(n, dtype=t)
         array[ks] = vals
         return array
     if same and t is np.ndarray and all(v.shape == first.shape and v.dtype == first.dtype for v in vals):
+        if every:
+            return np.array(vals, dtype=first.dtype)
         array = np.zeros((n, *first.shape), dtype=first.dtype)
         array[ks] = vals
         return array

@@ -19,8 +19,9 @@ four calls for the block:
 
 Both loop the very kernels that the single env calls (numba compiles the callee into the loop, with
 the same IEEE operations in the same order: no fastmath), so robot k's bits are the single env's.
-Each robot's MuJoCo buffers (which live in its own MjData and cannot be stacked) come as numba typed
-lists of the arrays; everything else as (N, …) stacked arrays, row r being robot r's.
+Each robot's MuJoCo buffers (which live in its own MjData and cannot be stacked) and its state arrays
+written in place come in numba typed lists, one per element type (robot r's arrays at r * stride +
+slot); everything else as (N, …) stacked arrays, row r being robot r's.
 """
 from __future__ import annotations
 
@@ -65,57 +66,66 @@ def list_put(lst, i, a):
         lst[i] = a
 
 
+# the typed lists' slots: robot r's arrays at r * stride + slot (envs/vector_batch.py fills them)
+F1_QPOS, F1_QVEL, F1_SD, F1_SMASS, F1_CTRL, F1_LEN = 0, 1, 2, 3, 4, 5     # float64 1-D
+F2_XMAT, F2_XPOS, F2_COM, F2_MOTOR, F2_SERVO, F2_REF, F2_LEN = 0, 1, 2, 3, 4, 5, 6   # float64 2-D
+B1_STANCE, B1_LOADED, B1_LEN = 0, 1, 2                                     # bool 1-D
+# (and i1: MjData.warning.number, one per robot)
+
 # columns of the per-robot index table ``ids`` and threshold table ``thr``
 I_TORSO, I_PLATFORM, I_GRF, I_TORSO_HIT, I_LEN = 0, 1, 2, 3, 4
 T_LOAD2, T_CONTACT2, T_CONTACT, T_MAX_QVEL, T_LEN = 0, 1, 2, 3, 4
 
 
 @njit
-def apply_all(live, motor, servo, motor_state, servo_state, ctrl, motor_ids, servo_ids, ok):
-    """``ok[r]`` = apply_controls of robot r (False: a non-finite command, nothing written) for the robots
-    that are ``live``: ``motor[r], servo[r]`` (6,3) into its state ``motor_state[r], servo_state[r]`` and
-    its MjData.ctrl ``ctrl[r]`` (typed lists) at the actuator ids ``motor_ids[r], servo_ids[r]``."""
-    for r in range(live.shape[0]):
-        if live[r]:
-            ok[r] = apply_controls(motor[r], servo[r], motor_state[r], servo_state[r], ctrl[r], motor_ids[r],
-                                   servo_ids[r])
+def apply_all(live, motor, servo, f1, f2, motor_ids, servo_ids, ok):
+    """``ok[i]`` = apply_controls of robot r = ``live[i]`` (False: a non-finite command, nothing written):
+    ``motor[i], servo[i]`` (6,3) into its state (HexapodSim.motor, servo_target) and its MjData.ctrl at
+    the actuator ids ``motor_ids[r], servo_ids[r]``."""
+    for i in range(live.shape[0]):
+        r = live[i]
+        ok[i] = apply_controls(motor[i], servo[i], f2[r * F2_LEN + F2_MOTOR], f2[r * F2_LEN + F2_SERVO],
+                               f1[r * F1_LEN + F1_CTRL], motor_ids[r], servo_ids[r])
 
 
 @njit
-def check_all(ran, warn, reset_ids, qpos, qvel, sd, ids, thr, stance, loaded, use_load, codes):
-    """``codes[r]`` = post_step's code of robot r (for the robots that ``ran``; ``loaded[r]`` rewritten
-    as post_step does).  ``warn, qpos, qvel, sd``: typed lists of the robots' MjData arrays."""
+def check_all(ran, warn, f1, b1, reset_ids, ids, thr, use_load, codes):
+    """``codes[r]`` = post_step's code of robot r (for the robots that ``ran``; its ``loaded`` flags
+    rewritten as post_step does)."""
     for r in range(ran.shape[0]):
         if ran[r]:
-            codes[r] = post_step(warn[r], reset_ids, qpos[r], qvel[r], thr[r, T_MAX_QVEL], sd[r], ids[r, I_GRF],
-                                 thr[r, T_LOAD2], stance[r], loaded[r], use_load[r])
+            a, b = r * F1_LEN, r * B1_LEN
+            codes[r] = post_step(warn[r], reset_ids, f1[a + F1_QPOS], f1[a + F1_QVEL], thr[r, T_MAX_QVEL],
+                                 f1[a + F1_SD], ids[r, I_GRF], thr[r, T_LOAD2], b1[b + B1_STANCE],
+                                 b1[b + B1_LOADED], use_load[r])
 
 
 @njit
-def sense_all(ok, sd, xmat, xpos, com, smass, ids, thr, adr, geom, g, no_support,
+def sense_all(ok, f1, f2, ids, thr, adr, geom, g, no_support,
               flags, gyro_bias, att_bias, dv, n_gyro, n_acc, n_q, n_force, u, p_drop, held, delayed,
-              ref, was_on, rbuf, on, fb, eb, ib, hit, gt_i, gt_f, est_on, est_i, est_f):
+              was_on, rbuf, on, fb, eb, ib, hit, gt_i, gt_f, est_on, est_i, est_f):
     """For every robot r with ``ok[r]``: its sensor reading into ``rbuf[r]``, its ground truth
     (``measure.ground_truth``'s kernel call: contacts ``on[r]``, buffers ``fb[r], eb[r], ib[r]``, the
     slip state ``ref[r]`` updated in place, the returned values in ``gt_i[r]`` = status, k, m, a0, a1
     and ``gt_f[r]`` = margin, static, body tilt, plate tilt, peak force, slip; ``hit[r]`` the torso's
     contact with the plate) and its estimate from that reading (``est_on[r]``; ``est_i[r]`` = status,
-    k, a0, a1, e0, e1; ``est_f[r]`` = margin).  ``sd, xmat, xpos, com, smass``: typed lists of the
-    robots' sensordata, xmat, xpos, subtree_com and the model's body_subtreemass; the draws and the
-    noise state (``flags`` …  ``delayed``) are :meth:`SensorSuite.draw`'s, row r robot r's."""
+    k, a0, a1, e0, e1; ``est_f[r]`` = margin).  ``f1, f2``: the typed lists (sensordata, body_subtreemass;
+    xmat, xpos, subtree_com, the slip reference); the draws and the noise state (``flags`` …
+    ``delayed``) are :meth:`SensorSuite.draw`'s, row r robot r's."""
     for r in range(ok.shape[0]):
         if not ok[r]:
             continue
-        s, xm = sd[r], xmat[r]
+        a, b = r * F1_LEN, r * F2_LEN
+        s, xm, xp, com = f1[a + F1_SD], f2[b + F2_XMAT], f2[b + F2_XPOS], f2[b + F2_COM]
         torso, plate, grf = ids[r, I_TORSO], ids[r, I_PLATFORM], ids[r, I_GRF]
         buf = rbuf[r]
         sensor_read_into(buf, s, adr[r], xm[torso], flags[r], gyro_bias[r], att_bias[r], dv[r], n_gyro[r],
                          n_acc[r], n_q[r], n_force[r], u[r], p_drop[r], held[r], delayed[r], geom[r])
         grf_rows = s[grf:grf + 42].reshape(6, 7)       # HexapodSim.grf: 6 × (found, force 3, pos 3)
         st, k, m, a0, a1, mg, sm, rel, tilt, peak, sl = _kf.ground_truth(
-            grf_rows[:, 0] > 0, grf_rows[:, 1:4], grf_rows[:, 4:7], thr[r, T_CONTACT2], com[r][torso],
-            xm[torso].reshape(3, 3), xm[plate].reshape(3, 3), xpos[r][plate], smass[r][torso], g, True, True,
-            no_support, ref[r], was_on[r], on[r], fb[r], eb[r], ib[r])
+            grf_rows[:, 0] > 0, grf_rows[:, 1:4], grf_rows[:, 4:7], thr[r, T_CONTACT2], com[torso],
+            xm[torso].reshape(3, 3), xm[plate].reshape(3, 3), xp[plate], f1[a + F1_SMASS][torso], g, True, True,
+            no_support, f2[b + F2_REF], was_on[r], on[r], fb[r], eb[r], ib[r])
         gt_i[r, 0], gt_i[r, 1], gt_i[r, 2], gt_i[r, 3], gt_i[r, 4] = st, k, m, a0, a1
         gt_f[r, 0], gt_f[r, 1], gt_f[r, 2], gt_f[r, 3], gt_f[r, 4], gt_f[r, 5] = mg, sm, rel, tilt, peak, sl
         hit[r] = s[ids[r, I_TORSO_HIT]] > 0
