@@ -10,8 +10,8 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-import hexatip_gym  # noqa: F401
-import hexatip_gym.envs.vector_entry  # noqa: F401
+import hexatip_gym
+import hexatip_gym.envs.vector_entry
 from hexatip_gym.commands import NOOP
 
 # every draw of SensorSuite.draw (attitude, gyro, accel, joints, forces, dropout) and every realism state

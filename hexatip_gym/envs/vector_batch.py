@@ -9,6 +9,7 @@ order), bits, errors and info dicts are the single env's; the vector info has Gy
 from __future__ import annotations
 
 import numpy as np
+
 from hexatip_gym.envs import measure
 from hexatip_gym.kernel import batch as KB
 from hexatip_gym.kernel import sense as K

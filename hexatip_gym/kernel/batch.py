@@ -46,7 +46,6 @@ from hexatip_gym.kernel.sense import (
 )
 
 
-
 # the typed lists are made and changed in compiled (cached) code: numba.typed.List's own methods, called
 # from Python, compile on first use in every process (about a second: every worker's first step)
 @njit
