@@ -7,8 +7,11 @@ Every robot is a full :class:`~hexatip_gym.envs.base.HexapodEnv` (same kwargs as
 one vector ``step`` runs, for all robots, the Python part of the tick before the physics (ground,
 posture PD, QP per robot, swing targets), then **the physics of all N robots in C threads** (a pool of
 ``num_threads`` threads, each calling ``mujoco.mj_step`` — which releases the GIL — over its share of
-the robots), then the sensor readings, measurement, scores and observations.  Robot ``k`` computes
-exactly what a single env computes, in the same order, so its episode is bit for bit the single env's.
+the robots), then the sensor readings, measurement, scores and observations.  The compiled parts around
+the physics (the controls, the checks, the readings, ground truth and estimate, the observations) run
+for all robots in one kernel call each (:mod:`hexatip_gym.envs.vector_batch`, from ``BATCH_MIN`` robots
+on), looping the single env's per-robot kernels.  Robot ``k`` computes exactly what a single env
+computes, in the same order, so its episode is bit for bit the single env's.
 
 Seeding: ``reset(seed=s)`` seeds robot ``k`` with ``s + k`` (a list seeds each robot itself); robot k's
 episode is then the episode of ``gymnasium.make(...).reset(seed=s + k)``.
@@ -19,8 +22,9 @@ info is the reset's); the final step's info holds the episode's ``scores`` (``in
 with the mask ``info["scores"]["_" + key]``, Gymnasium's vector info convention).  The lazy
 counterfactual rollout of a robot runs on its final step, in the main thread.
 
-``info_level`` defaults to ``"lean"`` here (the per-robot info dicts are batched into arrays every step;
-the full info costs more than the physics); pass ``info_level="full"`` for every key.
+``info_level`` defaults to ``"lean"`` here (the per-robot info dicts are batched into arrays every step,
+key by key: :class:`~hexatip_gym.envs.vector_batch.InfoBatch`; the full info costs more than the
+physics); pass ``info_level="full"`` for every key.
 """
 from __future__ import annotations
 
@@ -150,22 +154,20 @@ class HexapodVectorEnv(VectorEnv):
         for k, motor in solo:
             self._apply_one(self.envs[k], motor, live, k)
         self._run_physics([self.envs[k].sim for k in live])
-        ran = np.zeros(n, dtype=bool)
-        ran[live] = True
-        measured = tick.run(self.envs, ran) if batched else self._sense_each(ran)
-        going = np.zeros(n, dtype=bool)         # measured above, episode not over: observed at once below
+        measured = tick.run(self.envs, live) if batched else self._sense_each(live)
+        going = []                              # measured above, episode not over: observed at once below
         for k, env, rw, ev in pending:
             m = measured[k]
             if isinstance(m, ValueError):       # a failed FASM: the single env's step raises it too
                 raise m
             obs, rewards[k], terminated[k], truncated[k], info = env._end_step(rw, ev, m)
             if obs is None:
-                going[k] = True
+                going.append(k)
             else:
                 self._obs[k] = obs
             infos.add(info, k)
-        if going.any():
-            self._tick.observe(self.envs, going, self._obs)
+        if going:
+            tick.observe(self.envs, going, self._obs)
         self._autoreset = terminated | truncated
         return self._obs.copy(), rewards, terminated, truncated, infos.build()
 
@@ -177,10 +179,11 @@ class HexapodVectorEnv(VectorEnv):
             env.close()
 
     # ------------------------------------------------------------------ internals
-    def _sense_each(self, ran: np.ndarray) -> list:
-        """The robots' checks and sensor readings one by one (HexapodSim.check, SensorSuite.read: a block
-        smaller than BATCH_MIN); each robot's _end_step then measures itself (None for each)."""
-        for k in np.flatnonzero(ran).tolist():
+    def _sense_each(self, live: list) -> list:
+        """The checks and sensor readings of the robots in ``live`` one by one (HexapodSim.check,
+        SensorSuite.read: a block smaller than BATCH_MIN); each robot's _end_step then measures itself
+        (None for each)."""
+        for k in live:
             env = self.envs[k]
             try:
                 env.sim.check()

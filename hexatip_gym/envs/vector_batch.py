@@ -151,18 +151,20 @@ class BatchTick:
             self.u[k] = u
             self.p_drop[k] = p_drop
 
-    def run(self, envs: list, ran: np.ndarray) -> list:
-        """After the physics of the robots in ``ran`` (and this tick's :meth:`apply`, which points the lists
+    def run(self, envs: list, live: list) -> list:
+        """After the physics of the robots in ``live`` (and this tick's :meth:`apply`, which points the lists
         at the robots' arrays): each robot's (truth, estimate) (its reading is then ``sensors.last``), None
         where there is none (no physics, or a diverged check: ``sim_error`` set, no draws made), or the
         ValueError that its measurement raised (to be raised in its turn)."""
         n, L = self.n, self._lists
+        ran = np.zeros(n, dtype=bool)
+        ran[live] = True
         codes = np.zeros(n, dtype=np.int64)
         KB.check_all(ran, L["i1"], L["f1"], L["b1"], self.reset_ids, self.ids, self.thr, self.use_load, codes)
         ok = ran.copy()
-        for k, code in enumerate(codes.tolist()):
-            if not ran[k]:
-                continue
+        codes_l = codes.tolist()
+        for k in live:                           # (each robot's draws are its own Generator's)
+            code = codes_l[k]
             if code:
                 try:
                     envs[k].sim.after_check(code)
@@ -207,13 +209,15 @@ class BatchTick:
         return out
 
 
-    def observe(self, envs: list, going: np.ndarray, out: np.ndarray) -> None:
+    def observe(self, envs: list, going: list, out: np.ndarray) -> None:
         """``out[k]``: the observation of robot k for every k in ``going`` (measured by this tick's run(), its
         bookkeeping done, its episode going on), in one kernel call (HexapodEnv._obs's, robot by robot)."""
         rbuf, on, fb, gt_f, est_on, est_i, est_f = self._tick
+        mask = np.zeros(self.n, dtype=bool)
+        mask[going] = True
         e0 = envs[0]
         swing_leg = [-1 if sw is None or not sw.in_air else sw.leg for sw in (e.swing for e in envs)]
-        KB.obs_all(going, out, e0._obs_starts, rbuf, self.inv_weight, est_on, np.array([e.stance for e in envs]),
+        KB.obs_all(mask, out, e0._obs_starts, rbuf, self.inv_weight, est_on, np.array([e.stance for e in envs]),
                    np.array([e.driver.swinging() for e in envs]), np.array(swing_leg, dtype=np.int64), est_f,
                    est_i[:, 2:4], e0.privileged, gt_f[:, 0], fb[:, 2], gt_f[:, 3], on)
 
@@ -260,12 +264,23 @@ class InfoBatch:
             else:
                 array = _column(ks, vals, n, ks == order)
             if ks == order:                         # every robot, in order: the common case
-                mask = np.ones(n, dtype=np.bool_)
+                mask = _all_true(n).copy()
             else:
                 mask = np.zeros(n, dtype=np.bool_)
                 mask[ks] = True
             out[key], out[mkey] = array, mask
         return out
+
+
+_TRUE: dict = {}
+
+
+def _all_true(n: int) -> np.ndarray:
+    """An all-True (n,) mask to copy (ndarray.copy is C; np.ones is a Python function: 1.5 µs a key)."""
+    t = _TRUE.get(n)
+    if t is None:
+        t = _TRUE[n] = np.ones(n, dtype=np.bool_)
+    return t
 
 
 def _column(ks: list, vals: list, n: int, every: bool) -> np.ndarray:
