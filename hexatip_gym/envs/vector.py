@@ -7,9 +7,9 @@ Every robot is a full :class:`~hexatip_gym.envs.base.HexapodEnv` (same kwargs as
 one vector ``step`` runs, for all robots, the Python part of the tick before the physics (ground,
 posture PD, QP per robot, swing targets), then **the physics of all N robots in C threads** (a pool of
 ``num_threads`` threads, each calling ``mujoco.mj_step`` — which releases the GIL — over its share of
-the robots), then the sensor readings, measurement, scores and observations.  The compiled parts around
-the physics (the controls, the checks, the readings, ground truth and estimate, the observations) run
-for all robots in one kernel call each (:mod:`hexatip_gym.envs.vector_batch`, from ``BATCH_MIN`` robots
+the robots), then the sensor readings, measurement, scores and observations.  The compiled parts after
+the physics (the checks, the readings, ground truth and estimate, the observations) run for all robots
+in one kernel call each (:mod:`hexatip_gym.envs.vector_batch`, from ``BATCH_MIN`` robots
 on), looping the single env's per-robot kernels.  Robot ``k`` computes exactly what a single env
 computes, in the same order, so its episode is bit for bit the single env's.
 
@@ -127,7 +127,7 @@ class HexapodVectorEnv(VectorEnv):
         truncated = np.zeros(n, dtype=bool)
         infos = InfoBatch(n, self._mask_keys, self._order)
         batched = n >= BATCH_MIN
-        live, motors, solo, pending = [], [], [], []
+        live, pending = [], []
         for k, env in enumerate(self.envs):
             if self._autoreset[k]:
                 self._obs[k], info = env.reset()
@@ -136,23 +136,15 @@ class HexapodVectorEnv(VectorEnv):
             rw, ev = env._begin_step(cmds[k], parsed=True)
             if env.sim_error is None:           # (a divergence in reset is flagged: no physics then)
                 try:
-                    motor = env._control(swing_active=True)
+                    env.sim.apply(env._control(swing_active=True), env.servo)
                 except SimulationDiverged as e:
                     env.sim_error = str(e)
                 else:
-                    if batched and motor.shape == (6, 3) and env.servo.shape == (6, 3):
-                        live.append(k)
-                        motors.append(motor)
-                    else:                       # (a driver's odd shape: HexapodSim.apply broadcasts it)
-                        solo.append((k, motor))
+                    live.append(k)
             pending.append((k, env, rw, ev))
-        # the controls, then (after the threaded physics) every robot's check, sensor reading and
-        # measurement, one kernel call each for all robots (vector_batch.py)
+        # after the threaded physics, every robot's check, sensor reading and measurement in one kernel
+        # call each for all robots (vector_batch.py)
         tick = self._tick
-        if batched:
-            tick.apply(self.envs, live, motors)
-        for k, motor in solo:
-            self._apply_one(self.envs[k], motor, live, k)
         self._run_physics([self.envs[k].sim for k in live])
         measured = tick.run(self.envs, live) if batched else self._sense_each(live)
         going = []                              # measured above, episode not over: observed at once below
@@ -191,15 +183,6 @@ class HexapodVectorEnv(VectorEnv):
             except SimulationDiverged as e:
                 env.sim_error = str(e)
         return [None] * self.num_envs
-
-    @staticmethod
-    def _apply_one(env, motor, live: list, k: int) -> None:
-        try:
-            env.sim.apply(motor, env.servo)
-        except SimulationDiverged as e:
-            env.sim_error = str(e)
-        else:
-            live.append(k)
 
     def _run_physics(self, sims: list) -> None:
         if self._pool is None or len(sims) < 2:

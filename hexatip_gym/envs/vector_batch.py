@@ -25,8 +25,8 @@ _N_FEET = 6
 def _arrays(env) -> dict:
     sim = env.sim
     d = sim.data
-    return {"f1": (sim._qpos, sim._qvel, sim._sd, sim.model.body_subtreemass, sim._ctrl),
-            "f2": (d.xmat, d.xpos, d.subtree_com, sim.motor, sim.servo_target, env.slip.ref),
+    return {"f1": (sim._qpos, sim._qvel, sim._sd, sim.model.body_subtreemass),
+            "f2": (d.xmat, d.xpos, d.subtree_com, env.slip.ref),
             "i1": (sim._warn,),
             "b1": (sim.stance, sim.loaded)}
 
@@ -42,9 +42,10 @@ def _state(env) -> tuple:
 
 
 class BatchTick:
-    """The compiled per-tick numerics of all N robots around their physics, one kernel call each for the
-    block (kernel/batch.py) instead of one per robot: the controls (:meth:`apply`), then the check, sensor
-    reading, ground truth and estimate (:meth:`run`) and the observations (:meth:`observe`)."""
+    """The compiled per-tick numerics of all N robots after their physics, one kernel call each for the
+    block (kernel/batch.py) instead of one per robot: the check, sensor reading, ground truth and
+    estimate (:meth:`run`), then the observations (:meth:`observe`).  (The controls before the physics
+    stay robot by robot, HexapodSim.apply: batched, they measured no faster.)"""
 
     def __init__(self, n: int):
         self.n = n
@@ -53,7 +54,6 @@ class BatchTick:
         self.ids = np.zeros((n, KB.I_LEN), dtype=np.int64)
         self.thr = np.zeros((n, KB.T_LEN))
         self.use_load = np.zeros(n, dtype=bool)
-        self.act_ids = np.zeros((2, n, 18), dtype=np.int64)     # the motors' and servos' actuator ids
         self.inv_weight = np.zeros(n)
         self._tick: tuple | None = None        # this tick's blocks that observe() reads (see _sense)
         self.adr: np.ndarray | None = None
@@ -114,24 +114,6 @@ class BatchTick:
         self.adr[r] = sim.sensor_adr
         self.geom[r] = env.sensors.geom
         self.inv_weight[r] = 1.0 / env.weight
-        self.act_ids[0, r], self.act_ids[1, r] = sim._motor_flat, sim._servo_flat
-
-    def apply(self, envs: list, live: list, motors: list) -> None:
-        """Set the controls of robot ``live[i]`` to its stance forces ``motors[i]`` (6,3) and its servo
-        targets (HexapodSim.apply for each); a robot whose command is not finite gets ``sim_error`` (and
-        no physics: it is removed from ``live``)."""
-        self._refresh(envs)
-        if not live:
-            return
-        idx = np.array(live, dtype=np.int64)
-        ok = np.ones(len(live), dtype=bool)
-        KB.apply_all(idx, np.array(motors, dtype=np.float64), np.array([envs[k].servo for k in live], dtype=np.float64),
-                     self._lists["f1"], self._lists["f2"], self.act_ids[0], self.act_ids[1], ok)
-        if not ok.all():
-            for i in np.flatnonzero(~ok).tolist():
-                k = live[i]
-                envs[k].sim_error = str(envs[k].sim.bad_command())
-            live[:] = [k for k, good in zip(live, ok.tolist()) if good]
 
     def _draw(self, k: int, env) -> None:
         """Robot k's draws (SensorSuite.draw, its own Generator, its fixed order) into row k."""
@@ -152,10 +134,10 @@ class BatchTick:
             self.p_drop[k] = p_drop
 
     def run(self, envs: list, live: list) -> list:
-        """After the physics of the robots in ``live`` (and this tick's :meth:`apply`, which points the lists
-        at the robots' arrays): each robot's (truth, estimate) (its reading is then ``sensors.last``), None
-        where there is none (no physics, or a diverged check: ``sim_error`` set, no draws made), or the
-        ValueError that its measurement raised (to be raised in its turn)."""
+        """After the physics of the robots in ``live``: each robot's (truth, estimate) (its reading is then
+        ``sensors.last``), None where there is none (no physics, or a diverged check: ``sim_error`` set, no
+        draws made), or the ValueError that its measurement raised (to be raised in its turn)."""
+        self._refresh(envs)
         n, L = self.n, self._lists
         ran = np.zeros(n, dtype=bool)
         ran[live] = True

@@ -1,11 +1,8 @@
 """The vector env's post-physics numerics of all its robots in one call each (issue #24).
 
-Before the threaded physics, every robot of a vector env sets its controls; after it, every robot
-checks its tick, reads its sensors, measures its ground truth and estimate and builds its observation.
-Made robot by robot, that is seven compiled calls and their argument unboxing per robot; here it is
-four calls for the block:
-
-* :func:`apply_all`: :func:`~hexatip_gym.kernel.sense.apply_controls` for every robot about to step.
+After the threaded physics, every robot of a vector env checks its tick, reads its sensors, measures
+its ground truth and estimate and builds its observation.  Made robot by robot, that is six compiled
+calls and their argument unboxing per robot; here it is three calls for the block:
 
 * :func:`check_all`: :func:`~hexatip_gym.kernel.sense.post_step` for every robot that ran its physics.
   It comes first, alone, because a robot whose check fails draws no sensor noise (the single env's
@@ -39,7 +36,6 @@ from hexatip_gym.kernel.sense import (
     R_Q,
     R_QD,
     R_QUAT,
-    apply_controls,
     build_obs,
     post_step,
     sensor_read_into,
@@ -66,25 +62,14 @@ def list_put(lst, i, a):
 
 
 # the typed lists' slots: robot r's arrays at r * stride + slot (envs/vector_batch.py fills them)
-F1_QPOS, F1_QVEL, F1_SD, F1_SMASS, F1_CTRL, F1_LEN = 0, 1, 2, 3, 4, 5     # float64 1-D
-F2_XMAT, F2_XPOS, F2_COM, F2_MOTOR, F2_SERVO, F2_REF, F2_LEN = 0, 1, 2, 3, 4, 5, 6   # float64 2-D
+F1_QPOS, F1_QVEL, F1_SD, F1_SMASS, F1_LEN = 0, 1, 2, 3, 4     # float64 1-D
+F2_XMAT, F2_XPOS, F2_COM, F2_REF, F2_LEN = 0, 1, 2, 3, 4        # float64 2-D
 B1_STANCE, B1_LOADED, B1_LEN = 0, 1, 2                                     # bool 1-D
 # (and i1: MjData.warning.number, one per robot)
 
 # columns of the per-robot index table ``ids`` and threshold table ``thr``
 I_TORSO, I_PLATFORM, I_GRF, I_TORSO_HIT, I_LEN = 0, 1, 2, 3, 4
 T_LOAD2, T_CONTACT2, T_CONTACT, T_MAX_QVEL, T_LEN = 0, 1, 2, 3, 4
-
-
-@njit
-def apply_all(live, motor, servo, f1, f2, motor_ids, servo_ids, ok):
-    """``ok[i]`` = apply_controls of robot r = ``live[i]`` (False: a non-finite command, nothing written):
-    ``motor[i], servo[i]`` (6,3) into its state (HexapodSim.motor, servo_target) and its MjData.ctrl at
-    the actuator ids ``motor_ids[r], servo_ids[r]``."""
-    for i in range(live.shape[0]):
-        r = live[i]
-        ok[i] = apply_controls(motor[i], servo[i], f2[r * F2_LEN + F2_MOTOR], f2[r * F2_LEN + F2_SERVO],
-                               f1[r * F1_LEN + F1_CTRL], motor_ids[r], servo_ids[r])
 
 
 @njit

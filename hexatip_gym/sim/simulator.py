@@ -274,12 +274,8 @@ class HexapodSim:
             servo_target = np.ascontiguousarray(np.broadcast_to(servo_target, (6, 3)))
         if not K.apply_controls(motor, servo_target, self.motor, self.servo_target, self._ctrl, self._motor_flat,
                                 self._servo_flat):
-            raise self.bad_command()
-
-    def bad_command(self) -> SimulationDiverged:
-        """The error of a non-finite joint command (MuJoCo would zero a NaN control silently,
-        mjWARN_BADCTRL, and go on with a wrong force)."""
-        return SimulationDiverged(f"non-finite joint command at t={self.data.time:.3f}s")
+            # MuJoCo would zero a NaN control silently (mjWARN_BADCTRL) and go on with a wrong force
+            raise SimulationDiverged(f"non-finite joint command at t={self.data.time:.3f}s")
 
     def physics(self) -> None:
         """The tick's ``frame_skip`` physics steps (``mj_step`` releases the GIL).
