@@ -10,18 +10,17 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-import hexatip_gym
-import hexatip_gym.envs.vector_entry
+import hexatip_gym.envs.vector_entry  # noqa: F401  (registers the ids and their vector entry points)
 from hexatip_gym.commands import NOOP
 
 # every draw of SensorSuite.draw (attitude, gyro, accel, joints, forces, dropout) and every realism state
 # (both IMU biases, the force delay, held values): each sets a flag and a row of the batched call
-NOISY = dict(name="noisy", stance="135", tilt_azimuth_deg=60.0, tilt_peak_deg=-9.0, tilt_rate_deg_s=30.0,
-             tilt_start_s=0.1, hold_s=0.1, noise_attitude_deg=0.2, noise_gyro=0.01, noise_accel=0.05,
-             noise_joint=1e-4, noise_force_frac=0.01, noise_gyro_bias=0.01, noise_attitude_bias_deg=0.3,
-             noise_force_delay_ticks=2, noise_force_dropout=0.1)
+NOISY = {"name": "noisy", "stance": "135", "tilt_azimuth_deg": 60.0, "tilt_peak_deg": -9.0, "tilt_rate_deg_s": 30.0,
+         "tilt_start_s": 0.1, "hold_s": 0.1, "noise_attitude_deg": 0.2, "noise_gyro": 0.01, "noise_accel": 0.05,
+         "noise_joint": 1e-4, "noise_force_frac": 0.01, "noise_gyro_bias": 0.01, "noise_attitude_bias_deg": 0.3,
+         "noise_force_delay_ticks": 2, "noise_force_dropout": 0.1}
 STEPS = 50
-KW = dict(scenario=NOISY, privileged=True, info_level="full")
+KW = {"scenario": NOISY, "privileged": True, "info_level": "full"}
 INFO_KEYS = ("fasm_true_deg", "fasm_est_deg", "foot_forces", "tipping_axis_est", "effective_support_legs_est",
              "stance_legs")
 
@@ -121,7 +120,7 @@ def test_a_deepcopy_of_the_vector_mid_episode_continues_in_the_same_bytes(single
 def test_a_diverging_robot_is_flagged_and_truncated_alone(n):
     from hexatip_gym.envs.vector import BATCH_MIN
     assert (n >= BATCH_MIN) == (n == 5)
-    kw = dict(scenario=dict(NOISY, hold_s=5.0), info_level="lean")
+    kw = {"scenario": {**NOISY, "hold_s": 5.0}, "info_level": "lean"}
     v = gym.make_vec("hexatip_gym/HexapodTip-v0", num_envs=n, vectorization_mode="vector_entry_point",
                      num_threads=1, **kw)
     singles = [gym.make("hexatip_gym/HexapodTip-v0", **kw) for _ in range(n)]
