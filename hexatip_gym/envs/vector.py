@@ -7,8 +7,11 @@ Every robot is a full :class:`~hexatip_gym.envs.base.HexapodEnv` (same kwargs as
 one vector ``step`` runs, for all robots, the Python part of the tick before the physics (ground,
 posture PD, QP per robot, swing targets), then **the physics of all N robots in C threads** (a pool of
 ``num_threads`` threads, each calling ``mujoco.mj_step`` — which releases the GIL — over its share of
-the robots), then the sensor readings, measurement, scores and observations.  Robot ``k`` computes
-exactly what a single env computes, in the same order, so its episode is bit for bit the single env's.
+the robots), then the sensor readings, measurement, scores and observations.  The compiled parts after
+the physics (the checks, the readings, ground truth and estimate, the observations) run for all robots
+in one kernel call each (:mod:`hexatip_gym.envs.vector_batch`, from ``BATCH_MIN`` robots
+on), looping the single env's per-robot kernels.  Robot ``k`` computes exactly what a single env
+computes, in the same order, so its episode is bit for bit the single env's.
 
 Seeding: ``reset(seed=s)`` seeds robot ``k`` with ``s + k`` (a list seeds each robot itself); robot k's
 episode is then the episode of ``gymnasium.make(...).reset(seed=s + k)``.
@@ -19,8 +22,9 @@ info is the reset's); the final step's info holds the episode's ``scores`` (``in
 with the mask ``info["scores"]["_" + key]``, Gymnasium's vector info convention).  The lazy
 counterfactual rollout of a robot runs on its final step, in the main thread.
 
-``info_level`` defaults to ``"lean"`` here (the per-robot info dicts are batched into arrays every step;
-the full info costs more than the physics); pass ``info_level="full"`` for every key.
+``info_level`` defaults to ``"lean"`` here (the per-robot info dicts are batched into arrays every step,
+key by key: :class:`~hexatip_gym.envs.vector_batch.InfoBatch`; the full info costs more than the
+physics); pass ``info_level="full"`` for every key.
 """
 from __future__ import annotations
 
@@ -33,14 +37,18 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from hexatip_gym.commands import ACTION_KEYS, parse_action
+from hexatip_gym.envs.vector_batch import BatchTick, InfoBatch, put_info_value
 from hexatip_gym.sim.simulator import SimulationDiverged
 
 
-_MISSING = object()
+# robots from which on a step runs their compiled numerics in one call per kernel (vector_batch.py): the
+# batched calls cost about 0.1 ms a step more than they save below it (measured: N = 1 +0.1 ms a step,
+# N = 4 even, N = 32 −35 µs a robot); a smaller block (a worker's share of a small vector) runs the single
+# env's calls robot by robot.  Both run the same per-robot kernels: the same bits.
+BATCH_MIN = 4
 # what step() takes (the batched form is action_space.sample()'s)
 VECTOR_LAYOUT = ("a dict of arrays recover ({n},), leg ({n},), foothold ({n}, 2), swing_time ({n}, 1), "
                  "or a sequence of {n} single-robot actions")
-_SCALARS = (int, float, bool)
 
 
 def _physics(sims: list) -> None:
@@ -71,33 +79,6 @@ def robot_seeds(seed, n: int) -> list:
     return seeds
 
 
-def put_info_value(array: np.ndarray, i: int, value) -> np.ndarray:
-    """``array[i] = value`` for a vector info array, or, where that would fail or change the value — None
-    beside numbers (two robots ending on one step, one with a ``chosen_leg`` and one without), a float
-    in an int or bool array (numpy would truncate it), another shape — the array made an object array
-    of the robots' values first (the ``"_key"`` mask still says which are set).  Returns the array."""
-    if array.dtype != object:
-        if value is None or (array.dtype.kind in "iub" and isinstance(value, (float, np.floating))):
-            array = _as_object(array)
-        else:
-            try:
-                array[i] = value
-                return array
-            except (TypeError, ValueError):
-                array = _as_object(array)
-    array[i] = value
-    return array
-
-
-def _as_object(array: np.ndarray) -> np.ndarray:
-    if array.ndim == 1:
-        return array.astype(object)
-    out = np.empty(len(array), dtype=object)
-    for k in range(len(array)):
-        out[k] = array[k]
-    return out
-
-
 class HexapodVectorEnv(VectorEnv):
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
 
@@ -122,18 +103,20 @@ class HexapodVectorEnv(VectorEnv):
         self.num_threads = n
         self._pool = ThreadPoolExecutor(n, thread_name_prefix="hexatip-physics") if n > 1 else None
         self._autoreset = np.zeros(self.num_envs, dtype=bool)
-        self._mask_keys: dict = {}          # info key -> "_key" (see _add_info)
+        self._mask_keys: dict = {}          # info key -> "_key" (see InfoBatch)
+        self._order = list(range(self.num_envs))
+        self._tick = BatchTick(self.num_envs)
         self._obs = np.zeros((self.num_envs, *self.single_observation_space.shape), dtype=np.float32)
 
     # ------------------------------------------------------------------ gym.vector API
     def reset(self, *, seed: int | list | None = None, options: dict | None = None):
         seeds = robot_seeds(seed, self.num_envs)
-        infos: dict = {}
+        infos = InfoBatch(self.num_envs, self._mask_keys, self._order)
         for k, (env, s) in enumerate(zip(self.envs, seeds)):
             self._obs[k], info = env.reset(seed=s, options=options)
-            infos = self._add_info(infos, info, k)
+            infos.add(info, k)
         self._autoreset[:] = False
-        return self._obs.copy(), infos
+        return self._obs.copy(), infos.build()
 
     def step(self, actions):
         # every robot's action is checked before any robot begins its step: a rejected one changes nothing
@@ -142,13 +125,13 @@ class HexapodVectorEnv(VectorEnv):
         rewards = np.zeros(n)
         terminated = np.zeros(n, dtype=bool)
         truncated = np.zeros(n, dtype=bool)
-        infos: dict = {}
+        infos = InfoBatch(n, self._mask_keys, self._order)
+        batched = n >= BATCH_MIN
         live, pending = [], []
-        ran = [False] * n
         for k, env in enumerate(self.envs):
             if self._autoreset[k]:
                 self._obs[k], info = env.reset()
-                infos = self._add_info(infos, info, k)
+                infos.add(info, k)
                 continue
             rw, ev = env._begin_step(cmds[k], parsed=True)
             if env.sim_error is None:           # (a divergence in reset is flagged: no physics then)
@@ -157,21 +140,28 @@ class HexapodVectorEnv(VectorEnv):
                 except SimulationDiverged as e:
                     env.sim_error = str(e)
                 else:
-                    live.append(env)
-                    ran[k] = True
+                    live.append(k)
             pending.append((k, env, rw, ev))
-        self._run_physics([env.sim for env in live])
+        # after the threaded physics, every robot's check, sensor reading and measurement in one kernel
+        # call each for all robots (vector_batch.py)
+        tick = self._tick
+        self._run_physics([self.envs[k].sim for k in live])
+        measured = tick.run(self.envs, live) if batched else self._sense_each(live)
+        going = []                              # measured above, episode not over: observed at once below
         for k, env, rw, ev in pending:
-            if ran[k]:
-                try:
-                    env.sim.check()
-                    env.sensors.read(env.np_random)
-                except SimulationDiverged as e:
-                    env.sim_error = str(e)
-            self._obs[k], rewards[k], terminated[k], truncated[k], info = env._end_step(rw, ev)
-            infos = self._add_info(infos, info, k)
+            m = measured[k]
+            if isinstance(m, ValueError):       # a failed FASM: the single env's step raises it too
+                raise m
+            obs, rewards[k], terminated[k], truncated[k], info = env._end_step(rw, ev, m)
+            if obs is None:
+                going.append(k)
+            else:
+                self._obs[k] = obs
+            infos.add(info, k)
+        if going:
+            tick.observe(self.envs, going, self._obs)
         self._autoreset = terminated | truncated
-        return self._obs.copy(), rewards, terminated, truncated, infos
+        return self._obs.copy(), rewards, terminated, truncated, infos.build()
 
     def close_extras(self, **kwargs: Any) -> None:
         if self._pool is not None:
@@ -181,39 +171,18 @@ class HexapodVectorEnv(VectorEnv):
             env.close()
 
     # ------------------------------------------------------------------ internals
-    def _add_info(self, vector_infos: dict, env_info: dict, env_num: int) -> dict:
-        """Gymnasium's ``VectorEnv._add_info`` (same arrays, dtypes, masks and key order), without its
-        per-key allocation of a mask that already exists and its per-key f-string (every robot, every step)."""
-        n = self.num_envs
-        masks = self._mask_keys
-        for key, value in env_info.items():
-            mkey = masks.get(key)
-            if mkey is None:
-                mkey = masks[key] = f"_{key}"
-            if key == "final_obs":
-                array = vector_infos.get(key, _MISSING)
-                if array is _MISSING:
-                    array = np.full(n, fill_value=None, dtype=object)
-                array[env_num] = value
-            elif isinstance(value, dict):
-                array = self._add_info(vector_infos.get(key, {}), value, env_num)
-            else:
-                array = vector_infos.get(key, _MISSING)
-                if array is _MISSING:
-                    t = type(value)
-                    if t in _SCALARS or issubclass(t, np.number):
-                        array = np.zeros(n, dtype=t)
-                    elif isinstance(value, np.ndarray):
-                        array = np.zeros((n, *value.shape), dtype=value.dtype)
-                    else:
-                        array = np.full(n, fill_value=None, dtype=object)
-                array = put_info_value(array, env_num, value)
-            array_mask = vector_infos.get(mkey, _MISSING)
-            if array_mask is _MISSING:
-                array_mask = np.zeros(n, dtype=np.bool_)
-            array_mask[env_num] = True
-            vector_infos[key], vector_infos[mkey] = array, array_mask
-        return vector_infos
+    def _sense_each(self, live: list) -> list:
+        """The checks and sensor readings of the robots in ``live`` one by one (HexapodSim.check,
+        SensorSuite.read: a block smaller than BATCH_MIN); each robot's _end_step then measures itself
+        (None for each)."""
+        for k in live:
+            env = self.envs[k]
+            try:
+                env.sim.check()
+                env.sensors.read(env.np_random)
+            except SimulationDiverged as e:
+                env.sim_error = str(e)
+        return [None] * self.num_envs
 
     def _run_physics(self, sims: list) -> None:
         if self._pool is None or len(sims) < 2:

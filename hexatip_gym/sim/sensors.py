@@ -36,6 +36,9 @@ _Q, _QD, _FORCE = slice(K.R_Q, K.R_QD), slice(K.R_QD, K.R_FORCE), slice(K.R_FORC
 _FEET, _JAC = slice(K.R_FEET, K.R_JAC), slice(K.R_JAC, K.R_COG)
 _COG, _FMEAS = slice(K.R_COG, K.R_FMEAS), slice(K.R_FMEAS, K.R_LEN)
 _S63, _S633 = (6, 3), (6, 3, 3)
+# Reading's fields in order: their slices of the buffer and their shapes (the vector env's block views)
+READING_FIELDS = ((_QUAT, (4,)), (_GYRO, (3,)), (_ACC, (3,)), (_Q, _S63), (_QD, _S63), (_FORCE, _S63),
+                  (_FEET, _S63), (_COG, (3,)), (_JAC, _S633))
 
 
 @dataclass
@@ -150,11 +153,21 @@ class SensorSuite:
         self.force_hist, self.force_held = snap.force_hist, snap.force_held
 
     def read(self, rng: np.random.Generator) -> Reading:
-        """A new reading (also ``last``): the random draws here, the rest in one kernel
+        """A new reading (also ``last``): the random draws here (:meth:`draw`), the rest in one kernel
         (kernel/sense.py's ``sensor_read``: the sensors, the foot forces world → body, biases, noise,
         the delay's and dropout's choice, and the estimate — feet by eq. (1), Jacobians, CoG)."""
-        sim, nz = self.sim, self._noise
+        sim = self.sim
         d = sim.data
+        buf = K.sensor_read(d.sensordata, sim.sensor_adr, d.xmat[sim.torso_id], *self.draw(rng), self.geom)
+        return self.take(buf)
+
+    def draw(self, rng: np.random.Generator) -> tuple:
+        """This tick's draws and noise state, the reading kernel's arguments after the sensor block:
+        (flags, gyro bias, attitude bias, attitude, gyro, accel, joint and force noise, dropout uniforms,
+        dropout probability, held forces, delayed forces).  Arrays whose flag is off are stand-ins that
+        the kernel does not read.  (The vector env draws every robot's with this, then reads all of
+        them in one kernel call: kernel/batch.py.)"""
+        nz = self._noise
         flags = 0
         gb, ab = self.gyro_bias, self.att_bias
         if gb is None:
@@ -194,20 +207,25 @@ class SensorSuite:
             if nz.force_frac > 0:
                 nf = rng.normal(0.0, nz.force_frac * self.m_total * G / 6.0, (6, 3))
                 flags |= K.F_FORCE_NOISE
-        dropout = self._realism and nz.force_dropout > 0
-        if dropout and self.force_held is not None:     # the episode's first reading is always valid
-            u = rng.random(6)
+        if self._realism and nz.force_dropout > 0 and self.force_held is not None:
+            u = rng.random(6)             # (the episode's first reading is always valid)
             held = self.force_held
             flags |= K.F_DROPOUT
-        buf = K.sensor_read(d.sensordata, sim.sensor_adr, d.xmat[sim.torso_id], flags, gb, ab, dv, ng, na, nq, nf,
-                            u, float(nz.force_dropout), held, delayed, self.geom)
-        # the reading's arrays are views of the kernel's new buffer: it belongs to this reading alone
-        rd = Reading(buf[_QUAT], buf[_GYRO], buf[_ACC], buf[_Q].reshape(_S63), buf[_QD].reshape(_S63),
-                     buf[_FORCE].reshape(_S63), buf[_FEET].reshape(_S63), buf[_COG], buf[_JAC].reshape(_S633))
+        return flags, gb, ab, dv, ng, na, nq, nf, u, float(nz.force_dropout), held, delayed
+
+    def take(self, buf: np.ndarray, rd: Reading | None = None) -> Reading:
+        """The reading whose kernel buffer is ``buf`` (R_LEN,), made ``last``, and the delay's and
+        dropout's state after it.  The reading's arrays are views of ``buf`` (``rd``: already made, as
+        views of the same memory): it belongs to this reading alone (a single env's new buffer, or a row
+        of the vector env's buffer of this tick)."""
+        if rd is None:
+            rd = Reading(buf[_QUAT], buf[_GYRO], buf[_ACC], buf[_Q].reshape(_S63), buf[_QD].reshape(_S63),
+                         buf[_FORCE].reshape(_S63), buf[_FEET].reshape(_S63), buf[_COG], buf[_JAC].reshape(_S633))
         if self._realism:
+            nz = self._noise
             if nz.force_delay_ticks > 0:      # the measured (pre-delay, noise-free) force joins the buffer
                 self.force_hist = (self.force_hist + (buf[_FMEAS].reshape(_S63),))[-(nz.force_delay_ticks + 1):]
-            if dropout:
+            if nz.force_dropout > 0:
                 self.force_held = rd.force
         self.last = rd
         return rd
