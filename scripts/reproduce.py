@@ -31,11 +31,14 @@ ROOT = Path(__file__).resolve().parents[1]
 MANIFEST = ROOT / "docs" / "leaderboard.yaml"
 
 
-def commit(out: str | None = None) -> str:
-    """HEAD, with ``-dirty`` if a tracked file other than the run's own output (``out``) is changed."""
+def commit(out: str | None = None, outputs=()) -> str:
+    """HEAD, with ``-dirty`` if a tracked file other than a run's output is changed: ``out`` (this run's)
+    and ``outputs`` (every run's directory and the generated leaderboard pages — records that an earlier
+    run of the same invocation rewrote are results, not code)."""
     try:
         c = subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True, text=True, check=True).stdout.strip()
-        spec = ["--", ".", f":(exclude){out}"] if out else []
+        skip = [x for x in (out, *outputs) if x]
+        spec = ["--", ".", *(f":(exclude){x}" for x in skip)] if skip else []
         dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", *spec], cwd=ROOT,
                                capture_output=True, text=True).stdout.strip()
         return c + ("-dirty" if dirty else "")
@@ -50,6 +53,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     runs = yaml.safe_load(MANIFEST.read_text())["runs"]
     names = [r["name"] for r in runs]
+    outputs = [r["out"] for r in runs] + ["docs/leaderboard.md", "README.md"]
     if args.only:
         want = [x.strip() for x in args.only.split(",") if x.strip()]
         bad = [x for x in want if x not in names]
@@ -74,7 +78,7 @@ def main(argv=None) -> int:
             rc = proc.returncode
         else:
             rc = subprocess.run([sys.executable, "-m", "hexatip_gym.cli.evaluate", *cmd[1:]], cwd=ROOT).returncode
-        (out / "run.json").write_text(json.dumps({"name": r["name"], "command": shlex.join(cmd), "commit": commit(r["out"]),
+        (out / "run.json").write_text(json.dumps({"name": r["name"], "command": shlex.join(cmd), "commit": commit(r["out"], outputs),
                                                   "numerics": NUMERICS_VERSION, "exit": rc,
                                                   "wall_s": round(time.perf_counter() - t0, 1)}, indent=1) + "\n")
         # 1: some episodes recorded errors (kept in the records, the tables made); a crash exits 1 too,
