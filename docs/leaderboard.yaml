@@ -83,8 +83,10 @@ recovery:
       and IQM over families with stratified-bootstrap 95 % intervals (rliable); rescue / needless / harm
       against `none` on the same episodes; per-family means on the right. Test draws: the suite's seed
       and --seed 2 (the development draw --seed 101 chose every design, docs/job/README.md). Numerics 2
-      (docs/numerics.md); the job-ppo models and the learned detector were trained under numerics 1 and
-      are evaluated as shipped.
+      (docs/numerics.md); the job-ppo models were trained under numerics 1 and are evaluated as shipped;
+      the learned detector (v4) was trained under numerics 2 on detect-v2-train (the standing robot) and is
+      used as shipped on the stepping robot; detect:learned+paper-posture is paper-posture's rule with it
+      as the trigger (job-test-detect, job-test2-detect).
     saturated: []
     policies: [none, crouch-t0, legs-down-t0, crouch-legs-t0, stop-walking, paper, paper-repeat, paper-posture,
                paper-guard, "detect:learned+paper", "detect:learned+paper-posture", "job-ppo:models/job_ppo_s0.zip", "job-ppo:models/job_ppo_s1.zip",
@@ -114,7 +116,9 @@ detection:
     about: >
       One no-intervention rollout per episode; a detection is timely if it fires at or before t_last on a
       recoverable fall, a false alarm if it fires on an episode that would not fall (docs/detection/track.md).
-      Every detector at its default threshold (the learned one at its training-time threshold).
+      Every built-in at its default and at its threshold tuned on detect-v2-train by the learned detector's
+      rule (configs/detectors/tuned.yaml); the learned detector (v4, trained on detect-v2-train: another
+      label reference and family mix than this suite's) at its own threshold.
     draws:
       - {draw: detect, csv: docs/detection/detect/detection.csv, command: "hexatip-evaluate --detectors all --suite detect (scripts/reproduce.py --only detect)"}
       - {draw: detect --seed 1, csv: docs/detection/detect-seed1/detection.csv, command: "hexatip-evaluate --detectors all --suite detect --seed 1 (scripts/reproduce.py --only detect-seed1)"}

@@ -49,3 +49,17 @@ def test_a_users_run_prints_in_the_leaderboard_format():
     mine = rows[1]
     assert mine[0] == "`mine.mod:make`" and mine[1] == "user" and mine[2].startswith("0.500")
     assert mine[4:7] == ["1.00", "1.00", "0.00"]          # rescue, needless, harm against none
+
+
+def test_a_committed_detection_report_equals_the_generated_one():
+    """report.md of a detection run (the manifest's ``report:``) is made from its records, not edited."""
+    m = yaml.safe_load((ROOT / "docs" / "leaderboard.yaml").read_text())
+    runs = [r for r in m["runs"] if r.get("report")]
+    assert runs, "no run with a report"
+    r = runs[0]
+    cmd = r["report"].format(out=r["out"]).split()
+    out = subprocess.run([sys.executable, *cmd], capture_output=True, text=True, cwd=ROOT)
+    assert out.returncode == 0, out.stderr
+    committed = (ROOT / r["out"] / "report.md").read_text()
+    assert committed.split("\n", 1)[1] == out.stdout          # after the "made by" comment line
+    assert "| learned | tuned |" in out.stdout and "paired" in out.stdout
