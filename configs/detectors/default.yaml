@@ -13,4 +13,4 @@ zmp:
 nesm:
   threshold: {value: -0.05, source: "assumed: the CoG needs to rise < 5 cm to tip over the weakest edge (level tripod ≈ 0.2–0.3 m)"}
 learned:
-  weights: {value: detector_cnn.pt, source: "trained: models/detector_cnn.pt on detect-train (python train.py --task detector; hexatip_gym.detectors.train_learned)"}
+  weights: {value: detector_cnn.pt, source: "trained: models/detector_cnn.pt (v4) on detect-v2-train, seeds 99177 and 99178 (python train.py --task detector; configs/detector.yaml; hexatip_gym.detectors.train_learned)"}

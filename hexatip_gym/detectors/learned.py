@@ -10,16 +10,19 @@ output, the predicted time to the fall (``t_fall − t`` on falls), read by :met
 and scored as ``ttf_error_median_s`` at the detection time.
 
 Training (:mod:`hexatip_gym.detectors.train_learned`; ``python train.py --task detector`` or ``python -m
-hexatip_gym.detectors.train_learned``) on draws of ``detect-train`` (its own seed and ``--seed``-style
-re-draws from 99174 up — never ``detect`` nor a small test ``--seed``): one labelled no-intervention
-rollout per episode, exactly as :func:`hexatip_gym.detection.run_episode` scores (``would_fall``,
-``t_fall``, ``t_last``).  v3 labels (``label_mode: t_last``, :func:`~hexatip_gym.detectors.train_learned.tick_labels`):
-a recoverable fall is positive on ``[t_last − pre_s, t_last]`` (and, down-weighted, after ``t_last``), a
-fall with no ``t_last`` on its last ``horizon_s``, a safe episode negative.  v3 model: K cross-fitted
-members (``members: K`` in the JSON), the score their mean logit (:func:`merge_members`).  **Operating
-threshold** (rule recorded in the JSON): the highest one whose *out-of-fold* timely rate over the
-recoverable falls of the training draws equals the ``fasm`` detector's timely rate on the same episodes;
-the test suites are never used.  (v2, ``folds: 0``: one network, the threshold on a validation split.)
+hexatip_gym.detectors.train_learned``) on draws of a training suite (v4, shipped: ``detect-v2-train``, its
+own seed 99177 and the re-draw 99178 — never a test suite nor a test ``--seed``): one labelled
+no-intervention rollout per episode, exactly as :func:`hexatip_gym.detection.run_episode` scores
+(``would_fall``, ``t_fall``, ``t_last`` with the suite's reference recovery).  Labels (``label_mode:
+t_last``, :func:`~hexatip_gym.detectors.train_learned.tick_labels`): a recoverable fall is positive on
+``[t_last − pre_s, t_last]`` (and, down-weighted, after ``t_last``), a fall with no ``t_last`` on its last
+``horizon_s``, a safe episode negative; the time-to-fall head on every fall's last ``ttf_horizon_s``
+(:func:`~hexatip_gym.detectors.train_learned.ttf_labels`).  K cross-fitted members (``members: K`` in the
+JSON), the outputs their mean (:func:`merge_members`).  **Operating threshold** (rule recorded in the
+JSON): the highest one whose *out-of-fold* timely rate over the recoverable falls of the training draws
+is ≥ ``min_timely`` (v4: 0.95; v3: the ``fasm`` detector's timely rate on the same episodes) —
+:func:`hexatip_gym.tuning.timely_threshold`, the rule every built-in is tuned by; the test suites are
+never used.  (v2, ``folds: 0``: one network, the threshold on a validation split.)
 
 Files: ``models/detector_cnn.pt`` (a plain ``state_dict``; v3: keys ``m<i>.<key>`` per member) and ``models/detector_cnn.json`` (architecture,
 feature normalisation, threshold, training record); loaded with ``torch.load(weights_only=True)`` into
