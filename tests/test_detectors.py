@@ -240,15 +240,18 @@ def test_learned_stratified_folds_spread_recoverable_falls():
     assert (learned.stratified_folds(eps, 4, np.random.default_rng(0)) == f).all()   # seeded
 
 
-def test_learned_members_merge_to_the_mean_logit(tmp_path, level):
-    """An ensemble file (``members: K``, keys m<i>.…) loads as one network whose logit is the members' mean."""
+@pytest.mark.parametrize("ttf_scale_s", [None, 5.0])
+def test_learned_members_merge_to_the_mean_logit(tmp_path, level, ttf_scale_s):
+    """An ensemble file (``members: K``, keys m<i>.…) loads as one network whose outputs are the members'
+    mean: the logit, and with ``ttf_scale_s`` (the time-to-fall head) both outputs."""
     torch = pytest.importorskip("torch")
     from hexatip_gym.detectors import learned
     cfg = {"window": 25, "channels": 8, "kernel": 5, "dilations": [1, 2], "features": learned.N_FEATURES,
            "dropout": 0.1, "members": 3, "mean": [0.0] * learned.N_FEATURES, "std": [1.0] * learned.N_FEATURES,
-           "threshold": 0.0}
+           "threshold": 0.0, **({"ttf_scale_s": ttf_scale_s} if ttf_scale_s else {})}
     torch.manual_seed(0)
     nets = [learned.build_net(cfg).eval() for _ in range(3)]
+    assert nets[0](torch.zeros(1, learned.N_FEATURES, 25)).shape == (1, 2 if ttf_scale_s else 1)
     path = tmp_path / "ens.pt"
     torch.save({f"m{i}.{k}": v for i, n in enumerate(nets) for k, v in n.state_dict().items()}, path)
     path.with_suffix(".json").write_text(json.dumps(cfg))

@@ -59,20 +59,6 @@ def _cfg(**over):
     return cfg
 
 
-def test_two_head_members_merge_to_the_mean_of_both_outputs(tmp_path):
-    cfg = _cfg()
-    torch.manual_seed(0)
-    nets = [learned.build_net(cfg).eval() for _ in range(3)]
-    assert nets[0](torch.zeros(1, learned.N_FEATURES, 25)).shape == (1, 2)
-    path = tmp_path / "ens.pt"
-    torch.save({f"m{i}.{k}": v for i, n in enumerate(nets) for k, v in n.state_dict().items()}, path)
-    path.with_suffix(".json").write_text(json.dumps(cfg))
-    merged, _ = learned.load_model(path)
-    x = torch.randn(4, learned.N_FEATURES, 25)
-    with torch.no_grad():
-        assert torch.allclose(merged(x), torch.stack([n(x) for n in nets]).mean(0), atol=1e-5)
-
-
 @pytest.mark.parametrize("bad", [0.0, -1.0, True, "5"])
 def test_a_bad_ttf_scale_is_refused_at_load(tmp_path, bad):
     from hexatip_gym.baselines.ppo import UntrustedModelError
