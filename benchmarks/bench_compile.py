@@ -49,11 +49,23 @@ def child(cache: str) -> tuple[float, float, float]:
     return float(total), float(imp), round(r1.ru_utime + r1.ru_stime - r0.ru_utime - r0.ru_stime, 2)
 
 
+def ant_us() -> float | None:
+    """An Ant-v5 step (µs, bench_env's reference) measured here, to read the host's speed beside the
+    seconds (on these shared machines it moves by 1.5× between hours); None without gymnasium's Ant."""
+    try:
+        sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+        from bench_env import bench_ant
+        return round(bench_ant(2000) * 1e6, 1)
+    except Exception:
+        return None
+
+
 def main() -> int:
+    ant0 = ant_us()
     with tempfile.TemporaryDirectory() as cache:
         first = child(cache)
         cached = [child(cache) for _ in range(3)]
-    res = {"load": round(os.getloadavg()[0], 2), "first_call_s": first[0], "first_call_cpu_s": first[2],
+    res = {"load": round(os.getloadavg()[0], 2), "ant_step_us_before": ant0, "ant_step_us_after": ant_us(), "first_call_s": first[0], "first_call_cpu_s": first[2],
            "cached_start_s": min(c[0] for c in cached), "cached_start_cpu_s": min(c[2] for c in cached),
            "cached_starts_s": [c[0] for c in cached], "import_s_first": first[1],
            "import_s_cached": min(c[1] for c in cached),

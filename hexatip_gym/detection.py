@@ -43,6 +43,7 @@ from pathlib import Path
 
 import numpy as np
 
+from hexatip_gym._yaml import safe_load
 from hexatip_gym.scenarios import suite_label, suite_scenarios, suite_seed
 
 DEFAULT_DETECTORS = ("fasm", "fasm-ttf", "tilt", "zmp", "nesm", "learned")
@@ -116,7 +117,12 @@ def posture_recovery_saves(env, snap, obs, margin_hist) -> bool:
     decision with the posture shifted away from its tipping edge (no swing leg: the posture alone, away
     from the estimated minimum-margin edge), then that policy to the end (it judges again after each
     touchdown).  True when the robot does not fall to the end."""
-    from hexatip_gym.baselines.paper import PaperPosturePolicy, away_from_edge, decision_command, posture_keys
+    from hexatip_gym.baselines.paper import (
+        PaperPosturePolicy,
+        away_from_edge,
+        decision_command,
+        posture_keys,
+    )
     from hexatip_gym.commands import NOOP
 
     _restore(env, snap)
@@ -488,8 +494,7 @@ def tuned_thresholds(spec: str | None) -> dict | None:
     default = CONFIG_DIR / "detectors" / "tuned.yaml"
     if spec == "none" or (spec is None and not default.is_file()):
         return None
-    import yaml
-    raw = yaml.safe_load(Path(spec or default).read_text())
+    raw = safe_load(Path(spec or default).read_text())
     return validate_tuned(raw, spec or default)
 
 

@@ -15,8 +15,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
+from hexatip_gym._yaml import safe_load
 from hexatip_gym.validation import coerce_fields
 
 # the shipped YAML (package data: the repository's configs/ installed as hexatip_gym.configs)
@@ -47,7 +47,7 @@ STANCE_SETS = {"135": (1, 3, 5), "246": (2, 4, 6), "all": (1, 2, 3, 4, 5, 6)}
 def load_yaml_params(path: Path | str | None = None) -> dict[str, dict[str, Any]]:
     """Read the provenance YAML: {section: {name: {value, source}}} → {section: {name: value}}."""
     path = Path(path) if path else DEFAULT_ROBOT_CONFIG
-    raw = yaml.safe_load(path.read_text())
+    raw = safe_load(path.read_text())
     out: dict[str, dict[str, Any]] = {}
     for section, entries in raw.items():
         out[section] = {}

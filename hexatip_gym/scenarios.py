@@ -33,8 +33,8 @@ from pathlib import Path
 from typing import Any, ClassVar
 
 import numpy as np
-import yaml
 
+from hexatip_gym._yaml import safe_load
 from hexatip_gym.control.gait import TripodGait
 from hexatip_gym.params import CONFIG_DIR, STANCE_SETS
 from hexatip_gym.sim.motion import MotionProfile
@@ -413,7 +413,7 @@ def load_suite_file(name: str) -> dict:
     key = (name, path.read_text())
     spec = _SUITE_CACHE.get(key)
     if spec is None:
-        spec = check_suite_spec(yaml.safe_load(key[1]), name)
+        spec = check_suite_spec(safe_load(key[1]), name)
         if len(_SUITE_CACHE) >= 64:              # a bound for a long session of edited files
             _SUITE_CACHE.clear()
         _SUITE_CACHE[key] = spec

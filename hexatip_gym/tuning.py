@@ -23,6 +23,7 @@ import yaml
 
 from hexatip_gym.detection import TRAINING_KEYS, TUNABLE, auc_mann_whitney, validate_tuned
 from hexatip_gym.params import CONFIG_DIR
+from hexatip_gym._yaml import safe_load
 
 TUNED_CONFIG = CONFIG_DIR / "detectors" / "tuned.yaml"
 RULE = "highest threshold whose timely rate over the training draw's recoverable falls is >= target"
@@ -103,7 +104,7 @@ def load_tuned(path: Path | str | None = None) -> dict:
     """{detector: threshold} from a tuned file (``yaml.safe_load``), validated
     (:func:`hexatip_gym.detection.validate_tuned`): ValueError naming the file and key otherwise."""
     p = Path(path or TUNED_CONFIG)
-    return validate_tuned(yaml.safe_load(p.read_text()), p)
+    return validate_tuned(safe_load(p.read_text()), p)
 
 
 def _records(suite, seeds, episodes, workers, records_paths) -> tuple[list[dict], list[str]]:

@@ -29,6 +29,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from hexatip_gym._yaml import safe_load
 from hexatip_gym.params import CONFIG_DIR
 
 
@@ -124,7 +125,7 @@ def load_config(path: str | Path) -> dict:
     p = Path(path)
     if not p.is_file():
         raise FileNotFoundError(f"config {p} not found")
-    return yaml.safe_load(p.read_text())
+    return safe_load(p.read_text())
 
 
 def apply_override(cfg: dict, item: str) -> None:
@@ -139,7 +140,7 @@ def apply_override(cfg: dict, item: str) -> None:
         node = node[p]
     if parts[-1] not in node:
         raise SystemExit(f"--set {key}: unknown config key {parts[-1]!r} (have {sorted(node)})")
-    node[parts[-1]] = yaml.safe_load(raw)
+    node[parts[-1]] = safe_load(raw)
 
 
 def check_checkpoint(path: str | Path) -> Path:
@@ -357,8 +358,8 @@ def plot_learning_curve(run: Path, path: Path, window: int = 256) -> None:
 def _learn_multi(cfg, args, out, algo_cls, venv, seed, n_envs, t_start) -> int:
     """Learning v2 (mdp: multi): no held-out callback (evaluate.py on the hard suite is the held-out
     score); the learning curve is the training episodes' success vs wall time (monitor/, train_curve.csv)."""
-    from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback
     import torch
+    from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback
     torch.set_num_threads(1)                # decisions are CPU-bound simulation; the net is tiny
     model = algo_cls("MlpPolicy", venv, seed=seed, verbose=1, tensorboard_log=str(out / "tb"), **cfg["ppo"])
     bias = cfg.get("action_bias")
@@ -425,7 +426,7 @@ def _train_detector(argv: list[str]) -> int:
     ap.add_argument("--out", default=None, help="the weights (.pt; the .json is written beside it)")
     ap.add_argument("--data", default=None, help="train on these collected episodes (.npz) instead of collecting")
     a = ap.parse_args(argv)
-    cfg = yaml.safe_load(Path(a.config).read_text()) or {}
+    cfg = safe_load(Path(a.config).read_text()) or {}
     cfg.update({k: v for k, v in (("out_path", a.out), ("data", a.data)) if v is not None})
     run_from_config(cfg)
     return 0
@@ -528,7 +529,9 @@ def _learn_single(cfg, args, out, model, venv, eval_venv, n_eval, n_envs, t_star
     """Learning v1 (mdp: single): held-out evaluation, checkpoints, learn, save."""
     from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback
     if maskable:
-        from sb3_contrib.common.maskable.callbacks import MaskableEvalCallback as EvalCallback
+        from sb3_contrib.common.maskable.callbacks import (
+            MaskableEvalCallback as EvalCallback,
+        )
     else:
         from stable_baselines3.common.callbacks import EvalCallback
     # 5. callbacks: held-out eval (best model), periodic checkpoints

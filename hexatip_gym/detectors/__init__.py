@@ -20,8 +20,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Protocol, runtime_checkable
 
-import yaml
-
+from hexatip_gym._yaml import safe_load
 from hexatip_gym.params import CONFIG_DIR, RobotParams
 
 DETECTOR_CONFIG = CONFIG_DIR / "detectors" / "default.yaml"
@@ -71,7 +70,7 @@ def check_detector(name: str) -> None:
 
 def detector_defaults(name: str, path: Path | str | None = None) -> dict:
     """The YAML's keyword arguments of one detector (``{kw: {value, source}}`` → ``{kw: value}``)."""
-    raw = yaml.safe_load(Path(path or DETECTOR_CONFIG).read_text())
+    raw = safe_load(Path(path or DETECTOR_CONFIG).read_text())
     entry = raw.get(name, {})
     for k, v in entry.items():
         if not isinstance(v, dict) or "value" not in v or "source" not in v:

@@ -21,8 +21,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import yaml
 
+from hexatip_gym._yaml import safe_load
 from hexatip_gym.method.foothold import optimal_foothold
 from hexatip_gym.method.ground import fit_plane
 from hexatip_gym.method.leg_choice import choose_leg, tipping_axis_from_support
@@ -69,7 +69,7 @@ class MethodConfig:
     def load(cls, path: Path | str | None = None, **overrides) -> MethodConfig:
         """The YAML's values (``{name: {value, source}}``) ← ``overrides``; unknown names raise TypeError."""
         p = Path(path) if path else METHOD_CONFIG
-        raw = yaml.safe_load(p.read_text())
+        raw = safe_load(p.read_text())
         names = {f.name for f in dataclasses.fields(cls)}
         vals = {}
         for k, entry in raw.items():

@@ -1,0 +1,108 @@
+"""The vector env's wall time per robot-tick as a ratio to an Ant-v5 step, **paired**: one vector env is
+built once, then short blocks of Ant-v5 steps and of vector steps alternate, and each vector block is
+divided by the Ant block just before it.  The host's speed drifts (on these shared machines an Ant step's
+time moves by up to 1.8× within a minute), and a pair sees the same host; the median over the pairs and
+its spread are what to read.  (bench_ratio.py's ``vecw`` builds a new vector env per figure, times 25
+steps at N = 64 and divides by the fastest Ant run of the whole process: one slow moment decides it.)
+
+    python benchmarks/bench_paired.py [--n 64] [--workers 2] [--pairs 15] [--ticks 20] [--ant-steps 400]
+
+One JSON line: the per-pair ratios (wall), their median and quartiles, the workers' CPU per robot-tick as
+a ratio to the paired Ant step's CPU (``wcpu``: both workers together), and the load average.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import gymnasium as gym  # noqa: E402
+import numpy as np  # noqa: E402
+
+import hexatip_gym  # noqa: E402,F401
+from bench_speed import VEC_SCEN, _proc_cpu  # noqa: E402
+from hexatip_gym.commands import NOOP  # noqa: E402
+
+
+class Ant:
+    """An Ant-v5 env kept warm; :meth:`block` times ``steps`` steps (wall, CPU per step; a reset by its
+    TimeLimit is not timed)."""
+
+    def __init__(self):
+        self.env = gym.make("Ant-v5")
+        self.env.reset(seed=0)
+        self.a = np.zeros(self.env.action_space.shape, dtype=self.env.action_space.dtype)
+        for _ in range(50):
+            self.env.step(self.a)
+
+    def block(self, steps: int) -> tuple[float, float]:
+        wall = cpu = 0.0
+        done = 0
+        while done < steps:
+            t0, c0 = time.perf_counter(), time.process_time()
+            n, end = 0, False
+            while done + n < steps and not end:
+                _, _, term, trunc, _ = self.env.step(self.a)
+                n += 1
+                end = term or trunc
+            wall += time.perf_counter() - t0
+            cpu += time.process_time() - c0
+            done += n
+            if end:
+                self.env.reset(seed=0)
+        return wall / steps, cpu / steps
+
+
+def main(argv=None) -> dict:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--n", type=int, default=64, help="robots")
+    ap.add_argument("--workers", type=int, default=2, help="num_workers (1: one process)")
+    ap.add_argument("--pairs", type=int, default=15)
+    ap.add_argument("--ticks", type=int, default=20, help="vector steps a block")
+    ap.add_argument("--ant-steps", type=int, default=400, help="Ant-v5 steps a block")
+    args = ap.parse_args(argv)
+    n, w = args.n, args.workers
+    load0 = os.getloadavg()[0]
+    kw = dict(num_workers=w) if w > 1 else {}
+    v = gym.make_vec("hexatip_gym/HexapodTip-v0", num_envs=n, vectorization_mode="vector_entry_point",
+                     scenario=VEC_SCEN, counterfactual=False, info_level="lean", **kw)
+    v.reset(seed=0)
+    act = {k: np.stack([np.asarray(NOOP[k])] * n) for k in NOOP}
+    for _ in range(10):
+        v.step(act)
+    pids = v.unwrapped.worker_pids if w > 1 else []
+    ant = Ant()
+    ratios, wcpu, ants = [], [], []
+    for _ in range(args.pairs):
+        aw, ac = ant.block(args.ant_steps)
+        c0 = _proc_cpu(pids) if pids else time.process_time()
+        t0 = time.perf_counter()
+        for _ in range(args.ticks):
+            v.step(act)
+        wall = (time.perf_counter() - t0) / (args.ticks * n)
+        cpu = ((_proc_cpu(pids) if pids else time.process_time()) - c0) / (args.ticks * n)
+        ratios.append(wall / aw)
+        wcpu.append(cpu / ac)
+        ants.append(aw)
+    v.close()
+    q = np.quantile(ratios, [0.25, 0.5, 0.75])
+    res = {"n": n, "workers": w, "pairs": args.pairs, "ticks": args.ticks,
+           "ratio_median": round(float(q[1]), 3), "ratio_q25": round(float(q[0]), 3),
+           "ratio_q75": round(float(q[2]), 3), "ratio_min": round(min(ratios), 3),
+           "ratio_max": round(max(ratios), 3), "wcpu_median": round(float(np.median(wcpu)), 3),
+           "ant_wall_us_median": round(float(np.median(ants)) * 1e6, 1),
+           "ant_spread": round(max(ants) / min(ants), 2),
+           "ratios": [round(r, 3) for r in ratios],
+           "load": round(load0, 2), "load_end": round(os.getloadavg()[0], 2)}
+    print(json.dumps(res), flush=True)
+    return res
+
+
+if __name__ == "__main__":
+    main()
