@@ -52,13 +52,15 @@ def _actions(n, t, rng):
     return acts
 
 
-@pytest.mark.parametrize("workers", [2, 3])
-def test_workers_step_the_one_process_vector_env_bit_for_bit(workers):
-    """Robot k of N = 5 robots in 2 or 3 processes (blocks 3+2, 2+2+1) is robot k of the one-process
-    vector env (tested against single envs seeded s + k): obs bytes, rewards, flags and every info array,
-    mask and key order, over whole episodes, the scores of their final steps and the autoresets after."""
+@pytest.mark.parametrize("workers,caller", [(2, False), (3, False), (2, True), (3, True)])
+def test_workers_step_the_one_process_vector_env_bit_for_bit(workers, caller):
+    """Robot k of N = 5 robots in 2 or 3 processes (blocks 3+2, 2+2+1; with ``caller_steps`` the first
+    block in this process) is robot k of the one-process vector env (tested against single envs seeded
+    s + k): obs bytes, rewards, flags and every info array, mask and key order, over whole episodes, the
+    scores of their final steps and the autoresets after."""
     n = 5
-    a = _vec(n, num_workers=workers, scenario=SHORT, counterfactual=True)
+    a = _vec(n, num_workers=workers, scenario=SHORT, counterfactual=True, caller_steps=caller)
+    assert len(a.worker_pids) == workers - caller
     b = _vec(n, scenario=SHORT, counterfactual=True)
     assert a.num_envs == n and a.single_observation_space == b.single_observation_space
     assert a.single_action_space == b.single_action_space and a.observation_space == b.observation_space
@@ -149,6 +151,58 @@ def test_a_killed_worker_truncates_its_robots_and_the_vector_goes_on():
         ro, rr, *_ = ref.step(act)
         assert obs[:2].tobytes() == ro[:2].tobytes() and np.isfinite(obs).all()
     a.close()
+    ref.close()
+
+
+def test_with_caller_steps_a_killed_worker_truncates_only_its_robots():
+    """caller_steps=True: robots 0, 1 step in this process, robots 2, 3 in the one spawned worker; killing
+    it ends robots 2, 3 flagged, the caller's robots go on as the one-process env's; errors and close as
+    without it."""
+    n = 4
+    a = _vec(n, num_workers=2, scenario=SHORT, caller_steps=True)
+    ref = _vec(n, scenario=SHORT)
+    a.reset(seed=2)
+    ref.reset(seed=2)
+    act = {k: np.stack([np.asarray(NOOP[k])] * n) for k in NOOP}
+    for _ in range(5):
+        a.step(act)
+        ref.step(act)
+    (pid,) = a.worker_pids
+    assert pid != os.getpid()
+    os.kill(pid, signal.SIGKILL)
+    time.sleep(0.2)
+    obs, r, term, trunc, info = a.step(act)
+    ro, rr, *_ = ref.step(act)
+    assert obs[:2].tobytes() == ro[:2].tobytes() and np.array_equal(r[:2], rr[:2])
+    assert np.array_equal(trunc, [False, False, True, True]) and not term.any()
+    assert np.array_equal(info["_worker_lost"], [False, False, True, True])
+    for _ in range(3):
+        obs, *_ = a.step(act)
+        ro, *_ = ref.step(act)
+        assert obs[:2].tobytes() == ro[:2].tobytes()
+    bad = {k: v.copy() for k, v in act.items()}
+    bad["leg"][0] = 6                                   # the caller's own robot: refused, nothing moved
+    with pytest.raises(ValueError):
+        a.step(bad)
+    obs, *_ = a.step(act)
+    ro, *_ = ref.step(act)
+    assert obs[:2].tobytes() == ro[:2].tobytes()
+    (pid,) = a.worker_pids
+    a.close()
+    with pytest.raises(ProcessLookupError):
+        os.kill(pid, 0)
+    with pytest.raises(RuntimeError, match="closed"):
+        a.step(act)
+    ref.close()
+
+
+def test_caller_steps_must_be_a_bool_and_means_nothing_in_one_process():
+    with pytest.raises(ValueError, match="caller_steps"):
+        _vec(2, num_workers=2, scenario=SHORT, caller_steps="yes")
+    one = _vec(2, num_workers=1, scenario=SHORT, caller_steps=True)   # one process: it steps every robot
+    ref = _vec(2, scenario=SHORT)
+    assert one.reset(seed=3)[0].tobytes() == ref.reset(seed=3)[0].tobytes()
+    one.close()
     ref.close()
 
 

@@ -8,7 +8,9 @@ is serial under the GIL, and only the physics runs in threads (vector.py), so on
 more than about one core for it.  Here each worker process steps a contiguous block of the robots as a
 :class:`~hexatip_gym.envs.vector.HexapodVectorEnv` (robots ``[a, b)``; blocks as even as possible), and
 one vector ``step`` is one message to each worker and one reply, so the messaging is paid per worker,
-not per robot (Gymnasium's ``AsyncVectorEnv`` pays it per robot).
+not per robot (Gymnasium's ``AsyncVectorEnv`` pays it per robot).  With ``caller_steps=True`` the calling
+process steps the first block itself, while the ``num_workers − 1`` workers step theirs: on W cores, W
+processes then step robots, and no core waits for a parent that only sends, receives and merges.
 
 Every robot runs the same code as in one process, so robot ``k`` of a vector seeded ``s`` is still the
 episode of ``gymnasium.make(...).reset(seed=s + k)``, bit for bit, for any ``num_workers`` (tested
@@ -52,6 +54,19 @@ def _portable(exc: BaseException) -> BaseException:
         return RuntimeError(f"{type(exc).__name__}: {exc} (in a hexatip_gym vector-env worker)\n{tb}")
 
 
+def _run(env: HexapodVectorEnv, cmd: str, arg):
+    """One command of the parent on a block's vector env (a worker's, or the caller's own block)."""
+    if cmd == "reset":
+        return env.reset(seed=arg[0], options=arg[1])
+    if cmd == "step":
+        return env.step(arg)
+    raise ValueError(f"unknown command {cmd!r}")
+
+
+def _hello(env: HexapodVectorEnv) -> tuple:
+    return env.single_observation_space, env.single_action_space, env.obs_names
+
+
 def _worker(conn, kind: str, n: int, kwargs: dict) -> None:
     import signal
     signal.signal(signal.SIGINT, signal.SIG_IGN)       # Ctrl-C goes to the parent, which closes the workers
@@ -61,7 +76,7 @@ def _worker(conn, kind: str, n: int, kwargs: dict) -> None:
         conn.send(("error", _portable(e)))
         conn.close()
         return
-    conn.send(("ok", (env.single_observation_space, env.single_action_space, env.obs_names)))
+    conn.send(("ok", _hello(env)))
     while True:
         try:
             cmd, arg = conn.recv()
@@ -70,18 +85,50 @@ def _worker(conn, kind: str, n: int, kwargs: dict) -> None:
         if cmd == "close":
             break
         try:
-            if cmd == "reset":
-                out = env.reset(seed=arg[0], options=arg[1])
-            elif cmd == "step":
-                out = env.step(arg)
-            else:
-                raise ValueError(f"unknown command {cmd!r}")
+            out = _run(env, cmd, arg)
         except Exception as e:
             conn.send(("error", _portable(e)))
         else:
             conn.send(("ok", out))
     env.close()
     conn.close()
+
+
+class _CallerBlock:
+    """The first block stepped in the calling process (``caller_steps=True``), behind a worker pipe's
+    interface: ``send`` keeps the command, ``recv`` runs it.  Why: the step sends every spawned worker
+    its actions first and then takes the replies in block order, so this block runs while they run, and
+    on W cores W processes step robots instead of W workers and a parent that only waits (whose wake-ups
+    and message handling otherwise sit between the workers' steps)."""
+
+    def __init__(self, kind: str, n: int, kwargs: dict):
+        self.env = HexapodVectorEnv(env_class(kind), n, **kwargs)
+        self._out = ("ok", _hello(self.env))
+        self._cmd = None
+
+    def send(self, msg) -> None:
+        if msg[0] == "close":
+            self.close()
+        else:
+            self._cmd = msg
+
+    def poll(self, timeout=None) -> bool:
+        return True
+
+    def recv(self):
+        if self._cmd is not None:
+            (cmd, arg), self._cmd = self._cmd, None
+            try:
+                self._out = ("ok", _run(self.env, cmd, arg))
+            except Exception as e:
+                self._out = ("error", e)
+        out, self._out = self._out, None
+        return out
+
+    def close(self) -> None:
+        if self.env is not None:
+            self.env.close()
+            self.env = None
 
 
 def _end_workers(procs: list, conns: list) -> None:
@@ -144,7 +191,7 @@ class HexapodShardedVectorEnv(VectorEnv):
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
 
     def __init__(self, kind: str, num_envs: int, num_workers: int, *, context: str = "spawn",
-                 worker_timeout_s: float = 120.0, **kwargs: Any):
+                 worker_timeout_s: float = 120.0, caller_steps: bool = False, **kwargs: Any):
         for name, v in (("num_envs", num_envs), ("num_workers", num_workers)):
             if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
                 raise ValueError(f"{name} must be a positive integer, got {v!r}")
@@ -153,6 +200,9 @@ class HexapodShardedVectorEnv(VectorEnv):
             raise ValueError(f"worker_timeout_s must be a positive number of seconds, got {worker_timeout_s!r}")
         if kwargs.get("render_mode") is not None:
             raise ValueError("the vector env does not render; make single envs to render")
+        if not isinstance(caller_steps, bool):
+            raise ValueError(f"caller_steps must be True or False, got {caller_steps!r}")
+        self.caller_steps = caller_steps
         kwargs.pop("max_episode_steps", None)
         kwargs.setdefault("info_level", "lean")
         kwargs.setdefault("num_threads", 1)             # each worker has its share of the cores
@@ -178,8 +228,8 @@ class HexapodShardedVectorEnv(VectorEnv):
         # pipes all the same; the finalizer holds the lists, not self, so it does not keep self alive
         self._finalizer = weakref.finalize(self, _end_workers, self._procs, self._conns)
         try:
-            for j in range(w):
-                self._start(j)
+            for j in sorted(range(w), key=lambda j: j == 0 and caller_steps):   # the spawns first: they start
+                self._start(j)                                                    # while the caller builds its own
             hello = [self._reply(j, self._start_timeout) for j in range(w)]
         except _Lost as e:
             self._shutdown()
@@ -261,8 +311,9 @@ class HexapodShardedVectorEnv(VectorEnv):
 
     @property
     def worker_pids(self) -> list[int]:
-        """The worker processes' ids, in robot-block order (for monitoring; a restarted worker has a new one)."""
-        return [p.pid for p in self._procs]
+        """The worker processes' ids, in robot-block order (for monitoring; a restarted worker has a new one);
+        with ``caller_steps`` the first block's is not among them (it is this process)."""
+        return [p.pid for p in self._procs if p is not None]
 
     def close_extras(self, **kwargs: Any) -> None:
         self._shutdown()
@@ -277,8 +328,11 @@ class HexapodShardedVectorEnv(VectorEnv):
             raise RuntimeError("this vector env is closed (its worker processes have ended)")
 
     def _start(self, j: int) -> None:
-        parent, child = self._ctx.Pipe()
         a, b = self._blocks[j]
+        if j == 0 and self.caller_steps:
+            self._procs[0], self._conns[0] = None, _CallerBlock(self._kind, b - a, self._kwargs)
+            return
+        parent, child = self._ctx.Pipe()
         p = self._ctx.Process(target=_worker, args=(child, self._kind, b - a, self._kwargs),
                               name=f"hexatip-vec-{j}", daemon=True)
         p.start()

@@ -1,6 +1,8 @@
 """The ``vector_entry_point`` of the ids (``gymnasium.make_vec(id, num_envs=N,
 vectorization_mode="vector_entry_point", num_workers=W, **env_kwargs)``): one process (vector.py) or W
-worker processes, each stepping a block of the robots in vector.py's env (sharded.py).
+worker processes, each stepping a block of the robots in vector.py's env (sharded.py); with
+``caller_steps=True`` the calling process steps the first block itself and W − 1 workers the others
+(faster on W cores: 7 % at N = 64, 18 % at N = 16 with W = 2 here, docs/speed.md).
 
 ``num_workers > 1`` *spawns* its workers (fork is unsafe with MuJoCo's and numpy's threads), and a spawned
 process imports the main script again: a script must create the vector env under
@@ -22,6 +24,9 @@ MAIN_GUARD = ("num_workers > 1 spawns worker processes, which import the main sc
 def _make(kind: str, num_envs: int, num_workers: int, kwargs: dict) -> VectorEnv:
     if isinstance(num_workers, bool) or not isinstance(num_workers, (int, np.integer)) or num_workers < 1:
         raise ValueError(f"num_workers must be a positive integer, got {num_workers!r}")
+    if num_workers == 1 and "caller_steps" in kwargs:       # one process steps every robot anyway
+        if not isinstance(kwargs.pop("caller_steps"), bool):
+            raise ValueError("caller_steps must be True or False")
     if num_workers > 1:
         from hexatip_gym.envs.sharded import HexapodShardedVectorEnv
         try:
