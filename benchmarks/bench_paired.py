@@ -5,10 +5,11 @@ time moves by up to 1.8× within a minute), and a pair sees the same host; the m
 its spread are what to read.  (bench_ratio.py's ``vecw`` builds a new vector env per figure, times 25
 steps at N = 64 and divides by the fastest Ant run of the whole process: one slow moment decides it.)
 
-    python benchmarks/bench_paired.py [--n 64] [--workers 2] [--pairs 15] [--ticks 20] [--ant-steps 400]
+    python benchmarks/bench_paired.py [--n 64] [--workers 2] [--workers-only] [--pairs 15] [--ticks 20] [--ant-steps 400]
 
 One JSON line: the per-pair ratios (wall), their median and quartiles, the workers' CPU per robot-tick as
-a ratio to the paired Ant step's CPU (``wcpu``: both workers together), and the load average.
+a ratio to the paired Ant step's CPU (``wcpu``: every process stepping robots, this one included when it
+steps a block), and the load average.
 """
 from __future__ import annotations
 
@@ -63,22 +64,23 @@ def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--n", type=int, default=64, help="robots")
     ap.add_argument("--workers", type=int, default=2, help="num_workers (1: one process)")
-    ap.add_argument("--caller-steps", action="store_true",
-                    help="caller_steps=True: this process steps the first block (workers − 1 spawned)")
+    ap.add_argument("--workers-only", action="store_true",
+                    help="caller_steps=False: W spawned workers (default: this process steps the first block)")
     ap.add_argument("--pairs", type=int, default=15)
     ap.add_argument("--ticks", type=int, default=20, help="vector steps a block")
     ap.add_argument("--ant-steps", type=int, default=400, help="Ant-v5 steps a block")
     args = ap.parse_args(argv)
     n, w = args.n, args.workers
     load0 = os.getloadavg()[0]
-    kw = dict(num_workers=w, caller_steps=args.caller_steps) if w > 1 else {}
+    caller = not args.workers_only
+    kw = dict(num_workers=w, caller_steps=caller) if w > 1 else {}
     v = gym.make_vec("hexatip_gym/HexapodTip-v0", num_envs=n, vectorization_mode="vector_entry_point",
                      scenario=VEC_SCEN, counterfactual=False, info_level="lean", **kw)
     v.reset(seed=0)
     act = {k: np.stack([np.asarray(NOOP[k])] * n) for k in NOOP}
     for _ in range(10):
         v.step(act)
-    pids = v.unwrapped.worker_pids + ([os.getpid()] if args.caller_steps else []) if w > 1 else []
+    pids = v.unwrapped.worker_pids + ([os.getpid()] if caller else []) if w > 1 else []
     ant = Ant()
     ratios, wcpu, ants = [], [], []
     for _ in range(args.pairs):
@@ -94,7 +96,7 @@ def main(argv=None) -> dict:
         ants.append(aw)
     v.close()
     q = np.quantile(ratios, [0.25, 0.5, 0.75])
-    res = {"n": n, "workers": w, "caller_steps": args.caller_steps, "pairs": args.pairs, "ticks": args.ticks,
+    res = {"n": n, "workers": w, "caller_steps": caller if w > 1 else None, "pairs": args.pairs, "ticks": args.ticks,
            "ratio_median": round(float(q[1]), 3), "ratio_q25": round(float(q[0]), 3),
            "ratio_q75": round(float(q[2]), 3), "ratio_min": round(min(ratios), 3),
            "ratio_max": round(max(ratios), 3), "wcpu_median": round(float(np.median(wcpu)), 3),

@@ -62,7 +62,9 @@ def vector_tick(n: int, steps: int, cpu: bool = False, workers: int = 1, mode: s
     CPU of this process only, so with ``workers`` > 1 processes, or ``mode="async"`` (Gymnasium's own async
     vector env, one process per robot, for comparison), it leaves out the workers' own: ``worker_cpu``, a
     list, receives the workers' CPU seconds per robot-tick, all workers together, when ``workers`` > 1)."""
-    kw = dict(num_workers=workers) if mode == "vector_entry_point" else dict(vector_kwargs={"context": "spawn"})
+    # caller_steps=False: W spawned workers and a parent that only waits (the layout of the earlier rounds'
+    # figures; bench_paired.py measures the default, the caller stepping the first block)
+    kw = dict(num_workers=workers, caller_steps=False) if mode == "vector_entry_point" else dict(vector_kwargs={"context": "spawn"})
     v = gym.make_vec("hexatip_gym/HexapodTip-v0", num_envs=n, vectorization_mode=mode,
                      scenario=VEC_SCEN, counterfactual=False, info_level="lean", **kw)
     v.reset(seed=0)

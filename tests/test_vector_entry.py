@@ -52,5 +52,6 @@ def test_num_workers_without_a_main_guard_is_one_clear_line(tmp_path):
     assert r.returncode != 0 and "never reached" not in r.stdout
     lines = r.stderr.strip().splitlines()
     assert "bootstrapping phase" not in r.stderr                      # not multiprocessing's page per worker
-    assert sum("create the vector env under `if __name__ == \"__main__\":`" in line for line in lines) == 2
+    # one line from the one spawned worker (num_workers − 1: the caller steps the first block itself)
+    assert sum("create the vector env under `if __name__ == \"__main__\":`" in line for line in lines) == 1
     assert "a script must create it under if __name__ == '__main__'" in lines[-1]

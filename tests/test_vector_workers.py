@@ -22,6 +22,10 @@ WALL_CLOCK = {"qp_time_mean_us"}       # the QP's measured solve time: a clock, 
 
 
 def _vec(n, env_id="hexatip_gym/HexapodTip-v0", **kw):
+    """The vector env; with workers, W spawned ones (``caller_steps=False``: the tests below stop and kill
+    them by index) unless a test asks for the default layout (the caller steps the first block)."""
+    if kw.get("num_workers", 1) > 1:
+        kw.setdefault("caller_steps", False)
     return gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", **kw)
 
 

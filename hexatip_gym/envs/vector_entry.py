@@ -1,10 +1,10 @@
 """The ``vector_entry_point`` of the ids (``gymnasium.make_vec(id, num_envs=N,
 vectorization_mode="vector_entry_point", num_workers=W, **env_kwargs)``): one process (vector.py) or W
-worker processes, each stepping a block of the robots in vector.py's env (sharded.py); with
-``caller_steps=True`` the calling process steps the first block itself and W − 1 workers the others
-(faster on W cores: 7 % at N = 64, 18 % at N = 16 with W = 2 here, docs/speed.md).
+processes, each stepping a block of the robots in vector.py's env (sharded.py): the calling process the
+first block and W − 1 spawned workers the others (``caller_steps=True``, the default; ``False``: W spawned
+workers and a parent that only waits, 7 % slower at N = 64 and 18 % at N = 16 with W = 2, docs/speed.md).
 
-``num_workers > 1`` *spawns* its workers (fork is unsafe with MuJoCo's and numpy's threads), and a spawned
+``num_workers > 1`` *spawns* workers (fork is unsafe with MuJoCo's and numpy's threads), and a spawned
 process imports the main script again: a script must create the vector env under
 ``if __name__ == "__main__":`` (Python's rule for the spawn start method).  Without it each worker would
 try to start workers of its own; it stops instead with one line saying so, and the parent's error says
