@@ -13,14 +13,11 @@ and the paper's method keeps its eq. (15) margin history.
 """
 from __future__ import annotations
 
-from hexatip_gym.commands import NOOP
 from hexatip_gym.detectors import make_detector
-from hexatip_gym.method.paper_method import PaperMethod
-from hexatip_gym.observation import ObservationReader
 
-from .paper import away_from_edge, decision_command, posture_keys
+from .paper import PaperPolicy, PaperPosturePolicy
 
-RECOVERIES = ("paper", "paper-posture")
+RECOVERIES = {"paper": PaperPolicy, "paper-posture": PaperPosturePolicy}
 
 
 def parse(name: str) -> tuple[str, str]:
@@ -40,6 +37,9 @@ def parse(name: str) -> tuple[str, str]:
 
 
 class DetectPolicy:
+    """RECOVERY's policy (baselines/paper.py) with DETECTOR's fire as its trigger: the detector scores
+    every observation (its state advances every tick, whatever the policy does with the fire)."""
+
     def __init__(self, env, name: str):
         det, self.recovery = parse(name)
         u = env.unwrapped
@@ -47,43 +47,18 @@ class DetectPolicy:
             raise ValueError(f"{name}: the posture needs an env made with posture_action=True (as hard.yaml)")
         self.name = name
         self.detector = make_detector(det, u.obs_names, u.robot, u.dt)
-        self.reader = ObservationReader(u.obs_names, u.robot)
-        self.method = PaperMethod(u.robot, u.rho, u.dt)
-        self.done = False
-        self.decision = None
+        self.policy = RECOVERIES[self.recovery](u.obs_names, u.robot, env_rho=u.rho, dt=u.dt, trigger=self._fires)
+
+    def _fires(self, obs) -> bool:
+        return self.detector.update(obs) >= self.detector.threshold
+
+    @property
+    def decision(self):
+        return self.policy.decision
 
     def reset(self, seed: int | None = None) -> None:
         self.detector.reset()
-        self.method.reset()
-        self.done, self.decision = False, None
-        self._fired_with: int | None = None         # stance legs when it last fired (paper-posture re-arms)
-        self._posture_only = False
+        self.policy.reset(seed)
 
     def act(self, obs) -> dict:
-        view = self.reader.read(obs)
-        self.method.judgment.update(view.margin_deg)       # the eq. (15) history, whatever fires
-        fired = self.detector.update(obs) >= self.detector.threshold
-        if self.recovery == "paper-posture":
-            return self._posture_act(view, fired)
-        if self.done or not fired or not view.swing_legs:
-            return NOOP
-        self.done = True
-        self.decision = self.method.decide(view)
-        return NOOP if self.decision is None else decision_command(self.decision)
-
-    def _posture_act(self, view, fired: bool) -> dict:
-        """PaperPosturePolicy's rule with this trigger (the same branches in the same order)."""
-        if self.done and self._fired_with is not None and len(view.stance_legs) > self._fired_with:
-            self.done = False                       # the adjustment leg landed: judge again
-        if fired and not self.done and view.swing_legs:
-            self.done = True
-            self.decision = self.method.decide(view)
-            self._fired_with = len(view.stance_legs) if self.decision is not None else None
-            if self.decision is not None:
-                edge = away_from_edge(view.feet_body, view.stance_legs, self.decision.axis)
-                return {**decision_command(self.decision), **posture_keys(edge)}
-            return NOOP
-        if fired and not view.swing_legs and not self._posture_only:
-            self._posture_only = True               # no leg to move: the posture is all there is
-            return {**NOOP, **posture_keys(away_from_edge(view.feet_body, view.stance_legs, view.tipping_axis))}
-        return NOOP
+        return self.policy.act(obs)

@@ -4,6 +4,8 @@ A thin adapter over :class:`hexatip_gym.method.paper_method.PaperMethod`: it rea
 sensors from the observation (:mod:`hexatip_gym.observation`), runs the method, and turns its decision
 into HexapodTip-v0's recovery command (leg, (u, v) of the env's reachable region, eq. 15 swing time).
 ``nearest=True`` is the ``table-nearest`` baseline (Table II leg, the reachable point nearest the foot).
+``trigger``: a callable ``obs -> bool`` that fires the method in place of the FASM's ξ_f (the
+``detect:DETECTOR+RECOVERY`` policies, baselines/detect.py); None: the paper's own trigger.
 
 Issue #13 (multi-step recovery, env kwarg ``max_recoveries > 1``):
 
@@ -29,9 +31,12 @@ decision_command = paper_command     # HexapodTip-v0's recovery command for a me
 class PaperPolicy:
     name = "paper"
 
-    def __init__(self, obs_names, robot, env_rho: float, dt: float = 0.02, nearest: bool = False, **method_kw):
+    def __init__(self, obs_names, robot, env_rho: float, dt: float = 0.02, nearest: bool = False,
+                 trigger=None, **method_kw):
         self.reader = ObservationReader(obs_names, robot)
         self.method = PaperMethod(robot, env_rho, dt, nearest=nearest, **method_kw)
+        self.trigger = trigger
+        self._fired: bool | None = None           # this tick's trigger (None: the FASM's margin < ξ_f)
 
     @property
     def decision(self) -> RecoveryDecision | None:
@@ -41,10 +46,15 @@ class PaperPolicy:
         self.method.reset()
 
     def act(self, obs) -> dict:
+        self._fired = None if self.trigger is None else bool(self.trigger(obs))
         return self._act_view(self.reader.read(obs))
 
+    def _below(self, view) -> bool:
+        """This tick's trigger: the detector's fire, or the estimated margin below ξ_f."""
+        return view.margin_deg < self.method.cfg.xi_f_deg if self._fired is None else self._fired
+
     def _act_view(self, view) -> dict:
-        if not self.method.observe(view) or self.method.decision is None:
+        if not self.method.observe(view, self._fired) or self.method.decision is None:
             return NOOP
         return decision_command(self.method.decision)
 
@@ -60,7 +70,7 @@ class PaperRepeatPolicy(PaperPolicy):
         m = self.method
         if m.done and self._fired_with is not None and len(view.stance_legs) > self._fired_with:
             m.done = False                       # the adjustment leg landed: judge again (history kept)
-        fired = m.observe(view)
+        fired = m.observe(view, self._fired)
         if fired:
             self._fired_with = len(view.stance_legs) if m.decision is not None else None
         if not fired or m.decision is None:
@@ -80,7 +90,7 @@ class PaperPosturePolicy(PaperRepeatPolicy):
         if cmd is not NOOP:
             d = self.method.decision
             return {**cmd, **posture_keys(away_from_edge(view.feet_body, view.stance_legs, d.axis))}
-        if not view.swing_legs and not self._posture_only and view.margin_deg < self.method.cfg.xi_f_deg:
+        if not view.swing_legs and not self._posture_only and self._below(view):
             self._posture_only = True            # no leg to move: the posture is all there is
             edge = view.tipping_axis            # the estimated minimum-margin edge
             return {**NOOP, **posture_keys(away_from_edge(view.feet_body, view.stance_legs, edge))}

@@ -385,7 +385,8 @@ def plot_roc(records: list[dict], detectors: list[str], path: Path) -> None:
 
 
 # ------------------------------------------------------------------------------------------- driver
-def _init_worker() -> None:
+def init_worker() -> None:
+    """A detection worker's start: torch (the learned detector) on one thread, as each worker has one core."""
     try:
         import torch
         torch.set_num_threads(1)
@@ -393,7 +394,7 @@ def _init_worker() -> None:
         pass
 
 
-def _det_specs(detectors, tuned: dict | None = None) -> list[tuple]:
+def detector_specs(detectors, tuned: dict | None = None) -> list[tuple]:
     """(name, kwargs[, {"tuned": threshold}]) per detector; a plain built-in name in ``tuned`` also gets
     its tuned threshold (from :func:`hexatip_gym.tuning.load_tuned`)."""
     out = []
@@ -408,6 +409,17 @@ def _det_specs(detectors, tuned: dict | None = None) -> list[tuple]:
     return out
 
 
+def run_episodes(jobs: list, workers: int = 1, desc: str = "detect", progress: bool = True) -> list[dict]:
+    """:func:`run_episode` over ``jobs`` (its argument tuples), in ``workers`` spawned processes
+    (:func:`init_worker`) or here, in order, with a progress bar."""
+    from tqdm import tqdm
+
+    if workers > 1:
+        with mp.get_context("spawn").Pool(workers, initializer=init_worker) as pool:
+            return list(tqdm(pool.imap(run_episode, jobs), total=len(jobs), disable=not progress, desc=desc))
+    return [run_episode(j) for j in tqdm(jobs, disable=not progress, desc=desc)]
+
+
 def run_detection(suite: str, detectors=DEFAULT_DETECTORS, workers: int = 1, out_dir: str | Path | None = None,
                   seed: int | None = None, episodes: int | None = None, n_boot: int = 1000,
                   progress: bool = True, tuned: dict | None = None) -> list[dict]:
@@ -416,21 +428,15 @@ def run_detection(suite: str, detectors=DEFAULT_DETECTORS, workers: int = 1, out
     and ``detection_episodes.jsonl`` to ``out_dir``; return the table rows.  ``tuned`` ({name:
     threshold}, :func:`hexatip_gym.tuning.load_tuned`): those detectors are also scored at their tuned
     threshold (rows with ``threshold_rule`` ``tuned`` after the ``default`` ones)."""
-    from tqdm import tqdm
-
     scs = suite_scenarios(suite, seed=seed, episodes=episodes)
     label = suite_label(suite) if seed is None else f"{suite_label(suite)}@{int(seed)}"
-    specs = _det_specs(detectors, tuned)
+    specs = detector_specs(detectors, tuned)
     ref = suite_reference(suite)
     jobs = [(label, i, sc, specs, suite_seed(label, i), False, ref) for i, sc in enumerate(scs)]
     t0 = time.perf_counter()
-    if workers > 1:
-        with mp.get_context("spawn").Pool(workers, initializer=_init_worker) as pool:
-            records = list(tqdm(pool.imap(run_episode, jobs), total=len(jobs), disable=not progress,
-                                desc=f"detect {label}"))
-    else:
-        _init_worker()
-        records = [run_episode(j) for j in tqdm(jobs, disable=not progress, desc=f"detect {label}")]
+    if workers <= 1:
+        init_worker()
+    records = run_episodes(jobs, workers, f"detect {label}", progress)
     wall = time.perf_counter() - t0
     names = [n for sp in specs for n in ([sp[0]] + ([f"{sp[0]}{RULE_SEP}tuned"] if len(sp) > 2 else []))]
     rows = summarize(records, names, n_boot=n_boot)

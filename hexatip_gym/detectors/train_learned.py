@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import json
 import math
-import multiprocessing as mp
 import time
 from pathlib import Path
 
@@ -16,7 +15,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from hexatip_gym.detection import auc_mann_whitney, run_episode, suite_reference
+from hexatip_gym.detection import auc_mann_whitney, suite_reference
 from hexatip_gym.detectors.learned import MODELS_DIR, N_FEATURES, FeatureMap, build_net
 from hexatip_gym.tuning import timely_threshold
 
@@ -29,20 +28,14 @@ def collect(suite: str, episodes: int | None, workers: int, seed: int | None = N
     ``detectors`` (built-in names) are scored on the same rollouts and ``records_to`` receives their
     records (``detection_episodes.jsonl``, without the observations) — what :mod:`hexatip_gym.tuning`
     tunes on — so one collection of a training draw serves both the tuning and the learned detector."""
-    from tqdm import tqdm
-
-    from hexatip_gym.detection import _det_specs, _init_worker
+    from hexatip_gym.detection import detector_specs, run_episodes
     from hexatip_gym.scenarios import suite_label, suite_scenarios, suite_seed
     scs = suite_scenarios(suite, seed=seed, episodes=episodes)
     label = suite_label(suite) if seed is None else f"{suite_label(suite)}@{int(seed)}"
     ref = suite_reference(suite)                 # t_last with the suite's reference recovery
-    specs = _det_specs(list(detectors))
+    specs = detector_specs(list(detectors))
     jobs = [(label, i, sc, specs, suite_seed(label, i), True, ref) for i, sc in enumerate(scs)]
-    if workers > 1:
-        with mp.get_context("spawn").Pool(workers, initializer=_init_worker) as pool:
-            recs = list(tqdm(pool.imap(run_episode, jobs), total=len(jobs), desc=f"collect {label}"))
-    else:
-        recs = [run_episode(j) for j in tqdm(jobs, desc=f"collect {label}")]
+    recs = run_episodes(jobs, workers, f"collect {label}")
     if records_to is not None:
         Path(records_to).parent.mkdir(parents=True, exist_ok=True)
         with open(records_to, "w") as f:

@@ -192,8 +192,14 @@ class PaperMethod:
     def margin_rate(self) -> tuple[float, float]:
         return self.judgment.margin_rate()
 
-    def observe(self, view) -> bool:
+    def observe(self, view, trigger: bool | None = None) -> bool:
+        """Judge this tick: True when it fires and decides (``self.decision``; None: no feasible move).
+        It fires once (until ``done`` is cleared) on the first tick with a swing leg left on which the
+        trigger holds: eq. (15)'s margin below ξ_f, or ``trigger`` when given (another detector's fire).
+        The margin history (eq. 15's rates) is kept either way."""
         below = self.judgment.update(view.margin_deg)
+        if trigger is not None:
+            below = trigger
         if self.done or not below or not view.swing_legs:
             return False
         self.done = True
