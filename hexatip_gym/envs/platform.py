@@ -12,8 +12,6 @@ from hexatip_gym.envs.gait_driver import MODE_NAMES, GaitRunner
 from hexatip_gym.envs.legs import LegGeometry
 from hexatip_gym.control.gait import reset_observation_time
 
-_NO_LEGS = np.zeros(6, dtype=bool)
-_NO_LEGS.setflags(write=False)
 
 
 def _randomized_suite(scenario) -> dict | None:
@@ -41,6 +39,9 @@ class PlatformDriver:
                  contact: ContactParams, control: ControlParams, legs: LegGeometry):
         self.robot, self.contact, self.control, self.legs = robot, contact, control, legs
         self.runner: GaitRunner | None = None     # the deck's job "gait" (None: "hold")
+        # no leg swings (job "hold"); writeable, as the gait's flags are: a read-only array would be another
+        # type to the observation kernel, compiled and cached a second time
+        self._no_legs = np.zeros(6, dtype=bool)
         self.stewart = StewartGeometry()
         self._random: tuple | None = None      # (suite name, overrides) of a randomized suite
         spec = _randomized_suite(scenario)
@@ -161,7 +162,7 @@ class PlatformDriver:
         return {"job": "gait", **self.runner.job_scores(t_end, sim, course=False)}
 
     def swinging(self) -> np.ndarray:
-        return _NO_LEGS if self.runner is None else self.runner.state.moving
+        return self._no_legs if self.runner is None else self.runner.state.moving
 
     # ------------------------------------------------------------------ info, state, rendering
     def begin_step(self) -> None:
