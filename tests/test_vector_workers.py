@@ -200,6 +200,43 @@ def test_with_caller_steps_a_killed_worker_truncates_only_its_robots():
     ref.close()
 
 
+@pytest.mark.parametrize("caller", [False, True])
+def test_an_interrupted_step_is_refused_until_reset_never_another_steps_replies(caller):
+    """A KeyboardInterrupt while the workers step (Ctrl-C; here a SIGALRM handler raising it): the next
+    step() raises rather than return the replies the interrupt left unread (another step's), and reset()
+    takes those replies and starts every robot as a new vector env seeded the same."""
+    n = 4
+    v = _vec(n, num_workers=2, scenario=SHORT, caller_steps=caller)
+    act = {k: np.stack([np.asarray(NOOP[k])] * n) for k in NOOP}
+    v.reset(seed=1)
+
+    def interrupt(signum, frame):
+        raise KeyboardInterrupt
+
+    old = signal.signal(signal.SIGALRM, interrupt)
+    try:
+        signal.setitimer(signal.ITIMER_REAL, 0.3)
+        with pytest.raises(KeyboardInterrupt):
+            for _ in range(10**6):
+                v.step(act)
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, old)
+    try:
+        v.step(act)
+    except RuntimeError as e:                  # the usual case: the interrupt fell inside a step
+        assert "interrupted" in str(e) and "reset()" in str(e)
+    ref = _vec(n, scenario=SHORT)
+    obs, _ = v.reset(seed=7)
+    assert obs.tobytes() == ref.reset(seed=7)[0].tobytes()
+    for _ in range(40):                        # through the episodes' ends and autoresets
+        o, r, te, tr, _ = v.step(act)
+        ro, rr, rte, rtr, _ = ref.step(act)
+        assert o.tobytes() == ro.tobytes() and np.array_equal(r, rr) and np.array_equal(te | tr, rte | rtr)
+    v.close()
+    ref.close()
+
+
 def test_caller_steps_must_be_a_bool_and_means_nothing_in_one_process():
     with pytest.raises(ValueError, match="caller_steps"):
         _vec(2, num_workers=2, scenario=SHORT, caller_steps="yes")

@@ -126,6 +126,10 @@ class _CallerBlock:
         out, self._out = self._out, None
         return out
 
+    def drop(self) -> None:
+        """Forget a command and reply that an interrupted step left (reset() follows)."""
+        self._cmd = self._out = None
+
     def close(self) -> None:
         if self.env is not None:
             self.env.close()
@@ -221,6 +225,7 @@ class HexapodShardedVectorEnv(VectorEnv):
         self._procs: list = [None] * w
         self._conns: list = [None] * w
         self._fresh: list = [None] * w        # a restarted worker's reset (obs, info), returned on the next step
+        self._owed: set = set()               # blocks sent a command whose reply is not taken yet (see _drain)
         self._restarts = [0] * w
         self._seeds: list = [None] * self.num_envs
         self._ended = np.zeros(self.num_envs, dtype=bool)   # robots that autoreset on the next step
@@ -247,6 +252,7 @@ class HexapodShardedVectorEnv(VectorEnv):
     # ------------------------------------------------------------------ gym.vector API
     def reset(self, *, seed: int | list | None = None, options: dict | None = None):
         self._check_open()
+        self._drain()
         seeds = robot_seeds(seed, self.num_envs)
         self._seeds = seeds
         for j, (a, b) in enumerate(self._blocks):
@@ -271,6 +277,9 @@ class HexapodShardedVectorEnv(VectorEnv):
 
     def step(self, actions):
         self._check_open()
+        if self._owed:
+            raise RuntimeError("the last step() or reset() of this vector env was interrupted before every "
+                               "worker's reply was taken, so its robots are not in step: call reset()")
         parts = self._split(actions)
         n = self.num_envs
         # every robot's action is checked here, before any worker steps: a rejected batch raises with
@@ -346,24 +355,47 @@ class HexapodShardedVectorEnv(VectorEnv):
         timeout = self._timeout if timeout is None else timeout
         try:
             if not conn.poll(timeout):
+                self._owed.discard(j)
                 raise _Lost(f"worker {j} (robots {self._blocks[j][0]}..{self._blocks[j][1] - 1}) did not answer "
                             f"within {timeout:g} s")
             tag, val = conn.recv()
         except (EOFError, OSError):
+            self._owed.discard(j)
             p.join(1.0)
             raise _Lost(f"worker {j} (robots {self._blocks[j][0]}..{self._blocks[j][1] - 1}) exited "
                         f"(exit code {p.exitcode})") from None
+        self._owed.discard(j)                  # (an interrupt before this line leaves the reply owed)
         if tag == "error":
             raise val
         return val
 
     def _send(self, j: int, msg, restart: bool) -> None:
+        self._owed.add(j)
         try:
             self._conns[j].send(msg)
         except (OSError, ValueError):          # the worker is gone: _reply then reports it as lost
             if restart:
                 self._restart(j)
                 self._conns[j].send(msg)
+
+    def _drain(self) -> None:
+        """Take the replies that an interrupted step() or reset() left unread (a KeyboardInterrupt while
+        the workers ran, or any exception out of the caller's own block): each worker's next reply is
+        then the one to its next command again, and reset() starts every robot afresh.  A worker that
+        does not answer, is gone, or whose message the interrupt tore is replaced."""
+        for j in sorted(self._owed):
+            conn = self._conns[j]
+            if isinstance(conn, _CallerBlock):
+                conn.drop()
+                continue
+            try:
+                if not conn.poll(self._timeout):
+                    raise _Lost(f"worker {j} did not answer within {self._timeout:g} s")
+                conn.recv()
+            except Exception:
+                self._restart(j)
+        self._owed.clear()
+        self._fresh = [None] * self.num_workers
 
     def _restart(self, j: int) -> None:
         p, conn = self._procs[j], self._conns[j]
