@@ -27,6 +27,10 @@ string saying what happened) and their last observation; a new worker is started
 new episodes on the next step (NEXT_STEP autoreset).  Those new episodes are seeded from the robots'
 last reset seeds and the number of the restart (so a rerun that loses the same worker at the same step
 repeats them), not the episodes the robots would have played next.
+
+A step or reset interrupted before every reply was taken (Ctrl-C while the workers run) leaves the
+vector out of step: the next ``step()`` raises ``RuntimeError`` until ``reset()``, which takes the
+unread replies and starts every robot afresh (never another step's replies returned as this one's).
 """
 from __future__ import annotations
 
