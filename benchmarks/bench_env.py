@@ -27,32 +27,47 @@ SCEN = dict(name="bench", stance="135", tilt_azimuth_deg=90.0, tilt_peak_deg=-12
             tilt_start_s=1.0, hold_s=60.0)
 
 
+class AntReference:
+    """A Gymnasium Ant-v5 env (gym.make's wrappers, as for the hexapod), warmed up, float32 actions from
+    its own space; :meth:`block` times ``steps`` steps, its TimeLimit's resets (every 1000 steps) not
+    counted.  Kept alive, it gives the paired blocks of bench_paired.py; :func:`bench_ant` makes one."""
+
+    def __init__(self):
+        self.env = gym.make("Ant-v5")
+        self.env.reset(seed=0)
+        self.a = np.zeros(self.env.action_space.shape, dtype=self.env.action_space.dtype)
+        for _ in range(50):
+            self.env.step(self.a)
+
+    def block(self, steps: int) -> tuple[float, float]:
+        """(wall, CPU) seconds per step over ``steps`` steps (``time.process_time``)."""
+        wall = proc = 0.0
+        done = 0
+        while done < steps:
+            t0, c0 = time.perf_counter(), time.process_time()
+            n, end = 0, False
+            while done + n < steps and not end:
+                _, _, term, trunc, _ = self.env.step(self.a)
+                n += 1
+                end = term or trunc
+            wall += time.perf_counter() - t0
+            proc += time.process_time() - c0
+            done += n
+            if end:
+                self.env.reset(seed=0)
+        return wall / steps, proc / steps
+
+    def close(self) -> None:
+        self.env.close()
+
+
 def bench_ant(steps: int, cpu: bool = False):
-    """Seconds per Ant-v5 ``step`` (gym.make's wrappers, as for the hexapod): warmed up, float32
-    actions from its own space, and resets (every 1000 steps by its TimeLimit) not counted.
-    ``cpu=True``: (wall, CPU) seconds per step (``time.process_time``; bench_ratio.py)."""
-    env = gym.make("Ant-v5")
-    env.reset(seed=0)
-    a = np.zeros(env.action_space.shape, dtype=env.action_space.dtype)
-    for _ in range(50):
-        env.step(a)
-    wall = proc = 0.0
-    done = 0
-    while done < steps:
-        t0, c0 = time.perf_counter(), time.process_time()
-        n = 0
-        while done + n < steps:
-            _, _, term, trunc, _ = env.step(a)
-            n += 1
-            if term or trunc:
-                break
-        wall += time.perf_counter() - t0
-        proc += time.process_time() - c0
-        done += n
-        if term or trunc:
-            env.reset(seed=0)
-    env.close()
-    return (wall / steps, proc / steps) if cpu else wall / steps
+    """Seconds per Ant-v5 ``step`` of a fresh :class:`AntReference` (``cpu=True``: (wall, CPU) seconds
+    per step; bench_ratio.py)."""
+    ref = AntReference()
+    wall, proc = ref.block(steps)
+    ref.close()
+    return (wall, proc) if cpu else wall
 
 
 def bench_hexapod(steps: int, solver: str) -> dict:

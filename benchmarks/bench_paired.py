@@ -32,37 +32,9 @@ import gymnasium as gym  # noqa: E402
 import numpy as np  # noqa: E402
 
 import hexatip_gym  # noqa: E402,F401
+from bench_env import AntReference  # noqa: E402
 from bench_speed import VEC_SCEN, _proc_cpu  # noqa: E402
 from hexatip_gym.commands import NOOP  # noqa: E402
-
-
-class Ant:
-    """An Ant-v5 env kept warm; :meth:`block` times ``steps`` steps (wall, CPU per step; a reset by its
-    TimeLimit is not timed)."""
-
-    def __init__(self):
-        self.env = gym.make("Ant-v5")
-        self.env.reset(seed=0)
-        self.a = np.zeros(self.env.action_space.shape, dtype=self.env.action_space.dtype)
-        for _ in range(50):
-            self.env.step(self.a)
-
-    def block(self, steps: int) -> tuple[float, float]:
-        wall = cpu = 0.0
-        done = 0
-        while done < steps:
-            t0, c0 = time.perf_counter(), time.process_time()
-            n, end = 0, False
-            while done + n < steps and not end:
-                _, _, term, trunc, _ = self.env.step(self.a)
-                n += 1
-                end = term or trunc
-            wall += time.perf_counter() - t0
-            cpu += time.process_time() - c0
-            done += n
-            if end:
-                self.env.reset(seed=0)
-        return wall / steps, cpu / steps
 
 
 def _make(n: int, w: int, caller: bool):
@@ -119,7 +91,7 @@ def main(argv=None) -> dict:
     for _ in range(10):
         v.step(act)
     pids = v.unwrapped.worker_pids + ([os.getpid()] if caller else []) if w > 1 else []
-    ant = Ant()
+    ant = AntReference()
     ratios, wcpu, ants = [], [], []
     for _ in range(args.pairs):
         aw, ac = ant.block(args.ant_steps)
@@ -133,6 +105,7 @@ def main(argv=None) -> dict:
         wcpu.append(cpu / ac)
         ants.append(aw)
     v.close()
+    ant.close()
     q = np.quantile(ratios, [0.25, 0.5, 0.75])
     res = {"n": n, "workers": w, "caller_steps": caller if w > 1 else None, "pairs": args.pairs, "ticks": args.ticks,
            "ratio_median": round(float(q[1]), 3), "ratio_q25": round(float(q[0]), 3),

@@ -399,7 +399,6 @@ class HexapodShardedVectorEnv(VectorEnv):
             except Exception:
                 self._restart(j)
         self._owed.clear()
-        self._fresh = [None] * self.num_workers
 
     def _restart(self, j: int) -> None:
         p, conn = self._procs[j], self._conns[j]
