@@ -31,7 +31,7 @@ from hexatip_gym.envs.obs import observation_layout
 from hexatip_gym.envs.recovery import CommandBook, SwingState, advance_posture
 from hexatip_gym.envs.rendering import RenderMixin
 from hexatip_gym.envs.snapshots import SnapshotMixin
-from hexatip_gym.kernel import gravity
+from hexatip_gym.kernel import gravity, warm
 from hexatip_gym.kernel.sense import build_obs
 from hexatip_gym.params import FIELD_SECTION, G, NoiseParams, build_params
 from hexatip_gym.scoring import EpisodeScorer, with_job
@@ -199,6 +199,7 @@ class HexapodEnv(RecoveryCommandMixin, SnapshotMixin, RenderMixin, gym.Env):
                           flags=dict(privileged=privileged, counterfactual=counterfactual, known_payload=known_payload,
                                      gait_action=gait_action,
                                      stability_cone=stability_cone, cone_per_edge=cone_per_edge))
+        warm.start_helper()                 # a cold compile cache: a second process compiles from the other end
         self.robot, self.contact, self.control = build_params(param_kw, yaml_path=robot_config)
         self.legs = LegGeometry.of(self.robot)
         self._gravity_comp = bool(self.control.stance_gravity_comp)

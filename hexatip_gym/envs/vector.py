@@ -38,6 +38,7 @@ from gymnasium.vector.utils import batch_space
 
 from hexatip_gym.commands import ACTION_KEYS, parse_action
 from hexatip_gym.envs.vector_batch import BatchTick, InfoBatch, put_info_value
+from hexatip_gym.kernel import warm
 from hexatip_gym.sim.simulator import SimulationDiverged
 
 
@@ -90,6 +91,7 @@ class HexapodVectorEnv(VectorEnv):
         if kwargs.get("render_mode") is not None:
             raise ValueError("the vector env does not render; make single envs to render")
         self.num_envs = int(num_envs)
+        warm.start_helper(batch=self.num_envs >= BATCH_MIN)     # before the robots' envs start one without
         self.envs = [env_cls(**kwargs) for _ in range(self.num_envs)]
         e0 = self.envs[0]
         self.single_observation_space = e0.observation_space
