@@ -415,6 +415,8 @@ def run_episodes(jobs: list, workers: int = 1, desc: str = "detect", progress: b
     from tqdm import tqdm
 
     if workers > 1:
+        from hexatip_gym.kernel import warm
+        warm.compile_before_workers()              # a cold cache: compiled once here, loaded by each worker
         with mp.get_context("spawn").Pool(workers, initializer=init_worker) as pool:
             return list(tqdm(pool.imap(run_episode, jobs), total=len(jobs), disable=not progress, desc=desc))
     return [run_episode(j) for j in tqdm(jobs, disable=not progress, desc=desc)]

@@ -1,10 +1,11 @@
 """Compiling ahead (hexatip_gym/kernel/warm.py): on a cold numba cache the first env starts one helper
-process, and ``ENTRY`` covers every kernel the envs call from Python, with their argument types.
+process, a pool's parent compiles everything before its workers start, and ``ENTRY`` covers every
+kernel the envs call from Python, with their argument types.
 
-The checks run in fresh processes on an empty NUMBA_CACHE_DIR: compile everything (the env's half and the
-helper's), then run every env kind and record numba's compile events, which must name no kernel; and the
-episodes must be byte-equal to those of a process on the suite's own cache (bits do not depend on which
-process compiled the code)."""
+The checks run in fresh processes on an empty NUMBA_CACHE_DIR: compile everything (this process's part
+and the helper's), then run every env kind and record numba's compile events, which must name no kernel;
+and the episodes must be byte-equal to those of a process on the suite's own cache (bits do not depend
+on which process compiled the code)."""
 from __future__ import annotations
 
 import json
@@ -79,13 +80,12 @@ print(json.dumps({"cold": cold, "compiled": compiled, "digest": h.hexdigest(), "
 FIRST = r"""
 import json
 from hexatip_gym.kernel import warm
-first, again = warm.start_helper(batch=True), warm.start_helper(batch=True)
-n = warm.compile_all()
-print(json.dumps({"first": first, "again": again, "n": n}))
+first = warm.compile_before_workers(batch=True)    # this process and the helper, until both are done
+print(json.dumps({"first": first, "again": warm.compile_before_workers(), "helper": warm.start_helper()}))
 """
 
 
-def _python(code: str, cache: str | None, **env) -> dict:
+def _python(code: str, cache: str | None, **env) -> tuple[dict, str]:
     e = dict(os.environ, **env)
     if cache is not None:
         e["NUMBA_CACHE_DIR"] = cache
@@ -93,7 +93,7 @@ def _python(code: str, cache: str | None, **env) -> dict:
         e.pop("NUMBA_CACHE_DIR", None)
     out = subprocess.run([sys.executable, "-c", code], env=e, capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stderr[-3000:]
-    return json.loads(out.stdout.strip().splitlines()[-1])
+    return json.loads(out.stdout.strip().splitlines()[-1]), out.stderr
 
 
 def _cpus() -> int:
@@ -101,17 +101,29 @@ def _cpus() -> int:
 
 
 @pytest.mark.skipif(_cpus() < 2, reason="the helper starts only with two usable CPUs")
-def test_cold_cache_helper_and_entry_cover_every_call(tmp_path):
+def test_compiled_before_workers_entry_covers_every_call(tmp_path):
     cache = str(tmp_path / "numba")
-    first = _python(FIRST, cache)
-    assert first == {"first": True, "again": False, "n": len(warm.ENTRY)}
-    run = _python(WORKLOAD, cache)
+    first, err = _python(FIRST, cache)
+    assert first == {"first": True, "again": False, "helper": False}     # once per process
+    assert "compiling the kernels once" in err and "compiled in" in err
+    run, _ = _python(WORKLOAD, cache)
     assert run["cold"] is False                      # the probe is cached with the kernels
     assert run["compiled"] == [], f"kernels outside ENTRY (or other argument types): {run['compiled']}"
     assert run["not_as_listed"] == [], f"ENTRY kernels this workload did not call as listed: {run['not_as_listed']}"
     # the suite's own cache (whoever compiled it): the same bytes
-    same = _python(WORKLOAD, os.environ.get("NUMBA_CACHE_DIR"), HEXATIP_GYM_COMPILE_AHEAD="0")
+    same, _ = _python(WORKLOAD, os.environ.get("NUMBA_CACHE_DIR"), HEXATIP_GYM_COMPILE_AHEAD="0")
     assert same["digest"] == run["digest"]
+    warm_again, err = _python(FIRST, cache)                              # a warm cache: nothing to do
+    assert warm_again == {"first": False, "again": False, "helper": False} and "compiling" not in err
+
+
+@pytest.mark.skipif(_cpus() < 2, reason="the helper starts only with two usable CPUs")
+def test_an_env_process_starts_one_helper_on_a_cold_cache(tmp_path):
+    """(The helper then stops after its first kernel: this process has exited.)"""
+    code = "from hexatip_gym.kernel import warm; print(warm.start_helper(), warm.start_helper())"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300,
+                         env=dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path)))
+    assert out.stdout.split() == ["True", "False"], out.stderr[-2000:]
 
 
 CHILD = """

@@ -305,6 +305,9 @@ def run_jobs(jobs: list[dict], workers: int, on_result) -> None:
             on_result(*run_episode(job))
         return
     import multiprocessing as mp
+
+    from hexatip_gym.kernel import warm
+    warm.compile_before_workers()                  # a cold cache: compiled once here, loaded by each worker
     attempts = {id(j): 0 for j in jobs}
     pending = list(jobs)
     while pending:
@@ -339,6 +342,9 @@ def run_jobs_ray(jobs: list[dict], workers: int, on_result, address: str | None 
         import ray
     except ImportError as e:
         raise SystemExit("--backend ray needs the dist extra: pip install -e '.[dist]'") from e
+    if address is None:                            # a local Ray: its workers load what this compiles
+        from hexatip_gym.kernel import warm
+        warm.compile_before_workers()
     started = not ray.is_initialized()
     if started:
         kw = {"address": address} if address else {"num_cpus": workers, "include_dashboard": False}

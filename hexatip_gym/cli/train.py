@@ -624,6 +624,9 @@ def main(argv: list[str] | None = None) -> int:
     (out / "monitor").mkdir(exist_ok=True)
     mdp = cfg.get("mdp") or "single"
     fns = [make_env(cfg["env"], str(out / "monitor" / f"train_{r}"), mdp) for r in range(n_envs)]
+    if n_envs > 1:
+        from hexatip_gym.kernel import warm
+        warm.compile_before_workers()       # a cold cache: compiled once here, loaded by each env worker
     venv = SubprocVecEnv(fns) if n_envs > 1 else DummyVecEnv(fns)
 
     # 3. held-out evaluation env: the random suite's fixed episodes that reach a decision

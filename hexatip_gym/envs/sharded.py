@@ -223,7 +223,7 @@ class HexapodShardedVectorEnv(VectorEnv):
         sizes = [self.num_envs // w + (j < self.num_envs % w) for j in range(w)]
         starts = np.cumsum([0] + sizes).tolist()
         self._blocks = [(starts[j], starts[j + 1]) for j in range(w)]
-        warm.start_helper(batch=max(sizes) >= BATCH_MIN)       # a cold cache: compiled beside the workers
+        warm.compile_before_workers(batch=max(sizes) >= BATCH_MIN)   # a cold cache: compiled here once
         self._kind, self._kwargs, self._timeout = kind, kwargs, float(worker_timeout_s)
         # a start (spawn, imports, building the robots) takes seconds on a loaded machine: a short step
         # timeout would call a slow start a lost worker (and end the vector), so a start gets at least this

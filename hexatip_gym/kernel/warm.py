@@ -133,10 +133,17 @@ def compile_all(batch: bool = True, helper: bool = False, parent: int | None = N
     return len(todo)
 
 
+_cold: bool | None = None
+
+
 def cold_cache() -> bool:
-    """Whether this process found the kernels' cache cold (it compiles the probe on a miss)."""
-    _probe()
-    return sum(_probe.stats.cache_hits.values()) == 0
+    """Whether this process found the kernels' cache cold (it compiles the probe on a miss); the answer
+    of its first call, also after the cache has been filled."""
+    global _cold
+    if _cold is None:
+        _probe()
+        _cold = sum(_probe.stats.cache_hits.values()) == 0
+    return _cold
 
 
 def _usable_cpus() -> int:
@@ -150,7 +157,9 @@ def _spawn(batch: bool, parent: int, verbose: bool = False) -> subprocess.Popen:
     """``python -m hexatip_gym.kernel.warm --helper``, importing this very package (its path first) and
     compiling into the same cache (the environment is inherited)."""
     root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in (root, os.environ.get("PYTHONPATH")) if p))
+    env = dict(os.environ)
+    if os.path.basename(root) not in ("site-packages", "dist-packages"):   # a source tree on sys.path
+        env["PYTHONPATH"] = os.pathsep.join(p for p in (root, os.environ.get("PYTHONPATH")) if p)
     env[ENV_SWITCH] = "0"
     cmd = [sys.executable, "-m", "hexatip_gym.kernel.warm", "--helper", "--parent", str(parent)]
     cmd += ["--batch"] * batch + ["--verbose"] * verbose
@@ -161,24 +170,54 @@ def _spawn(batch: bool, parent: int, verbose: bool = False) -> subprocess.Popen:
 _started = False
 
 
+def _may_start() -> bool:
+    """Once per process, not switched off, not a multiprocessing child, on a cold cache."""
+    global _started
+    if _started:
+        return False
+    _started = True
+    return (os.environ.get(ENV_SWITCH, "1") != "0" and multiprocessing.parent_process() is None
+            and bool(sys.executable) and cold_cache())
+
+
 def start_helper(batch: bool = False) -> bool:
     """Called by every env before its first kernel call; on a cold cache, once per process, start the
     helper that compiles ENTRY from its end (True when started). Not in a multiprocessing child (a
     vector env's or trainer's worker: its parent starts one), on one usable CPU, or with
     ``HEXATIP_GYM_COMPILE_AHEAD=0``. The helper stops when this process exits; a failure in it costs
     nothing but time (this process then compiles what it calls, as without it)."""
-    global _started
-    if _started:
-        return False
-    _started = True
-    if (os.environ.get(ENV_SWITCH, "1") == "0" or multiprocessing.parent_process() is not None
-            or _usable_cpus() < 2 or not sys.executable or not cold_cache()):
+    if not _may_start() or _usable_cpus() < 2:
         return False
     try:
         proc = _spawn(batch, os.getpid())
     except OSError:
         return False
     threading.Thread(target=proc.wait, name="hexatip-compile-helper", daemon=True).start()  # reaps it
+    return True
+
+
+def compile_before_workers(batch: bool = False) -> bool:
+    """Called before a pool of worker processes starts (evaluate's and the detection track's ``--workers``,
+    the trainer's env workers, a vector env's ``num_workers``): on a cold cache, once per process,
+    compile every kernel here and now, in this process and the helper, so that the workers load them
+    instead of each compiling all of them, the same kernels at once (True when it did); ``batch``: the
+    vector env's batch kernels too. Says so on stderr: it takes seconds. Not in a multiprocessing child
+    or with ``HEXATIP_GYM_COMPILE_AHEAD=0``."""
+    if not _may_start():
+        return False
+    print("hexatip_gym: compiling the kernels once into numba's cache (a cold cache; "
+          "HEXATIP_GYM_COMPILE_AHEAD=0 leaves it to each process) ...", file=sys.stderr, flush=True)
+    t0 = time.perf_counter()
+    helper = None
+    if _usable_cpus() >= 2:
+        try:
+            helper = _spawn(batch, os.getpid())
+        except OSError:
+            helper = None
+    compile_all(batch=batch)
+    if helper is not None:
+        helper.wait()
+    print(f"hexatip_gym: compiled in {time.perf_counter() - t0:.1f} s", file=sys.stderr, flush=True)
     return True
 
 
