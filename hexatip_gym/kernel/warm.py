@@ -182,7 +182,7 @@ def _may_start() -> bool:
 
 def start_helper(batch: bool = False) -> bool:
     """Called by every env before its first kernel call; on a cold cache, once per process, start the
-    helper that compiles ENTRY from its end (True when started). Not in a multiprocessing child (a
+    helper that compiles its part of ENTRY (:func:`helper_order`; True when started). Not in a multiprocessing child (a
     vector env's or trainer's worker: its parent starts one), on one usable CPU, or with
     ``HEXATIP_GYM_COMPILE_AHEAD=0``. The helper stops when this process exits; a failure in it costs
     nothing but time (this process then compiles what it calls, as without it)."""
@@ -194,6 +194,18 @@ def start_helper(batch: bool = False) -> bool:
         return False
     threading.Thread(target=proc.wait, name="hexatip-compile-helper", daemon=True).start()  # reaps it
     return True
+
+
+def _reap(helper: subprocess.Popen | None, timeout_s: float = 120.0) -> None:
+    """Wait for a helper whose work this process has finished too (what is left to it is cache loads);
+    one still running after ``timeout_s`` is killed rather than waited for."""
+    if helper is None:
+        return
+    try:
+        helper.wait(timeout=timeout_s)
+    except subprocess.TimeoutExpired:
+        helper.kill()
+        helper.wait()
 
 
 def compile_before_workers(batch: bool = False) -> bool:
@@ -215,8 +227,7 @@ def compile_before_workers(batch: bool = False) -> bool:
         except OSError:
             helper = None
     compile_all(batch=batch)
-    if helper is not None:
-        helper.wait()
+    _reap(helper)
     print(f"hexatip_gym: compiled in {time.perf_counter() - t0:.1f} s", file=sys.stderr, flush=True)
     return True
 
@@ -231,14 +242,13 @@ def main(argv: list | None = None) -> int:
     p.add_argument("--batch", action="store_true", help=argparse.SUPPRESS)
     p.add_argument("--parent", type=int, default=None, help=argparse.SUPPRESS)
     a = p.parse_args(argv)
-    if a.helper:                  # the background half: from the end of the list
+    if a.helper:                  # the helper's part, in its order
         compile_all(batch=a.batch, helper=True, parent=a.parent, log=sys.stderr if a.verbose else None)
         return 0
     t0 = time.perf_counter()
     helper = _spawn(True, os.getpid(), a.verbose) if a.jobs == 2 else None
     n = compile_all(batch=True, log=sys.stdout if a.verbose else None)
-    if helper is not None:
-        helper.wait()
+    _reap(helper)
     _probe()
     from numba.core.config import CACHE_DIR
     where = CACHE_DIR or "numba's default: __pycache__ beside each kernel module, else the user cache"
