@@ -199,7 +199,7 @@ class HexapodEnv(RecoveryCommandMixin, SnapshotMixin, RenderMixin, gym.Env):
                           flags=dict(privileged=privileged, counterfactual=counterfactual, known_payload=known_payload,
                                      gait_action=gait_action,
                                      stability_cone=stability_cone, cone_per_edge=cone_per_edge))
-        warm.start_helper()                 # a cold compile cache: a second process compiles from the other end
+        warm.start_helper()                 # a cold compile cache: a helper process compiles what comes later
         self.robot, self.contact, self.control = build_params(param_kw, yaml_path=robot_config)
         self.legs = LegGeometry.of(self.robot)
         self._gravity_comp = bool(self.control.stance_gravity_comp)
