@@ -2,6 +2,7 @@
 
     python benchmarks/bench_compile.py              # one pair of first starts, then cached starts
     python benchmarks/bench_compile.py --pairs 3    # three pairs, alternating which goes first
+    python benchmarks/bench_compile.py --vector     # the start of a vector env with num_workers=2 instead
 
 Each measurement is a fresh Python process (``NUMBA_CACHE_DIR`` pointed at one new, empty directory): it
 imports the package, makes HexapodTip-v0 and HexapodWalk-v0, resets and steps each (a recovery command
@@ -23,6 +24,7 @@ import sys
 import tempfile
 import time
 
+VECTOR = False
 CHILD = r"""
 import time
 t0 = time.perf_counter()
@@ -43,13 +45,32 @@ print(round(time.perf_counter() - t0, 2), round(t_import, 2))
 """
 
 
+CHILD_VECTOR = r"""
+import time
+t0 = time.perf_counter()
+import gymnasium as gym
+import hexatip_gym
+from hexatip_gym.commands import NOOP
+t_import = time.perf_counter() - t0
+if __name__ == "__main__":
+    v = gym.make_vec("hexatip_gym/HexapodTip-v0", num_envs=16, vectorization_mode="vector_entry_point",
+                     num_workers=2, scenario="climb-135")
+    v.reset(seed=0)
+    for t in range(20):
+        v.step([NOOP] * 16)
+    v.close()
+    print(round(time.perf_counter() - t0, 2), round(t_import, 2))
+"""
+
+
 def child(cache: str, ahead: bool = True) -> tuple[float, float, float]:
     """(wall s, import wall s, CPU s) of one fresh process (its CPU: user + system, from getrusage, so a
     machine shared with other jobs shows what the start costs beside how long it waited). ``ahead``:
     the default start (the helper on a cold cache); False: HEXATIP_GYM_COMPILE_AHEAD=0."""
     env = dict(os.environ, NUMBA_CACHE_DIR=cache, OMP_NUM_THREADS="1", HEXATIP_GYM_COMPILE_AHEAD="1" if ahead else "0")
     r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
-    out = subprocess.run([sys.executable, "-c", CHILD], env=env, capture_output=True, text=True, check=True).stdout
+    code = CHILD_VECTOR if VECTOR else CHILD
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True).stdout
     r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
     wait_helpers()
     total, imp = out.split()[-2:]
@@ -87,7 +108,11 @@ def ant_us() -> float | None:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--pairs", type=int, default=1, help="first-start pairs (helper / one process), alternated")
+    ap.add_argument("--vector", action="store_true", help="the start of a vector env of 16 robots with "
+                    "num_workers=2 instead (its parent compiles before the worker starts)")
     a = ap.parse_args()
+    global VECTOR
+    VECTOR = a.vector
     ant0 = ant_us()
     ahead, serial, cached = [], [], []
     with tempfile.TemporaryDirectory() as root:
