@@ -103,7 +103,7 @@ def _cpus() -> int:
 @pytest.mark.skipif(_cpus() < 2, reason="the helper starts only with two usable CPUs")
 def test_compiled_before_workers_entry_covers_every_call(tmp_path):
     cache = str(tmp_path / "numba")
-    first, err = _python(FIRST, cache)
+    first, err = _python(FIRST, cache, HEXATIP_GYM_COMPILE_AHEAD="1")     # whatever the caller's setting
     assert first == {"first": True, "again": False, "helper": False}     # once per process
     assert "compiling the kernels once" in err and "compiled in" in err
     run, _ = _python(WORKLOAD, cache)
@@ -113,7 +113,7 @@ def test_compiled_before_workers_entry_covers_every_call(tmp_path):
     # the suite's own cache (whoever compiled it): the same bytes
     same, _ = _python(WORKLOAD, os.environ.get("NUMBA_CACHE_DIR"), HEXATIP_GYM_COMPILE_AHEAD="0")
     assert same["digest"] == run["digest"]
-    warm_again, err = _python(FIRST, cache)                              # a warm cache: nothing to do
+    warm_again, err = _python(FIRST, cache, HEXATIP_GYM_COMPILE_AHEAD="1")                              # a warm cache: nothing to do
     assert warm_again == {"first": False, "again": False, "helper": False} and "compiling" not in err
 
 
@@ -122,7 +122,7 @@ def test_an_env_process_starts_one_helper_on_a_cold_cache(tmp_path):
     """(The helper then stops after its first kernel: this process has exited.)"""
     code = "from hexatip_gym.kernel import warm; print(warm.start_helper(), warm.start_helper())"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300,
-                         env=dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path)))
+                         env=dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path), HEXATIP_GYM_COMPILE_AHEAD="1"))
     assert out.stdout.split() == ["True", "False"], out.stderr[-2000:]
 
 
@@ -154,7 +154,7 @@ def test_no_helper_when_switched_off_or_in_a_worker(tmp_path):
     script = tmp_path / "child.py"
     script.write_text(CHILD)
     worker = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=300,
-                            env=dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "b")))
+                            env=dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "b"), HEXATIP_GYM_COMPILE_AHEAD="1"))
     assert worker.stdout.split() == ["False"], worker.stderr[-2000:]
 
 
