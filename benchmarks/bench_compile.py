@@ -24,7 +24,6 @@ import sys
 import tempfile
 import time
 
-VECTOR = False
 CHILD = r"""
 import time
 t0 = time.perf_counter()
@@ -63,13 +62,12 @@ if __name__ == "__main__":
 """
 
 
-def child(cache: str, ahead: bool = True) -> tuple[float, float, float]:
+def child(cache: str, ahead: bool = True, code: str = CHILD) -> tuple[float, float, float]:
     """(wall s, import wall s, CPU s) of one fresh process (its CPU: user + system, from getrusage, so a
     machine shared with other jobs shows what the start costs beside how long it waited). ``ahead``:
     the default start (the helper on a cold cache); False: HEXATIP_GYM_COMPILE_AHEAD=0."""
     env = dict(os.environ, NUMBA_CACHE_DIR=cache, OMP_NUM_THREADS="1", HEXATIP_GYM_COMPILE_AHEAD="1" if ahead else "0")
     r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
-    code = CHILD_VECTOR if VECTOR else CHILD
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True).stdout
     r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
     wait_helpers()
@@ -111,16 +109,15 @@ def main() -> int:
     ap.add_argument("--vector", action="store_true", help="the start of a vector env of 16 robots with "
                     "num_workers=2 instead (its parent compiles before the worker starts)")
     a = ap.parse_args()
-    global VECTOR
-    VECTOR = a.vector
+    code = CHILD_VECTOR if a.vector else CHILD
     ant0 = ant_us()
     ahead, serial, cached = [], [], []
     with tempfile.TemporaryDirectory() as root:
         for k in range(a.pairs):
             for mode in ((True, False) if k % 2 == 0 else (False, True)):
                 cache = os.path.join(root, f"{k}-{int(mode)}")
-                (ahead if mode else serial).append(child(cache, ahead=mode))
-        cached = [child(os.path.join(root, "0-1")) for _ in range(3)]
+                (ahead if mode else serial).append(child(cache, mode, code))
+        cached = [child(os.path.join(root, "0-1"), True, code) for _ in range(3)]
     res = {"load": round(os.getloadavg()[0], 2), "ant_step_us_before": ant0, "ant_step_us_after": ant_us(),
            "first_call_s": [f[0] for f in ahead], "first_call_cpu_s": [f[2] for f in ahead],
            "first_call_one_process_s": [f[0] for f in serial], "first_call_one_process_cpu_s": [f[2] for f in serial],

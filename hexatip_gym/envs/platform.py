@@ -13,7 +13,6 @@ from hexatip_gym.envs.legs import LegGeometry
 from hexatip_gym.control.gait import reset_observation_time
 
 
-
 def _randomized_suite(scenario) -> dict | None:
     """The suite file named by ``scenario`` when it is a randomized tilting suite (random, detect, ...)."""
     if not isinstance(scenario, str):

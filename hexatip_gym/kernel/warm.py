@@ -160,7 +160,6 @@ def _spawn(batch: bool, parent: int, verbose: bool = False) -> subprocess.Popen:
     env = dict(os.environ)
     if os.path.basename(root) not in ("site-packages", "dist-packages"):   # a source tree on sys.path
         env["PYTHONPATH"] = os.pathsep.join(p for p in (root, os.environ.get("PYTHONPATH")) if p)
-    env[ENV_SWITCH] = "0"
     cmd = [sys.executable, "-m", "hexatip_gym.kernel.warm", "--helper", "--parent", str(parent)]
     cmd += ["--batch"] * batch + ["--verbose"] * verbose
     return subprocess.Popen(cmd, env=env, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
@@ -196,16 +195,24 @@ def start_helper(batch: bool = False) -> bool:
     return True
 
 
-def _reap(helper: subprocess.Popen | None, timeout_s: float = 120.0) -> None:
-    """Wait for a helper whose work this process has finished too (what is left to it is cache loads);
-    one still running after ``timeout_s`` is killed rather than waited for."""
-    if helper is None:
-        return
-    try:
-        helper.wait(timeout=timeout_s)
-    except subprocess.TimeoutExpired:
-        helper.kill()
-        helper.wait()
+def _compile_with_helper(batch: bool, helper: bool = True, verbose: bool = False) -> int:
+    """Every entry kernel compiled (or loaded) here, with the helper beside this process when ``helper``;
+    return how many. The helper, whose last kernels are cache loads once this process
+    is done, is then waited for at most 120 s, and killed rather than waited for longer."""
+    proc = None
+    if helper:
+        try:
+            proc = _spawn(batch, os.getpid(), verbose)
+        except OSError:
+            proc = None
+    n = compile_all(batch=batch, log=sys.stdout if verbose else None)
+    if proc is not None:
+        try:
+            proc.wait(timeout=120.0)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+    return n
 
 
 def compile_before_workers(batch: bool = False) -> bool:
@@ -220,14 +227,7 @@ def compile_before_workers(batch: bool = False) -> bool:
     print("hexatip_gym: compiling the kernels once into numba's cache (a cold cache; "
           "HEXATIP_GYM_COMPILE_AHEAD=0 leaves it to each process) ...", file=sys.stderr, flush=True)
     t0 = time.perf_counter()
-    helper = None
-    if _usable_cpus() >= 2:
-        try:
-            helper = _spawn(batch, os.getpid())
-        except OSError:
-            helper = None
-    compile_all(batch=batch)
-    _reap(helper)
+    _compile_with_helper(batch, helper=_usable_cpus() >= 2)
     print(f"hexatip_gym: compiled in {time.perf_counter() - t0:.1f} s", file=sys.stderr, flush=True)
     return True
 
@@ -246,9 +246,7 @@ def main(argv: list | None = None) -> int:
         compile_all(batch=a.batch, helper=True, parent=a.parent, log=sys.stderr if a.verbose else None)
         return 0
     t0 = time.perf_counter()
-    helper = _spawn(True, os.getpid(), a.verbose) if a.jobs == 2 else None
-    n = compile_all(batch=True, log=sys.stdout if a.verbose else None)
-    _reap(helper)
+    n = _compile_with_helper(True, helper=a.jobs == 2, verbose=a.verbose)
     _probe()
     from numba.core.config import CACHE_DIR
     where = CACHE_DIR or "numba's default: __pycache__ beside each kernel module, else the user cache"
